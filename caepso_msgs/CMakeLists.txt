@@ -1,0 +1,32 @@
+cmake_minimum_required(VERSION 3.8)
+project(caepso_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/AreaChoice.msg"
+  "msg/AreaCredits.msg"
+  "msg/Detection.msg"
+  "msg/GroundTruth.msg"
+  "msg/Help.msg"
+  "msg/Join.msg"
+  "msg/KnowledgeShare.msg"
+  "msg/MaskCell.msg"
+  "msg/Observation.msg"
+  "msg/RadioStats.msg"
+  "msg/RobotCommand.msg"
+  "msg/RobotState.msg"
+  "msg/SurvivorState.msg"
+  "msg/WorldDescription.msg"
+  "msg/WorldEvent.msg"
+  "msg/WorldEvents.msg"
+  "msg/WorldStatus.msg"
+  "srv/ResetWorld.srv"
+  DEPENDENCIES std_msgs geometry_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

@@ -1,0 +1,43 @@
+# What the world tells one robot at the start of a step (SPEC 2.5). Published on
+# /robot_<id>/observation. The robot decides once per observation.
+
+# stamp: sim time of this step; frame_id: "map".
+std_msgs/Header header
+# Simulation step this observation belongs to (0 = first decision after the noise warm-up).
+uint32 step
+# Robot this observation is for, >= 0.
+int32 robot_id
+# Robot type: which survivors it can rescue (heterogeneous scenario), >= 0.
+int32 robot_type
+# Position in frame "map", px; z = 0.
+geometry_msgs/Point position
+# Velocity the world applied in the last step, px/step; z = 0.
+geometry_msgs/Vector3 velocity
+# Area the robot is in: row = floor(y / 20), col = floor(x / 20), both 0..24.
+int32 area_row
+int32 area_col
+# The 5 x 5 perception window centred on the robot's area (near and far layers, SPEC 1.3),
+# row-major over d_row = -2..2, d_col = -2..2 (index 12 is the current area).
+# Noisy area credit (survivor count corrupted by the noise mode), >= 0; -1 for off-map areas.
+float64[25] window_credit
+# Steps left until the last alive survivor of the area is eliminated, 0 if none; -1 off-map.
+int32[25] window_elimination
+# Obstacle share of the area: obstacles / 400, in 0..1; -1 off-map.
+float64[25] window_obstacle_share
+# Number of robots in the area (this robot included); 0 off-map.
+uint16[25] window_robot_count
+# Survivors (alive, not yet rescued) and obstacles within the detection radius.
+Detection[] detections
+# True when the robot's last move was blocked by an obstacle (it stayed, punished).
+bool collided
+# Ids of the survivors this robot rescued in the last step.
+int32[] rescued_ids
+# How many inbox messages (knowledge + help) the radio delivers for this step. In lockstep the
+# robot waits for exactly this many messages stamped with delivery_step == step before it decides,
+# so DDS delivery order never changes a result.
+uint32 inbox_count
+# The full 25 x 25 noisy credit map, row-major; sent only in the step-0 observation (SPEC 2.5),
+# empty otherwise.
+float64[] initial_map
+# True in the last observation of a run: the robot must not answer and may exit.
+bool done

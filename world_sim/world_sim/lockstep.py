@@ -1,0 +1,87 @@
+"""The world's side of the lockstep barrier, pure (no ROS, no clock).
+
+A step may advance when every active robot has answered it: its command has arrived and so have
+all the outbox messages the command announced. The node feeds arrivals in whatever order DDS
+delivers them; the barrier sorts them, so the step's result never depends on that order. A robot
+that misses the deadline is held still for the step ("late"); after `lost_after` late steps in a
+row it is declared lost and no longer waited for.
+"""
+
+
+class StepBarrier:
+    def __init__(self, robot_ids, lost_after=10):
+        self.active = set(robot_ids)
+        self.lost = set()
+        self.lost_after = lost_after
+        self.late_streak = {i: 0 for i in robot_ids}
+        self.step = 0
+        self._reset()
+
+    def _reset(self):
+        self.commands = {}
+        self.announced = {}
+        self.outbox = {}          # robot id -> {seq: message}
+
+    def add_command(self, command, outbox_count):
+        """Returns False for a command of another step or of a robot not waited for."""
+        if command.step != self.step or command.robot_id not in self.active:
+            return False
+        if command.robot_id in self.commands:
+            return False          # a duplicate answer: the first one stands
+        self.commands[command.robot_id] = command
+        self.announced[command.robot_id] = outbox_count
+        return True
+
+    def add_outbox(self, robot_id, message):
+        if message.step != self.step or robot_id not in self.active:
+            return False
+        box = self.outbox.setdefault(robot_id, {})
+        if message.seq in box:
+            return False
+        box[message.seq] = message
+        return True
+
+    def answered(self, robot_id):
+        return (robot_id in self.commands
+                and len(self.outbox.get(robot_id, ())) >= self.announced[robot_id])
+
+    def ready(self):
+        return all(self.answered(i) for i in self.active)
+
+    def missing(self):
+        return sorted(i for i in self.active if not self.answered(i))
+
+    def close(self):
+        """End the step: returns (commands, outbox pairs in (sender, seq) order, late ids, newly lost).
+
+        Commands of late robots are None (held still); a late robot's partial outbox is dropped so
+        that what happened does not depend on how much of it arrived in time.
+        """
+        late = self.missing()
+        commands = {i: (None if i in late else self.commands[i]) for i in sorted(self.active)}
+        pairs = []
+        for i in sorted(self.active):
+            if i in late:
+                continue
+            box = self.outbox.get(i, {})
+            pairs.extend((i, box[s]) for s in sorted(box))
+        newly_lost = []
+        for i in sorted(self.active):
+            self.late_streak[i] = self.late_streak[i] + 1 if i in late else 0
+            if self.late_streak[i] >= self.lost_after:
+                newly_lost.append(i)
+        for i in newly_lost:
+            self.active.discard(i)
+            self.lost.add(i)
+        self.step += 1
+        self._reset()
+        return commands, pairs, late, newly_lost
+
+    def rejoin(self, robot_id):
+        """A lost robot that joins again is waited for from the next step on."""
+        if robot_id in self.lost:
+            self.lost.discard(robot_id)
+            self.active.add(robot_id)
+            self.late_streak[robot_id] = 0
+            return True
+        return False

@@ -1,0 +1,52 @@
+"""Declaring a frozen dataclass's fields as ROS parameters, with descriptors, and reading them back.
+
+Shared by the world and robot nodes: each field becomes a read-only parameter whose description is
+taken from `descriptions`, so `ros2 param describe` explains it; the value read back goes through
+the dataclass's own validate(), which names the parameter that is wrong in one line.
+"""
+from dataclasses import MISSING, fields
+
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.parameter import Parameter
+
+_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+          float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+
+
+def _ros_type(default):
+    if isinstance(default, tuple):
+        return ParameterType.PARAMETER_INTEGER_ARRAY
+    return _TYPES[type(default)]
+
+
+def declare_dataclass(node, cls, descriptions, prefix='', skip=()):
+    """Declare one parameter per field of cls (defaults from cls). Returns the field names."""
+    names = []
+    for f in fields(cls):
+        if f.name in skip:
+            continue
+        default = f.default if f.default is not MISSING else f.default_factory()
+        desc = ParameterDescriptor(description=descriptions.get(f.name, f.name),
+                                   type=_ros_type(default), read_only=True)
+        name = prefix + f.name
+        if isinstance(default, tuple) and not default:
+            node.declare_parameter(name, Parameter.Type.INTEGER_ARRAY, desc)
+        else:
+            node.declare_parameter(name, default, desc)
+        names.append(f.name)
+    return names
+
+
+def read_dataclass(node, cls, names, prefix='', **overrides):
+    """Build cls from the node's parameters; raises ValueError naming a parameter of a wrong type."""
+    values = {}
+    for name in names:
+        value = node.get_parameter(prefix + name).value
+        default = next(f.default for f in fields(cls) if f.name == name)
+        if isinstance(default, tuple):
+            value = tuple(value) if value is not None else ()
+        elif isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        values[name] = value
+    values.update(overrides)
+    return cls(**values).validate()

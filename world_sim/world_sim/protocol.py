@@ -1,0 +1,160 @@
+"""The data exchanged in one lockstep step, as plain Python (no ROS).
+
+These are the core's own types. The world model produces Observation, controllers produce Command
+and peer messages (KnowledgeShare, Help), the radio routes peer messages. ROS nodes convert them
+to and from caepso_msgs one to one (world_sim.conversions), so the in-process engine and the
+distributed system run the same code on the same values.
+
+One step t of the protocol (both engines):
+  1. the world makes Observation(t) for every robot; its inbox_count is the number of peer messages
+     the radio delivers for step t;
+  2. every robot's controller runs step(observation, inbox) with the inbox sorted by inbox_key,
+     returning a Command and its outbox messages (stamped step t, seq 0, 1, ...);
+  3. the radio routes the outbox messages of step t by the robots' positions at step t; a copy is
+     delivered at step t + 1 + delay;
+  4. the world applies all commands at once and becomes step t + 1.
+"""
+from dataclasses import dataclass, field
+from typing import List, Optional, Tuple
+
+# Behaviours (RobotCommand constants).
+EXPLORE, EXPLOIT, BOUNDARY, HELP, SWEEP = 0, 1, 2, 3, 4
+BEHAVIOUR_NAMES = ('explore', 'exploit', 'boundary', 'help', 'sweep')
+
+# Detection kinds.
+SURVIVOR, OBSTACLE = 0, 1
+
+# Mask cell flags (SPEC 4.3 a).
+INITIAL, SELF_OBSERVATION, SELF_SPECULATION, NEIGHBOR_OBSERVATION, NEIGHBOR_SPECULATION = 0, 1, 2, 3, 4
+OBSERVATION_FLAGS = (SELF_OBSERVATION, NEIGHBOR_OBSERVATION)
+SPECULATION_FLAGS = (SELF_SPECULATION, NEIGHBOR_SPECULATION)
+
+# Help message kinds.
+HELP_REQUEST, HELP_ACK = 0, 1
+
+BROADCAST = -1
+
+
+@dataclass(frozen=True)
+class Detection:
+    kind: int            # SURVIVOR or OBSTACLE
+    id: int
+    x: float
+    y: float
+    survivor_type: int   # -1 for obstacles
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What one robot perceives at the start of a step (SPEC 2.5)."""
+    step: int
+    robot_id: int
+    robot_type: int
+    x: float
+    y: float
+    vx: float            # velocity applied in the last step
+    vy: float
+    area_row: int
+    area_col: int
+    window_credit: Tuple[float, ...]          # 25 values, grid.WINDOW_OFFSETS order; -1.0 off-map
+    window_elimination: Tuple[int, ...]       # 25 values; steps left, 0 none, -1 off-map
+    window_obstacle_share: Tuple[float, ...]  # 25 values; -1.0 off-map
+    window_robot_count: Tuple[int, ...]       # 25 values
+    detections: Tuple[Detection, ...]
+    collided: bool
+    rescued_ids: Tuple[int, ...]
+    inbox_count: int
+    initial_map: Tuple[float, ...] = ()       # 625 values at step 0 only
+    done: bool = False
+
+
+@dataclass(frozen=True)
+class MaskCell:
+    index: int           # row * 25 + col
+    value: float
+    flag: int
+
+
+@dataclass(frozen=True)
+class KnowledgeShare:
+    step: int
+    sender_id: int
+    seq: int
+    expertness: float
+    best_x: float
+    best_y: float
+    best_fitness: float
+    cells: Tuple[MaskCell, ...] = ()
+    delivery_step: int = 0
+
+
+@dataclass(frozen=True)
+class Help:
+    step: int
+    kind: int            # HELP_REQUEST or HELP_ACK
+    sender_id: int
+    seq: int
+    origin_id: int
+    request_seq: int
+    helper_id: int       # -1 in a request
+    area_row: int
+    area_col: int
+    target_x: float
+    target_y: float
+    survivor_type: int   # -1: any
+    deadline_step: int
+    hops: int
+    delivery_step: int = 0
+
+
+def inbox_key(message):
+    """Order in which a robot reads its inbox: independent of DDS arrival order."""
+    kind = 0 if isinstance(message, KnowledgeShare) else 1
+    return (message.step, kind, message.sender_id, message.seq)
+
+
+@dataclass(frozen=True)
+class AreaChoice:
+    from_row: int
+    from_col: int
+    direction: int       # 1..8, 0 = none
+    positive: bool
+
+
+@dataclass
+class Command:
+    """A controller's answer to one observation."""
+    step: int
+    robot_id: int
+    vx: float
+    vy: float
+    behaviour: int = EXPLORE
+    target_row: int = -1
+    target_col: int = -1
+    area_choice: Optional[AreaChoice] = None
+    reward: float = 0.0
+    total_reward: float = 0.0
+    total_punishment: float = 0.0
+    expertness: float = 0.0
+    outbox: List[object] = field(default_factory=list)  # KnowledgeShare / Help, seq in order
+
+
+@dataclass(frozen=True)
+class Event:
+    """One world event (WorldEvent); `data` holds kind-specific ints, see WorldEvent.msg."""
+    step: int
+    kind: str            # 'rescued', 'eliminated', 'collision', 'help_request', 'help_ack',
+                         # 'area_choice', 'robot_joined', 'robot_lost', 'robot_late', 'knowledge_share'
+    robot_id: int = -1
+    other_id: int = -1
+    x: float = 0.0
+    y: float = 0.0
+    best_direction: int = 0
+    positive: bool = False
+    correct: bool = False
+
+    def as_dict(self):
+        return {'step': self.step, 'kind': self.kind, 'robot_id': self.robot_id,
+                'other_id': self.other_id, 'x': self.x, 'y': self.y,
+                'best_direction': self.best_direction, 'positive': self.positive,
+                'correct': self.correct}

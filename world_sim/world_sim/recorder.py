@@ -1,0 +1,63 @@
+"""Records a run (events and trajectories) and writes its output directory.
+
+Used by the world node and by the in-process engine alike, so both write the same files:
+  events.jsonl       one event per line, in the order produced
+  trajectories.npz   positions[step, robot, 2] (float64), robot_ids, obstacles, survivors
+  summary.json       the figures of the run (written last: its presence means the run is complete)
+Files are written to a temporary name and renamed, so an interrupted write never leaves a
+truncated file and a good file is never replaced by a partial one.
+"""
+import json
+import os
+
+import numpy as np
+
+
+def write_atomic(path, data, mode='w'):
+    tmp = f'{path}.tmp-{os.getpid()}'
+    with open(tmp, mode) as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+class RunRecorder:
+    def __init__(self, world):
+        self.world = world
+        self.events = []
+        self.positions = []
+        self.record_positions()
+
+    def record_positions(self):
+        pos = self.world.positions()
+        self.positions.append([pos[i] for i in self.world.robot_ids])
+
+    def add_step(self, events):
+        """Call after each world.apply with that step's events (world's, then radio's)."""
+        self.events.extend(events)
+        self.record_positions()
+
+    def event_dicts(self):
+        return [e.as_dict() for e in self.events]
+
+    def summary(self, **extra):
+        s = dict(self.world.summary())
+        s.update(extra)
+        return s
+
+    def write(self, out_dir, **summary_extra):
+        os.makedirs(out_dir, exist_ok=True)
+        write_atomic(os.path.join(out_dir, 'events.jsonl'),
+                     ''.join(json.dumps(d, sort_keys=True) + '\n' for d in self.event_dicts()))
+        w = self.world
+        survivors = np.array([[s.x, s.y, s.type, s.elimination_step, s.state, s.rescued_by, s.end_step]
+                              for s in w.survivors], dtype=np.float64)
+        tmp = os.path.join(out_dir, f'.trajectories-{os.getpid()}.npz')
+        np.savez_compressed(tmp, positions=np.asarray(self.positions, dtype=np.float64),
+                            robot_ids=np.asarray(w.robot_ids), robot_types=np.asarray(w.robot_types),
+                            obstacles=np.asarray(w.obstacles), survivors=survivors)
+        os.replace(tmp, os.path.join(out_dir, 'trajectories.npz'))
+        summary = self.summary(**summary_extra)
+        write_atomic(os.path.join(out_dir, 'summary.json'), json.dumps(summary, indent=2, sort_keys=True) + '\n')
+        return summary

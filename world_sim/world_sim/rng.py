@@ -1,0 +1,20 @@
+"""Seeded random generators, one per (run seed, stream, entity).
+
+Every random draw of the system comes from a generator made here, so a result depends only on the
+run seed and never on wall-clock time, process start order or dict ordering.
+"""
+import numpy as np
+
+# Streams: which part of the system draws. Never renumber: it would change every result.
+PLACEMENT = 1
+WORLD = 2          # world-side draws during a run (random noise, best-direction ties)
+RADIO = 3          # message loss
+CONTROLLER = 4     # entity = robot id
+KNOWLEDGE = 5
+
+
+def make_rng(seed, stream, entity=0):
+    """A numpy Generator for (seed, stream, entity); the same triple always gives the same draws."""
+    if seed < 0 or entity < 0:
+        raise ValueError(f'seed and entity must be >= 0, got seed={seed} entity={entity}')
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), int(stream), int(entity)])))

@@ -1,0 +1,95 @@
+"""Checks of messages that come from other processes (robots, peers, anything on the domain).
+
+Pure: works on protocol dataclasses. Each check returns None when the message is acceptable, or a
+one-line reason. Nodes drop a rejected message, count it and log the reason; they never raise.
+"""
+import math
+
+from . import grid
+from .protocol import (HELP_ACK, HELP_REQUEST, OBSERVATION_FLAGS, SPECULATION_FLAGS, Help,
+                       KnowledgeShare)
+
+MAX_HOPS = 16          # far above any honest hop count (help_max_hops = 3)
+MAX_CELLS = grid.N_AREAS
+
+
+def _finite(*values):
+    return all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
+
+
+def check_robot_id(robot_id, robots):
+    if not isinstance(robot_id, int) or not 0 <= robot_id < robots:
+        return f'unknown robot id {robot_id!r} (swarm has ids 0..{robots - 1})'
+    return None
+
+
+def check_knowledge(msg, robots, size=grid.WORLD_SIZE):
+    if not isinstance(msg, KnowledgeShare):
+        return 'not a KnowledgeShare'
+    why = check_robot_id(msg.sender_id, robots)
+    if why:
+        return why
+    if not _finite(msg.expertness, msg.best_x, msg.best_y, msg.best_fitness):
+        return 'non-finite expertness or personal best'
+    if not (0.0 <= msg.best_x <= size and 0.0 <= msg.best_y <= size):
+        return f'personal best ({msg.best_x}, {msg.best_y}) outside the map'
+    if len(msg.cells) > MAX_CELLS:
+        return f'{len(msg.cells)} cells, more than the {MAX_CELLS} areas'
+    seen = set()
+    for cell in msg.cells:
+        if not 0 <= cell.index < MAX_CELLS:
+            return f'cell index {cell.index} outside 0..{MAX_CELLS - 1}'
+        if cell.index in seen:
+            return f'cell index {cell.index} twice'
+        seen.add(cell.index)
+        if not _finite(cell.value) or cell.value < 0:
+            return f'cell {cell.index} has value {cell.value!r}'
+        if cell.flag not in OBSERVATION_FLAGS + SPECULATION_FLAGS:
+            return f'cell {cell.index} has unknown flag {cell.flag!r}'
+    return None
+
+
+def check_help(msg, robots, size=grid.WORLD_SIZE, grid_size=grid.GRID):
+    if not isinstance(msg, Help):
+        return 'not a Help message'
+    for name in ('sender_id', 'origin_id'):
+        why = check_robot_id(getattr(msg, name), robots)
+        if why:
+            return f'{name}: {why}'
+    if msg.kind not in (HELP_REQUEST, HELP_ACK):
+        return f'unknown help kind {msg.kind!r}'
+    if msg.kind == HELP_ACK:
+        why = check_robot_id(msg.helper_id, robots)
+        if why:
+            return f'helper_id: {why}'
+    if not (0 <= msg.area_row < grid_size and 0 <= msg.area_col < grid_size):
+        return f'area ({msg.area_row}, {msg.area_col}) outside the grid'
+    if not _finite(msg.target_x, msg.target_y) or not (0 <= msg.target_x <= size and 0 <= msg.target_y <= size):
+        return f'target ({msg.target_x}, {msg.target_y}) outside the map'
+    if not 0 <= msg.hops <= MAX_HOPS:
+        return f'hop count {msg.hops} above {MAX_HOPS}'
+    return None
+
+
+def check_peer(msg, robots):
+    """Check a KnowledgeShare or Help message."""
+    if isinstance(msg, KnowledgeShare):
+        return check_knowledge(msg, robots)
+    if isinstance(msg, Help):
+        return check_help(msg, robots)
+    return f'unexpected message type {type(msg).__name__}'
+
+
+def check_command(cmd, robots):
+    why = check_robot_id(cmd.robot_id, robots)
+    if why:
+        return why
+    if not _finite(cmd.vx, cmd.vy):
+        return f'non-finite velocity ({cmd.vx}, {cmd.vy})'
+    ac = cmd.area_choice
+    if ac is not None:
+        if not 0 <= ac.direction <= 8:
+            return f'area choice direction {ac.direction} outside 0..8'
+        if not (0 <= ac.from_row < grid.GRID and 0 <= ac.from_col < grid.GRID):
+            return f'area choice from ({ac.from_row}, {ac.from_col}) outside the grid'
+    return None

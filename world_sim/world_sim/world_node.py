@@ -1,0 +1,496 @@
+"""The `world` node: runs the world model and hosts the radio, one step at a time.
+
+Thin glue: parameters become a WorldConfig, messages become protocol dataclasses, and every
+decision is taken by the pure model (world.World), the radio (radio.Radio) and the lockstep
+barrier (lockstep.StepBarrier). The radio is a second node ("/radio") in the same process because
+it needs the true positions of the robots at the step a message was sent, which only the world has.
+
+Topics (see the README's topic table): /clock, /world/description and /world/ground_truth
+(transient local), /world/area_credits, /world/status, /world/events, /robot_<i>/observation;
+the radio's /robot_<i>/inbox/{knowledge,help} and /radio/stats. It listens to /robot_<i>/join,
+/robot_<i>/command and /robot_<i>/outbox/{knowledge,help}.
+"""
+import sys
+import time
+from dataclasses import replace
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rcl_interfaces.msg import ParameterDescriptor
+from rosgraph_msgs.msg import Clock
+from caepso_msgs import msg as m
+
+from . import conversions as conv
+from . import validation
+from .config import NOISE_MODES, SCENARIOS, WorldConfig
+from .lockstep import StepBarrier
+from .params import declare_dataclass, read_dataclass
+from .protocol import Event
+from .radio import Radio
+from .recorder import RunRecorder
+from .world import World
+
+# Per-robot lockstep topics: reliable, and transient local so that a subscriber matched a moment
+# after the publish (discovery is not instantaneous) still gets the message of the current step.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Peer messages: several per step per robot; a deep reliable history so none is dropped.
+PEER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+
+WORLD_PARAM_DOC = {
+    'seed': 'Run seed: placement and every world-side random draw derive from it (>= 0).',
+    'size': 'Map side in px, 1 px = 1 m [P 500].',
+    'area_size': 'Area side in px [P 20]; the grid has size/area_size areas per side.',
+    'robots': 'Number of robots the world waits for; ids 0..robots-1 [P 5].',
+    'survivors': 'Survivors placed at random [P 15].',
+    'obstacles': 'Obstacles placed at random [P 50].',
+    'elimination_min': 'Earliest elimination step of a survivor [P 5000].',
+    'elimination_max': 'Latest elimination step of a survivor [P 20000].',
+    'max_steps': 'Steps of a run at most [P 20000].',
+    'detection_radius': 'Detection and rescue radius, px [P 5].',
+    'obstacle_clearance': 'A move passing closer than this (px) to an obstacle is blocked [C 0.5].',
+    'vmax': 'Speed limit, px/step [C 1].',
+    'noise': 'Noise on area credits: ' + ', '.join(NOISE_MODES) + ' [SPEC 2].',
+    'noise_a': 'Eq. 7 near-neighbour weight a [P 0.125].',
+    'noise_b': 'Eq. 7 pack weight b [P 0.125].',
+    'illusion_warmup': 'Noise steps run before step 0 [C 100].',
+    'random_noise_s': 'Amplitude s of the random noise mode [C 0.25].',
+    'scenario': 'Robot/survivor types: ' + ', '.join(SCENARIOS) + ' [C].',
+    'robot_types': 'Explicit robot types by id (empty: from the scenario).',
+    'comm_range': 'Radio range R_c in px [C 100]: messages reach robots within it.',
+    'radio_loss': 'Probability that the radio loses one delivered copy, 0..1.',
+    'radio_delay': 'Extra steps before a message is delivered (0: next step).',
+    'end_when_done': 'End the run early when no survivor is left to rescue [C].',
+}
+
+
+class WorldNode(Node):
+    """Steps the world in lockstep with the robots (or at a fixed rate in realtime mode)."""
+
+    def __init__(self, **kwargs):
+        super().__init__('world', **kwargs)
+        self._names = declare_dataclass(self, WorldConfig, WORLD_PARAM_DOC)
+        ro = dict(read_only=True)
+        self.declare_parameter('mode', 'lockstep', ParameterDescriptor(
+            description='lockstep: a step advances when every robot answered it; realtime: fixed rate, '
+                        'robots act on the latest observation.', **ro))
+        self.declare_parameter('lockstep_timeout', 5.0, ParameterDescriptor(
+            description='Seconds (wall) a step waits for a robot before holding it still (> 0).', **ro))
+        self.declare_parameter('lost_after', 10, ParameterDescriptor(
+            description='Late steps in a row after which a robot is declared lost (>= 1).', **ro))
+        self.declare_parameter('join_timeout', 0.0, ParameterDescriptor(
+            description='Seconds to wait for all robots to join before giving up (0: forever).', **ro))
+        self.declare_parameter('step_duration', 0.1, ParameterDescriptor(
+            description='Sim time of one step in seconds, published on /clock (> 0).', **ro))
+        self.declare_parameter('realtime_rate', 50.0, ParameterDescriptor(
+            description='Steps per second in realtime mode (> 0).', **ro))
+        self.declare_parameter('publish_period', 10, ParameterDescriptor(
+            description='Steps between /world/area_credits and visualization messages (>= 1).', **ro))
+        self.declare_parameter('status_period', 100, ParameterDescriptor(
+            description='Steps between /world/status messages (>= 1).', **ro))
+        self.declare_parameter('executor', 'events', ParameterDescriptor(
+            description='Executor: events (rclpy.experimental.EventsExecutor, fast) or single.', **ro))
+        self.declare_parameter('output_dir', '', ParameterDescriptor(
+            description='Directory for summary.json, events.jsonl, trajectories.npz ("": none).', **ro))
+
+        self.config = read_dataclass(self, WorldConfig, self._names)
+        gp = lambda n: self.get_parameter(n).value  # noqa: E731
+        self.mode = gp('mode')
+        self.lockstep_timeout = float(gp('lockstep_timeout'))
+        self.lost_after = int(gp('lost_after'))
+        self.join_timeout = float(gp('join_timeout'))
+        self.step_ns = int(round(float(gp('step_duration')) * 1e9))
+        self.realtime_rate = float(gp('realtime_rate'))
+        self.publish_period = int(gp('publish_period'))
+        self.status_period = int(gp('status_period'))
+        self.output_dir = gp('output_dir')
+        for ok, name in ((self.mode in ('lockstep', 'realtime'), 'mode'),
+                         (gp('executor') in ('events', 'single'), 'executor'),
+                         (self.lockstep_timeout > 0, 'lockstep_timeout'),
+                         (self.lost_after >= 1, 'lost_after'), (self.join_timeout >= 0, 'join_timeout'),
+                         (self.step_ns > 0, 'step_duration'), (self.realtime_rate > 0, 'realtime_rate'),
+                         (self.publish_period >= 1, 'publish_period'),
+                         (self.status_period >= 1, 'status_period')):
+            if not ok:
+                raise ValueError(f'invalid parameter {name}={gp(name)!r}')
+
+        self.world = World(self.config)
+        self.radio = Radio(self.config)
+        self.recorder = RunRecorder(self.world)
+        self.barrier = StepBarrier(self.world.robot_ids, self.lost_after)
+        self.joined = {}
+        self.started = False
+        self.finished = False
+        self.rejected = {'command': 0, 'join': 0}
+        self._late_now = []
+        self._truth_version = -1
+        self._t_status = time.monotonic()
+        self._step_status = 0
+        self._t_start = None
+        self._step_deadline = None
+
+        self.pub_clock = self.create_publisher(Clock, '/clock', STREAM_QOS)
+        self.pub_description = self.create_publisher(m.WorldDescription, '/world/description', LATCHED_QOS)
+        self.pub_truth = self.create_publisher(m.GroundTruth, '/world/ground_truth', LATCHED_QOS)
+        self.pub_credits = self.create_publisher(m.AreaCredits, '/world/area_credits', LATCHED_QOS)
+        self.pub_status = self.create_publisher(m.WorldStatus, '/world/status', LATCHED_QOS)
+        self.pub_events = self.create_publisher(m.WorldEvents, '/world/events', PEER_QOS)
+        self.pub_obs = {}
+        self.sub_cmd = {}
+        self.sub_join = {}
+        for i in self.world.robot_ids:
+            ns = f'/robot_{i}'
+            self.pub_obs[i] = self.create_publisher(m.Observation, f'{ns}/observation', LOCKSTEP_QOS)
+            self.sub_cmd[i] = self.create_subscription(
+                m.RobotCommand, f'{ns}/command', lambda msg, i=i: self._on_command(i, msg), LOCKSTEP_QOS)
+            self.sub_join[i] = self.create_subscription(
+                m.Join, f'{ns}/join', lambda msg, i=i: self._on_join(i, msg), STREAM_QOS)
+        self.radio_node = RadioNode(self, **kwargs)
+
+        self._publish_description()
+        self._publish_truth()
+        self._publish_status(m.WorldStatus.WAITING)
+        self._t_created = time.monotonic()
+        self.create_timer(0.05, self._tick)
+        self.get_logger().info(
+            f'world ready: seed {self.config.seed}, {self.config.robots} robots, noise {self.config.noise}, '
+            f'{self.mode}; waiting for robots to join')
+
+    # ---- joining ---------------------------------------------------------------------------
+    def _on_join(self, robot_id, msg):
+        if msg.robot_id != robot_id:
+            self.rejected['join'] += 1
+            self.get_logger().warning(f'join on /robot_{robot_id}/join claims robot_id {msg.robot_id}: dropped')
+            return
+        if robot_id not in self.joined:
+            self.joined[robot_id] = msg.controller
+            self.get_logger().info(f'robot {robot_id} joined ({msg.controller})')
+        if self.started and self.barrier.rejoin(robot_id):
+            self.get_logger().info(f'robot {robot_id} rejoined at step {self.world.step}')
+            self._publish_observation(robot_id)
+
+    def _robot_ready(self, i):
+        r = self.radio_node
+        return (i in self.joined and self.pub_obs[i].get_subscription_count() > 0
+                and self.sub_cmd[i].get_publisher_count() > 0
+                and r.pub_inbox_k[i].get_subscription_count() > 0
+                and r.pub_inbox_h[i].get_subscription_count() > 0
+                and r.sub_out_k[i].get_publisher_count() > 0
+                and r.sub_out_h[i].get_publisher_count() > 0)
+
+    def _tick(self):
+        if self.finished:
+            return
+        if not self.started:
+            if all(self._robot_ready(i) for i in self.world.robot_ids):
+                self._start()
+            elif self.join_timeout and time.monotonic() - self._t_created > self.join_timeout:
+                missing = [i for i in self.world.robot_ids if not self._robot_ready(i)]
+                self.get_logger().error(f'robots {missing} did not join within {self.join_timeout} s')
+                self._finish('join timeout')
+            return
+        if self.mode == 'realtime':
+            return
+        if self._step_deadline is not None and time.monotonic() > self._step_deadline:
+            self._late_now = self.barrier.missing()
+            self.get_logger().warning(f'step {self.world.step}: robots {self._late_now} late, held still')
+            self._advance()
+
+    def _start(self):
+        self.started = True
+        self._t_start = self._t_status = time.monotonic()
+        self.get_logger().info(f'all {len(self.joined)} robots joined: running')
+        self._publish_status(m.WorldStatus.RUNNING)
+        if self.mode == 'realtime':
+            self.create_timer(1.0 / self.realtime_rate, self._advance)
+        self._publish_step()
+
+    # ---- lockstep arrivals -------------------------------------------------------------------
+    def _on_command(self, robot_id, msg):
+        if not self.started or self.finished:
+            return
+        try:
+            cmd = conv.command_from_msg(msg)
+            why = validation.check_command(cmd, self.config.robots)
+            if why is None and cmd.robot_id != robot_id:
+                why = f'claims robot_id {cmd.robot_id}'
+        except Exception as e:  # a malformed message must never take the world down
+            why = f'unreadable ({e})'
+        if why:
+            self.rejected['command'] += 1
+            self.get_logger().warning(f'command on /robot_{robot_id}/command dropped: {why}')
+            return
+        if self.mode == 'realtime':
+            self.barrier.commands[robot_id] = cmd
+            return
+        if self.barrier.add_command(cmd, msg.outbox_count):
+            self._maybe_advance()
+
+    def on_outbox(self, robot_id, message):
+        if self.mode == 'realtime':
+            box = self.barrier.outbox.setdefault(robot_id, {})
+            box[(message.step, message.seq)] = message
+            return
+        if self.barrier.add_outbox(robot_id, message):
+            self._maybe_advance()
+        elif message.step < self.world.step:
+            self.radio.reject('stale')
+
+    def _maybe_advance(self):
+        if self.barrier.ready():
+            self._late_now = []
+            self._advance()
+
+    # ---- stepping ----------------------------------------------------------------------------
+    def _advance(self):
+        if self.finished:
+            return
+        step = self.world.step
+        if self.mode == 'realtime':
+            commands = {i: self.barrier.commands.get(i) for i in self.world.robot_ids}
+            pairs = sorted(((i, msg) for i, box in self.barrier.outbox.items() for msg in box.values()),
+                           key=lambda p: (p[0], p[1].step, p[1].seq))
+            pairs = [(i, msg) for i, msg in pairs if msg.step <= step]
+            self.barrier.outbox = {}
+            late, lost = [], []
+        else:
+            commands, pairs, late, lost = self.barrier.close()
+        events = []
+        for i in late:
+            events.append(Event(step=step, kind='robot_late', robot_id=i))
+        for i in lost:
+            self.world.mark_lost(i)
+            events.append(Event(step=step, kind='robot_lost', robot_id=i))
+            self.get_logger().warning(f'robot {i} lost after {self.lost_after} late steps')
+        positions = self.world.positions()
+        if self.mode == 'realtime':
+            # realtime robots answer whichever observation they last had: what they sent since the
+            # last step is routed as this step's traffic
+            pairs = [(i, replace(msg, step=step)) for i, msg in pairs]
+        radio_events = self.radio.route(step, pairs, positions) or []
+        world_events = self.world.apply(commands)
+        step_events = events + list(world_events) + list(radio_events)
+        self.recorder.add_step(step_events)
+        if step_events:
+            self.pub_events.publish(conv.events_to_msg(step, step_events, self.step_ns))
+        self.radio_node.publish_stats(self.world.step)
+        if self.world.done:
+            self._finish('done')
+            return
+        self._publish_step()
+
+    def _publish_step(self):
+        step = self.world.step
+        self.pub_clock.publish(Clock(clock=conv.sim_time(step, self.step_ns)))
+        if self.world.truth_version != self._truth_version:
+            self._publish_truth()
+        if step % self.publish_period == 0:
+            self._publish_credits()
+        if step % self.status_period == 0:
+            self._publish_status(m.WorldStatus.RUNNING)
+        deliveries = self.radio.deliveries(step)
+        self.radio_node.publish_inboxes(deliveries)
+        for i in sorted(self.barrier.active):
+            self._publish_observation(i, len(deliveries.get(i, ())))
+        self._step_deadline = time.monotonic() + self.lockstep_timeout
+
+    def _publish_observation(self, i, inbox_count=None, done=False):
+        if inbox_count is None:
+            inbox_count = self.radio.inbox_count(i, self.world.step)
+        obs = self.world.observe(i, inbox_count)
+        msg = conv.observation_to_msg(obs, self.step_ns)
+        msg.done = done
+        self.pub_obs[i].publish(msg)
+
+    def _finish(self, why):
+        self.finished = True
+        for i in self.world.robot_ids:
+            self._publish_observation(i, 0, done=True)
+        self._publish_truth()
+        self._publish_credits()
+        self._publish_status(m.WorldStatus.FINISHED)
+        wall = time.monotonic() - (self._t_start or time.monotonic())
+        summary = self.write_output(why)
+        self.get_logger().info(
+            f'run finished ({why}) at step {self.world.step}: rescued {summary["rescued"]}/'
+            f'{summary["survivors"]}, eliminated {summary["eliminated"]}, {wall:.1f} s')
+
+    def write_output(self, why='interrupted'):
+        wall = time.monotonic() - (self._t_start or time.monotonic())
+        extra = dict(engine='ros', noise=self.config.noise, scenario=self.config.scenario,
+                     seed=self.config.seed, robots=self.config.robots, ended=why,
+                     wall_s=round(wall, 3),
+                     steps_per_s=round(self.world.step / wall, 1) if wall > 0 else 0.0,
+                     radio=dict(self.radio.counters), rejected=dict(self.rejected),
+                     controllers={str(k): v for k, v in sorted(self.joined.items())})
+        if self.output_dir:
+            return self.recorder.write(self.output_dir, **extra)
+        return self.recorder.summary(**extra)
+
+    # ---- latched / periodic publications -----------------------------------------------------
+    def _publish_description(self):
+        d = self.world.description()
+        msg = m.WorldDescription()
+        msg.header.stamp = conv.sim_time(0, self.step_ns)
+        msg.header.frame_id = conv.FRAME
+        msg.seed = self.config.seed
+        msg.width = msg.height = self.config.size
+        msg.area_size = self.config.area_size
+        msg.grid_rows = msg.grid_cols = self.config.size // self.config.area_size
+        msg.noise_mode = self.config.noise
+        msg.scenario = self.config.scenario
+        msg.max_steps = self.config.max_steps
+        msg.comm_range = float(self.config.comm_range)
+        msg.detection_radius = float(self.config.detection_radius)
+        msg.robot_ids = list(self.world.robot_ids)
+        msg.robot_types = list(self.world.robot_types)
+        msg.robot_start = [conv._point(x, y) for x, y in (self.world.positions()[i] for i in self.world.robot_ids)]
+        msg.obstacles = [conv._point(x, y) for x, y in d['obstacles']]
+        msg.parameters = self.config.as_params()
+        self.pub_description.publish(msg)
+
+    def _publish_truth(self):
+        self._truth_version = self.world.truth_version
+        msg = m.GroundTruth()
+        msg.header.stamp = conv.sim_time(self.world.step, self.step_ns)
+        msg.header.frame_id = conv.FRAME
+        msg.step = self.world.step
+        msg.survivors = [m.SurvivorState(id=s.id, position=conv._point(s.x, s.y), survivor_type=s.type,
+                                         elimination_step=s.elimination_step, state=s.state,
+                                         rescued_by=s.rescued_by, end_step=s.end_step)
+                         for s in self.world.survivors]
+        msg.true_credit = self.world.true_credit.ravel().tolist()
+        self.pub_truth.publish(msg)
+
+    def _publish_credits(self):
+        msg = m.AreaCredits()
+        msg.header.stamp = conv.sim_time(self.world.step, self.step_ns)
+        msg.header.frame_id = conv.FRAME
+        msg.step = self.world.step
+        msg.rows, msg.cols = self.world.noisy_credit.shape
+        msg.credit = self.world.noisy_credit.ravel().tolist()
+        msg.elimination = [int(v) for v in self.world.elimination_left().ravel()]
+        self.pub_credits.publish(msg)
+
+    def _publish_status(self, state):
+        now = time.monotonic()
+        s = self.world.summary()
+        msg = m.WorldStatus()
+        msg.header.stamp = conv.sim_time(self.world.step, self.step_ns)
+        msg.header.frame_id = conv.FRAME
+        msg.step = self.world.step
+        msg.state = state
+        msg.robots_joined = len(self.joined)
+        msg.robots_expected = self.config.robots
+        msg.survivors = s['survivors']
+        msg.rescued = s['rescued']
+        msg.eliminated = s['eliminated']
+        msg.alive = s['alive']
+        dt = now - self._t_status
+        msg.steps_per_s = float((self.world.step - self._step_status) / dt) if dt > 0 else 0.0
+        self._t_status, self._step_status = now, self.world.step
+        msg.robots_late = list(self._late_now)
+        msg.robots_lost = sorted(self.barrier.lost)
+        self.pub_status.publish(msg)
+
+
+class RadioNode(Node):
+    """The radio: carries peer messages from outboxes to the inboxes of robots within range."""
+
+    def __init__(self, world_node, **kwargs):
+        super().__init__('radio', **kwargs)
+        self.world_node = world_node
+        self.radio = world_node.radio
+        robots = world_node.config.robots
+        self.pub_inbox_k, self.pub_inbox_h, self.sub_out_k, self.sub_out_h = {}, {}, {}, {}
+        for i in world_node.world.robot_ids:
+            ns = f'/robot_{i}'
+            self.pub_inbox_k[i] = self.create_publisher(m.KnowledgeShare, f'{ns}/inbox/knowledge', PEER_QOS)
+            self.pub_inbox_h[i] = self.create_publisher(m.Help, f'{ns}/inbox/help', PEER_QOS)
+            self.sub_out_k[i] = self.create_subscription(
+                m.KnowledgeShare, f'{ns}/outbox/knowledge',
+                lambda msg, i=i: self._on_outbox(i, msg, conv.knowledge_from_msg), PEER_QOS)
+            self.sub_out_h[i] = self.create_subscription(
+                m.Help, f'{ns}/outbox/help', lambda msg, i=i: self._on_outbox(i, msg, conv.help_from_msg), PEER_QOS)
+        self.robots = robots
+        self.pub_stats = self.create_publisher(m.RadioStats, '/radio/stats', LATCHED_QOS)
+
+    def _on_outbox(self, robot_id, msg, convert):
+        try:
+            message = convert(msg)
+            why = validation.check_peer(message, self.robots)
+        except Exception as e:  # never die on a peer's message
+            why, message = f'unreadable ({e})', None
+        if why:
+            self.radio.reject('malformed')
+            self.get_logger().warning(f'message on /robot_{robot_id}/outbox dropped: {why}')
+            return
+        if message.sender_id != robot_id:
+            self.radio.reject('spoofed')
+            self.get_logger().warning(
+                f'message on /robot_{robot_id}/outbox claims sender {message.sender_id}: rejected')
+            return
+        self.world_node.on_outbox(robot_id, message)
+
+    def publish_inboxes(self, deliveries):
+        ns = self.world_node.step_ns
+        for i in sorted(deliveries):
+            for message in deliveries[i]:
+                msg = conv.peer_to_msg(message, ns)
+                (self.pub_inbox_k if isinstance(msg, m.KnowledgeShare) else self.pub_inbox_h)[i].publish(msg)
+
+    def publish_stats(self, step):
+        c = self.radio.counters
+        msg = m.RadioStats(step=step, delivered=c['delivered'], out_of_range=c['out_of_range'], lost=c['lost'],
+                           rejected_spoofed=c['rejected_spoofed'], rejected_malformed=c['rejected_malformed'],
+                           rejected_stale=c['rejected_stale'])
+        msg.header.stamp = conv.sim_time(step, self.world_node.step_ns)
+        msg.header.frame_id = conv.FRAME
+        self.pub_stats.publish(msg)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    try:
+        node = WorldNode()
+    except Exception as e:  # invalid parameters: one line, non-zero exit, no traceback
+        print(f'world: {e}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    # EventsExecutor is 4x faster than SingleThreadedExecutor here; spin_once in a loop (not spin())
+    # so that SIGINT/SIGTERM end it (ROS2_JAZZY_ON_PIP.md).
+    executor = EventsExecutor() if node.get_parameter('executor').value == 'events' else SingleThreadedExecutor()
+    executor.add_node(node)
+    executor.add_node(node.radio_node)
+    try:
+        while rclpy.ok() and not node.finished:
+            executor.spin_once(timeout_sec=0.1)
+        # let the final observations and status reach the robots before the publishers go
+        end = time.monotonic() + 1.0
+        while rclpy.ok() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if not node.finished:
+            node.write_output('interrupted')
+        executor.shutdown()
+        node.radio_node.destroy_node()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
