@@ -1,0 +1,1 @@
+"""Pure controller core of the CAEPSO robots: no rclpy, testable without ROS."""

@@ -1,0 +1,401 @@
+"""Past knowledge of the CAEPSO robots (SPEC 4.4, the paper's Table 1). Pure: no rclpy.
+
+For each near direction d = 1..8 of an area (grid.NEAR_OFFSETS: 1 north-west, clockwise), counted
+over the area choices of the training runs:
+  a_d  times d was the best area to choose (largest TRUE credit among the 8, world-side);
+  b_d  times d was chosen as a positive-credit area;
+  c_d  times the chosen d was in fact the best.
+c_d may exceed b_d: "positive" is the robot's perceived (noisy) credit, "best" the true one.
+Tuples are indexed 0..7 for directions 1..8.
+
+The counts are saved to a versioned YAML file with their provenance; load_knowledge validates a
+file completely and reports any problem as a one-line KnowledgeError("<path>: <what is wrong>").
+"""
+import datetime
+import os
+import tempfile
+from dataclasses import dataclass, field
+from operator import index as _as_index
+
+import yaml
+
+FORMAT = 'caepso-past-knowledge'
+VERSION = 1
+N_DIRECTIONS = 8
+MAX_FILE_BYTES = 1 << 20  # a knowledge file is a few hundred bytes; refuse anything absurd
+
+_TOP_KEYS = ('format', 'version', 'directions', 'provenance')
+_COUNT_KEYS = ('a', 'b', 'c')
+
+
+class KnowledgeError(ValueError):
+    """A past-knowledge file cannot be read or written; the message is one line: '<path>: <why>'."""
+
+
+def _one_line(text, limit=200):
+    text = ' '.join(str(text).split())
+    return text if len(text) <= limit else text[:limit - 3] + '...'
+
+
+def _is_count(x):
+    return isinstance(x, int) and not isinstance(x, bool) and x >= 0
+
+
+def _counts(name, values):
+    try:
+        values = tuple(values)
+    except TypeError:
+        raise ValueError(f'PastKnowledge.{name} must be a sequence of {N_DIRECTIONS} ints, '
+                         f'got {values!r}') from None
+    if len(values) != N_DIRECTIONS:
+        raise ValueError(f'PastKnowledge.{name} has {len(values)} counts, expected {N_DIRECTIONS}')
+    out = []
+    for d, v in enumerate(values, start=1):
+        try:
+            if isinstance(v, bool):
+                raise TypeError
+            v = _as_index(v)
+        except TypeError:
+            raise ValueError(f'PastKnowledge.{name} for direction {d} must be an int, '
+                             f'got {v!r}') from None
+        if v < 0:
+            raise ValueError(f'PastKnowledge.{name} for direction {d} is negative: {v}')
+        out.append(int(v))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class PastKnowledge:
+    """a, b, c: 8 non-negative ints each, index 0 = direction 1 (north-west), clockwise."""
+    a: tuple
+    b: tuple
+    c: tuple
+    provenance: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        object.__setattr__(self, 'a', _counts('a', self.a))
+        object.__setattr__(self, 'b', _counts('b', self.b))
+        object.__setattr__(self, 'c', _counts('c', self.c))
+        prov = self.provenance
+        if prov is None:
+            prov = {}
+        if not isinstance(prov, dict):
+            try:
+                prov = dict(prov)
+            except (TypeError, ValueError):
+                raise ValueError(f'PastKnowledge.provenance must be a mapping, '
+                                 f'got {type(self.provenance).__name__}') from None
+        object.__setattr__(self, 'provenance', dict(prov))
+
+    @classmethod
+    def empty(cls, provenance=None):
+        zeros = (0,) * N_DIRECTIONS
+        return cls(zeros, zeros, zeros, dict(provenance or {}))
+
+    def decisions(self):
+        """Total of b (choices of a positive area) - a convenience for reports."""
+        return sum(self.b)
+
+
+# -- aggregation ----------------------------------------------------------------------------------
+def _field(event, name, default=None):
+    if isinstance(event, dict):
+        return event.get(name, default)
+    return getattr(event, name, default)
+
+
+def _direction(value):
+    """1..8 or None."""
+    if isinstance(value, bool):
+        return None
+    try:
+        d = _as_index(value)
+    except TypeError:
+        return None
+    return d if 1 <= d <= N_DIRECTIONS else None
+
+
+def counts_from_events(events):
+    """Counts of the 'area_choice' events (protocol.Event or their as_dict()); others are ignored.
+
+    Per event (other_id = chosen direction, 0 = none): best in 1..8 -> a[best] += 1; chosen in
+    1..8 and positive -> b[chosen] += 1; chosen in 1..8 and correct -> c[chosen] += 1.
+    """
+    a = [0] * N_DIRECTIONS
+    b = [0] * N_DIRECTIONS
+    c = [0] * N_DIRECTIONS
+    for event in events:
+        if _field(event, 'kind') != 'area_choice':
+            continue
+        best = _direction(_field(event, 'best_direction', 0))
+        chosen = _direction(_field(event, 'other_id', 0))
+        if best is not None:
+            a[best - 1] += 1
+        if chosen is not None:
+            if _field(event, 'positive', False):
+                b[chosen - 1] += 1
+            if _field(event, 'correct', False):
+                c[chosen - 1] += 1
+    return PastKnowledge(tuple(a), tuple(b), tuple(c))
+
+
+def merge_counts(k1, k2):
+    """Sum of two PastKnowledge. Provenance: the non-empty one, or {'merged_from': [p1, p2]}."""
+    if not k1.provenance:
+        provenance = dict(k2.provenance)
+    elif not k2.provenance:
+        provenance = dict(k1.provenance)
+    else:
+        provenance = {'merged_from': [dict(k1.provenance), dict(k2.provenance)]}
+    return PastKnowledge(tuple(x + y for x, y in zip(k1.a, k2.a)),
+                         tuple(x + y for x, y in zip(k1.b, k2.b)),
+                         tuple(x + y for x, y in zip(k1.c, k2.c)),
+                         provenance)
+
+
+# -- scoring and reports --------------------------------------------------------------------------
+def direction_score(mask_value, direction, knowledge, beta):
+    """Score of near direction d (1..8) when choosing an area (SPEC 4.4.2).
+
+    knowledge None -> mask_value; else mask_value * (1 + beta * (c_d + 1) / (b_d + 2)).
+    """
+    if knowledge is None:
+        return mask_value
+    d = _direction(direction)
+    if d is None:
+        raise ValueError(f'direction must be 1..{N_DIRECTIONS}, got {direction!r}')
+    b = knowledge.b[d - 1]
+    c = knowledge.c[d - 1]
+    return mask_value * (1.0 + beta * (c + 1) / (b + 2))
+
+
+# Table 1 layout: direction numbers on a 3 x 3 grid, None = the current area.
+TABLE_LAYOUT = ((1, 2, 3), (8, None, 4), (7, 6, 5))
+
+
+def as_table(knowledge):
+    """A 3 x 3 text table 'a / b / c' laid out like the paper's Table 1 (1 2 3 / 8 . 4 / 7 6 5)."""
+    cells = []
+    for row in TABLE_LAYOUT:
+        line = []
+        for d in row:
+            if d is None:
+                line.append('current area')
+            else:
+                i = d - 1
+                line.append(f'{d}: {knowledge.a[i]} / {knowledge.b[i]} / {knowledge.c[i]}')
+        cells.append(line)
+    width = max(len(s) for line in cells for s in line)
+    sep = '+' + '+'.join('-' * (width + 2) for _ in range(3)) + '+'
+    out = ['a / b / c per near direction (a: best, b: chosen positive, c: chosen and best)', sep]
+    for line in cells:
+        out.append('| ' + ' | '.join(s.center(width) if s == 'current area' else s.ljust(width)
+                                     for s in line) + ' |')
+        out.append(sep)
+    return '\n'.join(out)
+
+
+# -- file format ----------------------------------------------------------------------------------
+def _err(path, what):
+    return KnowledgeError(f'{os.fspath(path)}: {_one_line(what)}')
+
+
+def _yaml_problem(exc):
+    problem = getattr(exc, 'problem', None) or getattr(exc, 'context', None) or str(exc)
+    mark = getattr(exc, 'problem_mark', None) or getattr(exc, 'context_mark', None)
+    where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
+    return f'invalid YAML{where}: {problem}'
+
+
+def load_knowledge(path):
+    """Read and validate a past-knowledge file; any problem -> KnowledgeError('<path>: <why>')."""
+    try:
+        with open(path, 'rb') as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise _err(path, f'cannot read: {exc.strerror or exc}') from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise _err(path, f'file larger than {MAX_FILE_BYTES} bytes, not a past-knowledge file')
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise _err(path, f'not UTF-8 text (byte {exc.start}): not a past-knowledge file') from None
+    if not text.strip():
+        raise _err(path, 'empty file, expected a past-knowledge YAML mapping')
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise _err(path, _yaml_problem(exc)) from None
+    except RecursionError:
+        raise _err(path, 'invalid YAML: nested too deeply') from None
+    except (ValueError, TypeError) as exc:
+        raise _err(path, f'invalid YAML: {exc}') from None
+    return _from_document(path, doc)
+
+
+def _from_document(path, doc):
+    if not isinstance(doc, dict):
+        found = 'nothing' if doc is None else type(doc).__name__
+        raise _err(path, f'expected a YAML mapping at the top level, found {found}')
+    unknown = [k for k in doc if k not in _TOP_KEYS]
+    if unknown:
+        raise _err(path, f'unknown top-level key(s) {", ".join(repr(k) for k in unknown)}; '
+                         f'allowed: {", ".join(_TOP_KEYS)}')
+    if 'format' not in doc:
+        raise _err(path, f"missing 'format' (expected {FORMAT!r}): not a past-knowledge file")
+    if doc['format'] != FORMAT:
+        raise _err(path, f"format is {doc['format']!r}, expected {FORMAT!r}: "
+                         f"not a past-knowledge file")
+    if 'version' not in doc:
+        raise _err(path, f"missing 'version' (this software reads version {VERSION})")
+    version = doc['version']
+    if not (isinstance(version, int) and not isinstance(version, bool)) or version != VERSION:
+        raise _err(path, f'unsupported version {version!r}: this software reads version '
+                         f'{VERSION} only')
+    if 'directions' not in doc:
+        raise _err(path, "missing 'directions' (a mapping of directions 1..8 to a, b, c)")
+    directions = doc['directions']
+    if not isinstance(directions, dict):
+        raise _err(path, f"'directions' must be a mapping of directions 1..8, found "
+                         f"{type(directions).__name__}")
+    expected = list(range(1, N_DIRECTIONS + 1))
+    bad_keys = [k for k in directions
+                if not (isinstance(k, int) and not isinstance(k, bool)) or k not in expected]
+    if bad_keys:
+        raise _err(path, f"'directions' has unexpected key(s) "
+                         f"{', '.join(repr(k) for k in bad_keys)}; expected the ints 1..8")
+    missing = [d for d in expected if d not in directions]
+    if missing:
+        raise _err(path, f"'directions' is missing direction(s) {', '.join(map(str, missing))}")
+    counts = {k: [] for k in _COUNT_KEYS}
+    for d in expected:
+        entry = directions[d]
+        if not isinstance(entry, dict):
+            raise _err(path, f'direction {d} must be a mapping with a, b, c, found '
+                             f'{type(entry).__name__}')
+        extra = [k for k in entry if k not in _COUNT_KEYS]
+        if extra:
+            raise _err(path, f"direction {d} has unknown key(s) "
+                             f"{', '.join(repr(k) for k in extra)}; expected a, b, c")
+        for k in _COUNT_KEYS:
+            if k not in entry:
+                raise _err(path, f'direction {d} is missing count {k!r}')
+            v = entry[k]
+            if not _is_count(v):
+                raise _err(path, f'direction {d} count {k} must be a non-negative integer, '
+                                 f'found {v!r}')
+            counts[k].append(v)
+    provenance = doc.get('provenance', {})
+    if provenance is None:
+        provenance = {}
+    if not isinstance(provenance, dict):
+        raise _err(path, f"'provenance' must be a mapping, found {type(provenance).__name__}")
+    return PastKnowledge(tuple(counts['a']), tuple(counts['b']), tuple(counts['c']), provenance)
+
+
+def _plain(value, where='provenance'):
+    """value as plain YAML-safe data (dict/list/str/int/float/bool/None); else KnowledgeError text."""
+    if value is None or isinstance(value, (str, bool, int, float, datetime.date)):
+        return value
+    if isinstance(value, dict):
+        out = {}
+        for k, v in value.items():
+            if not (k is None or isinstance(k, (str, bool, int, float))):
+                if hasattr(k, 'item') and callable(k.item):
+                    k = k.item()
+                else:
+                    raise TypeError(f'{where} key {k!r} of type {type(k).__name__} cannot be saved')
+            out[k] = _plain(v, f'{where}.{k}')
+        return out
+    if isinstance(value, (list, tuple)):
+        return [_plain(v, f'{where}[{i}]') for i, v in enumerate(value)]
+    if hasattr(value, 'tolist') and callable(value.tolist):   # numpy array or scalar
+        return _plain(value.tolist(), where)
+    raise TypeError(f'{where} value of type {type(value).__name__} cannot be saved')
+
+
+_HEADER = f"""\
+# caepso-ros2 past knowledge (SPEC 4.4; the paper's Table 1: {FORMAT}, version {VERSION}).
+# For each near direction d of an area, numbered 1..8 clockwise from north-west
+#   1 2 3
+#   8 . 4
+#   7 6 5
+# counted over the area choices of the training runs:
+#   a = times d was the best area to choose (largest true credit among the 8)
+#   b = times d was chosen as a positive-credit area
+#   c = times the chosen d was in fact the best (may exceed b: positive is the perceived credit)
+# Written by caepso_ros.core.knowledge.save_knowledge, read (and validated) by load_knowledge.
+"""
+
+
+def dumps_knowledge(knowledge):
+    """The YAML text save_knowledge writes (raises TypeError if provenance is not plain data)."""
+    if not isinstance(knowledge, PastKnowledge):
+        raise TypeError(f'expected PastKnowledge, got {type(knowledge).__name__}')
+    lines = [_HEADER.rstrip('\n'), f'format: {FORMAT}', f'version: {VERSION}', 'directions:']
+    for i in range(N_DIRECTIONS):
+        lines.append(f'  {i + 1}: {{a: {knowledge.a[i]}, b: {knowledge.b[i]}, c: {knowledge.c[i]}}}')
+    provenance = _plain(knowledge.provenance)
+    if provenance:
+        body = yaml.safe_dump({'provenance': provenance}, default_flow_style=False,
+                              sort_keys=True, allow_unicode=True)
+        lines.append(body.rstrip('\n'))
+    else:
+        lines.append('provenance: {}')
+    return '\n'.join(lines) + '\n'
+
+
+def save_knowledge(path, knowledge):
+    """Write knowledge to path atomically (temp file in the same directory, fsync, os.replace).
+
+    Any problem -> KnowledgeError('<path>: <why>'); the previous file, if any, is left untouched.
+    """
+    path = os.fspath(path)
+    try:
+        text = dumps_knowledge(knowledge)
+    except (TypeError, ValueError, yaml.YAMLError, RecursionError) as exc:
+        raise _err(path, f'cannot save: {exc}') from None
+    # Self-check: what we write must load back as the same counts.
+    try:
+        check = _from_document(path, yaml.safe_load(text))
+    except (KnowledgeError, yaml.YAMLError) as exc:
+        raise _err(path, f'cannot save: internal check failed: {exc}') from None
+    if (check.a, check.b, check.c) != (knowledge.a, knowledge.b, knowledge.c):
+        raise _err(path, 'cannot save: internal check failed: counts do not round-trip')
+    directory = os.path.dirname(os.path.abspath(path))
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix='.' + os.path.basename(path) + '.', suffix='.tmp',
+                                   dir=directory)
+        with os.fdopen(fd, 'w', encoding='utf-8') as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        try:
+            mode = os.stat(path).st_mode & 0o777
+        except OSError:
+            mode = 0o644
+        os.chmod(tmp, mode)
+        os.replace(tmp, path)
+        tmp = None
+    except OSError as exc:
+        raise _err(path, f'cannot write: {exc.strerror or exc}') from None
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+    try:  # make the rename durable; best effort (not every file system allows it)
+        dfd = os.open(directory, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    except OSError:
+        pass
+
+
+__all__ = ['FORMAT', 'VERSION', 'KnowledgeError', 'PastKnowledge', 'counts_from_events',
+           'merge_counts', 'load_knowledge', 'save_knowledge', 'dumps_knowledge',
+           'direction_score', 'as_table', 'TABLE_LAYOUT']
