@@ -32,6 +32,7 @@ class WorldConfig:
     random_noise_s: float = 0.25        # [C] `random` mode amplitude
     scenario: str = 'homogeneous'       # [C] SPEC 5.1
     robot_types: Tuple[int, ...] = ()   # explicit types per robot id; () = from scenario
+    robot_start: Tuple[float, ...] = () # explicit start x0, y0, x1, y1, ...; () = placed at random
     comm_range: float = 100.0           # [C] R_c, px (SPEC 4.2 d)
     radio_loss: float = 0.0             # probability a delivered copy is lost
     radio_delay: int = 0                # extra steps before delivery (0: next step)
@@ -63,6 +64,9 @@ class WorldConfig:
         need(self.scenario in SCENARIOS, 'scenario', f'must be one of {", ".join(SCENARIOS)}')
         need(len(self.robot_types) in (0, self.robots), 'robot_types', 'must be empty or one type per robot')
         need(all(t >= 0 for t in self.robot_types), 'robot_types', 'types must be >= 0')
+        need(len(self.robot_start) in (0, 2 * self.robots), 'robot_start',
+             'must be empty or x, y for every robot')
+        need(all(0 <= v < self.size for v in self.robot_start), 'robot_start', 'positions must be on the map')
         need(self.comm_range >= 0, 'comm_range', 'must be >= 0')
         need(0.0 <= self.radio_loss <= 1.0, 'radio_loss', 'must be in [0, 1]')
         need(self.radio_delay >= 0, 'radio_delay', 'must be >= 0')

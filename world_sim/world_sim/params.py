@@ -13,9 +13,13 @@ _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEG
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
 
 
-def _ros_type(default):
+def _is_float_tuple(f):
+    return 'float' in str(f.type)
+
+
+def _ros_type(f, default):
     if isinstance(default, tuple):
-        return ParameterType.PARAMETER_INTEGER_ARRAY
+        return ParameterType.PARAMETER_DOUBLE_ARRAY if _is_float_tuple(f) else ParameterType.PARAMETER_INTEGER_ARRAY
     return _TYPES[type(default)]
 
 
@@ -27,10 +31,11 @@ def declare_dataclass(node, cls, descriptions, prefix='', skip=()):
             continue
         default = f.default if f.default is not MISSING else f.default_factory()
         desc = ParameterDescriptor(description=descriptions.get(f.name, f.name),
-                                   type=_ros_type(default), read_only=True)
+                                   type=_ros_type(f, default), read_only=True)
         name = prefix + f.name
         if isinstance(default, tuple) and not default:
-            node.declare_parameter(name, Parameter.Type.INTEGER_ARRAY, desc)
+            node.declare_parameter(name, Parameter.Type.DOUBLE_ARRAY if _is_float_tuple(f)
+                                   else Parameter.Type.INTEGER_ARRAY, desc)
         else:
             node.declare_parameter(name, default, desc)
         names.append(f.name)
@@ -42,9 +47,10 @@ def read_dataclass(node, cls, names, prefix='', **overrides):
     values = {}
     for name in names:
         value = node.get_parameter(prefix + name).value
-        default = next(f.default for f in fields(cls) if f.name == name)
+        f = next(f for f in fields(cls) if f.name == name)
+        default = f.default
         if isinstance(default, tuple):
-            value = tuple(value) if value is not None else ()
+            value = tuple(float(v) if _is_float_tuple(f) else v for v in value) if value is not None else ()
         elif isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         values[name] = value

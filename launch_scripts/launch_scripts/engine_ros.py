@@ -1,0 +1,66 @@
+"""The `ros` engine: the distributed system, one process per node, in lockstep over real DDS.
+
+It starts the processes of swarm.process_list (the same list the launch file uses) with their
+own ROS_DOMAIN_ID, waits for the world to finish the mission and write its output directory, and
+stops every process it started, whatever happens (Ctrl-C included).
+"""
+import json
+import os
+import time
+
+from .processes import DomainLease, command_line, start, stop_all
+from .swarm import process_list
+
+
+class RunFailed(RuntimeError):
+    pass
+
+
+def run_ros(spec, out_dir, domain_id=None, timeout=None, progress=None, extra_env=None):
+    """Run one distributed mission; returns the summary dict written to out_dir/summary.json."""
+    spec.validate()
+    out_dir = os.path.abspath(out_dir)
+    log_dir = os.path.join(out_dir, 'logs')
+    os.makedirs(log_dir, exist_ok=True)
+    summary_path = os.path.join(out_dir, 'summary.json')
+    if os.path.exists(summary_path):
+        os.remove(summary_path)
+    procs_spec = process_list(spec, output_dir=out_dir)
+    lease = DomainLease(domain_id)
+    env = dict(os.environ)
+    env.update({'ROS_DOMAIN_ID': str(lease.domain_id), 'ROS_LOG_DIR': log_dir,
+                'ROS_AUTOMATIC_DISCOVERY_RANGE': env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST'),
+                'PYTHONUNBUFFERED': '1'})
+    env.update(extra_env or {})
+    procs = {}
+    t0 = time.monotonic()
+    try:
+        for ps in procs_spec:
+            procs[ps.name] = start(command_line(ps), env, os.path.join(log_dir, f'{ps.name}.log'))
+        world = procs['world']
+        last = 0.0
+        while world.poll() is None:
+            time.sleep(0.1)
+            for name, p in procs.items():
+                if name != 'world' and p.poll() not in (None, 0):
+                    raise RunFailed(f'{name} exited with status {p.returncode}; see {log_dir}/{name}.log')
+            if timeout is not None and time.monotonic() - t0 > timeout:
+                raise RunFailed(f'the run took longer than {timeout} s; see {log_dir}')
+            if progress is not None and time.monotonic() - last > 1.0:
+                last = time.monotonic()
+                progress(time.monotonic() - t0)
+        if world.returncode != 0:
+            raise RunFailed(f'world exited with status {world.returncode}; see {log_dir}/world.log')
+    finally:
+        stop_all(list(procs.values()))
+        lease.release()
+    if not os.path.exists(summary_path):
+        raise RunFailed(f'the world wrote no summary; see {log_dir}/world.log')
+    with open(summary_path) as f:
+        summary = json.load(f)
+    summary.update(controller=spec.controller, engine='ros', domain_id=lease.domain_id,
+                   knowledge=bool(spec.knowledge_file and spec.controller == 'caepso'),
+                   launcher_wall_s=round(time.monotonic() - t0, 3))
+    from world_sim.recorder import write_atomic
+    write_atomic(summary_path, json.dumps(summary, indent=2, sort_keys=True) + '\n')
+    return summary

@@ -1,0 +1,103 @@
+"""Starting and stopping node processes safely, and giving each run its own ROS domain.
+
+Fast DDS can livelock in teardown (ROS2_JAZZY_ON_PIP.md), so stopping is SIGINT, then SIGTERM,
+then SIGKILL after grace periods, each to the child's whole process group. Every child is
+started in its own session so that a signal to the launcher does not race the orderly stop.
+"""
+import fcntl
+import os
+import signal
+import subprocess
+import tempfile
+import time
+
+from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+DOMAIN_MIN, DOMAIN_MAX = 1, 101   # DDS domains usable with the default port mapping (< 233)
+
+
+def executable_path(package, executable):
+    """The file `ros2 run <package> <executable>` runs: <prefix>/lib/<package>/<executable>."""
+    try:
+        prefix = get_package_prefix(package)
+    except PackageNotFoundError:
+        raise FileNotFoundError(f'package {package!r} is not installed: run `make setup` and `. ./activate`')
+    path = os.path.join(prefix, 'lib', package, executable)
+    if not os.access(path, os.X_OK):
+        raise FileNotFoundError(f'{path} is missing: run `make setup`')
+    return path
+
+
+def command_line(proc):
+    return [executable_path(proc.package, proc.executable)] + proc.ros_args()
+
+
+class DomainLease:
+    """Holds an exclusive lock on one ROS_DOMAIN_ID for the life of a run (parallel runs differ)."""
+
+    def __init__(self, preferred=None):
+        lock_dir = os.path.join(tempfile.gettempdir(), 'caepso-domains')
+        os.makedirs(lock_dir, exist_ok=True)
+        ids = list(range(DOMAIN_MIN, DOMAIN_MAX + 1))
+        start = (preferred if preferred is not None else os.getpid()) % len(ids)
+        self.domain_id, self._fd = None, None
+        for k in range(len(ids)):
+            did = ids[(start + k) % len(ids)]
+            fd = os.open(os.path.join(lock_dir, f'{did}.lock'), os.O_CREAT | os.O_RDWR)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                continue
+            self.domain_id, self._fd = did, fd
+            break
+        if self.domain_id is None:
+            raise RuntimeError(f'no free ROS domain id in {DOMAIN_MIN}..{DOMAIN_MAX}')
+
+    def release(self):
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
+
+
+def start(cmd, env, log_path=None):
+    out = open(log_path, 'wb') if log_path else subprocess.DEVNULL
+    try:
+        return subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+    finally:
+        if log_path:
+            out.close()
+
+
+def _signal_group(proc, sig):
+    try:
+        os.killpg(proc.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def stop_all(procs, grace=3.0):
+    """Stop processes: SIGINT, then SIGTERM, then SIGKILL, waiting `grace` seconds between."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        alive = [p for p in procs if p.poll() is None]
+        if not alive:
+            break
+        for p in alive:
+            _signal_group(p, sig)
+        end = time.monotonic() + grace
+        while time.monotonic() < end and any(p.poll() is None for p in alive):
+            time.sleep(0.05)
+    for p in procs:
+        # the group may hold grandchildren even after the leader ended
+        _signal_group(p, signal.SIGKILL)
+        try:
+            p.wait(timeout=1.0)
+        except subprocess.TimeoutExpired:
+            pass

@@ -1,0 +1,105 @@
+"""What a swarm run is, and the processes that make it: defined once.
+
+A `SwarmSpec` holds the world configuration, the controller of each robot, the robot-side
+parameters and the knowledge file. `process_list(spec)` turns it into the processes of the
+distributed system (one world, one robot per id). The ROS launch file (launch/swarm.launch.py)
+and the project's own launcher (engine_ros.py) both read this list, so they cannot drift apart.
+"""
+from dataclasses import dataclass, field, fields, replace
+from typing import Dict, Optional, Tuple
+
+from world_sim.config import WorldConfig
+
+from caepso_ros.core.params import ControllerParams
+from caepso_ros.core.registry import CONTROLLERS
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    """One node process: `ros2 run <package> <executable>` with a namespace and parameters."""
+    name: str
+    package: str
+    executable: str
+    namespace: str = ''
+    parameters: Tuple[Tuple[str, object], ...] = ()
+
+    def ros_args(self):
+        """The --ros-args part of the command line, as `ros2 run` would receive it."""
+        args = ['--ros-args']
+        if self.namespace:
+            args += ['-r', f'__ns:={self.namespace}']
+        for k, v in self.parameters:
+            args += ['-p', f'{k}:={format_param(v)}']
+        return args
+
+
+def format_param(value):
+    """A parameter value as text that ROS parses back to the same type."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (tuple, list)):
+        return '[' + ','.join(format_param(v) for v in value) + ']'
+    return str(value)
+
+
+@dataclass(frozen=True)
+class SwarmSpec:
+    world: WorldConfig = field(default_factory=WorldConfig)
+    controller: str = 'caepso'
+    knowledge_file: str = ''
+    robot_overrides: Tuple[Tuple[str, object], ...] = ()   # extra ControllerParams values
+    mode: str = 'lockstep'
+    world_extra: Tuple[Tuple[str, object], ...] = ()      # node-only world params (timeouts, ...)
+
+    def validate(self):
+        self.world.validate()
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f'invalid controller {self.controller!r}: must be one of {", ".join(CONTROLLERS)}')
+        if self.mode not in ('lockstep', 'realtime'):
+            raise ValueError(f'invalid mode {self.mode!r}: must be lockstep or realtime')
+        self.controller_params().validate()
+        return self
+
+    def controller_params(self):
+        """Robot-side parameters: the world's geometry plus any override."""
+        w = self.world
+        base = dict(size=w.size, area_size=w.area_size, vmax=w.vmax, max_steps=w.max_steps,
+                    detection_radius=w.detection_radius, swarm_size=w.robots)
+        base.update(dict(self.robot_overrides))
+        names = {f.name for f in fields(ControllerParams)}
+        return ControllerParams(**{k: v for k, v in base.items() if k in names})
+
+    def with_world(self, **changes):
+        return replace(self, world=replace(self.world, **changes))
+
+
+def world_parameters(spec, output_dir=''):
+    w = spec.world
+    params = [(f.name, getattr(w, f.name)) for f in fields(WorldConfig)]
+    params = [(k, v) for k, v in params if v != ()]  # an empty array parameter has no type in ROS
+    params += [('mode', spec.mode)] + list(spec.world_extra)
+    if output_dir:
+        params.append(('output_dir', output_dir))
+    return tuple(params)
+
+
+def robot_parameters(spec, robot_id):
+    p = spec.controller_params()
+    params = [('robot_id', robot_id), ('controller', spec.controller), ('seed', spec.world.seed)]
+    if spec.knowledge_file and spec.controller == 'caepso':
+        params.append(('knowledge_file', spec.knowledge_file))
+    defaults = ControllerParams()
+    # only what differs from the defaults, so the command lines stay readable
+    params += [(f.name, getattr(p, f.name)) for f in fields(ControllerParams)
+               if getattr(p, f.name) != getattr(defaults, f.name)]
+    return tuple(params)
+
+
+def process_list(spec, output_dir=''):
+    """The processes of one distributed run: the world (with its radio) and one robot per id."""
+    procs = [ProcessSpec('world', 'world_sim', 'world', '', world_parameters(spec, output_dir))]
+    for i in range(spec.world.robots):
+        procs.append(ProcessSpec(f'robot_{i}', 'caepso_ros', 'robot', f'/robot_{i}', robot_parameters(spec, i)))
+    return procs
