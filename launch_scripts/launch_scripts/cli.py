@@ -1,0 +1,271 @@
+"""The `caepso` command: run missions, train, test, reproduce the paper, report.
+
+  caepso run    one mission (in-process or distributed) -> summary.json, events.jsonl, trajectories.png
+  caepso train  AEPSO training phase -> past-knowledge YAML (SPEC 4.4.1)
+  caepso test   CAEPSO testing phase with a knowledge file
+  caepso paper  the whole protocol of SPEC 5 -> results.md and figures
+  caepso report redraw figures and tables of saved runs
+
+Every wrong argument or unreadable file gives one line on stderr and exit status 2.
+"""
+import argparse
+import json
+import os
+import sys
+import time
+
+from world_sim.config import NOISE_MODES, SCENARIOS
+
+from caepso_ros.core.knowledge import KnowledgeError
+from caepso_ros.core.registry import CONTROLLERS
+
+from .swarm import SwarmSpec
+
+DEFAULT_KNOWLEDGE = 'aepso-illusion-homogeneous.yaml'
+
+
+class UsageError(Exception):
+    pass
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2 (argparse prints usage too, which is noise here)
+        raise UsageError(f'{self.prog}: {message}')
+
+
+def bundled_knowledge():
+    """The knowledge file shipped with launch_scripts (installed share/ or the source tree)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    candidates = [os.path.join(here, '..', 'knowledge', DEFAULT_KNOWLEDGE)]
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        candidates.insert(0, os.path.join(get_package_share_directory('launch_scripts'), 'knowledge',
+                                          DEFAULT_KNOWLEDGE))
+    except Exception:
+        pass
+    for c in candidates:
+        if os.path.exists(c):
+            return os.path.abspath(c)
+    return ''
+
+
+def positive_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not an integer')
+    if v < 1:
+        raise argparse.ArgumentTypeError(f'{v} must be >= 1')
+    return v
+
+
+def nonneg_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not an integer')
+    if v < 0:
+        raise argparse.ArgumentTypeError(f'{v} must be >= 0')
+    return v
+
+
+def probability(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number')
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f'{v} must be in [0, 1]')
+    return v
+
+
+def readable_file(text):
+    if not os.path.isfile(text):
+        raise argparse.ArgumentTypeError(f'{text}: no such file')
+    return os.path.abspath(text)
+
+
+def add_world_args(p, steps=True):
+    p.add_argument('--scenario', choices=SCENARIOS, default='homogeneous')
+    p.add_argument('--noise', choices=NOISE_MODES, default='illusion')
+    p.add_argument('--robots', type=positive_int, default=5)
+    if steps:
+        p.add_argument('--steps', type=positive_int, default=20000, help='maximum steps (default 20000)')
+
+
+def build_parser():
+    ap = Parser(prog='caepso', description=__doc__.split('\n\n')[0])
+    sub = ap.add_subparsers(dest='cmd', required=True, parser_class=Parser)
+
+    r = sub.add_parser('run', help='one mission', description='Run one mission and write its output directory.')
+    r.add_argument('--engine', choices=('inprocess', 'ros'), default='inprocess')
+    r.add_argument('--controller', choices=CONTROLLERS, default='caepso')
+    r.add_argument('--knowledge', type=readable_file, default=None,
+                   help='past-knowledge file for caepso (default: the bundled one; "none" via --no-knowledge)')
+    r.add_argument('--no-knowledge', action='store_true', help='CAEPSO without past knowledge')
+    add_world_args(r)
+    r.add_argument('--seed', type=nonneg_int, default=1)
+    r.add_argument('--radio-loss', type=probability, default=0.0)
+    r.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
+    r.add_argument('--out', default=None, help='output directory (default runs/<controller>-seed<N>)')
+
+    t = sub.add_parser('train', help='AEPSO training phase -> knowledge file',
+                       description='Run AEPSO on the training seeds and count its area choices (SPEC 4.4.1).')
+    t.add_argument('--runs', type=positive_int, default=20)
+    t.add_argument('--seeds', default=None, help='A-B or a,b,c (default 1-RUNS)')
+    add_world_args(t)
+    t.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)))
+    t.add_argument('--work', default='runs/train', help='directory for the training runs')
+    t.add_argument('--out', required=True, help='knowledge YAML to write')
+
+    e = sub.add_parser('test', help='CAEPSO testing phase',
+                       description='Run CAEPSO with a knowledge file (and, with --methods, the others).')
+    e.add_argument('--knowledge', type=readable_file, required=True)
+    e.add_argument('--runs', type=positive_int, default=20)
+    e.add_argument('--seeds', default=None, help='A-B or a,b,c (default 1001-(1000+RUNS))')
+    add_world_args(e)
+    e.add_argument('--methods', default='caepso+pk', help='comma-separated, of: random,linear,pso,aepso,caepso,caepso+pk')
+    e.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)))
+    e.add_argument('--out', default='runs/test')
+
+    pp = sub.add_parser('paper', help='the whole protocol of SPEC 5',
+                        description='Training, the four test sets and the recomputed-noise set; writes DIR/results.md.')
+    pp.add_argument('--runs', type=positive_int, default=20)
+    pp.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)))
+    pp.add_argument('--engine', choices=('inprocess',), default='inprocess',
+                    help='inprocess (the ros engine runs single missions: caepso run --engine ros)')
+    pp.add_argument('--steps', type=positive_int, default=20000)
+    pp.add_argument('--out', required=True)
+
+    rp = sub.add_parser('report', help='redraw figures and tables of saved runs',
+                        description='DIR is a `caepso paper` directory or a `caepso run` directory.')
+    rp.add_argument('dir')
+    return ap
+
+
+def _print_summary(s, out):
+    print(f'rescued {s["rescued"]}/{s["survivors"]}, eliminated {s["eliminated"]}, steps {s["steps_run"]}, '
+          f'mapped {100 * s["mapped_fraction"]:.1f} %, wall {s["wall_s"]:.2f} s, {s["steps_per_s"]:.0f} steps/s')
+    print(f'output: {out}/summary.json, events.jsonl, trajectories.png')
+
+
+def cmd_run(a):
+    knowledge = ''
+    if a.controller == 'caepso' and not a.no_knowledge:
+        knowledge = a.knowledge or bundled_knowledge()
+        if not knowledge:
+            raise UsageError('caepso run: no bundled knowledge file found; pass --knowledge FILE or --no-knowledge')
+        from caepso_ros.core.knowledge import load_knowledge
+        load_knowledge(knowledge)
+    spec = SwarmSpec(controller=a.controller, knowledge_file=knowledge, mode=a.mode).with_world(
+        seed=a.seed, scenario=a.scenario, noise=a.noise, robots=a.robots, max_steps=a.steps,
+        radio_loss=a.radio_loss)
+    spec.validate()
+    out = os.path.abspath(a.out or os.path.join('runs', f'{a.controller}-seed{a.seed}'))
+    os.makedirs(out, exist_ok=True)
+    print(f'caepso run: {a.engine} engine, {a.robots} {a.controller} robots'
+          f'{" with past knowledge" if knowledge else ""}, {a.scenario}, noise {a.noise}, seed {a.seed}, '
+          f'up to {a.steps} steps', flush=True)
+    if a.engine == 'inprocess':
+        from .engine_inprocess import run_inprocess
+
+        def progress(step, world):
+            s = world.summary()
+            print(f'\rstep {step}/{a.steps}: rescued {s["rescued"]}, eliminated {s["eliminated"]}   ',
+                  end='', file=sys.stderr, flush=True)
+        summary, _ = run_inprocess(spec, out_dir=out, progress=progress)
+        print(file=sys.stderr)
+    else:
+        from .engine_ros import run_ros
+
+        def progress(elapsed):
+            print(f'\rrunning: {elapsed:.0f} s   ', end='', file=sys.stderr, flush=True)
+        summary = run_ros(spec, out, progress=progress)
+        print(file=sys.stderr)
+    from .plots import save_trajectories
+    save_trajectories(os.path.join(out, 'trajectories.npz'), os.path.join(out, 'trajectories.png'),
+                      title=f'{a.controller}, {a.scenario}, {a.noise}, seed {a.seed}')
+    _print_summary(summary, out)
+    return 0
+
+
+def _seeds(text, default):
+    from .experiment import parse_seeds
+    return parse_seeds(text) if text else default
+
+
+def cmd_train(a):
+    from .experiment import train
+    from caepso_ros.core.knowledge import as_table
+    seeds = _seeds(a.seeds, list(range(1, a.runs + 1)))
+    base = SwarmSpec().with_world(scenario=a.scenario, noise=a.noise, robots=a.robots, max_steps=a.steps)
+    base.validate()
+    k = train(base, seeds, a.out, a.work, a.jobs)
+    print(as_table(k))
+    print(f'knowledge written to {a.out}')
+    return 0
+
+
+def cmd_test(a):
+    from .experiment import METHODS, test
+    from .paper import ci95
+    methods = tuple(m.strip() for m in a.methods.split(','))
+    bad = [m for m in methods if m not in METHODS]
+    if bad:
+        raise UsageError(f'caepso test: unknown method {bad[0]!r} (choose from {", ".join(METHODS)})')
+    seeds = _seeds(a.seeds, list(range(1001, 1001 + a.runs)))
+    base = SwarmSpec().with_world(scenario=a.scenario, noise=a.noise, robots=a.robots, max_steps=a.steps)
+    base.validate()
+    res = test(base, seeds, a.knowledge, a.out, a.jobs, methods)
+    for m, sums in res.items():
+        mu, hw = ci95([100.0 * s['rescued'] / s['survivors'] for s in sums])
+        print(f'{m:10s} rescued {mu:5.1f} % ± {hw:.1f} over {len(sums)} runs')
+    return 0
+
+
+def cmd_paper(a):
+    from .paper import run_paper
+    t0 = time.monotonic()
+    text = run_paper(os.path.abspath(a.out), a.runs, a.jobs, a.steps)
+    print(text)
+    print(f'caepso paper: {time.monotonic() - t0:.0f} s; results in {a.out}/results.md')
+    return 0
+
+
+def cmd_report(a):
+    d = a.dir
+    if os.path.exists(os.path.join(d, 'protocol.json')):
+        from .paper import write_report
+        print(write_report(d))
+        return 0
+    if os.path.exists(os.path.join(d, 'summary.json')) and os.path.exists(os.path.join(d, 'trajectories.npz')):
+        from .plots import save_trajectories
+        with open(os.path.join(d, 'summary.json')) as f:
+            s = json.load(f)
+        save_trajectories(os.path.join(d, 'trajectories.npz'), os.path.join(d, 'trajectories.png'),
+                          title=f'{s.get("controller", "")}, seed {s.get("seed", "")}')
+        _print_summary(s, d)
+        return 0
+    raise UsageError(f'caepso report: {d}: not a run or paper directory (no summary.json or protocol.json)')
+
+
+COMMANDS = {'run': cmd_run, 'train': cmd_train, 'test': cmd_test, 'paper': cmd_paper, 'report': cmd_report}
+
+
+def main(argv=None):
+    try:
+        a = build_parser().parse_args(argv)
+        return COMMANDS[a.cmd](a)
+    except UsageError as e:
+        print(str(e), file=sys.stderr)
+        return 2
+    except (KnowledgeError, ValueError, FileNotFoundError, OSError) as e:
+        print(f'caepso: {e}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('\ncaepso: interrupted; finished runs and results written so far are kept', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

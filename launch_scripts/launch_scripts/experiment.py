@@ -1,0 +1,154 @@
+"""Batches of runs: the training phase, the testing phase and the paper's whole protocol.
+
+Every run has its own directory named by what it is (method, scenario, noise, seed), so a run
+needed by two sets is run once, a batch interrupted by Ctrl-C keeps every finished run (its
+summary.json is written last) and a rerun resumes where it stopped.
+"""
+import json
+import multiprocessing
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass, replace
+
+from caepso_ros.core.knowledge import (PastKnowledge, counts_from_events, load_knowledge,
+                                       merge_counts, save_knowledge)
+
+from .engine_inprocess import run_inprocess
+from .swarm import SwarmSpec
+
+METHODS = ('random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk')
+SOFTWARE = 'caepso-ros2 0.1.0'
+
+
+def parse_seeds(text):
+    """'1-20' or '1,2,5' or '7' -> list of ints (one-line ValueError otherwise)."""
+    try:
+        seeds = []
+        for part in str(text).split(','):
+            if '-' in part:
+                a, b = part.split('-', 1)
+                seeds.extend(range(int(a), int(b) + 1))
+            else:
+                seeds.append(int(part))
+    except ValueError:
+        raise ValueError(f'invalid seeds {text!r}: use A-B or a comma-separated list of integers')
+    if not seeds or min(seeds) < 0:
+        raise ValueError(f'invalid seeds {text!r}: need at least one seed, all >= 0')
+    return seeds
+
+
+@dataclass(frozen=True)
+class RunTask:
+    key: str                 # directory of the run, relative to the batch root
+    spec: SwarmSpec
+    knowledge_file: str = ''  # past knowledge for caepso+pk
+    engine: str = 'inprocess'
+
+
+def run_key(method, spec):
+    w = spec.world
+    extra = '' if w.max_steps == 20000 else f'-{w.max_steps}steps'
+    return os.path.join('runs', f'{w.scenario}-{w.noise}{extra}', method, f'seed_{w.seed:04d}')
+
+
+def make_task(method, base, seed, knowledge_file=''):
+    spec = replace(base.with_world(seed=seed), controller='caepso' if method == 'caepso+pk' else method,
+                   knowledge_file=knowledge_file if method == 'caepso+pk' else '')
+    return RunTask(run_key(method, spec), spec, spec.knowledge_file, 'inprocess')
+
+
+def _run_one(args):
+    task, root = args
+    out = os.path.join(root, task.key)
+    done = os.path.join(out, 'summary.json')
+    if os.path.exists(done):
+        with open(done) as f:
+            return task.key, json.load(f), True
+    if task.engine == 'ros':
+        from .engine_ros import run_ros
+        summary = run_ros(task.spec, out)
+    else:
+        summary, _ = run_inprocess(task.spec, out_dir=out)
+    return task.key, summary, False
+
+
+def _ignore_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_batch(tasks, root, jobs=1, label='runs', quiet=False):
+    """Run tasks (skipping finished ones); returns {key: summary}. Ctrl-C keeps finished runs."""
+    os.makedirs(root, exist_ok=True)
+    unique = list({t.key: t for t in tasks}.values())
+    results, t0, done_new = {}, time.monotonic(), 0
+    todo = [t for t in unique if not os.path.exists(os.path.join(root, t.key, 'summary.json'))]
+
+    def report(key, summary, cached):
+        nonlocal done_new
+        results[key] = summary
+        if cached:
+            return
+        done_new += 1
+        if quiet:
+            return
+        elapsed = time.monotonic() - t0
+        left = (len(todo) - done_new) * elapsed / done_new
+        print(f'\r{label}: {len(results)}/{len(unique)} done, {done_new} new in {elapsed:.0f} s, '
+              f'~{left:.0f} s left   ', end='', file=sys.stderr, flush=True)
+
+    for t in unique:
+        if t not in todo:
+            report(*_run_one((t, root)))
+    if jobs <= 1 or len(todo) <= 1:
+        for t in todo:
+            report(*_run_one((t, root)))
+    else:
+        ctx = multiprocessing.get_context('spawn')
+        pool = ctx.Pool(jobs, initializer=_ignore_sigint)
+        try:
+            for res in pool.imap_unordered(_run_one, [(t, root) for t in todo]):
+                report(*res)
+            pool.close()
+        except BaseException:
+            pool.terminate()
+            raise
+        finally:
+            pool.join()
+    if todo and not quiet:
+        print(file=sys.stderr)
+    return results
+
+
+def load_events(root, key):
+    with open(os.path.join(root, key, 'events.jsonl')) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def knowledge_from_runs(root, keys, provenance):
+    k = PastKnowledge((0,) * 8, (0,) * 8, (0,) * 8)
+    for key in sorted(keys):
+        k = merge_counts(k, counts_from_events(load_events(root, key)))
+    return PastKnowledge(k.a, k.b, k.c, provenance)
+
+
+def train(base, seeds, out_file, root, jobs=1, quiet=False):
+    """SPEC 4.4.1: AEPSO runs, their area choices counted into a past-knowledge file."""
+    tasks = [make_task('aepso', base, s) for s in seeds]
+    run_batch(tasks, root, jobs, label='training', quiet=quiet)
+    w = base.world
+    provenance = {'software': SOFTWARE, 'phase': 'training', 'controller': 'aepso',
+                  'runs': len(seeds), 'seeds': list(seeds), 'scenario': w.scenario, 'noise': w.noise,
+                  'world': dict(p.split('=', 1) for p in w.with_(seed=0).as_params()),
+                  'controller_params': {k: str(v) for k, v in vars(base.controller_params()).items()}}
+    knowledge = knowledge_from_runs(root, [t.key for t in tasks], provenance)
+    save_knowledge(out_file, knowledge)
+    return knowledge
+
+
+def test(base, seeds, knowledge_file, root, jobs=1, methods=('caepso+pk',), quiet=False):
+    load_knowledge(knowledge_file)  # refuse a bad file before any run starts
+    tasks = [make_task(m, base, s, knowledge_file) for m in methods for s in seeds]
+    results = run_batch(tasks, root, jobs, label='testing', quiet=quiet)
+    return {m: [results[make_task(m, base, s, knowledge_file).key] for s in seeds] for m in methods}
