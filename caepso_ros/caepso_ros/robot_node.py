@@ -16,6 +16,7 @@ import time
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
+from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
 from rcl_interfaces.msg import ParameterDescriptor
 from geometry_msgs.msg import Pose, PoseStamped
@@ -68,6 +69,9 @@ class RobotNode(Node):
 
     def __init__(self):
         super().__init__('robot')
+        # join and inbox timeouts run on the steady clock: before the world starts there is no /clock,
+        # and a sim-time timer would never fire.
+        self.wall = RosClock(clock_type=ClockType.STEADY_TIME)
         ro = dict(read_only=True)
         self.declare_parameter('robot_id', -1, ParameterDescriptor(
             description='Robot id, 0..swarm_size-1; must match the namespace /robot_<id>.', **ro))
@@ -136,7 +140,7 @@ class RobotNode(Node):
                                  lambda msg: self._on_inbox(msg, conv.knowledge_from_msg), PEER_QOS)
         self.create_subscription(m.Help, 'inbox/help', lambda msg: self._on_inbox(msg, conv.help_from_msg), PEER_QOS)
         self._join_msg = m.Join(robot_id=self.robot_id, controller=self.controller_name, robot_type=gp('robot_type'))
-        self.create_timer(0.5, self._tick)
+        self.create_timer(0.5, self._tick, clock=self.wall)
         self._tick()
         self.get_logger().info(f'robot {self.robot_id} ({self.controller_name}) joining'
                                + (f' with knowledge {gp("knowledge_file")}' if knowledge else ''))

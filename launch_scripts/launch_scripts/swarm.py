@@ -103,3 +103,8 @@ def process_list(spec, output_dir=''):
     for i in range(spec.world.robots):
         procs.append(ProcessSpec(f'robot_{i}', 'caepso_ros', 'robot', f'/robot_{i}', robot_parameters(spec, i)))
     return procs
+
+
+def swarm_topics():
+    """Regular expression of every topic of a swarm (for `ros2 bag record -e` and `caepso record`)."""
+    return r'^/(clock|world/.*|radio/.*|robot_[0-9]+/.*)$'

@@ -17,6 +17,7 @@ from dataclasses import replace
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
+from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import ParameterDescriptor
@@ -81,6 +82,9 @@ class WorldNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('world', **kwargs)
+        # The protocol's timers run on the steady clock: /clock is what this node publishes, so with
+        # use_sim_time they would wait for a step that waits for them.
+        self.wall = RosClock(clock_type=ClockType.STEADY_TIME)
         self._names = declare_dataclass(self, WorldConfig, WORLD_PARAM_DOC)
         ro = dict(read_only=True)
         self.declare_parameter('mode', 'lockstep', ParameterDescriptor(
@@ -163,7 +167,7 @@ class WorldNode(Node):
         self._publish_truth()
         self._publish_status(m.WorldStatus.WAITING)
         self._t_created = time.monotonic()
-        self.create_timer(0.05, self._tick)
+        self.create_timer(0.05, self._tick, clock=self.wall)
         self.get_logger().info(
             f'world ready: seed {self.config.seed}, {self.config.robots} robots, noise {self.config.noise}, '
             f'{self.mode}; waiting for robots to join')
@@ -214,7 +218,7 @@ class WorldNode(Node):
         self.get_logger().info(f'all {len(self.joined)} robots joined: running')
         self._publish_status(m.WorldStatus.RUNNING)
         if self.mode == 'realtime':
-            self.create_timer(1.0 / self.realtime_rate, self._advance)
+            self.create_timer(1.0 / self.realtime_rate, self._advance, clock=self.wall)
         self._publish_step()
 
     # ---- lockstep arrivals -------------------------------------------------------------------
