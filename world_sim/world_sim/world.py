@@ -1,0 +1,557 @@
+"""The world model of one run (SPEC 1-3): placement, motion, detection, rescue, elimination,
+true and noisy area credits, the per-robot Observation. Pure: numpy only, no ROS.
+
+Both engines (in-process and ROS) drive the same World, so a run's result depends only on its
+config (seed included), never on the transport. The contract is docs/DESIGN.md, "Pure core APIs".
+
+Conventions this module fixes, beyond DESIGN.md:
+- Positions are clamped to [0, size - 1e-9] on both axes: a robot can touch every pixel of the last
+  row/column and grid.area_of never needs its far-border special case.
+- Obstacles are points at their integer coordinates. A move is blocked when its segment passes
+  closer than obstacle_clearance to one (strictly: 0.4 px blocks, 0.5 px does not). A robot already
+  closer than that (only possible after set_pose) may move iff it ends farther from the obstacle
+  than it started, so it can never be trapped.
+- Observation.vx/vy is the displacement actually applied in the last step: 0 after a blocked move
+  or a hold, shorter than commanded at a wall.
+- Events returned by apply() at step t carry step t, the step whose commands were applied, like
+  the radio events of route(t) and the node's robot_late/robot_lost events of that step, so a
+  step's batch (WorldEvents.step) and the event log share one step number. Survivor.end_step is
+  t + 1, the first step at which the survivor is gone: for an elimination it equals its
+  elimination_step (alive in Observation(e - 1), gone in Observation(e)); rescue_steps lists
+  end_steps, i.e. the number of iterations it took.
+- Coverage (mapped_fraction) is exact: free pixels (integer coordinates) within detection_radius
+  of a position any robot has occupied. Positions are queued and stamped lazily, in one vectorised
+  pass, when mapped_fraction is read, so a step costs one list append per moving robot.
+"""
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from . import grid, protocol
+from . import rng as rng_mod
+from .noise import make_noise
+
+ALIVE, RESCUED, ELIMINATED = 0, 1, 2           # SurvivorState constants
+STATE_NAMES = ('alive', 'rescued', 'eliminated')
+
+_EPS = 1e-9
+_CELL_INDEX_MAX_ENTRIES = 2_000_000            # above this a near-point index scans all points
+
+
+@dataclass
+class Survivor:
+    id: int
+    x: int
+    y: int
+    type: int
+    elimination_step: int
+    state: int = ALIVE
+    rescued_by: int = -1
+    end_step: int = 0
+
+
+class _NearIndex:
+    """Which of a fixed set of integer points can lie within `radius` of a position.
+
+    Keyed by the unit cell (floor x, floor y) of the position, so a query is one dict lookup; the
+    caller still checks the exact distance. A cell holds a point when the point's distance to the
+    closed cell square is <= radius. Huge radii (which the default world never has) fall back to
+    returning every point.
+    """
+
+    def __init__(self, points, radius, size):
+        self.size = size
+        pts = np.asarray(points, dtype=np.int64).reshape(-1, 2)
+        self.all = tuple(range(len(pts)))
+        reach = int(math.ceil(radius)) + 1
+        if len(pts) * (2 * reach + 1) ** 2 > _CELL_INDEX_MAX_ENTRIES:
+            self.cells = None
+            return
+        offs = np.arange(-reach, reach + 1)
+        cells = {}
+        for i, (px, py) in enumerate(pts.tolist()):
+            cx = px + offs
+            cy = py + offs
+            # distance from the point to the square [c, c + 1]: 0 inside, else to the nearer edge
+            ddx = np.maximum(np.maximum(cx - px, 0), px - (cx + 1)).astype(np.float64)
+            ddy = np.maximum(np.maximum(cy - py, 0), py - (cy + 1)).astype(np.float64)
+            ok = (ddy[:, None] ** 2 + ddx[None, :] ** 2) <= radius * radius + _EPS
+            ok &= ((cy >= 0) & (cy < size))[:, None] & ((cx >= 0) & (cx < size))[None, :]
+            for iy, ix in zip(*np.nonzero(ok)):
+                cells.setdefault(int(cy[iy]) * size + int(cx[ix]), []).append(i)
+        self.cells = {k: tuple(v) for k, v in cells.items()}
+
+    def get(self, x, y):
+        if self.cells is None:
+            return self.all
+        return self.cells.get(int(y) * self.size + int(x), ())
+
+
+class World:
+    """One run of the world. See the module docstring and docs/DESIGN.md for the contract."""
+
+    def __init__(self, config):
+        c = self.config = config.validate()
+        self.size = c.size
+        self.area_size = c.area_size
+        self.grid = c.size // c.area_size
+        self._hi = c.size - _EPS
+        self._r2 = c.detection_radius * c.detection_radius
+        self._vmax2 = c.vmax * c.vmax
+        self._clear2 = c.obstacle_clearance * c.obstacle_clearance
+        self.step = 0
+        self.truth_version = 0
+        self.collisions = 0
+        self.robot_ids = tuple(range(c.robots))
+        self.robot_types = tuple(c.types())
+        self._place()
+        self._init_credits()
+        # Two world generators: the random noise mode draws 625 numbers a step, and best-direction
+        # ties must not depend on whether it does.
+        self._noise = make_noise(c, rng_mod.make_rng(c.seed, rng_mod.WORLD, 0))
+        self._tie_rng = rng_mod.make_rng(c.seed, rng_mod.WORLD, 1)
+        self.initial_events = self._eliminate_due(0)   # survivors with elimination_step <= 0
+        self._noise.reset(self._true)
+        self._noisy_view = self._noise.values.view()
+        self._noisy_view.flags.writeable = False
+        self._true_view = self._true.view()
+        self._true_view.flags.writeable = False
+        self._init_windows()
+        self._fresh_step = -1
+        self._initial_map = None
+
+    # ---------------------------------------------------------------- placement
+    def _place(self):
+        c = self.config
+        g = rng_mod.make_rng(c.seed, rng_mod.PLACEMENT)
+        n = c.robots + c.survivors + c.obstacles
+        pix = g.choice(c.size * c.size, size=n, replace=False)
+        xs, ys = (pix % c.size).tolist(), (pix // c.size).tolist()
+        nr, ns = c.robots, c.survivors
+        elim = g.integers(c.elimination_min, c.elimination_max + 1, size=ns).tolist()
+        if c.scenario == 'heterogeneous':
+            # Uniform over the robot types present ({0, 1} by default), so every survivor has a
+            # possible rescuer even with explicit robot_types.
+            kinds = sorted(set(self.robot_types))
+            stypes = [kinds[k] for k in g.integers(0, len(kinds), size=ns).tolist()]
+        else:
+            stypes = [0] * ns
+        self._x = [float(v) for v in xs[:nr]]
+        self._y = [float(v) for v in ys[:nr]]
+        starts = tuple(getattr(c, 'robot_start', ()))
+        if starts:
+            # Explicit starts replace only the robots: the same draws place survivors and
+            # obstacles as for the seed alone. A start may sit on one (no check): it is the
+            # caller's explicit choice, and the obstacle rule lets a robot move off.
+            self._x = [min(float(v), self.size - _EPS) for v in starts[0::2]]
+            self._y = [min(float(v), self.size - _EPS) for v in starts[1::2]]
+        self.start_positions = tuple(zip(self._x, self._y))
+        self._vx = [0.0] * nr
+        self._vy = [0.0] * nr
+        self._collided = [False] * nr
+        self._rescued_last = [()] * nr
+        self._lost = set()
+        self.survivors = [Survivor(i, xs[nr + i], ys[nr + i], stypes[i], elim[i])
+                          for i in range(ns)]
+        self.obstacles = np.array(list(zip(xs[nr + ns:], ys[nr + ns:])),
+                                  dtype=np.int64).reshape(-1, 2)
+        self._obs_list = [tuple(p) for p in self.obstacles.tolist()]
+        r = c.detection_radius
+        self._surv_index = _NearIndex([(s.x, s.y) for s in self.survivors], r, c.size)
+        self._obs_index = _NearIndex(self.obstacles, r, c.size)
+        # A segment of length <= vmax starting in a cell can only pass near these obstacles.
+        self._clear_index = _NearIndex(self.obstacles, c.vmax + c.obstacle_clearance, c.size)
+        self._surv_det = [protocol.Detection(protocol.SURVIVOR, s.id, float(s.x), float(s.y), s.type)
+                          for s in self.survivors]
+        self._obs_det = [protocol.Detection(protocol.OBSTACLE, i, float(x), float(y), -1)
+                         for i, (x, y) in enumerate(self._obs_list)]
+        self._elim_order = sorted(range(ns), key=lambda i: (elim[i], i))
+        self._elim_next = 0
+        self.rescue_steps = []
+        # coverage
+        self._seen = np.zeros((c.size, c.size), dtype=bool)
+        self._free = np.ones((c.size, c.size), dtype=bool)
+        if len(self.obstacles):
+            self._free[self.obstacles[:, 1], self.obstacles[:, 0]] = False
+        self._free_count = int(self._free.sum())
+        self._cov_pending = list(self.start_positions)
+        self._mapped = 0.0
+
+    def _area(self, x, y):
+        # x, y are clamped to [0, size), so int() is floor and the index is on the map
+        a = self.area_size
+        return int(y) // a * self.grid + int(x) // a
+
+    # ---------------------------------------------------------------- credits
+    def _init_credits(self):
+        g = self.grid
+        self._true = np.zeros((g, g), dtype=np.float64)
+        self._area_alive = {}
+        for s in self.survivors:
+            a = self._area(s.x, s.y)
+            self._area_alive.setdefault(a, []).append(s.id)
+            self._true.flat[a] += 1.0
+        self.alive = len(self.survivors)
+
+    def _remove_survivor(self, s, state, by):
+        s.state = state
+        s.rescued_by = by
+        s.end_step = self.step
+        a = self._area(s.x, s.y)
+        self._area_alive[a].remove(s.id)
+        self._true.flat[a] -= 1.0
+        self.alive -= 1
+        self.truth_version += 1
+        self._set_area_elimination(a)
+
+    def _eliminate_due(self, event_step):
+        """Eliminate the alive survivors whose elimination_step <= self.step."""
+        events = []
+        order, sv, step = self._elim_order, self.survivors, self.step
+        while self._elim_next < len(order) and sv[order[self._elim_next]].elimination_step <= step:
+            s = sv[order[self._elim_next]]
+            self._elim_next += 1
+            if s.state == ALIVE:
+                self._remove_survivor(s, ELIMINATED, -1)
+                events.append(protocol.Event(event_step, 'eliminated', -1, s.id,
+                                             float(s.x), float(s.y)))
+        return events
+
+    # ---------------------------------------------------------------- perception windows
+    def _init_windows(self):
+        g, w = self.grid, self.grid + 4
+        self._pw = w
+        inner = np.arange(g * g)
+        rows, cols = inner // g, inner % g
+        offs = np.array(grid.WINDOW_OFFSETS)
+        # flat index into a (g+4) x (g+4) array padded by 2, for every area x window cell
+        self._win_idx = ((rows[:, None] + 2 + offs[None, :, 0]) * w
+                         + (cols[:, None] + 2 + offs[None, :, 1]))
+        self._center_pad = ((rows + 2) * w + cols + 2).tolist()
+        self._credit_pad = np.full(w * w, -1.0)
+        self._credit_inner = self._credit_pad.reshape(w, w)[2:-2, 2:-2]
+        # rows: 0 elimination time left (-1 off-map), 1 robot count (0 off-map)
+        self._int_pad = np.zeros((2, w * w), dtype=np.int64)
+        self._int_pad[0].reshape(w, w)[...] = -1
+        # elimination: max elimination_step of the area's alive survivors; no survivor -> base 0
+        self._elim_pad = np.zeros(w * w, dtype=np.int64)
+        self._elim_base = np.full(w * w, -1, dtype=np.int64)
+        self._elim_base.reshape(w, w)[2:-2, 2:-2] = 0
+        self._elim_none = np.ones(w * w, dtype=bool)
+        for a in self._area_alive:
+            self._set_area_elimination(a)
+        share = np.full(w * w, -1.0)
+        counts = np.zeros(g * g)
+        for x, y in self._obs_list:
+            counts[self._area(x, y)] += 1
+        share.reshape(w, w)[2:-2, 2:-2] = (counts / float(self.area_size ** 2)).reshape(g, g)
+        # static: one tuple per area, built once
+        self._share_win = [tuple(v) for v in share[self._win_idx].tolist()]
+        self._count_pad_used = []
+        self._win_cache = {}
+
+    def _set_area_elimination(self, a):
+        if not hasattr(self, '_elim_pad'):
+            return    # called during placement, before the windows exist
+        ids = self._area_alive.get(a, ())
+        p = self._center_pad[a]
+        if ids:
+            self._elim_pad[p] = max(self.survivors[i].elimination_step for i in ids)
+            self._elim_none[p] = False
+        else:
+            self._elim_pad[p] = 0
+            self._elim_none[p] = True
+
+    def _refresh(self):
+        """Per-step arrays behind the windows, built on the first observe() of a step."""
+        self._credit_inner[...] = self._noise.values
+        left = self._int_pad[0]
+        np.subtract(self._elim_pad, self.step, out=left)
+        np.copyto(left, self._elim_base, where=self._elim_none)
+        cnt = self._int_pad[1]
+        for p in self._count_pad_used:
+            cnt[p] = 0
+        used = []
+        cp = self._center_pad
+        for rid in self.robot_ids:
+            p = cp[self._area(self._x[rid], self._y[rid])]
+            cnt[p] += 1
+            used.append(p)
+        self._count_pad_used = used
+        self._win_cache.clear()
+        self._fresh_step = self.step
+
+    def _windows(self, a):
+        win = self._win_cache.get(a)
+        if win is None:
+            idx = self._win_idx[a]
+            credit = tuple(self._credit_pad.take(idx).tolist())
+            elim, count = self._int_pad.take(idx, axis=1).tolist()
+            win = self._win_cache[a] = (credit, tuple(elim), self._share_win[a], tuple(count))
+        return win
+
+    # ---------------------------------------------------------------- public API
+    @property
+    def true_credit(self):
+        """(grid, grid) float64, read-only view: alive unrescued survivors per area."""
+        return self._true_view
+
+    @property
+    def noisy_credit(self):
+        """(grid, grid) float64, read-only view of the noise buffer: what robots perceive."""
+        return self._noisy_view
+
+    def elimination_left(self):
+        """(grid, grid) int64: steps left before the last alive survivor of each area is
+        eliminated, 0 where none (the area message field, for monitors)."""
+        w = self._pw
+        e = self._elim_pad.reshape(w, w)[2:-2, 2:-2] - self.step
+        e[self._elim_none.reshape(w, w)[2:-2, 2:-2]] = 0
+        return e
+
+    @property
+    def lost(self):
+        return frozenset(self._lost)
+
+    @property
+    def done(self):
+        return self.step >= self.config.max_steps or (self.config.end_when_done and self.alive == 0)
+
+    def positions(self):
+        """{robot_id: (x, y)} at the current step."""
+        return {rid: (self._x[rid], self._y[rid]) for rid in self.robot_ids}
+
+    def observe(self, robot_id, inbox_count=0):
+        """Observation(step) of one robot. Cheap: the windows of an area are built once a step."""
+        if self._fresh_step != self.step:
+            self._refresh()
+        x, y = self._x[robot_id], self._y[robot_id]
+        a = self._area(x, y)
+        credit, elim, share, count = self._windows(a)
+        dets = []
+        r2 = self._r2
+        sv = self.survivors
+        for i in self._surv_index.get(x, y):
+            s = sv[i]
+            if s.state == ALIVE and (s.x - x) ** 2 + (s.y - y) ** 2 <= r2:
+                dets.append(self._surv_det[i])
+        ol = self._obs_list
+        for i in self._obs_index.get(x, y):
+            ox, oy = ol[i]
+            if (ox - x) ** 2 + (oy - y) ** 2 <= r2:
+                dets.append(self._obs_det[i])
+        initial = ()
+        if self.step == 0:
+            if self._initial_map is None:
+                self._initial_map = tuple(self._noise.values.ravel().tolist())
+            initial = self._initial_map
+        return protocol.Observation(
+            self.step, robot_id, self.robot_types[robot_id], x, y,
+            self._vx[robot_id], self._vy[robot_id], a // self.grid, a % self.grid,
+            credit, elim, share, count, tuple(dets), self._collided[robot_id],
+            self._rescued_last[robot_id], inbox_count, initial, self.done)
+
+    def apply(self, commands):
+        """Move every robot at once (commands: {robot_id: Command or None}; missing or None =
+        hold still, commands of lost robots are ignored), then rescue, area-choice scoring,
+        step += 1, elimination and one noise step. Returns the events, stamped with the step the
+        commands were for."""
+        if self.done:
+            raise RuntimeError(f'the run is over at step {self.step}: apply() is not allowed')
+        for rid in commands:
+            self._check_id(rid)
+        version = self.truth_version
+        t = self.step
+        events = []
+        old = list(zip(self._x, self._y))
+        hi, vmax2 = self._hi, self._vmax2
+        for rid in self.robot_ids:
+            self._rescued_last[rid] = ()
+            self._collided[rid] = False
+            cmd = commands.get(rid)
+            if cmd is None or rid in self._lost:
+                self._vx[rid] = self._vy[rid] = 0.0
+                continue
+            vx, vy = float(cmd.vx), float(cmd.vy)
+            if not (math.isfinite(vx) and math.isfinite(vy)):
+                vx = vy = 0.0
+            n2 = vx * vx + vy * vy
+            if n2 > vmax2:
+                k = self.config.vmax / math.sqrt(n2)
+                vx *= k
+                vy *= k
+            x, y = self._x[rid], self._y[rid]
+            nx = min(max(x + vx, 0.0), hi)
+            ny = min(max(y + vy, 0.0), hi)
+            if nx == x and ny == y:
+                self._vx[rid] = self._vy[rid] = 0.0
+                continue
+            hit = self._blocking_obstacle(x, y, nx, ny)
+            if hit >= 0:
+                self._vx[rid] = self._vy[rid] = 0.0
+                self._collided[rid] = True
+                self.collisions += 1
+                events.append(protocol.Event(t, 'collision', rid, hit, x, y))
+                continue
+            self._vx[rid], self._vy[rid] = nx - x, ny - y
+            self._x[rid], self._y[rid] = nx, ny
+            self._cov_pending.append((nx, ny))
+        self.step = t + 1         # from here on, survivors that go are gone at step t + 1
+        events.extend(self._rescue(t))
+        for rid in self.robot_ids:
+            cmd = commands.get(rid)
+            if cmd is not None and cmd.area_choice is not None and rid not in self._lost:
+                events.append(self._score_area_choice(t, rid, cmd.area_choice, old[rid]))
+        events.extend(self._eliminate_due(t))
+        self._noise.step(self._true, self.truth_version != version)
+        return events
+
+    def _blocking_obstacle(self, x0, y0, x1, y1):
+        """Id of the first obstacle (by id) the segment passes closer than the clearance to, -1."""
+        cand = self._clear_index.get(x0, y0)
+        if not cand:
+            return -1
+        dx, dy = x1 - x0, y1 - y0
+        l2 = dx * dx + dy * dy
+        c2 = self._clear2
+        ol = self._obs_list
+        for i in cand:
+            ox, oy = ol[i]
+            t = ((ox - x0) * dx + (oy - y0) * dy) / l2
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            px, py = x0 + t * dx - ox, y0 + t * dy - oy
+            if px * px + py * py < c2:
+                d0 = (x0 - ox) ** 2 + (y0 - oy) ** 2
+                if d0 < c2 and (x1 - ox) ** 2 + (y1 - oy) ** 2 > d0:
+                    continue      # already too close (set_pose): moving away is allowed
+                return i
+        return -1
+
+    def _rescue(self, t):
+        """Every alive survivor with a robot of its type within the detection radius is rescued
+        by the nearest such robot (ties: lowest id)."""
+        best = {}
+        r2, sv = self._r2, self.survivors
+        for rid in self.robot_ids:
+            x, y, kind = self._x[rid], self._y[rid], self.robot_types[rid]
+            for i in self._surv_index.get(x, y):
+                s = sv[i]
+                if s.state != ALIVE or s.type != kind:
+                    continue
+                d2 = (s.x - x) ** 2 + (s.y - y) ** 2
+                if d2 <= r2 and (i not in best or d2 < best[i][0]):
+                    best[i] = (d2, rid)     # robots in id order: '<' keeps the lowest id on ties
+        events = []
+        if not best:
+            return events
+        by_robot = {}
+        for i in sorted(best):
+            rid = best[i][1]
+            s = sv[i]
+            self._remove_survivor(s, RESCUED, rid)
+            self.rescue_steps.append(self.step)
+            by_robot.setdefault(rid, []).append(i)
+            events.append(protocol.Event(t, 'rescued', rid, i, float(s.x), float(s.y)))
+        for rid, ids in by_robot.items():
+            self._rescued_last[rid] = tuple(ids)
+        return events
+
+    def _score_area_choice(self, t, rid, choice, pos):
+        """Compare a robot's area choice with the best near direction by TRUE credit."""
+        r0, c0 = int(choice.from_row), int(choice.from_col)
+        if not grid.on_map(r0, c0, self.grid):
+            raise ValueError(f'area_choice of robot {rid} from off-map area ({r0}, {c0})')
+        vals = []
+        for dr, dc in grid.NEAR_OFFSETS:
+            r, c = r0 + dr, c0 + dc
+            vals.append(self._true[r, c] if grid.on_map(r, c, self.grid) else 0.0)
+        top = max(vals)
+        best_dir = 0
+        if top > 0:
+            ties = [d + 1 for d, v in enumerate(vals) if v == top]
+            # ties drawn, never by index (SPEC 4.4.1); a draw only when there is a tie
+            best_dir = ties[0] if len(ties) == 1 else int(ties[self._tie_rng.integers(len(ties))])
+        d = int(choice.direction)
+        return protocol.Event(t, 'area_choice', rid, d, pos[0], pos[1], best_dir,
+                              bool(choice.positive), d != 0 and d == best_dir)
+
+    def mark_lost(self, robot_id):
+        """The robot stays where it is for the rest of the run; its commands are ignored and its
+        observations can still be computed."""
+        self._check_id(robot_id)
+        self._lost.add(robot_id)
+        self._vx[robot_id] = self._vy[robot_id] = 0.0
+
+    def set_pose(self, robot_id, x, y):
+        """Put a robot at (x, y) (clamped to the map), e.g. a robot that rejoins; it is no longer
+        lost. No collision check: it is a placement, not a move."""
+        self._check_id(robot_id)
+        x = min(max(float(x), 0.0), self._hi)
+        y = min(max(float(y), 0.0), self._hi)
+        self._lost.discard(robot_id)
+        self._x[robot_id], self._y[robot_id] = x, y
+        self._vx[robot_id] = self._vy[robot_id] = 0.0
+        self._collided[robot_id] = False
+        self._cov_pending.append((x, y))
+        self._fresh_step = -1
+
+    def _check_id(self, robot_id):
+        if not 0 <= robot_id < len(self.robot_ids):
+            raise ValueError(f'unknown robot id {robot_id}')
+
+    # ---------------------------------------------------------------- coverage
+    @property
+    def mapped_fraction(self):
+        """Fraction of the free pixels within detection_radius of a position a robot occupied."""
+        if self._cov_pending:
+            self._stamp(np.array(self._cov_pending, dtype=np.float64))
+            self._cov_pending = []
+            self._mapped = float((self._seen & self._free).sum()) / max(self._free_count, 1)
+        return self._mapped
+
+    def _stamp(self, pos, chunk=8192):
+        r = self.config.detection_radius
+        reach = int(math.ceil(r))
+        offs = np.arange(-reach, reach + 2)     # pixels of [floor(p) - r, floor(p) + 1 + r]
+        size = self.size
+        for k in range(0, len(pos), chunk):
+            p = pos[k:k + chunk]
+            fx = np.floor(p[:, 0]).astype(np.int64)
+            fy = np.floor(p[:, 1]).astype(np.int64)
+            X = fx[:, None] + offs[None, :]
+            Y = fy[:, None] + offs[None, :]
+            dx2 = (X - p[:, :1]) ** 2
+            dy2 = (Y - p[:, 1:]) ** 2
+            ok = (dy2[:, :, None] + dx2[:, None, :]) <= r * r
+            ok &= ((Y >= 0) & (Y < size))[:, :, None] & ((X >= 0) & (X < size))[:, None, :]
+            n, iy, ix = np.nonzero(ok)
+            self._seen[Y[n, iy], X[n, ix]] = True
+
+    # ---------------------------------------------------------------- reports
+    def summary(self):
+        counts = [0, 0, 0]
+        for s in self.survivors:
+            counts[s.state] += 1
+        return {'survivors': len(self.survivors), 'rescued': counts[RESCUED],
+                'eliminated': counts[ELIMINATED], 'alive': counts[ALIVE],
+                'steps_run': self.step, 'mapped_fraction': self.mapped_fraction,
+                'collisions': self.collisions, 'rescue_steps': list(self.rescue_steps)}
+
+    def ground_truth(self):
+        """True state for monitors and bags (GroundTruth): never given to robots."""
+        return {'step': self.step,
+                'survivors': [asdict(s) for s in self.survivors],
+                'true_credit': self._true.ravel().tolist()}
+
+    def description(self):
+        """Static description of the run (WorldDescription)."""
+        c = self.config
+        return {'seed': c.seed, 'size': c.size, 'area_size': c.area_size,
+                'grid': self.grid, 'noise': c.noise, 'scenario': c.scenario,
+                'max_steps': c.max_steps, 'comm_range': c.comm_range,
+                'detection_radius': c.detection_radius,
+                'robot_ids': list(self.robot_ids), 'robot_types': list(self.robot_types),
+                'robot_start': [list(p) for p in self.start_positions],
+                'obstacles': [list(p) for p in self._obs_list],
+                'params': c.as_params()}
