@@ -1,0 +1,81 @@
+# caepso-ros2: build and test entry points. Everything sets itself up on a fresh clone:
+#   make test        setup (venv + colcon build, both skipped when unchanged), then pytest tests/
+#   make test-long   the same with the long tests only (pytest -m long)
+#   make run         setup, then $(CAEPSO_RUN)
+#   make bench       setup, then every bench/*.py
+#   make setup       Python environment (.venv) + colcon build; make build: colcon build only
+#   make freeze      rewrite constraints.txt from .venv;  make clean / distclean
+# See scripts/setup.sh for the two modes (PyPI wheels, or a sourced ROS 2 Jazzy).
+
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+.DEFAULT_GOAL := test
+
+ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
+VENV := $(ROOT)/.venv
+# Stamps: make skips the steps by modification time; scripts/setup.sh then checks the content
+# hashes itself (a touched file with the same content does not reinstall or rebuild).
+DEPS_STAMP := $(VENV)/.caepso/deps.stamp
+BUILD_STAMP := $(ROOT)/install/.caepso-build.stamp
+
+# In system mode (ROS_DISTRO=jazzy) the pip inputs are requirements-system.txt.
+DEPS_INPUTS := requirements.txt constraints.txt requirements-system.txt scripts/setup.sh
+# What a colcon build depends on (Python modules do not: --symlink-install). Folders are listed
+# too: their modification time changes when a file is added or removed.
+PKG_DIRS := $(patsubst %/package.xml,%,$(wildcard */package.xml))
+BUILD_INPUTS := $(wildcard $(foreach d,$(PKG_DIRS),$(d)/package.xml $(d)/setup.py $(d)/setup.cfg \
+  $(d)/CMakeLists.txt $(d)/resource $(d)/resource/* $(d)/msg $(d)/msg/* $(d)/srv $(d)/srv/* \
+  $(d)/launch $(d)/launch/* $(d)/config $(d)/config/* $(d)/rviz $(d)/rviz/* \
+  $(d)/knowledge $(d)/knowledge/*))
+
+# In the activated environment (. ./activate).
+IN_ENV := . $(ROOT)/activate &&
+PYTEST := $(IN_ENV) python -m pytest
+PYTEST_ARGS ?=
+CAEPSO_RUN ?= caepso run --engine ros --controller caepso
+
+.PHONY: setup deps build test test-long run bench freeze clean distclean
+
+setup: $(BUILD_STAMP)
+
+deps: $(DEPS_STAMP)
+
+$(DEPS_STAMP): $(DEPS_INPUTS)
+	@scripts/setup.sh deps
+	@touch $@
+
+$(BUILD_STAMP): $(DEPS_STAMP) $(BUILD_INPUTS)
+	@scripts/setup.sh build
+	@touch $@
+
+# colcon build only (always runs; Python edits never need it, new entry points or files do).
+build: $(DEPS_STAMP)
+	@scripts/setup.sh build --force
+	@touch $(BUILD_STAMP)
+
+test: setup
+	$(PYTEST) -q tests $(PYTEST_ARGS)
+
+# pytest exits 5 when it selects no test: that is fine here (no long test yet).
+test-long: setup
+	@rc=0; $(PYTEST) -q -m long tests $(PYTEST_ARGS) || rc=$$?; \
+	  if [ $$rc -eq 5 ]; then echo "test-long: no long tests selected"; exit 0; fi; exit $$rc
+
+run: setup
+	$(IN_ENV) $(CAEPSO_RUN)
+
+bench: setup
+	@shopt -s nullglob; benches=(bench/*.py); \
+	  if [ $${#benches[@]} -eq 0 ]; then echo "bench: no bench/*.py yet"; exit 0; fi; \
+	  for b in "$${benches[@]}"; do echo "== $$b"; $(IN_ENV) python "$$b"; done
+
+freeze: deps
+	@scripts/setup.sh freeze
+
+# Build outputs and test caches; keeps .venv (distclean removes it too).
+clean:
+	rm -rf build install log .pytest_cache .hypothesis
+	find . -name __pycache__ -type d -not -path './.venv/*' -prune -exec rm -rf {} +
+
+distclean: clean
+	rm -rf .venv

@@ -1,0 +1,26 @@
+"""ament_python package caepso_ros: the pure controllers (core) and the `robot` node."""
+from setuptools import setup
+
+package_name = 'caepso_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=[package_name, package_name + '.core'],
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='caepso-ros2 maintainers',
+    maintainer_email='maintainers@caepso-ros2.org',
+    description='Robot controllers of the CAEPSO swarm.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'robot = caepso_ros.robot_node:main',
+        ],
+    },
+)

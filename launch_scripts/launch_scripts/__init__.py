@@ -1,0 +1,1 @@
+"""Launcher of the CAEPSO swarm: the caepso CLI, engines and the monitor node."""

@@ -1,0 +1,70 @@
+"""Session set-up of the test suite: a private ROS environment for this pytest run.
+
+Before any test is collected, os.environ gets this run's ROS_DOMAIN_ID (free-ish in 1..101, or
+$CAEPSO_TEST_DOMAIN), ROS_LOG_DIR and ROS_HOME in a temporary folder, and
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (see helpers.setup_session). In-process rclpy and every
+process started with helpers.spawn use it. At the end of the session every process still running
+is stopped (SIGINT, SIGTERM, SIGKILL to its process group) and the temporary folder is removed
+(kept when a test failed or CAEPSO_KEEP_TEST_LOGS=1; its path is printed).
+
+Fixtures:
+    ros_env   dict: the environment for a ROS subprocess (a copy; change it freely)
+    spawn     spawn(cmd, env=None, name=None, cwd=None) like helpers.spawn, but every process it
+              started is stopped when the test ends
+"""
+
+import os
+
+import pytest
+
+import helpers
+
+
+def pytest_configure(config):
+    env = helpers.setup_session()
+    config._caepso_env = env
+    try:
+        import caepso_msgs  # noqa: F401  (built by colcon; importable only in the activated env)
+    except ImportError as exc:
+        raise pytest.UsageError(
+            f'caepso_msgs is not importable ({exc}): run the tests with `make test`, or '
+            f'`. ./activate` first (after `make setup`)') from exc
+
+
+def pytest_report_header(config):
+    env = getattr(config, '_caepso_env', None) or {}
+    return (f"ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID')}  ROS_LOG_DIR={env.get('ROS_LOG_DIR')}  "
+            f"RMW_IMPLEMENTATION={os.environ.get('RMW_IMPLEMENTATION', '(default)')}")
+
+
+def pytest_sessionfinish(session, exitstatus):
+    reporter = session.config.pluginmanager.get_plugin('terminalreporter')
+    say = reporter.write_line if reporter is not None else print
+    left = helpers.stop_all()
+    if left:
+        say(f'conftest: stopped processes the tests left running: {", ".join(left)}')
+    keep = exitstatus not in (0, 5) or os.environ.get('CAEPSO_KEEP_TEST_LOGS') == '1'
+    if keep:
+        say(f'ROS logs and process output kept in {helpers.session_dir()}')
+    helpers.end_session(keep_dir=keep)
+
+
+@pytest.fixture
+def ros_env():
+    """The environment of a ROS subprocess of this run (a fresh copy for each test)."""
+    return helpers.ros_env()
+
+
+@pytest.fixture
+def spawn():
+    """helpers.spawn whose processes are all stopped (helpers.stop) when the test ends."""
+    started = []
+
+    def _spawn(cmd, env=None, name=None, cwd=None, **kwargs):
+        proc = helpers.spawn(cmd, env=env, name=name, cwd=cwd, **kwargs)
+        started.append(proc)
+        return proc
+
+    yield _spawn
+    for proc in reversed(started):
+        helpers.stop(proc)
