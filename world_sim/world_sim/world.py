@@ -264,7 +264,9 @@ class World:
             self._elim_none[p] = True
 
     def _refresh(self):
-        """Per-step arrays behind the windows, built on the first observe() of a step."""
+        """Per-step arrays behind the windows, built on the first observe() of a step, and the
+        windows of every robot's area in one vectorised take (the robots are usually all
+        observed, and one take for 5 windows costs about what one take for 1 does)."""
         self._credit_inner[...] = self._noise.values
         left = self._int_pad[0]
         np.subtract(self._elim_pad, self.step, out=left)
@@ -273,18 +275,27 @@ class World:
         for p in self._count_pad_used:
             cnt[p] = 0
         used = []
+        areas = []
         cp = self._center_pad
         for rid in self.robot_ids:
-            p = cp[self._area(self._x[rid], self._y[rid])]
+            a = self._area(self._x[rid], self._y[rid])
+            p = cp[a]
             cnt[p] += 1
             used.append(p)
+            areas.append(a)
         self._count_pad_used = used
-        self._win_cache.clear()
+        areas = list(dict.fromkeys(areas))
+        idx = self._win_idx[areas]
+        credits = self._credit_pad.take(idx).tolist()
+        elims, counts = self._int_pad[:, idx].tolist()
+        share = self._share_win
+        self._win_cache = {a: (tuple(c), tuple(e), share[a], tuple(n))
+                           for a, c, e, n in zip(areas, credits, elims, counts)}
         self._fresh_step = self.step
 
     def _windows(self, a):
         win = self._win_cache.get(a)
-        if win is None:
+        if win is None:     # only after set_pose moved a robot into a new area mid-step
             idx = self._win_idx[a]
             credit = tuple(self._credit_pad.take(idx).tolist())
             elim, count = self._int_pad.take(idx, axis=1).tolist()
@@ -510,23 +521,21 @@ class World:
             self._mapped = float((self._seen & self._free).sum()) / max(self._free_count, 1)
         return self._mapped
 
-    def _stamp(self, pos, chunk=8192):
+    def _stamp(self, pos, chunk=4096):
+        """Mark the pixels within detection_radius of every queued position (vectorised)."""
         r = self.config.detection_radius
         reach = int(math.ceil(r))
         offs = np.arange(-reach, reach + 2)     # pixels of [floor(p) - r, floor(p) + 1 + r]
         size = self.size
+        seen = self._seen.reshape(-1)
         for k in range(0, len(pos), chunk):
             p = pos[k:k + chunk]
-            fx = np.floor(p[:, 0]).astype(np.int64)
-            fy = np.floor(p[:, 1]).astype(np.int64)
-            X = fx[:, None] + offs[None, :]
-            Y = fy[:, None] + offs[None, :]
-            dx2 = (X - p[:, :1]) ** 2
-            dy2 = (Y - p[:, 1:]) ** 2
-            ok = (dy2[:, :, None] + dx2[:, None, :]) <= r * r
+            f = np.floor(p).astype(np.int64)
+            X = f[:, :1] + offs[None, :]
+            Y = f[:, 1:] + offs[None, :]
+            ok = ((Y - p[:, 1:]) ** 2)[:, :, None] + ((X - p[:, :1]) ** 2)[:, None, :] <= r * r
             ok &= ((Y >= 0) & (Y < size))[:, :, None] & ((X >= 0) & (X < size))[:, None, :]
-            n, iy, ix = np.nonzero(ok)
-            self._seen[Y[n, iy], X[n, ix]] = True
+            seen[(Y[:, :, None] * size + X[:, None, :])[ok]] = True
 
     # ---------------------------------------------------------------- reports
     def summary(self):
