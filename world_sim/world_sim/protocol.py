@@ -35,7 +35,7 @@ HELP_REQUEST, HELP_ACK = 0, 1
 BROADCAST = -1
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Detection:
     kind: int            # SURVIVOR or OBSTACLE
     id: int
@@ -44,7 +44,7 @@ class Detection:
     survivor_type: int   # -1 for obstacles
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Observation:
     """What one robot perceives at the start of a step (SPEC 2.5)."""
     step: int
@@ -68,14 +68,14 @@ class Observation:
     done: bool = False
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class MaskCell:
     index: int           # row * 25 + col
     value: float
     flag: int
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class KnowledgeShare:
     step: int
     sender_id: int
@@ -88,7 +88,7 @@ class KnowledgeShare:
     delivery_step: int = 0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Help:
     step: int
     kind: int            # HELP_REQUEST or HELP_ACK
@@ -113,7 +113,7 @@ def inbox_key(message):
     return (message.step, kind, message.sender_id, message.seq)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class AreaChoice:
     from_row: int
     from_col: int
@@ -121,7 +121,7 @@ class AreaChoice:
     positive: bool
 
 
-@dataclass
+@dataclass(slots=True)
 class Command:
     """A controller's answer to one observation."""
     step: int
@@ -139,7 +139,7 @@ class Command:
     outbox: List[object] = field(default_factory=list)  # KnowledgeShare / Help, seq in order
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Event:
     """One world event (WorldEvent); `data` holds kind-specific ints, see WorldEvent.msg."""
     step: int

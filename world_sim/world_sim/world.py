@@ -365,7 +365,7 @@ class World:
 
     def apply(self, commands):
         """Move every robot at once (commands: {robot_id: Command or None}; missing or None =
-        hold still, commands of lost robots are ignored), then rescue, area-choice scoring,
+        hold still, commands of lost robots are ignored) after scoring area choices, then rescue,
         step += 1, elimination and one noise step. Returns the events, stamped with the step the
         commands were for."""
         if self.done:
@@ -377,6 +377,12 @@ class World:
         events = []
         old = list(zip(self._x, self._y))
         hi, vmax2 = self._hi, self._vmax2
+        # Area choices are scored first, against the true credits of step t: those that existed when
+        # the robot decided, not those left after this step's rescues.
+        for rid in self.robot_ids:
+            cmd = commands.get(rid)
+            if cmd is not None and cmd.area_choice is not None and rid not in self._lost:
+                events.append(self._score_area_choice(t, rid, cmd.area_choice, old[rid]))
         for rid in self.robot_ids:
             self._rescued_last[rid] = ()
             self._collided[rid] = False
@@ -410,10 +416,6 @@ class World:
             self._cov_pending.append((nx, ny))
         self.step = t + 1         # from here on, survivors that go are gone at step t + 1
         events.extend(self._rescue(t))
-        for rid in self.robot_ids:
-            cmd = commands.get(rid)
-            if cmd is not None and cmd.area_choice is not None and rid not in self._lost:
-                events.append(self._score_area_choice(t, rid, cmd.area_choice, old[rid]))
         events.extend(self._eliminate_due(t))
         self._noise.step(self._true, self.truth_version != version)
         return events

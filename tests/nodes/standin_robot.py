@@ -1,0 +1,93 @@
+"""A scripted stand-in robot for integration tests of the world and radio.
+
+It joins, answers every observation with a fixed velocity, optionally sends a KnowledgeShare
+every step (possibly claiming another sender id, to test the radio's spoofing check), and at the
+end writes what it saw as JSON: steps answered and inbox messages (sender, step, delivery_step).
+
+  python standin_robot.py --id 1 --knowledge --out /tmp/r1.json
+"""
+import argparse
+import json
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from caepso_msgs import msg as m
+
+from world_sim.world_node import LOCKSTEP_QOS, PEER_QOS, STREAM_QOS
+
+
+class Standin(Node):
+    def __init__(self, a):
+        super().__init__('robot', namespace=f'/robot_{a.id}')
+        self.a = a
+        self.steps, self.inbox, self.done = [], [], False
+        self.pending = None
+        self.got = {}
+        self.pub_join = self.create_publisher(m.Join, 'join', STREAM_QOS)
+        self.pub_cmd = self.create_publisher(m.RobotCommand, 'command', LOCKSTEP_QOS)
+        self.pub_k = self.create_publisher(m.KnowledgeShare, 'outbox/knowledge', PEER_QOS)
+        self.pub_h = self.create_publisher(m.Help, 'outbox/help', PEER_QOS)
+        self.create_subscription(m.Observation, 'observation', self.on_obs, LOCKSTEP_QOS)
+        self.create_subscription(m.KnowledgeShare, 'inbox/knowledge', self.on_inbox, PEER_QOS)
+        self.create_subscription(m.Help, 'inbox/help', self.on_inbox, PEER_QOS)
+        self.create_timer(0.3, lambda: self.pub_join.publish(m.Join(robot_id=a.id, controller='standin', robot_type=-1)))
+
+    def on_obs(self, msg):
+        if msg.done:
+            self.done = True
+            return
+        if self.steps and msg.step <= self.steps[-1]:
+            return
+        self.pending = msg
+        self.try_answer()
+
+    def on_inbox(self, msg):
+        self.inbox.append({'sender': msg.sender_id, 'step': msg.step, 'delivery_step': msg.delivery_step})
+        self.got[msg.delivery_step] = self.got.get(msg.delivery_step, 0) + 1
+        self.try_answer()
+
+    def try_answer(self):
+        o = self.pending
+        if o is None or self.got.get(o.step, 0) < o.inbox_count:
+            return
+        self.pending = None
+        n = 0
+        if self.a.knowledge:
+            k = m.KnowledgeShare(step=o.step, sender_id=self.a.claim if self.a.claim >= 0 else self.a.id, seq=0)
+            k.personal_best.x, k.personal_best.y = o.position.x, o.position.y
+            self.pub_k.publish(k)
+            n = 1
+        cmd = m.RobotCommand(step=o.step, robot_id=self.a.id, outbox_count=n)
+        cmd.velocity.x, cmd.velocity.y = self.a.vx, self.a.vy
+        self.pub_cmd.publish(cmd)
+        self.steps.append(o.step)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument('--id', type=int, required=True)
+    ap.add_argument('--vx', type=float, default=0.0)
+    ap.add_argument('--vy', type=float, default=0.0)
+    ap.add_argument('--knowledge', action='store_true')
+    ap.add_argument('--claim', type=int, default=-1, help='claim this sender id (spoofing)')
+    ap.add_argument('--out', required=True)
+    a = ap.parse_args()
+    rclpy.init()
+    node = Standin(a)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    try:
+        while rclpy.ok() and not node.done:
+            ex.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        with open(a.out, 'w') as f:
+            json.dump({'steps': node.steps, 'inbox': node.inbox, 'done': node.done}, f)
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
