@@ -16,7 +16,7 @@ VENV := $(ROOT)/.venv
 # Stamps: make skips the steps by modification time; scripts/setup.sh then checks the content
 # hashes itself (a touched file with the same content does not reinstall or rebuild).
 DEPS_STAMP := $(VENV)/.caepso/deps.stamp
-BUILD_STAMP := $(ROOT)/install/.caepso-build.stamp
+BUILD_STAMP := $(ROOT)/build/.caepso-build.stamp
 
 # In system mode (ROS_DISTRO=jazzy) the pip inputs are requirements-system.txt.
 DEPS_INPUTS := requirements.txt constraints.txt requirements-system.txt scripts/setup.sh
@@ -44,9 +44,13 @@ $(DEPS_STAMP): $(DEPS_INPUTS)
 	@scripts/setup.sh deps
 	@touch $@
 
-$(BUILD_STAMP): $(DEPS_STAMP) $(BUILD_INPUTS)
+$(BUILD_STAMP): $(DEPS_STAMP) $(BUILD_INPUTS) $(ROOT)/install/setup.bash
 	@scripts/setup.sh build
 	@touch $@
+
+# No recipe: when install/ is gone this "remakes" it, which makes the build stamp out of date
+# (the stamp itself lives in build/, so removing either folder rebuilds).
+$(ROOT)/install/setup.bash: ;
 
 # colcon build only (always runs; Python edits never need it, new entry points or files do).
 build: $(DEPS_STAMP)

@@ -1,5 +1,6 @@
 """ament_python package launch_scripts: the `caepso` CLI, the `monitor` node and data files."""
 from glob import glob
+import os
 
 from setuptools import setup
 
@@ -7,8 +8,12 @@ package_name = 'launch_scripts'
 
 
 def files(pattern):
-    """Files matching pattern (an empty folder, or one holding only .gitkeep, gives [])."""
-    return sorted(glob(pattern))
+    """Files matching pattern (an empty folder, or one holding only .gitkeep, gives []).
+
+    Dangling symlinks (colcon --symlink-install leaves them in build/ when a file is removed) are
+    not files.
+    """
+    return sorted(f for f in glob(pattern) if os.path.isfile(f))
 
 
 setup(

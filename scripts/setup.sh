@@ -32,6 +32,10 @@ BUILD_SHA=$ROOT/install/.caepso-build.sha
 WHEEL_PY_INCLUDE=/opt/python/cp311-cp311/include/python3.11
 WHEEL_NUMPY_INCLUDE=/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include
 
+# One setup at a time per checkout (several shells may run `make test` in the same tree).
+exec 9>"${TMPDIR:-/tmp}/caepso-setup-$(printf '%s' "$ROOT" | sha1sum | cut -c1-12).lock"
+flock 9
+
 log() { printf '[setup] %s\n' "$*" >&2; }
 die() { printf '[setup] ERROR: %s\n' "$*" >&2; exit 1; }
 
@@ -183,11 +187,16 @@ do_build() {
   local force=${1:-} want
   [[ -f $STATE/deps.sha ]] || die "no Python environment: run scripts/setup.sh deps first"
   want=$(build_hash)
-  if [[ $force != --force && -f $BUILD_SHA && -f install/setup.bash && "$(cat "$BUILD_SHA")" == "$want" ]]; then
+  if [[ $force != --force && -f $BUILD_SHA && -f install/setup.bash && -d build \
+        && "$(cat "$BUILD_SHA")" == "$want" ]]; then
     return 0
   fi
   log "colcon build (--symlink-install)"
   local t0=$SECONDS
+  # A file removed from a package leaves dangling links in build/ and install/ (symlink install):
+  # they would be installed again (and fail). Remove them.
+  [[ -d build ]] && find build -xtype l -delete
+  [[ -d install ]] && find install -xtype l -delete
   (
     build_env
     # colcon runs with the .venv interpreter: setup.py and the console-script shebangs use it.
