@@ -60,9 +60,12 @@ build: $(DEPS_STAMP)
 test: setup
 	$(PYTEST) -q tests $(PYTEST_ARGS)
 
-# pytest exits 5 when it selects no test: that is fine here (no long test yet).
+# pytest exits 5 when it selects no test: that is fine here (no long test yet). Selection is
+# checked first, quietly, so that the last pytest summary of CI is a run that executed tests.
 test-long: setup
-	@rc=0; $(PYTEST) -q -m long tests $(PYTEST_ARGS) || rc=$$?; \
+	@rc=0; $(PYTEST) --collect-only -q -m long tests >/dev/null 2>&1 || rc=$$?; \
+	  if [ $$rc -eq 5 ]; then echo "test-long: no test is marked long yet, nothing to run"; exit 0; fi; \
+	  rc=0; $(PYTEST) -q -m long tests $(PYTEST_ARGS) || rc=$$?; \
 	  if [ $$rc -eq 5 ]; then echo "test-long: no long tests selected"; exit 0; fi; exit $$rc
 
 run: setup
