@@ -1,0 +1,265 @@
+"""CAEPSO (SPEC 4.3, 4.4): AEPSO plus a mask (memory of area credits), speculation, observation,
+leave force, knowledge sharing by expertness, and area choice with past knowledge.
+
+Additions to AEPSO (aepso.py), in the order of a step:
+  - mask: initialised from obs.initial_map at the first step (SPEC 4.3 a). Without an initial map
+    (a robot that joins late) every cell starts at NO_MAP_VALUE, "unknown, worth a visit", and
+    speculation lowers it to what the robot perceives [C];
+  - speculation every step on the 5 x 5 window (Mask.speculate, SPEC 4.3 c);
+  - observation (SPEC 4.3 b): when the robot's own coverage of its current area reaches
+    observe_fraction of the area's free pixels (area_size^2 minus the obstacles it detected there),
+    Mask.observe; coverage of every area is kept (unlike AEPSO) [C]. A self-observation counts as
+    progress for the suspend factor when suspend_on_observation [C];
+  - leave force (SPEC 4.3 d): on entering an area (every entry, also when passing through) and every
+    t_leave steps spent exploiting it, Mask.leave_force(cut = leave_cut);
+  - low performance: t_idle exploiting steps in the area without a find -> leave force and
+    exploration (a new area is chosen although the current value is still positive) [P rule,
+    C counter: it starts when the robot enters the area];
+  - exploit while the MASK value of the current area is > 0 (not the perceived value);
+  - area choice (SPEC 4.3 f, 4.4.2) when the current mask value is 0 or exploration is forced:
+    near direction d scores mask(d) * (1 + beta (c_d + 1)/(b_d + 2)) with past knowledge
+    (knowledge.direction_score), mask(d) without; the best positive score wins (ties: earliest
+    perceived elimination time, then lowest direction); else the far layer by mask value; else the
+    area with the highest mask value of the whole map other than the current one (nearest first,
+    then lowest index); else a random heading as AEPSO. A travel is abandoned when the target's mask
+    value falls to 0 (a peer observed it) [C];
+  - knowledge sharing (DESIGN.md): every share_period steps a KnowledgeShare with expertness
+    E = self-observations + (R - P)/(R + P + 1), personal best and mask cells: observations
+    always, speculations only when E is strictly greater than that of every peer heard since the
+    previous share round (and at least one was heard). Received cells go through Mask.merge with
+    sender_more_expert = sender's E > own E (strictly): ties make both non-experts.
+"""
+import math
+
+from world_sim.protocol import (NEIGHBOR_OBSERVATION, OBSERVATION_FLAGS, SELF_OBSERVATION,
+                                SPECULATION_FLAGS, MaskCell)
+
+from .aepso import AEPSOController
+from .knowledge import direction_score
+from .mask import Mask
+from . import environment as env
+
+NO_MAP_VALUE = 1.0e6   # [C] mask value of every area when no initial map was received
+
+
+class CAEPSOController(AEPSOController):
+    name = 'caepso'
+    remember_coverage = True
+
+    def __init__(self, robot_id, params, seed, knowledge=None):
+        super().__init__(robot_id, params, seed, knowledge)
+        self._mask = Mask(None, grid=self.grid)
+        self._mask_ready = False
+        self._past = knowledge if (self.params.use_knowledge and knowledge is not None) else None
+        self._peer_e = {}              # sender id -> (step, expertness) of its last share
+        self._n_self_obs = 0
+        # share cache: the cells Mask.cells_to_share would return, rebuilt only where the mask
+        # changed (a rebuild of 625 cells every share_period steps would dominate a step's cost)
+        n = self.grid * self.grid
+        self._slots = [None] * n       # MaskCell of every cell with a shared flag
+        self._obs_slots = [None] * n   # ... of the observation cells only
+        self._dirty = bytearray(n)
+        self._dirty_list = []
+        self._shared = [None, None]    # cached tuples: [observations only, all]
+        self._merged = {}              # sender id -> (cells object, sender_more_expert) merged
+        self.observations = 0
+        self.leave_forces = 0
+        self.low_performance_switches = 0
+
+    # ---------------------------------------------------------------- API
+    def step(self, obs, inbox):
+        if not self._mask_ready:
+            self._mask_ready = True
+            if obs.initial_map:
+                self._mask = Mask(obs.initial_map, grid=self.grid)
+            else:
+                self._mask = Mask([NO_MAP_VALUE] * (self.grid * self.grid), grid=self.grid)
+        return super().step(obs, inbox)
+
+    # ---------------------------------------------------------------- share cache
+    def _touch(self, index):
+        if not self._dirty[index]:
+            self._dirty[index] = 1
+            self._dirty_list.append(index)
+
+    def _shared_cells(self, include_speculation):
+        """Equal to Mask.cells_to_share(include_speculation), from the cache."""
+        if self._dirty_list:
+            values, flags = self._mask.values, self._mask.flags
+            slots, obs_slots = self._slots, self._obs_slots
+            for i in self._dirty_list:
+                self._dirty[i] = 0
+                f = flags[i]
+                if f in OBSERVATION_FLAGS:
+                    slots[i] = obs_slots[i] = MaskCell(i, values[i], f)
+                elif f in SPECULATION_FLAGS:
+                    slots[i] = MaskCell(i, values[i], f)
+                    obs_slots[i] = None
+                else:
+                    slots[i] = obs_slots[i] = None
+            self._dirty_list = []
+            self._shared = [None, None]
+        k = 1 if include_speculation else 0
+        cells = self._shared[k]
+        if cells is None:
+            cells = self._shared[k] = tuple(filter(None, self._slots if k else self._obs_slots))
+        return cells
+
+    def mask(self):
+        return self._mask.as_arrays()
+
+    @property
+    def mask_object(self):
+        return self._mask
+
+    @property
+    def expertness(self):
+        return self._n_self_obs + self.credit.ratio()
+
+    # ---------------------------------------------------------------- hooks
+    def _index(self, obs):
+        return obs.area_row * self.grid + obs.area_col
+
+    def _leave_force(self, index):
+        self._mask.leave_force(index, self.params.leave_cut)
+        self._touch(index)
+        self.leave_forces += 1
+
+    def _on_enter(self, obs):
+        self._leave_force(self._index(obs))
+
+    def _perceive(self, obs, obstacle_ids):
+        m = self._mask
+        idx = self._index(obs)
+        if m.speculate(obs.area_row, obs.area_col, obs.window_credit):
+            g = self.grid
+            for dr, dc in env.WINDOW_OFFSETS:
+                r, c = obs.area_row + dr, obs.area_col + dc
+                if 0 <= r < g and 0 <= c < g:
+                    self._touch(r * g + c)
+        if obstacle_ids:
+            self._record_obstacles(obs)
+        if m.flags[idx] != SELF_OBSERVATION and self._swept_now():
+            self._observe(idx)
+
+    def _observe(self, idx):
+        self._mask.observe(idx)
+        self._touch(idx)
+        self._n_self_obs = self._mask.self_observations()
+        self.observations += 1
+        if self.params.suspend_on_observation:
+            self.suspend = 0
+
+    def _exploitable(self, obs):
+        return self._mask.values[self._index(obs)] > 0.0
+
+    def _target_valid(self):
+        r, c = self.target
+        return self._mask.values[r * self.grid + c] > 0.0
+
+    def _low_performance(self, obs):
+        if self.exploit_idle >= self.params.t_idle:
+            self._leave_force(self._index(obs))
+            self.exploit_idle = 0
+            self.low_performance_switches += 1
+            return True
+        return False
+
+    def _on_exploit_step(self, obs):
+        if self.exploit_steps % self.params.t_leave == 0:
+            self._leave_force(self._index(obs))
+
+    def _on_sweep_done(self, obs):
+        idx = self._index(obs)
+        if self._mask.flags[idx] != SELF_OBSERVATION:
+            self._observe(idx)
+        return None
+
+    def _choose(self, obs):
+        p = self.params
+        g = self.grid
+        values = self._mask.values
+        r, c = obs.area_row, obs.area_col
+        tol = p.tie_tolerance
+        past, beta = self._past, p.beta
+        scores = []
+        for d, (dr, dc) in enumerate(env.NEAR_OFFSETS, 1):
+            rr, cc = r + dr, c + dc
+            if 0 <= rr < g and 0 <= cc < g:
+                v = values[rr * g + cc]
+                scores.append(direction_score(v, d, past, beta) if v > 0.0 else 0.0)
+            else:
+                scores.append(-1.0)
+        we = obs.window_elimination
+        d = env.best_of(scores, [we[i] for i in env.NEAR_WINDOW_INDEX], tol, self._draw)
+        if d:
+            return 'near', d, env.near_target(r, c, d)
+        scores = []
+        for dr, dc in env.FAR_OFFSETS:
+            rr, cc = r + dr, c + dc
+            scores.append(values[rr * g + cc] if 0 <= rr < g and 0 <= cc < g else -1.0)
+        f = env.best_of(scores, [we[i] for i in env.FAR_WINDOW_INDEX], tol, self._draw)
+        if f:
+            return 'far', f, env.far_target(r, c, f)
+        here = r * g + c
+        top = 0.0
+        for i, v in enumerate(values):
+            if v > top and i != here:
+                top = v
+        if top <= 0.0:
+            return None, 0, None
+        best, bd = -1, math.inf
+        floor = top - tol
+        for i, v in enumerate(values):
+            if v >= floor and v > 0.0 and i != here:
+                dd = (i // g - r) ** 2 + (i % g - c) ** 2
+                if dd < bd:
+                    best, bd = i, dd
+        return 'map', 0, (best // g, best % g)
+
+    def _merge(self, msg, step):
+        self._peer_e[msg.sender_id] = (msg.step, msg.expertness)
+        cells = msg.cells
+        if not cells:
+            return
+        expert = msg.expertness > self.expertness
+        last = self._merged.get(msg.sender_id)
+        if last is not None and last[0] is cells and (last[1] or not expert):
+            return      # the same cells merged before: a no-op (values only fall, flags settle)
+        self._merged[msg.sender_id] = (cells, expert)
+        m = self._mask
+        flags, values = m.flags, m.values
+        # only the cells that can change something go through Mask.merge (which validates them)
+        try:
+            todo = []
+            for c in cells:
+                own = flags[c.index]
+                if own == SELF_OBSERVATION or own == NEIGHBOR_OBSERVATION:
+                    continue
+                f = c.flag
+                if f == SELF_OBSERVATION or f == NEIGHBOR_OBSERVATION:
+                    todo.append(c)
+                elif expert and c.value < values[c.index]:
+                    todo.append(c)
+        except Exception:  # noqa: BLE001 - a malformed cell: let Mask.merge judge every cell
+            todo = list(cells)
+        if not todo:
+            return
+        before = m.rejected_cells
+        if m.merge(todo, expert):
+            n = self.grid * self.grid
+            for c in todo:
+                i = c.index
+                if isinstance(i, int) and 0 <= i < n:
+                    self._touch(i)
+        if m.rejected_cells != before:
+            self.rejected += 1
+
+    def _share(self, obs):
+        t = obs.step
+        e = self.expertness
+        oldest = t - self.params.share_period
+        heard = [pe for s, pe in sorted(self._peer_e.items()) if pe[0] >= oldest]
+        expert = bool(heard) and all(e > pe[1] for pe in heard)
+        b = self.best
+        self.outbox.share(e, b.x, b.y, b.fitness, self._shared_cells(expert))

@@ -1,0 +1,54 @@
+"""Basic PSO (SPEC 4.1; paper Eq. 1-5): the baseline that stagnates.
+
+V = w V + c1 r1 (p - x) + c2 r2 (g - x) with w by Eq. 2, r1, r2 ~ U(0, 1) per dimension, clamped
+to vmax [C]; x(t + 1) = x(t) + V (the world moves and clamps). The fitness is the credit-assignment
+reward of the step (SPEC 4.2 c); p is the position of the best reward so far (Eq. 3), g the best p
+among itself and the personal bests heard from peers within the last share_period steps (Eq. 4).
+No area logic, no obstacle avoidance, no help: it stagnates, which is the paper's finding [P].
+
+Every share_period steps it broadcasts a KnowledgeShare with expertness (R - P)/(R + P + 1), its
+personal best and fitness, and no cells.
+"""
+from world_sim.protocol import EXPLOIT, EXPLORE, SURVIVOR, KnowledgeShare
+
+from .base import Controller, PersonalBest
+from .motion import inertia_weight, pso_velocity
+
+
+class PSOController(Controller):
+    name = 'pso'
+
+    def __init__(self, robot_id, params, seed, knowledge=None):
+        super().__init__(robot_id, params, seed, knowledge)
+        self.best = PersonalBest(params.share_period)
+
+    def step(self, obs, inbox):
+        if obs.done:
+            return self._hold(obs)
+        p = self.params
+        t = obs.step
+        self.outbox.reset(t)
+        found = bool(obs.rescued_ids)
+        if not found:
+            for d in obs.detections:
+                if d.kind == SURVIVOR and d.survivor_type == obs.robot_type:
+                    found = True
+                    break
+        positive = obs.window_credit[12] > 0.0
+        reward = self.credit.update(len(obs.rescued_ids), positive, found, obs.collided)
+        for msg in inbox:
+            if isinstance(msg, KnowledgeShare):
+                if self._share_ok(msg, t):
+                    self.best.hear(msg)
+            elif msg.sender_id == self.robot_id:
+                self.rejected += 1
+        b = self.best
+        b.update(obs.x, obs.y, reward)
+        gx, gy = b.social(t)
+        w = inertia_weight(t, p.w1, p.w2, p.max_steps)
+        r1x, r1y, r2x, r2y = self.uniform4()
+        vx, vy = pso_velocity(obs.vx, obs.vy, obs.x, obs.y, b.x, b.y, gx, gy, w, p.c1, p.c2,
+                              r1x, r1y, r2x, r2y, p.vmax)
+        if t % p.share_period == 0:
+            self.outbox.share(self.expertness, b.x, b.y, b.fitness)
+        return self._command(obs, vx, vy, EXPLOIT if positive else EXPLORE)

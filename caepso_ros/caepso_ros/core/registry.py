@@ -1,0 +1,25 @@
+"""make_controller(name, robot_id, params, seed, knowledge=None) and the table of controllers."""
+from .aepso import AEPSOController
+from .baselines import LinearController, RandomController
+from .caepso import CAEPSOController
+from .params import ControllerParams
+from .pso import PSOController
+
+CONTROLLERS = {
+    'random': RandomController,
+    'linear': LinearController,
+    'pso': PSOController,
+    'aepso': AEPSOController,
+    'caepso': CAEPSOController,
+}
+
+
+def make_controller(name, robot_id, params=None, seed=0, knowledge=None):
+    """A new controller. name: one of CONTROLLERS; params: ControllerParams (defaults if None);
+    knowledge: a PastKnowledge (used by caepso when params.use_knowledge)."""
+    cls = CONTROLLERS.get(name)
+    if cls is None:
+        raise ValueError(f'invalid controller {name!r}: must be one of {", ".join(CONTROLLERS)}')
+    if params is None:
+        params = ControllerParams()
+    return cls(robot_id, params, seed, knowledge)
