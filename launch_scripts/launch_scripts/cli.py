@@ -262,6 +262,9 @@ def main(argv=None):
     except (KnowledgeError, ValueError, FileNotFoundError, OSError) as e:
         print(f'caepso: {e}', file=sys.stderr)
         return 2
+    except RuntimeError as e:   # a distributed run that failed: the message names the log
+        print(f'caepso: {e}', file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print('\ncaepso: interrupted; finished runs and results written so far are kept', file=sys.stderr)
         return 130

@@ -7,6 +7,7 @@ the dataclass's own validate(), which names the parameter that is wrong in one l
 from dataclasses import MISSING, fields
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.parameter import Parameter
 
 _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
@@ -46,7 +47,10 @@ def read_dataclass(node, cls, names, prefix='', **overrides):
     """Build cls from the node's parameters; raises ValueError naming a parameter of a wrong type."""
     values = {}
     for name in names:
-        value = node.get_parameter(prefix + name).value
+        try:
+            value = node.get_parameter(prefix + name).value
+        except ParameterUninitializedException:
+            value = None   # an array parameter declared by type only and never set
         f = next(f for f in fields(cls) if f.name == name)
         default = f.default
         if isinstance(default, tuple):
