@@ -4,6 +4,7 @@ Fast DDS can livelock in teardown (ROS2_JAZZY_ON_PIP.md), so stopping is SIGINT,
 then SIGKILL after grace periods, each to the child's whole process group. Every child is
 started in its own session so that a signal to the launcher does not race the orderly stop.
 """
+import ctypes
 import fcntl
 import os
 import signal
@@ -66,11 +67,20 @@ class DomainLease:
         self.release()
 
 
+def _die_with_parent():
+    """In the child: the kernel SIGKILLs it when the launcher dies, so no node outlives it."""
+    try:
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except Exception:  # Linux only; best effort
+        pass
+
+
 def start(cmd, env, log_path=None):
     out = open(log_path, 'wb') if log_path else subprocess.DEVNULL
     try:
         return subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
+                                stdin=subprocess.DEVNULL, start_new_session=True,
+                                preexec_fn=_die_with_parent)
     finally:
         if log_path:
             out.close()
