@@ -66,7 +66,8 @@ class SwarmSpec:
         """Robot-side parameters: the world's geometry plus any override."""
         w = self.world
         base = dict(size=w.size, area_size=w.area_size, vmax=w.vmax, max_steps=w.max_steps,
-                    detection_radius=w.detection_radius, swarm_size=w.robots)
+                    detection_radius=w.detection_radius, swarm_size=w.robots,
+                    obstacle_clearance=w.obstacle_clearance)
         base.update(dict(self.robot_overrides))
         names = {f.name for f in fields(ControllerParams)}
         return ControllerParams(**{k: v for k, v in base.items() if k in names})
