@@ -11,8 +11,8 @@ P are reported like every other controller's.
   first lane_spacing / 2 px from the strip's left edge, each lane from lane_spacing / 2 px below the
   top to lane_spacing / 2 px above the bottom [C]. The robot first travels straight to the end of
   the first lane nearer to it, then sweeps lane after lane; after the last lane it sweeps the strip
-  back the other way, and so on. A waypoint counts as reached within WAYPOINT_REACH px [C] (so an
-  obstacle sitting on it cannot hold the robot).
+  back the other way, and so on. A waypoint is reached exactly (the last step lands on it), or
+  within WAYPOINT_REACH px when a detected obstacle blocks the last step [C].
 
 Obstacles [C]: a move a detected obstacle would block is rotated (motion.avoid), as for AEPSO.
 """
@@ -21,7 +21,7 @@ import math
 from world_sim.protocol import EXPLORE, OBSTACLE, SWEEP
 
 from .base import Controller
-from .motion import avoid, heading, steer
+from .motion import avoid, blocked, heading, steer
 
 WAYPOINT_REACH = 1.0
 
@@ -140,13 +140,19 @@ class LinearController(_Baseline):
         x, y = obs.x, obs.y
         if self.end is None:
             self.end = 0 if abs(y - self.ends[0]) <= abs(y - self.ends[1]) else 1
+        obstacles = _obstacles(obs)
         for _ in range(4):
             tx, ty = self.waypoint()
-            if (tx - x) ** 2 + (ty - y) ** 2 > WAYPOINT_REACH ** 2:
+            d2 = (tx - x) ** 2 + (ty - y) ** 2
+            if d2 <= 1e-12:
+                self._advance()
+            elif d2 <= WAYPOINT_REACH ** 2 and obstacles and blocked(
+                    x, y, tx - x, ty - y, obstacles, self._clear2):
+                self._advance()               # an obstacle sits on the waypoint
+            else:
                 break
-            self._advance()
         tx, ty = self.waypoint()
-        vx, vy = steer(x, y, tx, ty, p.vmax, _obstacles(obs), self._clear2)
+        vx, vy = steer(x, y, tx, ty, p.vmax, obstacles, self._clear2)
         a = p.area_size
         g = p.size // a
         return self._command(obs, vx, vy, SWEEP, min(int(ty) // a, g - 1), min(int(tx) // a, g - 1))
