@@ -348,7 +348,7 @@ class AEPSOController(Controller):
         sc.obstacles = obst
         k, vx, vy, prim, rev = sc.best(cands)
         stall = vx * vx + vy * vy < self._stall2
-        if stall or prim <= sc.stay():
+        if stall or prim <= sc.stay_fitness:
             tgt = self.cov.nearest_unseen(x, y, obs.vx, obs.vy)
             if tgt is None:
                 tgt = self._on_sweep_done(obs)

@@ -30,6 +30,7 @@ Additions to AEPSO (aepso.py), in the order of a step:
     sender_more_expert = sender's E > own E (strictly): ties make both non-experts.
 """
 import math
+import operator
 
 from world_sim.protocol import (NEIGHBOR_OBSERVATION, OBSERVATION_FLAGS, SELF_OBSERVATION,
                                 SPECULATION_FLAGS, MaskCell)
@@ -62,6 +63,9 @@ class CAEPSOController(AEPSOController):
         self._dirty_list = []
         self._shared = [None, None]    # cached tuples: [observations only, all]
         self._merged = {}              # sender id -> (cells object, sender_more_expert) merged
+        self._map_empty = False        # every mask value is 0 (it stays so: values only fall)
+        self._spec_area = -1           # area and window of the last speculation
+        self._spec_window = ()
         self.observations = 0
         self.leave_forces = 0
         self.low_performance_switches = 0
@@ -121,9 +125,12 @@ class CAEPSOController(AEPSOController):
         return obs.area_row * self.grid + obs.area_col
 
     def _leave_force(self, index):
-        self._mask.leave_force(index, self.params.leave_cut)
-        self._touch(index)
-        self.leave_forces += 1
+        m = self._mask
+        before = (m.values[index], m.flags[index])
+        m.leave_force(index, self.params.leave_cut)
+        if (m.values[index], m.flags[index]) != before:
+            self._touch(index)      # an unchanged cell keeps the shared tuple (receivers skip it)
+            self.leave_forces += 1
 
     def _on_enter(self, obs):
         self._leave_force(self._index(obs))
@@ -131,12 +138,18 @@ class CAEPSOController(AEPSOController):
     def _perceive(self, obs, obstacle_ids):
         m = self._mask
         idx = self._index(obs)
-        if m.speculate(obs.area_row, obs.area_col, obs.window_credit):
-            g = self.grid
-            for dr, dc in env.WINDOW_OFFSETS:
-                r, c = obs.area_row + dr, obs.area_col + dc
-                if 0 <= r < g and 0 <= c < g:
-                    self._touch(r * g + c)
+        w = obs.window_credit
+        # Speculation is min(mask, perceived) and mask values only fall, so after one call the
+        # window's cells are <= what was perceived; if nothing perceived has dropped since (same
+        # area), another call cannot change anything: skip it (the literal illusion only grows).
+        if idx != self._spec_area or not all(map(operator.ge, w, self._spec_window)):
+            if m.speculate(obs.area_row, obs.area_col, w):
+                g = self.grid
+                for dr, dc in env.WINDOW_OFFSETS:
+                    r, c = obs.area_row + dr, obs.area_col + dc
+                    if 0 <= r < g and 0 <= c < g:
+                        self._touch(r * g + c)
+        self._spec_area, self._spec_window = idx, w
         if obstacle_ids:
             self._record_obstacles(obs)
         if m.flags[idx] != SELF_OBSERVATION and self._swept_now():
@@ -201,12 +214,16 @@ class CAEPSOController(AEPSOController):
         f = env.best_of(scores, [we[i] for i in env.FAR_WINDOW_INDEX], tol, self._draw)
         if f:
             return 'far', f, env.far_target(r, c, f)
+        if self._map_empty:
+            return None, 0, None
         here = r * g + c
         top = 0.0
         for i, v in enumerate(values):
             if v > top and i != here:
                 top = v
         if top <= 0.0:
+            if values[here] <= 0.0:
+                self._map_empty = True   # values only fall: nothing will ever be positive again
             return None, 0, None
         best, bd = -1, math.inf
         floor = top - tol

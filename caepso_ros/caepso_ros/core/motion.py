@@ -239,13 +239,23 @@ class Coverage:
         disc, areas = self.disc, self.areas
         if self.remember:
             g = self.grid
-            r0, r1 = max((cy - reach) // a, 0), min((cy + reach) // a, g - 1)
-            c0, c1 = max((cx - reach) // a, 0), min((cx + reach) // a, g - 1)
-            for r in range(r0, r1 + 1):
-                oy = (cy - r * a + reach) * w
-                for c in range(c0, c1 + 1):
-                    k = r * g + c
-                    areas[k] |= disc << (oy + cx - c * a + reach)
+            r0, r1 = (cy - reach) // a, (cy + reach) // a
+            c0, c1 = (cx - reach) // a, (cx + reach) // a
+            if r0 == r1 and c0 == c1 and 0 <= r0 < g and 0 <= c0 < g:
+                areas[r0 * g + c0] |= disc << ((cy - r0 * a + reach) * w + cx - c0 * a + reach)
+            else:
+                if r0 < 0:
+                    r0 = 0
+                if r1 > g - 1:
+                    r1 = g - 1
+                if c0 < 0:
+                    c0 = 0
+                if c1 > g - 1:
+                    c1 = g - 1
+                for r in range(r0, r1 + 1):
+                    oy = (cy - r * a + reach) * w
+                    for c in range(c0, c1 + 1):
+                        areas[r * g + c] |= disc << (oy + cx - c * a + reach)
         else:
             fx, fy = cx - self.ax0 + reach, cy - self.ay0 + reach
             if fx < 0 or fy < 0 or fx > a + 2 * reach - 1 or fy > a + 2 * reach - 1:
@@ -349,7 +359,7 @@ class Eq6Scorer:
 
     __slots__ = ('size', 'area_size', 'hi', 'r2', 'clear2', 'reward_positive', 'reward_rescue',
                  'punish_collision', 'coverage', 'x', 'y', 'area_row', 'area_col', 'window',
-                 'survivors', 'obstacles')
+                 'survivors', 'obstacles', 'stay_fitness')
 
     def __init__(self, params, coverage):
         self.size = params.size
@@ -366,6 +376,7 @@ class Eq6Scorer:
         self.window = ()
         self.survivors = ()
         self.obstacles = ()
+        self.stay_fitness = 0.0       # primary fitness of staying still, set by best()
 
     def primary(self, nx, ny):
         """Predicted reward at (nx, ny), without the collision term."""
@@ -426,7 +437,15 @@ class Eq6Scorer:
                 r = 0
             if p > bp or r > br:
                 bk, bvx, bvy, bp, br = k, vx, vy, p, r
+        self.stay_fitness = here + self._rescue_at(x, y) if survivors else here
         return bk + 1, bvx, bvy, bp, br
+
+    def _rescue_at(self, x, y):
+        f = 0.0
+        for sx, sy in self.survivors:
+            if (sx - x) ** 2 + (sy - y) ** 2 <= self.r2:
+                f += self.reward_rescue
+        return f
 
     def _outside(self, nx, ny):
         """Positive-area reward at a point outside the current area (clamped to the map)."""
