@@ -302,3 +302,17 @@ def test_share_cache_equals_cells_to_share(ops):
             ctrl._perceive(obs(0, c * 20 + 10.5, r * 20 + 10.5, credit=w), ())
         for spec in (False, True):
             assert ctrl._shared_cells(spec) == m.cells_to_share(spec)
+
+
+def test_an_area_holding_a_survivor_it_cannot_rescue_is_not_observed():
+    from sim_helpers import survivor
+    for other, observed in ((True, False), (False, True)):
+        world = single_area_world()
+        if other:
+            world.survivors.append((4, 244, 244, 1))        # a type-1 survivor, robot type 0
+        ctrl = make_controller('caepso', 0, P.with_(t_idle=10 ** 4, t_suspend=10 ** 4), 2)
+        drive(ctrl, world, 200)
+        m = ctrl.mask_object
+        assert (m.flags[HERE] == SELF_OBSERVATION) is observed
+        if other:
+            assert m.values[HERE] > 0.0

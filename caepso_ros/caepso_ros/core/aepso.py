@@ -80,6 +80,7 @@ class AEPSOController(Controller):
         self.relocations = 0
         self.sweep_steps = 0
         self._swept = False           # this visit has seen observe_fraction of the area
+        self._other_type_here = False  # this visit detected, in the area, a survivor it cannot rescue
         self._area_obstacles = {}     # area index -> ids of obstacles detected in it
         self._area_pixels = p.area_size * p.area_size
         self._draw = self.uniform if p.choice_ties_random else None
@@ -194,7 +195,13 @@ class AEPSOController(Controller):
                 self.suspend = 0
             if self.heading is not None:
                 self.heading = None        # a random heading is kept until a new area
+            self._other_type_here = False
             self._on_enter(obs)
+        if others and not self._other_type_here:
+            a = p.area_size
+            for d in others:
+                if int(d.y) // a == obs.area_row and int(d.x) // a == obs.area_col:
+                    self._other_type_here = True
         self.cov.mark(x, y)
         self._perceive(obs, obstacle_ids)
         if inbox:

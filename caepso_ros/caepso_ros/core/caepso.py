@@ -8,8 +8,11 @@ Additions to AEPSO (aepso.py), in the order of a step:
   - speculation every step on the 5 x 5 window (Mask.speculate, SPEC 4.3 c);
   - observation (SPEC 4.3 b): when the robot's own coverage of its current area reaches
     observe_fraction of the area's free pixels (area_size^2 minus the obstacles it detected there),
-    Mask.observe; coverage of every area is kept (unlike AEPSO) [C]. A self-observation counts as
-    progress for the suspend factor when suspend_on_observation [C];
+    Mask.observe; coverage of every area is kept (unlike AEPSO) [C]. Not while the robot has, in
+    this visit, detected there a survivor it cannot rescue: the paper observes an area once its
+    survivors are located and rescued, and a 0 would hide the survivor from the robots that can
+    rescue it [C]. A self-observation counts as progress for the suspend factor when
+    suspend_on_observation [C];
   - leave force (SPEC 4.3 d): on entering an area (every entry, also when passing through) and every
     t_leave steps spent exploiting it, Mask.leave_force(cut = leave_cut);
   - low performance: t_idle exploiting steps in the area without a find -> leave force and
@@ -152,7 +155,7 @@ class CAEPSOController(AEPSOController):
         self._spec_area, self._spec_window = idx, w
         if obstacle_ids:
             self._record_obstacles(obs)
-        if m.flags[idx] != SELF_OBSERVATION and self._swept_now():
+        if m.flags[idx] != SELF_OBSERVATION and not self._other_type_here and self._swept_now():
             self._observe(idx)
 
     def _observe(self, idx):
