@@ -305,11 +305,10 @@ def test_share_cache_equals_cells_to_share(ops):
 
 
 def test_an_area_holding_a_survivor_it_cannot_rescue_is_not_observed():
-    from sim_helpers import survivor
     for other, observed in ((True, False), (False, True)):
         world = single_area_world()
         if other:
-            world.survivors.append((4, 244, 244, 1))        # a type-1 survivor, robot type 0
+            world.survivors.append((4, 253, 251, 1))        # a type-1 survivor, robot type 0
         ctrl = make_controller('caepso', 0, P.with_(t_idle=10 ** 4, t_suspend=10 ** 4), 2)
         drive(ctrl, world, 200)
         m = ctrl.mask_object
