@@ -187,7 +187,7 @@ class CAEPSOController(AEPSOController):
 
     def _on_sweep_done(self, obs):
         idx = self._index(obs)
-        if self._mask.flags[idx] != SELF_OBSERVATION:
+        if self._mask.flags[idx] != SELF_OBSERVATION and not self._other_type_here:
             self._observe(idx)
         return None
 
