@@ -315,3 +315,16 @@ def test_an_area_holding_a_survivor_it_cannot_rescue_is_not_observed():
         assert (m.flags[HERE] == SELF_OBSERVATION) is observed
         if other:
             assert m.values[HERE] > 0.0
+
+
+def test_mask_arrays_follow_every_change():
+    ctrl = make_controller('caepso', 0, P, 1)
+    ctrl.step(obs(0, 250.5, 250.5, credit=window(9.0, default=9.0), initial_map=flat(2.0)), [])
+    v1, f1 = ctrl.mask()
+    assert ctrl.mask()[0] is v1                      # unchanged: the same read-only arrays
+    with pytest.raises(ValueError):
+        v1[0, 0] = 5.0
+    ctrl.step(obs(1, 250.5, 250.5, credit=window(9.0, default=9.0)),
+              [share(1, 0, cells=[cell(7, 0.0, SELF_OBSERVATION)])])
+    v2, f2 = ctrl.mask()
+    assert v2[0, 7] == 0.0 and f2[0, 7] == NEIGHBOR_OBSERVATION and v1[0, 7] == 2.0

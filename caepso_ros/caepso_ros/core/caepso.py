@@ -67,6 +67,7 @@ class CAEPSOController(AEPSOController):
         self._shared = [None, None]    # cached tuples: [observations only, all]
         self._merged = {}              # sender id -> (cells object, sender_more_expert) merged
         self._map_empty = False        # every mask value is 0 (it stays so: values only fall)
+        self._arrays = None            # cached mask() arrays
         self._spec_area = -1           # area and window of the last speculation
         self._spec_window = ()
         self.observations = 0
@@ -81,10 +82,14 @@ class CAEPSOController(AEPSOController):
                 self._mask = Mask(obs.initial_map, grid=self.grid)
             else:
                 self._mask = Mask([NO_MAP_VALUE] * (self.grid * self.grid), grid=self.grid)
+            self._arrays = None
+            self._dirty_list = list(range(self.grid * self.grid))
+            self._dirty = bytearray([1]) * (self.grid * self.grid)
         return super().step(obs, inbox)
 
     # ---------------------------------------------------------------- share cache
     def _touch(self, index):
+        self._arrays = None
         if not self._dirty[index]:
             self._dirty[index] = 1
             self._dirty_list.append(index)
@@ -113,7 +118,14 @@ class CAEPSOController(AEPSOController):
         return cells
 
     def mask(self):
-        return self._mask.as_arrays()
+        """(values (25, 25) float64, flags (25, 25) uint8), read-only, rebuilt only after a change
+        (the robot node asks every step)."""
+        if self._arrays is None:
+            values, flags = self._mask.as_arrays()
+            values.flags.writeable = False
+            flags.flags.writeable = False
+            self._arrays = (values, flags)
+        return self._arrays
 
     @property
     def mask_object(self):
