@@ -204,6 +204,8 @@ class CAEPSOController(AEPSOController):
         return None
 
     def _choose(self, obs):
+        if self._map_empty:
+            return None, 0, None
         p = self.params
         g = self.grid
         values = self._mask.values
@@ -229,8 +231,6 @@ class CAEPSOController(AEPSOController):
         f = env.best_of(scores, [we[i] for i in env.FAR_WINDOW_INDEX], tol, self._draw)
         if f:
             return 'far', f, env.far_target(r, c, f)
-        if self._map_empty:
-            return None, 0, None
         here = r * g + c
         top = 0.0
         for i, v in enumerate(values):
