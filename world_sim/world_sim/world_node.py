@@ -10,6 +10,7 @@ Topics (see the README's topic table): /clock, /world/description and /world/gro
 the radio's /robot_<i>/inbox/{knowledge,help} and /radio/stats. It listens to /robot_<i>/join,
 /robot_<i>/command and /robot_<i>/outbox/{knowledge,help}.
 """
+import math
 import sys
 import time
 from dataclasses import replace
@@ -115,7 +116,9 @@ class WorldNode(Node):
         self.lockstep_timeout = float(gp('lockstep_timeout'))
         self.lost_after = int(gp('lost_after'))
         self.join_timeout = float(gp('join_timeout'))
-        self.step_ns = int(round(float(gp('step_duration')) * 1e9))
+        step_duration = float(gp('step_duration'))
+        # non-finite: 0, so that the check below names the parameter (int(inf) would not)
+        self.step_ns = int(round(step_duration * 1e9)) if math.isfinite(step_duration) else 0
         self.realtime_rate = float(gp('realtime_rate'))
         self.publish_period = int(gp('publish_period'))
         self.status_period = int(gp('status_period'))
@@ -124,7 +127,8 @@ class WorldNode(Node):
                          (gp('executor') in ('events', 'single'), 'executor'),
                          (self.lockstep_timeout > 0, 'lockstep_timeout'),
                          (self.lost_after >= 1, 'lost_after'), (self.join_timeout >= 0, 'join_timeout'),
-                         (self.step_ns > 0, 'step_duration'), (self.realtime_rate > 0, 'realtime_rate'),
+                         (self.step_ns > 0, 'step_duration'),
+                         (math.isfinite(self.realtime_rate) and self.realtime_rate > 0, 'realtime_rate'),
                          (self.publish_period >= 1, 'publish_period'),
                          (self.status_period >= 1, 'status_period')):
             if not ok:
@@ -251,6 +255,11 @@ class WorldNode(Node):
             self._maybe_advance()
         elif message.step < self.world.step:
             self.radio.reject('stale')
+        elif message.step > self.world.step:
+            # no honest robot is ahead of the world (it answers observations): count and say so
+            self.radio.reject('stale')
+            self.get_logger().warning(f'message on /robot_{robot_id}/outbox dropped: step {message.step} '
+                                      f'is ahead of the world (step {self.world.step})')
 
     def _maybe_advance(self):
         if self.barrier.ready():
@@ -466,7 +475,11 @@ class RadioNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as e:  # malformed --ros-args (e.g. `-p robots`): one line, no traceback
+        print(f'world: {e}', file=sys.stderr)
+        sys.exit(2)
     try:
         node = WorldNode()
     except Exception as e:  # invalid parameters: one line, non-zero exit, no traceback
