@@ -13,10 +13,9 @@ One step, in order:
      c. EXPLORE: travelling to a chosen area: head to its centre at vmax until inside it;
      then Algorithm 2 of the paper:
      d. EXPLORE: the current area's perceived credit is 0 (or this visit has searched it): choose
-        the next area from the window
-        (environment.py): near (an AreaChoice is recorded), else far; none: a random heading kept
-        until the robot enters a new area; a free-heading robot closer than boundary_margin to
-        the border relocates (BOUNDARY);
+        the next area from the window (environment.py): near (an AreaChoice is recorded), else
+        far; none: a random heading kept until the robot enters a new area; a free-heading robot
+        closer than boundary_margin to the border relocates (BOUNDARY);
      e. (CAEPSO only) low performance -> exploration;
      f. BOUNDARY: suspend factor, t_suspend steps without a find -> punish_suspend and a
         relocation (heading within boundary_angle_deg of the map centre), counter reset; with
@@ -31,10 +30,18 @@ Sweep rule [C]: the sweep heading (vmax towards the nearest unseen pixel of the 
 replaces the fittest Eq. 6 candidate when that candidate stalls (speed < stagnation_speed), or when
 it predicts no more reward than staying still and reveals fewer unseen pixels of the area than the
 sweep heading would (or none). So exploitation searches the area instead of freezing, and a
-candidate that finds a survivor or avoids a collision still wins. Leaving a searched area [C]: AEPSO exploits an area while its perceived credit is > 0 and
-until the current visit has seen observe_fraction of the area's free pixels; then it explores
-(chooses the next area) as if the credit were 0. It forgets the area as soon as it leaves it, so
-it may come back and search it again: it has no memory of searched areas.
+candidate that finds a survivor or avoids a collision still wins. The nearest unseen pixel is
+kept as the target while it is unseen; a new one is taken from the smallest ring around the robot
+holding an unseen pixel, the one most in line with the current velocity (motion.Coverage).
+
+Leaving a searched area [C]: AEPSO exploits an area while its perceived credit is > 0 and until
+the current visit has seen observe_fraction of the area's free pixels; then it explores (chooses
+the next area) as if the credit were 0. It forgets the area as soon as it leaves it, so it may
+come back and search it again: it has no memory of searched areas.
+
+Suspend counter: steps since the last find (detection of a rescuable survivor or rescue) or
+relocation (SPEC 4.2 c, g); with suspend_per_area, only the exploiting steps in the current area
+since entering it or the last find [C].
 
 Obstacles [C]: every steered move (travel, relocation, sweep, help, random heading) that a detected
 obstacle would block is rotated by +-45, +-90, +-135, 180 degrees, first free one wins.

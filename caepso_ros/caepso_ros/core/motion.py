@@ -283,10 +283,11 @@ class Coverage:
     def nearest_unseen(self, x, y, hx=0.0, hy=0.0):
         """(px, py) of the nearest unseen pixel of the current area, None if it is fully seen.
 
-        The target is kept while it is unseen. A new one is the first pixel (row-major order) of
-        the smallest unit-width ring around the robot's rounded position that holds an unseen
-        pixel (nearest to within 1 px); beyond 2 * reach px, the exact nearest by a row scan (ties:
-        rows top-down, left before right)."""
+        The target is kept while it is unseen. A new one comes from the smallest unit-width ring
+        around the robot's rounded position that holds an unseen pixel (nearest to within 1 px):
+        the pixel of that ring most in line with (hx, hy), the robot's velocity (ties: row-major
+        order), so a sweep keeps its direction; beyond 2 * reach px, the exact nearest by a row
+        scan (ties: rows top-down, left before right)."""
         unseen = self.unseen
         if not unseen:
             return None
