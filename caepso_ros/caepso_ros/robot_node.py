@@ -61,6 +61,16 @@ ROBOT_PARAM_DOC = {
     'random_heading_period': 'Random baseline: steps between new headings [C 50].',
     'lane_spacing': 'Linear baseline: px between sweep lanes [C 10].',
     'use_knowledge': 'CAEPSO uses the past knowledge file when one is given.',
+    'punish_suspend': 'One-off punishment of a suspend relocation [C 1].',
+    'suspend_per_area': 'Suspend counter counts only steps exploiting the current area (else: since the last find) [C false].',
+    'boundary_free_only': 'Boundary condition only for free-heading motion, not for exploiting or travelling [C true].',
+    'coverage_radius': 'Pixels within this radius (px) of the robot count as seen [C 4.25].',
+    'suspend_on_observation': 'CAEPSO: an area fully mapped counts as progress for the suspend factor [C true].',
+    'help_deadline': 'A help request expires this many steps after it is made [C 1000].',
+    'obstacle_clearance': 'A move passing closer than this (px) to an obstacle is blocked; the world\'s value [C 0.5].',
+    'stagnation_speed': 'An Eq. 6 velocity below this (px/step) is a stall [C 0.001].',
+    'tie_tolerance': 'Credits closer than this are ties [C 1e-9].',
+    'choice_ties_random': 'Area-choice ties left after the elimination time go to a random direction (else the lowest number) [C false].',
 }
 
 
