@@ -45,7 +45,9 @@ def bundled_knowledge():
         pass
     for c in candidates:
         if os.path.exists(c):
-            return os.path.abspath(c)
+            # realpath, not abspath: with --symlink-install `here` is a symlink, and a lexical '..'
+            # would name a folder next to the link instead of the one exists() looked at
+            return os.path.realpath(c)
     return ''
 
 

@@ -37,14 +37,14 @@ class DomainLease:
     """Holds an exclusive lock on one ROS_DOMAIN_ID for the life of a run (parallel runs differ)."""
 
     def __init__(self, preferred=None):
-        lock_dir = os.path.join(tempfile.gettempdir(), 'caepso-domains')
-        os.makedirs(lock_dir, exist_ok=True)
+        # the same lock files as tests/helpers.py, so a launcher never takes the domain of a test run
+        lock_dir = tempfile.gettempdir()
         ids = list(range(DOMAIN_MIN, DOMAIN_MAX + 1))
-        start = (preferred if preferred is not None else os.getpid()) % len(ids)
+        start = (preferred - DOMAIN_MIN if preferred is not None else os.getpid()) % len(ids)
         self.domain_id, self._fd = None, None
         for k in range(len(ids)):
             did = ids[(start + k) % len(ids)]
-            fd = os.open(os.path.join(lock_dir, f'{did}.lock'), os.O_CREAT | os.O_RDWR)
+            fd = os.open(os.path.join(lock_dir, f'caepso-ros-domain-{did}.lock'), os.O_CREAT | os.O_RDWR, 0o666)
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
