@@ -180,8 +180,13 @@ def cmd_run(a):
     else:
         from .engine_ros import run_ros
 
-        def progress(elapsed):
-            print(f'\rrunning: {elapsed:.0f} s   ', end='', file=sys.stderr, flush=True)
+        def progress(elapsed, status):
+            if status is None:
+                line = f'waiting for the robots to join ({elapsed:.0f} s)'
+            else:
+                line = (f'step {status["step"]}/{status["max_steps"]}: rescued {status["rescued"]}, '
+                        f'eliminated {status["eliminated"]}, {status["steps_per_s"]:.0f} steps/s ({elapsed:.0f} s)')
+            print(f'\r{line}   ', end='', file=sys.stderr, flush=True)
         summary = run_ros(spec, out, progress=progress)
         print(file=sys.stderr)
     from .plots import save_trajectories

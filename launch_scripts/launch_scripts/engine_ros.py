@@ -16,6 +16,15 @@ class RunFailed(RuntimeError):
     pass
 
 
+def _read_progress(out_dir):
+    """The world's latest status (progress.json, written every status_period steps), or None."""
+    try:
+        with open(os.path.join(out_dir, 'progress.json')) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return None
+
+
 def run_ros(spec, out_dir, domain_id=None, timeout=None, progress=None, extra_env=None):
     """Run one distributed mission; returns the summary dict written to out_dir/summary.json."""
     spec.validate()
@@ -48,7 +57,7 @@ def run_ros(spec, out_dir, domain_id=None, timeout=None, progress=None, extra_en
                 raise RunFailed(f'the run took longer than {timeout} s; see {log_dir}')
             if progress is not None and time.monotonic() - last > 1.0:
                 last = time.monotonic()
-                progress(time.monotonic() - t0)
+                progress(time.monotonic() - t0, _read_progress(out_dir))
         if world.returncode != 0:
             raise RunFailed(f'world exited with status {world.returncode}; see {log_dir}/world.log')
     finally:

@@ -11,6 +11,8 @@ the radio's /robot_<i>/inbox/{knowledge,help} and /radio/stats. It listens to /r
 /robot_<i>/command and /robot_<i>/outbox/{knowledge,help}.
 """
 import math
+import json
+import os
 import sys
 import time
 from dataclasses import replace
@@ -32,7 +34,7 @@ from .lockstep import StepBarrier
 from .params import declare_dataclass, read_dataclass
 from .protocol import Event
 from .radio import Radio
-from .recorder import RunRecorder
+from .recorder import RunRecorder, write_atomic
 from .world import World
 
 # Per-robot lockstep topics: reliable, and transient local so that a subscriber matched a moment
@@ -417,6 +419,12 @@ class WorldNode(Node):
         msg.robots_late = list(self._late_now)
         msg.robots_lost = sorted(self.barrier.lost)
         self.pub_status.publish(msg)
+        if self.output_dir:
+            # the launcher (engine_ros) shows this as its progress line without joining the graph
+            os.makedirs(self.output_dir, exist_ok=True)
+            write_atomic(os.path.join(self.output_dir, 'progress.json'), json.dumps(
+                {'step': msg.step, 'state': int(state), 'rescued': msg.rescued, 'eliminated': msg.eliminated,
+                 'alive': msg.alive, 'max_steps': self.config.max_steps, 'steps_per_s': round(msg.steps_per_s, 1)}))
 
 
 class RadioNode(Node):
