@@ -97,6 +97,8 @@ class RobotNode(Node):
             description='Seconds to wait for announced inbox messages before deciding without them.', **ro))
         self.declare_parameter('mask_period', 50, ParameterDescriptor(
             description='Steps between mask (OccupancyGrid) publications (>= 1).', **ro))
+        self.declare_parameter('state_period', 10, ParameterDescriptor(
+            description='Steps between state messages (>= 1).', **ro))
         self.declare_parameter('path_period', 10, ParameterDescriptor(
             description='Steps between poses added to the path; it is published every 10 additions.', **ro))
         self.declare_parameter('path_length', 2000, ParameterDescriptor(
@@ -116,8 +118,10 @@ class RobotNode(Node):
         self.inbox_timeout = float(gp('inbox_timeout'))
         self.mask_period = int(gp('mask_period'))
         self.path_period = int(gp('path_period'))
+        self.state_period = int(gp('state_period'))
         self.path_length = int(gp('path_length'))
         for ok, name in ((self.inbox_timeout > 0, 'inbox_timeout'), (self.mask_period >= 1, 'mask_period'),
+                         (self.state_period >= 1, 'state_period'),
                          (self.path_period >= 1, 'path_period'), (self.path_length >= 1, 'path_length'),
                          (gp('seed') >= 0, 'seed'), (gp('executor') in ('events', 'single'), 'executor')):
             if not ok:
@@ -222,17 +226,19 @@ class RobotNode(Node):
 
     # ---- what a person watches ---------------------------------------------------------------
     def _publish_watch(self, obs, cmd):
+        """What a person watches: state, path and mask, each at its own period (off the hot path)."""
         stamp = conv.sim_time(obs.step, self.step_ns)
-        st = m.RobotState(step=obs.step, robot_id=self.robot_id, controller=self.controller_name,
-                          behaviour=cmd.behaviour, target_row=cmd.target_row, target_col=cmd.target_col,
-                          expertness=float(cmd.expertness), total_reward=float(cmd.total_reward),
-                          total_punishment=float(cmd.total_punishment), sent=self.sent,
-                          received=self.received, rejected=self.rejected + self.controller.rejected)
-        mask = self.controller.mask()
-        if mask is not None:
-            st.observed_cells = int(((mask[1] == 1) | (mask[1] == 3)).sum())
-        st.header.stamp, st.header.frame_id = stamp, conv.FRAME
-        self.pub_state.publish(st)
+        if obs.step % self.state_period == 0:
+            st = m.RobotState(step=obs.step, robot_id=self.robot_id, controller=self.controller_name,
+                              behaviour=cmd.behaviour, target_row=cmd.target_row, target_col=cmd.target_col,
+                              expertness=float(cmd.expertness), total_reward=float(cmd.total_reward),
+                              total_punishment=float(cmd.total_punishment), sent=self.sent,
+                              received=self.received, rejected=self.rejected + self.controller.rejected)
+            mask = self.controller.mask()
+            if mask is not None:
+                st.observed_cells = int(((mask[1] == 1) | (mask[1] == 3)).sum())
+            st.header.stamp, st.header.frame_id = stamp, conv.FRAME
+            self.pub_state.publish(st)
         if obs.step % self.path_period == 0:
             pose = PoseStamped()
             pose.header.stamp, pose.header.frame_id = stamp, conv.FRAME
@@ -245,8 +251,10 @@ class RobotNode(Node):
                 path = Path(poses=list(self.path))
                 path.header.stamp, path.header.frame_id = stamp, conv.FRAME
                 self.pub_path.publish(path)
-        if mask is not None and obs.step % self.mask_period == 0:
-            self.pub_mask.publish(mask_to_grid(mask[0], self.params.area_size, stamp))
+        if obs.step % self.mask_period == 0:
+            mask = self.controller.mask()
+            if mask is not None:
+                self.pub_mask.publish(mask_to_grid(mask[0], self.params.area_size, stamp))
 
 
 def mask_to_grid(values, area_size, stamp):

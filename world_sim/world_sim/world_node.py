@@ -300,7 +300,8 @@ class WorldNode(Node):
         self.recorder.add_step(step_events)
         if step_events:
             self.pub_events.publish(conv.events_to_msg(step, step_events, self.step_ns))
-        self.radio_node.publish_stats(self.world.step)
+        if self.world.step % self.status_period == 0 or self.world.done:
+            self.radio_node.publish_stats(self.world.step)
         if self.world.done:
             self._finish('done')
             return
