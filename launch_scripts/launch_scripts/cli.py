@@ -51,24 +51,21 @@ def bundled_knowledge():
     return ''
 
 
-def positive_int(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not an integer')
-    if v < 1:
-        raise argparse.ArgumentTypeError(f'{v} must be >= 1')
-    return v
+def int_at_least(minimum):
+    """An argparse type: an integer >= minimum, or a one-line error."""
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'{text!r} is not an integer')
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f'{v} must be >= {minimum}')
+        return v
+    return parse
 
 
-def nonneg_int(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not an integer')
-    if v < 0:
-        raise argparse.ArgumentTypeError(f'{v} must be >= 0')
-    return v
+positive_int = int_at_least(1)
+nonneg_int = int_at_least(0)
 
 
 def probability(text):
