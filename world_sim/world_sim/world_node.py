@@ -7,6 +7,7 @@ it needs the true positions of the robots at the step a message was sent, which 
 
 Topics (see the README's topic table): /clock, /world/description and /world/ground_truth
 (transient local), /world/area_credits, /world/status, /world/events, /robot_<i>/observation;
+for RViz /world/markers, /world/true_credit_map and /world/noisy_credit_map (world_sim.visualization);
 the radio's /robot_<i>/inbox/{knowledge,help} and /radio/stats. It listens to /robot_<i>/join,
 /robot_<i>/command and /robot_<i>/outbox/{knowledge,help}.
 """
@@ -25,10 +26,13 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import ParameterDescriptor
 from rosgraph_msgs.msg import Clock
+from nav_msgs.msg import OccupancyGrid
+from visualization_msgs.msg import MarkerArray
 from caepso_msgs import msg as m
 
 from . import conversions as conv
 from . import validation
+from . import visualization as viz
 from .config import NOISE_MODES, SCENARIOS, WorldConfig
 from .lockstep import StepBarrier
 from .params import declare_dataclass, read_dataclass
@@ -157,6 +161,12 @@ class WorldNode(Node):
         self.pub_credits = self.create_publisher(m.AreaCredits, '/world/area_credits', LATCHED_QOS)
         self.pub_status = self.create_publisher(m.WorldStatus, '/world/status', LATCHED_QOS)
         self.pub_events = self.create_publisher(m.WorldEvents, '/world/events', PEER_QOS)
+        # for RViz (world_sim.visualization): latched, so a late RViz sees the last ones
+        self.pub_markers = self.create_publisher(MarkerArray, '/world/markers', LATCHED_QOS)
+        self.pub_true_map = self.create_publisher(OccupancyGrid, '/world/true_credit_map', LATCHED_QOS)
+        self.pub_noisy_map = self.create_publisher(OccupancyGrid, '/world/noisy_credit_map', LATCHED_QOS)
+        self._markers = viz.WorldMarkers(self.config.size, self.config.area_size,
+                                         self.world.description()['obstacles'])
         self.pub_obs = {}
         self.sub_cmd = {}
         self.sub_join = {}
@@ -314,6 +324,7 @@ class WorldNode(Node):
             self._publish_truth()
         if step % self.publish_period == 0:
             self._publish_credits()
+            self._publish_visualization()
         if step % self.status_period == 0:
             self._publish_status(m.WorldStatus.RUNNING)
         deliveries = self.radio.deliveries(step)
@@ -336,6 +347,7 @@ class WorldNode(Node):
             self._publish_observation(i, 0, done=True)
         self._publish_truth()
         self._publish_credits()
+        self._publish_visualization()
         self._publish_status(m.WorldStatus.FINISHED)
         wall = time.monotonic() - (self._t_start or time.monotonic())
         summary = self.write_output(why)
@@ -399,6 +411,14 @@ class WorldNode(Node):
         msg.credit = self.world.noisy_credit.ravel().tolist()
         msg.elimination = [int(v) for v in self.world.elimination_left().ravel()]
         self.pub_credits.publish(msg)
+
+    def _publish_visualization(self):
+        """Markers and credit maps of the current step (every publish_period steps and at the end)."""
+        stamp = conv.sim_time(self.world.step, self.step_ns)
+        area = self.config.area_size
+        self.pub_markers.publish(self._markers.update(self.world.survivors, self.world.positions(), stamp))
+        self.pub_true_map.publish(viz.credit_grid(self.world.true_credit, area, stamp))
+        self.pub_noisy_map.publish(viz.credit_grid(self.world.noisy_credit, area, stamp))
 
     def _publish_status(self, state):
         now = time.monotonic()
