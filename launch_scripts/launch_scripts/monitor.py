@@ -1,0 +1,117 @@
+"""The `monitor` node: watches a swarm from its public topics and sums the run up at the end.
+
+  ros2 run launch_scripts monitor                                  # live status lines, then the summary
+  ros2 run launch_scripts monitor --ros-args -p output:=summary.json
+
+It subscribes only /world/description, /world/ground_truth, /world/events, /world/status and
+/radio/stats, with the QoS their publishers offer (reliable, transient local: it may start after
+the world and still gets the latched description, truth and status, and the last 1000 event
+batches). It prints one line whenever the world's status changes, and at the end (a FINISHED
+status, or Ctrl-C) the summary: the keys of the run's own summary.json that those topics carry
+(launch_scripts.summary_from_messages says which, and which it cannot know), written to `output`
+as JSON when that parameter is set. Only message contents count, never arrival times, so it works
+the same on a bag replayed with `ros2 bag play --clock BAG`.
+"""
+import json
+import os
+import sys
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rcl_interfaces.msg import ParameterDescriptor
+from caepso_msgs import msg as m
+
+from world_sim.recorder import write_atomic
+from world_sim.world_node import LATCHED_QOS, PEER_QOS
+
+from . import summary_from_messages as sfm
+
+
+class MonitorNode(Node):
+    """Feeds the public messages of a run into a RunSummary and prints its status lines."""
+
+    def __init__(self, **kwargs):
+        super().__init__('monitor', **kwargs)
+        ro = dict(read_only=True)
+        self.declare_parameter('output', '', ParameterDescriptor(
+            description='File to write the final summary to as JSON ("": print only).', **ro))
+        self.declare_parameter('exit_on_finish', True, ParameterDescriptor(
+            description='Exit once the run is FINISHED and its final messages are in.', **ro))
+        self.declare_parameter('drain', 2.0, ParameterDescriptor(
+            description='Seconds to wait after FINISHED for the final ground truth and radio stats.', **ro))
+        self.output = self.get_parameter('output').value
+        self.exit_on_finish = bool(self.get_parameter('exit_on_finish').value)
+        self.drain = float(self.get_parameter('drain').value)
+        self.run = sfm.RunSummary()
+        self._last_line = None
+        self.finished_at = None   # monotonic time the FINISHED status arrived (only to bound the drain)
+        self.create_subscription(m.WorldDescription, '/world/description',
+                                 lambda msg: self.run.add_description(sfm.description_dict(msg)), LATCHED_QOS)
+        self.create_subscription(m.GroundTruth, '/world/ground_truth',
+                                 lambda msg: self.run.add_ground_truth(sfm.truth_dict(msg)), LATCHED_QOS)
+        self.create_subscription(m.WorldEvents, '/world/events',
+                                 lambda msg: self.run.add_events(sfm.events_dict(msg)), PEER_QOS)
+        self.create_subscription(m.RadioStats, '/radio/stats',
+                                 lambda msg: self.run.add_radio(sfm.radio_dict(msg)), LATCHED_QOS)
+        self.create_subscription(m.WorldStatus, '/world/status', self._on_status, LATCHED_QOS)
+        self.get_logger().info('monitoring /world/* and /radio/stats')
+
+    def _on_status(self, msg):
+        self.run.add_status(sfm.status_dict(msg))
+        line = self.run.status_line()
+        if line != self._last_line:
+            self._last_line = line
+            print(line, flush=True)
+        if self.run.finished and self.finished_at is None:
+            self.finished_at = time.monotonic()
+
+    def done(self):
+        """The run is over and its final messages are in (or did not come within `drain` s)."""
+        if not self.exit_on_finish or self.finished_at is None:
+            return False
+        waited = time.monotonic() - self.finished_at
+        # settled: the final truth and radio counters are in; a moment more for the last events
+        return (self.run.settled() and waited > 0.5) or waited > self.drain
+
+    def finish(self):
+        """Print the summary and write it to `output` (if set); returns it."""
+        s = self.run.summary()
+        if not self.run.finished:
+            print('monitor: the run did not finish while watched; the summary covers what was seen',
+                  file=sys.stderr, flush=True)
+        print(f'summary: rescued {s.get("rescued")}/{s.get("survivors")}, eliminated {s.get("eliminated")}, '
+              f'alive {s.get("alive")}, steps {s.get("steps_run")}, collisions {s.get("collisions")}', flush=True)
+        print(json.dumps(s, sort_keys=True), flush=True)
+        if self.output:
+            os.makedirs(os.path.dirname(os.path.abspath(self.output)), exist_ok=True)
+            write_atomic(self.output, json.dumps(s, indent=2, sort_keys=True) + '\n')
+            print(f'summary written to {self.output}', flush=True)
+        return s
+
+
+def main(args=None):
+    try:
+        rclpy.init(args=args)
+    except Exception as e:  # malformed --ros-args: one line, no traceback
+        print(f'monitor: {e}', file=sys.stderr)
+        sys.exit(2)
+    node = MonitorNode()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        # spin_once in a loop (not spin()) so that SIGINT/SIGTERM end it (ROS2_JAZZY_ON_PIP.md)
+        while rclpy.ok() and not node.done():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.finish()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,177 @@
+"""A run's summary and event log rebuilt from the swarm's public topics only.
+
+Shared by the `monitor` node (live, or a bag replayed with `ros2 bag play`) and `caepso report BAG`
+(offline, rosbags): both turn each message into a plain dict with the *_dict functions below and
+feed it to RunSummary, which knows nothing of ROS. The *_dict functions read message attributes
+only, so they take rclpy messages and rosbags' deserialised messages alike.
+
+Only message contents count (steps, states, counters), never arrival times, so a live swarm and a
+replayed bag give the same result.
+
+RunSummary.summary() has the keys of the run's own summary.json that the topics carry, with the
+same values:
+  survivors, rescued, eliminated, alive   the last /world/ground_truth (else /world/status)
+  rescue_steps                            sorted end_step of the rescued survivors (ground truth)
+  steps_run                               the last step any message names (FINISHED status)
+  collisions                              the collision events seen on /world/events
+  radio                                   delivered, out_of_range, lost, rejected_* (/radio/stats)
+  seed, noise, scenario, robots           /world/description
+It cannot know (no public topic carries them): mapped_fraction, wall_s, steps_per_s (the run's
+mean; the status gives one per status period), ended, rejected, controllers, radio.sent,
+radio.expired, and what the launcher adds (controller, engine, domain_id, knowledge,
+launcher_wall_s). collisions and the event log are complete only when every /world/events batch
+was received: a subscriber that joins late gets the last 1000 batches (the topic's depth).
+"""
+from world_sim.conversions import EVENT_KINDS
+
+STATES = ('WAITING', 'RUNNING', 'FINISHED')
+WAITING, RUNNING, FINISHED = 0, 1, 2
+ALIVE, RESCUED, ELIMINATED = 0, 1, 2        # SurvivorState
+RADIO_KEYS = ('delivered', 'out_of_range', 'lost', 'rejected_spoofed', 'rejected_malformed',
+              'rejected_stale')
+SUMMARY_KEYS = ('survivors', 'rescued', 'eliminated', 'alive', 'steps_run', 'collisions',
+                'rescue_steps', 'radio', 'seed', 'noise', 'scenario', 'robots')
+UNKNOWN_KEYS = ('mapped_fraction', 'wall_s', 'steps_per_s', 'ended', 'rejected', 'controllers',
+                'radio.sent', 'radio.expired', 'controller', 'engine', 'domain_id', 'knowledge',
+                'launcher_wall_s')
+
+
+# ---- messages -> dicts (attribute access only: rclpy and rosbags messages alike) ---------------
+
+def status_dict(msg):
+    return {'step': int(msg.step), 'state': int(msg.state), 'survivors': int(msg.survivors),
+            'rescued': int(msg.rescued), 'eliminated': int(msg.eliminated), 'alive': int(msg.alive),
+            'steps_per_s': float(msg.steps_per_s), 'robots_joined': int(msg.robots_joined),
+            'robots_expected': int(msg.robots_expected),
+            'robots_late': [int(i) for i in msg.robots_late],
+            'robots_lost': [int(i) for i in msg.robots_lost]}
+
+
+def event_dict(e):
+    """One WorldEvent as the run's events.jsonl writes it (protocol.Event.as_dict)."""
+    return {'step': int(e.step), 'kind': EVENT_KINDS[int(e.kind)], 'robot_id': int(e.robot_id),
+            'other_id': int(e.other_id), 'x': float(e.position.x), 'y': float(e.position.y),
+            'best_direction': int(e.best_direction), 'positive': bool(e.positive),
+            'correct': bool(e.correct)}
+
+
+def events_dict(msg):
+    return {'step': int(msg.step), 'events': [event_dict(e) for e in msg.events]}
+
+
+def truth_dict(msg):
+    return {'step': int(msg.step),
+            'survivors': [{'id': int(s.id), 'x': float(s.position.x), 'y': float(s.position.y),
+                           'type': int(s.survivor_type), 'elimination_step': int(s.elimination_step),
+                           'state': int(s.state), 'rescued_by': int(s.rescued_by),
+                           'end_step': int(s.end_step)} for s in msg.survivors]}
+
+
+def radio_dict(msg):
+    d = {k: int(getattr(msg, k)) for k in RADIO_KEYS}
+    d['step'] = int(msg.step)
+    return d
+
+
+def description_dict(msg):
+    return {'seed': int(msg.seed), 'size': int(msg.width), 'area_size': int(msg.area_size),
+            'noise': str(msg.noise_mode), 'scenario': str(msg.scenario), 'max_steps': int(msg.max_steps),
+            'robot_ids': [int(i) for i in msg.robot_ids], 'robot_types': [int(t) for t in msg.robot_types],
+            'robot_start': [[float(p.x), float(p.y)] for p in msg.robot_start],
+            'obstacles': [[float(p.x), float(p.y)] for p in msg.obstacles]}
+
+
+# ---- the summary --------------------------------------------------------------------------------
+
+class RunSummary:
+    """Accumulates the public messages of one run; summary() and events() at any time."""
+
+    def __init__(self):
+        self.description_msg = None
+        self.truth = None
+        self.status = None
+        self.radio = None
+        self._batches = {}   # step -> events of that step (one WorldEvents per step; a replay overwrites)
+        self._last_step = 0
+
+    def _saw_step(self, step):
+        self._last_step = max(self._last_step, step)
+
+    def add_description(self, d):
+        self.description_msg = d
+
+    def add_ground_truth(self, d):
+        if self.truth is None or d['step'] >= self.truth['step']:
+            self.truth = d
+        self._saw_step(d['step'])
+
+    def add_status(self, d):
+        if self.status is None or (d['step'], d['state']) >= (self.status['step'], self.status['state']):
+            self.status = d
+        self._saw_step(d['step'])
+
+    def add_radio(self, d):
+        if self.radio is None or d['step'] >= self.radio['step']:
+            self.radio = d
+        self._saw_step(d['step'])
+
+    def add_events(self, d):
+        self._batches[d['step']] = list(d['events'])
+        self._saw_step(d['step'] + 1)   # the events of step t are produced as the world becomes t + 1
+
+    @property
+    def finished(self):
+        return self.status is not None and self.status['state'] == FINISHED
+
+    def settled(self):
+        """True once the final ground truth and radio counters are in (FINISHED status seen)."""
+        if not self.finished:
+            return False
+        step = self.status['step']
+        return (self.truth is not None and self.truth['step'] >= step
+                and self.radio is not None and self.radio['step'] >= step)
+
+    def events(self):
+        """Every event seen, in the order the world produced them (events.jsonl order)."""
+        return [e for step in sorted(self._batches) for e in self._batches[step]]
+
+    def counts(self):
+        """(survivors, rescued, eliminated, alive, rescue_steps) from the latest truth, else status."""
+        if self.truth is not None:
+            states = [s['state'] for s in self.truth['survivors']]
+            rescue_steps = sorted(s['end_step'] for s in self.truth['survivors'] if s['state'] == RESCUED)
+            return (len(states), states.count(RESCUED), states.count(ELIMINATED), states.count(ALIVE),
+                    rescue_steps)
+        if self.status is not None:
+            s = self.status
+            return s['survivors'], s['rescued'], s['eliminated'], s['alive'], None
+        return None, None, None, None, None
+
+    def summary(self):
+        """The keys of the run's summary.json that the topics carry (see the module docstring)."""
+        survivors, rescued, eliminated, alive, rescue_steps = self.counts()
+        out = {'survivors': survivors, 'rescued': rescued, 'eliminated': eliminated, 'alive': alive,
+               'steps_run': self._last_step,
+               'collisions': sum(1 for e in self.events() if e['kind'] == 'collision')}
+        if rescue_steps is not None:
+            out['rescue_steps'] = rescue_steps
+        if self.radio is not None:
+            out['radio'] = {k: self.radio[k] for k in RADIO_KEYS}
+        d = self.description_msg
+        if d is not None:
+            out.update(seed=d['seed'], noise=d['noise'], scenario=d['scenario'], robots=len(d['robot_ids']))
+        return {k: v for k, v in out.items() if v is not None}
+
+    def status_line(self):
+        """One line: step, state, rescued, eliminated, alive, steps/s (of the last status)."""
+        s = self.status
+        if s is None:
+            return 'no status yet'
+        state = STATES[s['state']] if 0 <= s['state'] < len(STATES) else str(s['state'])
+        line = (f'step {s["step"]} {state}: rescued {s["rescued"]}/{s["survivors"]}, eliminated '
+                f'{s["eliminated"]}, alive {s["alive"]}, {s["steps_per_s"]:.0f} steps/s')
+        if s['state'] == WAITING:
+            line += f', robots {s["robots_joined"]}/{s["robots_expected"]} joined'
+        if s['robots_lost']:
+            line += f', lost {s["robots_lost"]}'
+        return line
