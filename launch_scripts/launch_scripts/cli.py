@@ -4,7 +4,8 @@
   caepso train  AEPSO training phase -> past-knowledge YAML (SPEC 4.4.1)
   caepso test   CAEPSO testing phase with a knowledge file
   caepso paper  the whole protocol of SPEC 5 -> results.md and figures
-  caepso report redraw figures and tables of saved runs
+  caepso report redraw figures and tables of saved runs; summary, events and figure of a bag
+  caepso record record a swarm into a rosbag2 bag
 
 Every wrong argument or unreadable file gives one line on stderr and exit status 2.
 """
@@ -136,9 +137,19 @@ def build_parser():
     pp.add_argument('--steps', type=positive_int, default=20000)
     pp.add_argument('--out', required=True)
 
-    rp = sub.add_parser('report', help='redraw figures and tables of saved runs',
-                        description='DIR is a `caepso paper` directory or a `caepso run` directory.')
+    rp = sub.add_parser('report', help='redraw figures and tables of saved runs, or analyse a bag',
+                        description='DIR is a `caepso paper` directory, a `caepso run` directory, or a bag '
+                                    '(a directory with metadata.yaml: summary, events and figure into --out).')
     rp.add_argument('dir')
+    rp.add_argument('--out', default=None, help='for a bag: output directory (default DIR/report)')
+
+    rc = sub.add_parser('record', help='record a swarm into a rosbag2 (MCAP) bag',
+                        description='Record the swarm topics into a rosbag2 bag (what `ros2 bag record -e` '
+                                    'does), until Ctrl-C, --duration, or the run is FINISHED.')
+    rc.add_argument('-o', '--output', required=True, help='bag directory to create')
+    rc.add_argument('--topics', default=None, help='regular expression of topics (default: every swarm topic)')
+    rc.add_argument('--duration', type=float, default=None, help='stop after this many seconds')
+    rc.add_argument('--drain', type=float, default=1.0, help='seconds to keep recording after FINISHED')
     return ap
 
 
@@ -238,6 +249,10 @@ def cmd_paper(a):
 
 def cmd_report(a):
     d = a.dir
+    from .bag import is_bag
+    if is_bag(d):
+        from .bag import report_command
+        return report_command(a)
     if os.path.exists(os.path.join(d, 'protocol.json')):
         from .paper import write_report
         print(write_report(d))
@@ -253,7 +268,13 @@ def cmd_report(a):
     raise UsageError(f'caepso report: {d}: not a run or paper directory (no summary.json or protocol.json)')
 
 
-COMMANDS = {'run': cmd_run, 'train': cmd_train, 'test': cmd_test, 'paper': cmd_paper, 'report': cmd_report}
+def cmd_record(a):
+    from .bag import record_command
+    return record_command(a)
+
+
+COMMANDS = {'run': cmd_run, 'train': cmd_train, 'test': cmd_test, 'paper': cmd_paper, 'report': cmd_report,
+            'record': cmd_record}
 
 
 def main(argv=None):
