@@ -94,19 +94,20 @@ def write_report(out):
         base = ex.SwarmSpec().with_world(scenario=s['scenario'], noise=s['noise'], max_steps=max_steps)
         lines += [f'## {name} ({s["scenario"]}, noise {s["noise"]}, seeds {s["seeds"][0]}-{s["seeds"][-1]})', '',
                   '| method | rescued % (95 % CI) | paper | eliminated | mapped % | collisions | steps | '
-                  'knowledge msgs | help msgs |', '|---|---|---|---|---|---|---|---|---|']
+                  'knowledge msgs | help requests / acks |', '|---|---|---|---|---|---|---|---|---|']
         curves = {}
         for m in s['methods']:
             sums = [_load(out, ex.make_task(m, base, seed, s['knowledge']).key) for seed in s['seeds']]
             resc = [100.0 * x['rescued'] / x['survivors'] for x in sums]
             mu, hw = ci95(resc)
             paper = PAPER.get((s['scenario'], m), '')
-            radio = [x.get('radio', {}) for x in sums]
+            ev = [x.get('event_counts', {}) for x in sums]
             lines.append(
                 f'| {METHOD_LABEL[m]} | {mu:.1f} ± {hw:.1f} | {paper} | '
                 f'{mean(x["eliminated"] for x in sums):.1f} | {100 * mean(x["mapped_fraction"] for x in sums):.1f} | '
                 f'{mean(x["collisions"] for x in sums):.0f} | {mean(x["steps_run"] for x in sums):.0f} | '
-                f'{mean(r.get("knowledge_sent", 0) for r in radio):.0f} | {mean(r.get("help_sent", 0) for r in radio):.0f} |')
+                f'{mean(e.get("knowledge_share", 0) for e in ev):.0f} | '
+                f'{mean(e.get("help_request", 0) for e in ev):.1f} / {mean(e.get("help_ack", 0) for e in ev):.1f} |')
             curves[METHOD_LABEL[m]] = [x.get('rescue_steps', []) for x in sums]
         plots.save_rescue_curves(curves, max_steps, os.path.join(fig_dir, f'rescues-{name}.png'),
                                  title=f'Survivors rescued over time: {name}')

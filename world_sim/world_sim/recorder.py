@@ -43,6 +43,10 @@ class RunRecorder:
 
     def summary(self, **extra):
         s = dict(self.world.summary())
+        counts = {}
+        for e in self.events:
+            counts[e.kind] = counts.get(e.kind, 0) + 1
+        s['event_counts'] = dict(sorted(counts.items()))
         s.update(extra)
         return s
 
