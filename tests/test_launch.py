@@ -1,0 +1,170 @@
+"""launch/swarm.launch.py starts what `caepso run --engine ros` starts.
+
+`launch` / `launch_ros` are not installable here (no PyPI wheels), so the launch file is compiled
+and read, not run: it must take its processes from launch_scripts.swarm.process_list (through
+launch_args.spec_from_arguments) and its bag topics from swarm_topics, and declare the standard
+arguments. Then the process list itself is checked: the world plus one robot per id in
+/robot_<i>, with the parameters the launcher passes on its command lines. `ros2 launch` itself can
+only be run on a machine with ROS 2 Jazzy from apt.
+"""
+import ast
+import py_compile
+
+import pytest
+import yaml
+
+from helpers import ROOT
+
+from launch_scripts.cli import bundled_knowledge
+from launch_scripts.launch_args import ARGS, spec_from_arguments
+from launch_scripts.processes import command_line
+from launch_scripts.swarm import SwarmSpec, process_list, swarm_topics
+
+LAUNCH = ROOT / 'launch_scripts' / 'launch' / 'swarm.launch.py'
+INSTALLED = ROOT / 'install' / 'launch_scripts' / 'share' / 'launch_scripts' / 'launch' / 'swarm.launch.py'
+REQUIRED_ARGS = ('robots', 'controller', 'scenario', 'knowledge_file', 'seed', 'noise', 'mode', 'params_file',
+                 'record', 'use_sim_time')
+
+
+def _tree():
+    return ast.parse(LAUNCH.read_text(), filename=str(LAUNCH))
+
+
+def _called_names(tree):
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            f = node.func
+            names.add(f.id if isinstance(f, ast.Name) else getattr(f, 'attr', None))
+    return names
+
+
+def test_launch_file_compiles_and_is_installed(tmp_path):
+    py_compile.compile(str(LAUNCH), cfile=str(tmp_path / 'swarm.launch.pyc'), doraise=True)
+    assert INSTALLED.exists(), 'make build installs launch/*.launch.py'
+    assert INSTALLED.read_text() == LAUNCH.read_text()
+
+
+def test_launch_file_uses_the_launchers_process_list_and_topics():
+    tree = _tree()
+    calls = _called_names(tree)
+    for name in ('process_list', 'swarm_topics', 'spec_from_arguments', 'LaunchDescription', 'GroupAction',
+                 'PushROSNamespace', 'SetParameter', 'Node', 'DeclareLaunchArgument', 'OpaqueFunction'):
+        assert name in calls, f'the launch file does not call {name}'
+    imported = {(n.module, a.name) for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names}
+    assert ('launch_scripts.swarm', 'process_list') in imported
+    assert ('launch_scripts.swarm', 'swarm_topics') in imported
+    assert ('launch_scripts.launch_args', 'spec_from_arguments') in imported
+    assert ('launch_ros.actions', 'PushROSNamespace') in imported
+    funcs = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+    assert 'generate_launch_description' in funcs
+    # no sys.argv parsing inside the launch file (STYLE.md)
+    assert 'sys.argv' not in LAUNCH.read_text()
+
+
+def test_launch_arguments_are_declared_with_defaults():
+    for name in REQUIRED_ARGS:
+        assert name in ARGS, name
+        default, description = ARGS[name]
+        assert isinstance(default, str) and description
+    # the launch file declares exactly ARGS (a loop over it)
+    assert 'DeclareLaunchArgument(k, default_value=d, description=h) for k, (d, h) in ARGS.items()' in \
+        LAUNCH.read_text()
+
+
+def _launcher_spec(robots=5, controller='caepso', scenario='homogeneous', seed=1, noise='illusion',
+                   mode='lockstep', knowledge=''):
+    """The spec `caepso run --engine ros` builds for the same options (cli.cmd_run)."""
+    return SwarmSpec(controller=controller, knowledge_file=knowledge, mode=mode).with_world(
+        seed=seed, scenario=scenario, noise=noise, robots=robots)
+
+
+def _param_values(cmd):
+    """{name: value} of the -p name:=value pairs of a command line, parsed as ROS parses them."""
+    out = {}
+    for flag, arg in zip(cmd, cmd[1:]):
+        if flag == '-p':
+            name, text = arg.split(':=', 1)
+            out[name] = yaml.safe_load(text)
+    return out
+
+
+def _same(a, b):
+    if isinstance(a, (list, tuple)) or isinstance(b, (list, tuple)):
+        return list(a) == list(b)
+    return a == b and type(a) is type(b)
+
+
+CASES = [
+    dict(),
+    dict(robots='3', controller='pso', seed='7', noise='none'),
+    dict(robots='8', controller='aepso', scenario='heterogeneous', seed='2', noise='relational', mode='realtime'),
+    dict(controller='caepso', knowledge_file='KNOWLEDGE'),
+]
+
+
+@pytest.mark.parametrize('args', CASES)
+def test_process_list_is_the_launchers(args):
+    args = dict(args)
+    if args.get('knowledge_file') == 'KNOWLEDGE':
+        args['knowledge_file'] = bundled_knowledge()
+    spec, output_dir = spec_from_arguments(args)
+    launcher = _launcher_spec(robots=int(args.get('robots', 5)), controller=args.get('controller', 'caepso'),
+                              scenario=args.get('scenario', 'homogeneous'), seed=int(args.get('seed', 1)),
+                              noise=args.get('noise', 'illusion'), mode=args.get('mode', 'lockstep'),
+                              knowledge=args.get('knowledge_file', ''))
+    assert spec == launcher
+    procs = process_list(spec, output_dir=output_dir)
+    assert procs == process_list(launcher)
+    n = spec.world.robots
+    assert [(p.package, p.executable) for p in procs] == [('world_sim', 'world')] + [('caepso_ros', 'robot')] * n
+    assert procs[0].namespace == ''
+    assert [p.namespace for p in procs[1:]] == [f'/robot_{i}' for i in range(n)]
+    for i, proc in enumerate(procs[1:]):
+        params = dict(proc.parameters)
+        assert params['robot_id'] == i and params['controller'] == spec.controller
+        assert params['seed'] == spec.world.seed
+        if spec.controller == 'caepso' and spec.knowledge_file:
+            assert params['knowledge_file'] == spec.knowledge_file
+    world = dict(procs[0].parameters)
+    assert world['robots'] == n and world['seed'] == spec.world.seed and world['mode'] == spec.mode
+    assert world['noise'] == spec.world.noise and world['scenario'] == spec.world.scenario
+    # what the launcher passes on its command lines is what the launch file passes as parameters
+    for proc in procs:
+        cmd = command_line(proc)
+        if proc.namespace:
+            assert cmd[cmd.index('-r') + 1] == f'__ns:={proc.namespace}'
+        given = _param_values(cmd)
+        params = dict(proc.parameters)
+        assert set(given) == set(params)
+        for k, v in params.items():
+            assert _same(given[k], v), (proc.name, k, given[k], v)
+
+
+def test_params_file_is_read_into_the_spec(tmp_path):
+    # config/swarm.yaml lists every default: the same swarm as no file
+    config = ROOT / 'launch_scripts' / 'config' / 'swarm.yaml'
+    spec, _ = spec_from_arguments({'params_file': str(config)})
+    assert process_list(spec) == process_list(_launcher_spec())
+    custom = tmp_path / 'swarm.yaml'
+    custom.write_text('/world:\n  ros__parameters:\n    comm_range: 50.0\n    seed: 99\n'
+                      '/robot_*/robot:\n  ros__parameters:\n    c1: 0.7\n    swarm_size: 99\n')
+    spec, _ = spec_from_arguments({'params_file': str(custom), 'robots': '3'})
+    assert spec.world.comm_range == 50.0
+    assert spec.world.seed == 1            # the seed argument wins over the file
+    assert spec.world.robots == 3
+    assert spec.controller_params().c1 == 0.7
+    assert spec.controller_params().swarm_size == 3   # from the world, never from the robot section
+    procs = process_list(spec)
+    assert dict(procs[0].parameters)['comm_range'] == 50.0
+    assert all(dict(p.parameters)['c1'] == 0.7 for p in procs[1:])
+
+
+def test_bag_topics_regex_matches_the_swarm_topics():
+    import re
+    rx = re.compile(swarm_topics())
+    for topic in ('/clock', '/world/status', '/world/markers', '/radio/stats', '/robot_0/observation',
+                  '/robot_12/outbox/help', '/robot_3/mask'):
+        assert rx.match(topic), topic
+    for topic in ('/rosout', '/parameter_events', '/robot_x/observation'):
+        assert not rx.match(topic), topic
