@@ -19,6 +19,25 @@ from .engine_inprocess import run_inprocess
 from .swarm import SwarmSpec
 
 METHODS = ('random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk')
+# Every method and variant a batch can run: name -> (controller, uses past knowledge, overrides of
+# ControllerParams). The variants are the ablations of the report: CAEPSO + past knowledge minus
+# one heuristic at a time, and AEPSO under the alternative [C] readings of SPEC 4.2 b and g.
+VARIANTS = {
+    'random': ('random', False, ()),
+    'linear': ('linear', False, ()),
+    'pso': ('pso', False, ()),
+    'aepso': ('aepso', False, ()),
+    'caepso': ('caepso', False, ()),
+    'caepso+pk': ('caepso', True, ()),
+    'caepso+pk-leave': ('caepso', True, (('leave_force', False),)),
+    'caepso+pk-speculation': ('caepso', True, (('speculation', False),)),
+    'caepso+pk-sharing': ('caepso', True, (('share_period', 10 ** 9),)),
+    'caepso+pk-help': ('caepso', True, (('help_enabled', False),)),
+    'aepso-randomties': ('aepso', False, (('choice_ties_random', True),)),
+    'aepso-randomties-areasuspend': ('aepso', False, (('choice_ties_random', True), ('suspend_per_area', True))),
+}
+ABLATIONS = ('caepso+pk', 'caepso+pk-leave', 'caepso+pk-speculation', 'caepso+pk-sharing', 'caepso+pk-help',
+             'caepso', 'aepso', 'aepso-randomties', 'aepso-randomties-areasuspend')
 SOFTWARE = 'caepso-ros2 0.1.0'
 
 
@@ -54,8 +73,11 @@ def run_key(method, spec):
 
 
 def make_task(method, base, seed, knowledge_file=''):
-    spec = replace(base.with_world(seed=seed), controller='caepso' if method == 'caepso+pk' else method,
-                   knowledge_file=knowledge_file if method == 'caepso+pk' else '')
+    """The run of `method` (a VARIANTS name) on base's world with this seed."""
+    controller, uses_knowledge, overrides = VARIANTS[method]
+    spec = replace(base.with_world(seed=seed), controller=controller,
+                   knowledge_file=knowledge_file if uses_knowledge else '',
+                   robot_overrides=tuple(base.robot_overrides) + overrides)
     return RunTask(run_key(method, spec), spec, spec.knowledge_file, 'inprocess')
 
 

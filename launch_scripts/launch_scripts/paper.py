@@ -18,7 +18,13 @@ from .swarm import SwarmSpec
 PAPER = {('homogeneous', 'caepso+pk'): 99, ('heterogeneous', 'caepso+pk'): 95,
          ('homogeneous', 'aepso'): 50, ('heterogeneous', 'aepso'): 45}
 METHOD_LABEL = {'random': 'Random walk', 'linear': 'Linear sweep', 'pso': 'Basic PSO', 'aepso': 'AEPSO',
-                'caepso': 'CAEPSO, no past knowledge', 'caepso+pk': 'CAEPSO + past knowledge'}
+                'caepso': 'CAEPSO, no past knowledge', 'caepso+pk': 'CAEPSO + past knowledge',
+                'caepso+pk-leave': 'CAEPSO + pk, without leave force',
+                'caepso+pk-speculation': 'CAEPSO + pk, without speculation',
+                'caepso+pk-sharing': 'CAEPSO + pk, without knowledge sharing',
+                'caepso+pk-help': 'CAEPSO + pk, without help requests',
+                'aepso-randomties': 'AEPSO, random area-choice ties',
+                'aepso-randomties-areasuspend': 'AEPSO, random ties + per-area suspend'}
 # two-sided 95 % Student t quantiles by degrees of freedom
 _T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262,
         10: 2.228, 11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120, 17: 2.110,
@@ -48,6 +54,12 @@ def protocol(runs=20, train_seeds=None, new_seeds=None, max_steps=20000):
         sets[f'{scen}-new'] = (base, new_seeds, ex.METHODS, scen)
     base = SwarmSpec().with_world(scenario='homogeneous', noise='illusion-recomputed', max_steps=max_steps)
     sets['homogeneous-new-recomputed'] = (base, new_seeds, ex.METHODS, 'homogeneous')
+    # ablations (issue 4.4): CAEPSO + past knowledge minus one heuristic at a time, and AEPSO under
+    # the alternative readings of its tie and suspend rules, on the homogeneous/new set
+    base = SwarmSpec().with_world(scenario='homogeneous', noise='illusion', max_steps=max_steps)
+    sets['ablations-homogeneous-new'] = (base, new_seeds, ex.ABLATIONS, 'homogeneous')
+    base = SwarmSpec().with_world(scenario='heterogeneous', noise='illusion', max_steps=max_steps)
+    sets['ablations-heterogeneous-new'] = (base, new_seeds, ('caepso+pk', 'caepso+pk-help'), 'heterogeneous')
     return train_seeds, sets
 
 

@@ -68,9 +68,12 @@ class SwarmSpec:
         base = dict(size=w.size, area_size=w.area_size, vmax=w.vmax, max_steps=w.max_steps,
                     detection_radius=w.detection_radius, swarm_size=w.robots,
                     obstacle_clearance=w.obstacle_clearance)
-        base.update(dict(self.robot_overrides))
         names = {f.name for f in fields(ControllerParams)}
-        return ControllerParams(**{k: v for k, v in base.items() if k in names})
+        unknown = sorted(k for k, _ in self.robot_overrides if k not in names)
+        if unknown:
+            raise ValueError(f'unknown robot parameter {unknown[0]!r}')
+        base.update(dict(self.robot_overrides))
+        return ControllerParams(**base)
 
     def with_world(self, **changes):
         return replace(self, world=replace(self.world, **changes))
