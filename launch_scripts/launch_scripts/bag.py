@@ -21,15 +21,18 @@ What a bag holds depends on the QoS the swarm offers, as with `ros2 bag record`:
 world topics (depth 1) and /world/events (depth 1000) reach a recorder that subscribes late, so
 the summary and the event log of a run are complete; the per-robot lockstep topics keep only 10
 messages, so a recorder that subscribes late or falls behind (all cores busy with the swarm) misses
-some observations, and the report leaves those positions NaN.
+some observations; the report then takes those positions from the robots' paths where they have
+them.
 
 `report` reads a bag with rosbags.highlevel.AnyReader (no ROS running) and writes into DIR
 (default BAG/report):
   summary.json       the keys of the run's summary.json that topics carry (summary_from_messages)
   events.jsonl       the run's event log, line for line as the world writes it
-  trajectories.npz   positions[step, robot, 2] from /robot_<i>/observation (NaN where none was
-                     recorded), robot_ids, robot_types, obstacles, survivors, like the run's own
-  trajectories.png   the trajectory figure (launch_scripts.plots)
+  trajectories.npz   positions[step, robot, 2] from /robot_<i>/observation, for steps without a
+                     recorded observation from the robot's latched /robot_<i>/path (a pose every
+                     path_period steps), NaN where neither has one; robot_ids, robot_types,
+                     obstacles, survivors, like the run's own
+  trajectories.png   the trajectory figure (launch_scripts.plots), gaps drawn as straight lines
 """
 import glob
 import importlib
@@ -48,6 +51,8 @@ from . import summary_from_messages as sfm
 STATUS_TOPIC = '/world/status'
 FINISHED = 2   # WorldStatus.FINISHED
 OBSERVATION = re.compile(r'^/robot_([0-9]+)/observation$')
+PATH = re.compile(r'^/robot_([0-9]+)/path$')
+ROBOT_STEP_NS = 100_000_000   # the robot node stamps its messages with step * 0.1 s (robot_node.step_ns)
 REPORT_TOPICS = ('/world/description', '/world/ground_truth', '/world/events', '/world/status',
                  '/radio/stats')
 
@@ -247,17 +252,29 @@ def read_bag(bag):
             '/world/events': (run.add_events, sfm.events_dict),
             '/world/status': (run.add_status, sfm.status_dict),
             '/radio/stats': (run.add_radio, sfm.radio_dict)}
-    positions = {}
+    positions, sampled = {}, {}
     with AnyReader([Path(bag)]) as reader:
-        conns = [c for c in reader.connections if c.topic in feed or OBSERVATION.match(c.topic)]
+        conns = [c for c in reader.connections
+                 if c.topic in feed or OBSERVATION.match(c.topic) or PATH.match(c.topic)]
         for conn, _, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic in feed:
                 add, convert = feed[conn.topic]
                 add(convert(msg))
+            elif PATH.match(conn.topic):
+                poses = sampled.setdefault(int(PATH.match(conn.topic).group(1)), {})
+                for pose in msg.poses:
+                    t = pose.header.stamp
+                    poses[round((t.sec * 1_000_000_000 + t.nanosec) / ROBOT_STEP_NS)] = (
+                        float(pose.pose.position.x), float(pose.pose.position.y))
             else:
                 positions.setdefault(int(msg.robot_id), {})[int(msg.step)] = (float(msg.position.x),
                                                                               float(msg.position.y))
+    # a step whose observation is not in the bag: the robot's path has a pose every path_period steps
+    for rid, poses in sampled.items():
+        own = positions.setdefault(rid, {})
+        for step, xy in poses.items():
+            own.setdefault(step, xy)
     return run, positions
 
 
@@ -278,21 +295,45 @@ def trajectories(run, positions):
                 obstacles=obstacles, survivors=survivors)
 
 
+def interpolated(positions):
+    """positions with the NaN steps between two known ones filled linearly (for drawing only)."""
+    out = positions.copy()
+    steps = np.arange(len(positions))
+    for k in range(positions.shape[1]):
+        known = ~np.isnan(positions[:, k, 0])
+        if known.sum() < 2:
+            continue
+        inside = (steps >= steps[known][0]) & (steps <= steps[known][-1])
+        for c in (0, 1):
+            out[inside, k, c] = np.interp(steps[inside], steps[known], positions[known, k, c])
+    return out
+
+
+def save_figure(traj, png_path, title=''):
+    """The trajectory figure of launch_scripts.plots from arrays (save_trajectories reads an npz)."""
+    from .plots import draw_trajectories, plt
+    fig, ax = plt.subplots(figsize=(5, 5), dpi=110)
+    draw_trajectories(ax, traj, title)
+    ax.legend(fontsize=5, loc='upper right')
+    fig.tight_layout()
+    fig.savefig(png_path)
+    plt.close(fig)
+
+
 def report(bag, out_dir=None):
     """Write summary.json, events.jsonl, trajectories.npz/.png of a bag into out_dir; returns the summary."""
     from world_sim.recorder import write_atomic
-    from .plots import save_trajectories
     out_dir = out_dir or os.path.join(bag, 'report')
     run, positions = read_bag(bag)
     os.makedirs(out_dir, exist_ok=True)
     summary = run.summary()
     write_atomic(os.path.join(out_dir, 'events.jsonl'),
                  ''.join(json.dumps(e, sort_keys=True) + '\n' for e in run.events()))
-    npz = os.path.join(out_dir, 'trajectories.npz')
-    np.savez_compressed(npz, **trajectories(run, positions))
+    traj = trajectories(run, positions)
+    np.savez_compressed(os.path.join(out_dir, 'trajectories.npz'), **traj)
     d = run.description_msg or {}
-    save_trajectories(npz, os.path.join(out_dir, 'trajectories.png'),
-                      title=f'bag {os.path.basename(os.path.abspath(bag))}, seed {d.get("seed", "?")}')
+    save_figure(dict(traj, positions=interpolated(traj['positions'])), os.path.join(out_dir, 'trajectories.png'),
+                title=f'bag {os.path.basename(os.path.abspath(bag))}, seed {d.get("seed", "?")}')
     write_atomic(os.path.join(out_dir, 'summary.json'), json.dumps(summary, indent=2, sort_keys=True) + '\n')
     if not run.finished:
         print(f'caepso report: {bag}: the run does not finish in this bag; the summary covers what it holds',
