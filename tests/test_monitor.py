@@ -1,0 +1,183 @@
+"""The `monitor` node, live on a real distributed run and on that run's bag played back.
+
+The monitor subscribes only the swarm's public topics; its final summary (-p output:=FILE) must
+equal the world's own summary.json on every key those topics carry. The bag recorded alongside is
+then published again, message by message, by an rclpy player in this process (what
+`ros2 bag play` does; rosbag2 is not installable here) into a fresh monitor: same summary.
+"""
+import json
+import time
+from pathlib import Path
+
+import pytest
+
+from helpers import exe, spawn, stop, wait_for_output
+
+from launch_scripts import summary_from_messages as sfm
+from launch_scripts.summary_from_messages import SUMMARY_KEYS, UNKNOWN_KEYS, RunSummary
+
+from test_bags import caepso, free_domain, run_swarm
+
+PUBLIC_TOPICS = ('/world/description', '/world/ground_truth', '/world/events', '/world/status', '/radio/stats')
+
+
+def monitor_cmd(output):
+    return [exe('launch_scripts', 'monitor'), '--ros-args', '-p', f'output:={output}']
+
+
+def derivable(world_summary, monitor_summary):
+    """The world's values of the keys the monitor reports (radio: the counters it reports)."""
+    out = {}
+    for k, v in monitor_summary.items():
+        out[k] = {c: world_summary['radio'][c] for c in v} if k == 'radio' else world_summary[k]
+    return out
+
+
+@pytest.fixture(scope='module')
+def watched(tmp_path_factory):
+    base = tmp_path_factory.mktemp('monitor')
+    domain = free_domain()
+    env = {'ROS_DOMAIN_ID': domain}
+    mon = spawn(monitor_cmd(base / 'live.json'), env=env, name='monitor-live')
+    rec = spawn(caepso('record', '-o', str(base / 'bag')), env=env, name='caepso-record')
+    wait_for_output(mon, 'monitoring', timeout=30)
+    wait_for_output(rec, 'recording topics matching', timeout=30)
+    summary = run_swarm(base / 'run', [mon, rec], domain)
+    return dict(base=base, summary=summary, monitor_output=mon.output())
+
+
+def test_live_monitor_summary_equals_the_worlds(watched):
+    with open(watched['base'] / 'live.json') as f:
+        got = json.load(f)
+    assert set(got) == set(SUMMARY_KEYS)
+    assert got == derivable(watched['summary'], got)
+    assert got['rescued'] >= 1 and got['rescue_steps'] == watched['summary']['rescue_steps']
+    out = watched['monitor_output']
+    assert f'step {got["steps_run"]} FINISHED: rescued {got["rescued"]}/{got["survivors"]}' in out
+    assert 'summary written to' in out
+
+
+def _play(bag, topics):
+    """Publish a bag's messages on `topics` as they were recorded, raw, with the world's QoS."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosbags.highlevel import AnyReader
+    from world_sim.world_node import LATCHED_QOS, PEER_QOS
+    from launch_scripts.bag import message_class
+
+    rclpy.init()
+    node = rclpy.create_node('test_player')
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    pubs = {}
+    try:
+        with AnyReader([Path(bag)]) as reader:
+            conns = [c for c in reader.connections if c.topic in topics]
+            assert {c.topic for c in conns} == set(topics)
+            for c in conns:
+                pubs[c.topic] = node.create_publisher(message_class(c.msgtype), c.topic,
+                                                      PEER_QOS if c.topic == '/world/events' else LATCHED_QOS)
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pubs.values()):
+                executor.spin_once(timeout_sec=0.05)
+            n = 0
+            for conn, _, raw in reader.messages(connections=conns):
+                pubs[conn.topic].publish(raw)    # bytes: published as serialized
+                n += 1
+                if n % 20 == 0:
+                    executor.spin_once(timeout_sec=0.001)
+        return node, executor, n
+    except BaseException:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+        raise
+
+
+def test_monitor_on_the_replayed_bag_gives_the_same_summary(watched, tmp_path):
+    import rclpy
+    out = tmp_path / 'replay.json'
+    mon = spawn(monitor_cmd(out), name='monitor-replay')   # this pytest run's own domain
+    wait_for_output(mon, 'monitoring', timeout=30)
+    node, executor, n = _play(watched['base'] / 'bag', PUBLIC_TOPICS)
+    try:
+        assert n > 10
+        deadline = time.monotonic() + 30   # the publishers stay until the monitor has all it needs
+        while mon.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    assert stop(mon) == 0, mon.output()
+    with open(out) as f:
+        replayed = json.load(f)
+    with open(watched['base'] / 'live.json') as f:
+        live = json.load(f)
+    assert replayed == live
+
+
+def test_monitor_ctrl_c_prints_and_writes_what_it_saw(tmp_path):
+    out = tmp_path / 'nothing.json'
+    mon = spawn(monitor_cmd(out), name='monitor-idle')
+    wait_for_output(mon, 'monitoring', timeout=30)
+    assert stop(mon) == 0, mon.output()
+    assert 'did not finish' in mon.output()
+    assert json.loads(out.read_text()) == {'steps_run': 0, 'collisions': 0}
+
+
+# ---- the pure summariser --------------------------------------------------------------------------
+
+def _event(step, kind, robot=0, other=-1):
+    return {'step': step, 'kind': kind, 'robot_id': robot, 'other_id': other, 'x': 1.0, 'y': 2.0,
+            'best_direction': 0, 'positive': False, 'correct': False}
+
+
+def _survivor(i, state, end_step=0):
+    return {'id': i, 'x': 0.0, 'y': 0.0, 'type': 0, 'elimination_step': 900, 'state': state, 'rescued_by': -1,
+            'end_step': end_step}
+
+
+def _status(step, state, rescued=0, eliminated=0, alive=3):
+    return {'step': step, 'state': state, 'survivors': 3, 'rescued': rescued, 'eliminated': eliminated,
+            'alive': alive, 'steps_per_s': 120.0, 'robots_joined': 2, 'robots_expected': 2,
+            'robots_late': [], 'robots_lost': []}
+
+
+def test_run_summary_from_dicts():
+    run = RunSummary()
+    run.add_description({'seed': 4, 'noise': 'none', 'scenario': 'homogeneous', 'robot_ids': [0, 1],
+                         'robot_types': [0, 0], 'obstacles': [], 'size': 500, 'area_size': 20,
+                         'max_steps': 50, 'robot_start': []})
+    run.add_events({'step': 7, 'events': [_event(7, 'collision'), _event(7, 'rescued', 1, 2)]})
+    run.add_events({'step': 3, 'events': [_event(3, 'collision', 1)]})          # late: still in step order
+    run.add_events({'step': 7, 'events': [_event(7, 'collision'), _event(7, 'rescued', 1, 2)]})  # replayed
+    run.add_ground_truth({'step': 8, 'survivors': [_survivor(0, 0), _survivor(1, 2, 9), _survivor(2, 1, 8)]})
+    run.add_ground_truth({'step': 0, 'survivors': [_survivor(i, 0) for i in range(3)]})   # older: ignored
+    run.add_status(_status(10, sfm.RUNNING, 1, 1, 1))
+    assert not run.finished and not run.settled()
+    run.add_radio({'step': 12, 'delivered': 5, 'out_of_range': 1, 'lost': 0, 'rejected_spoofed': 0,
+                   'rejected_malformed': 0, 'rejected_stale': 2})
+    run.add_status(_status(12, sfm.FINISHED, 1, 1, 1))
+    assert run.finished and not run.settled()   # the truth of step 12 is not in yet
+    run.add_ground_truth({'step': 12, 'survivors': [_survivor(0, 0), _survivor(1, 2, 9), _survivor(2, 1, 8)]})
+    assert run.settled()
+    assert [e['step'] for e in run.events()] == [3, 7, 7]
+    assert run.summary() == {'survivors': 3, 'rescued': 1, 'eliminated': 1, 'alive': 1, 'steps_run': 12,
+                             'collisions': 2, 'rescue_steps': [8],
+                             'radio': {'delivered': 5, 'out_of_range': 1, 'lost': 0, 'rejected_spoofed': 0,
+                                       'rejected_malformed': 0, 'rejected_stale': 2},
+                             'seed': 4, 'noise': 'none', 'scenario': 'homogeneous', 'robots': 2}
+    assert run.status_line() == 'step 12 FINISHED: rescued 1/3, eliminated 1, alive 1, 120 steps/s'
+    assert set(run.summary()) == set(SUMMARY_KEYS)
+    assert not set(SUMMARY_KEYS) & set(UNKNOWN_KEYS)
+
+
+def test_run_summary_without_truth_uses_the_status():
+    run = RunSummary()
+    assert run.status_line() == 'no status yet'
+    run.add_status(_status(0, sfm.WAITING))
+    assert run.status_line().endswith('robots 2/2 joined')
+    run.add_status(_status(300, sfm.RUNNING, 2, 0, 1))
+    assert run.summary() == {'survivors': 3, 'rescued': 2, 'eliminated': 0, 'alive': 1, 'steps_run': 300,
+                             'collisions': 0}
