@@ -5,8 +5,11 @@ model, same controllers, same radio rule, same validation, same inbox order), wi
 batch of runs is fast and its results equal those of the `ros` engine for the same seed.
 """
 import time
+from dataclasses import replace
+from operator import attrgetter
 
 from world_sim import validation
+from world_sim.protocol import KnowledgeShare, MaskCell
 from world_sim.radio import Radio
 from world_sim.recorder import RunRecorder
 from world_sim.world import World
@@ -28,6 +31,69 @@ def make_swarm(spec, knowledge=None):
     return world, radio, controllers
 
 
+_CELL_FIELDS = (attrgetter('index'), attrgetter('value'), attrgetter('flag'))
+_CELL_TYPES = ({int}, {float}, {int})
+_index = _CELL_FIELDS[0]
+
+
+class PeerGate:
+    """validation.check_peer verdicts (None = route it), with every cell of a KnowledgeShare
+    checked only once.
+
+    Why: checking the ~400 cells of every CAEPSO share was half the cost of a run, while a CAEPSO
+    robot re-sends the very same MaskCell objects while their mask cells have not changed (the
+    same tuple in most shares, and all but a few cells in the others). check_knowledge's rules on
+    cells are per cell (index, value, flag), plus their count and distinct indices; a plain
+    MaskCell (int, float, int fields) is immutable, so a cell object that passed once passes
+    again. A share is thus checked as check_peer of the message carrying only its cell objects not
+    seen before, plus the count and distinctness of the whole tuple (a tuple that passed as a whole
+    needs neither). The fast path only ever says "passes" when all of that holds; anything else
+    gets check_peer of the whole message, so the verdict is always check_peer's.
+    """
+
+    MAX_KNOWN = 50_000      # cells and tuples remembered; past that the memory restarts
+
+    def __init__(self, robots):
+        self.robots = robots
+        # id -> object of every plain cell and cells tuple that passed; holding the objects keeps
+        # them alive, so no other object can have one of these ids
+        self._known = {}
+
+    def check(self, message):
+        if type(message) is not KnowledgeShare or not message.cells:
+            return validation.check_peer(message, self.robots)
+        cells = message.cells
+        known = self._known
+        if type(cells) is tuple and len(cells) <= validation.MAX_CELLS:
+            if id(cells) in known:          # this very tuple passed before
+                return validation.check_peer(replace(message, cells=()), self.robots)
+            new = tuple([c for c in cells if id(c) not in known])
+            if (len(new) < len(cells) and (not new or _plain_cells(new))
+                    and len(set(map(_index, cells))) == len(cells)
+                    and validation.check_peer(replace(message, cells=new), self.robots) is None):
+                self._remember(cells, new)
+                return None
+        why = validation.check_peer(message, self.robots)
+        if why is None and type(cells) is tuple and _plain_cells(cells):
+            self._remember(cells, cells)
+        return why
+
+    def _remember(self, cells, new):
+        known = self._known
+        if len(known) + len(new) > self.MAX_KNOWN:
+            known.clear()
+            new = cells
+        known[id(cells)] = cells
+        known.update(zip(map(id, new), new))
+
+
+def _plain_cells(cells):
+    """Every cell is a MaskCell of an int, a float and an int (immutable: its check cannot change)."""
+    if set(map(type, cells)) != {MaskCell}:
+        return False
+    return all(set(map(type, map(get, cells))) == want for get, want in zip(_CELL_FIELDS, _CELL_TYPES))
+
+
 def run_inprocess(spec, knowledge=None, out_dir=None, progress=None, should_stop=None):
     """Run one mission; returns its summary dict (and writes out_dir if given).
 
@@ -37,6 +103,7 @@ def run_inprocess(spec, knowledge=None, out_dir=None, progress=None, should_stop
     world, radio, controllers = make_swarm(spec, knowledge)
     recorder = RunRecorder(world)
     robots = spec.world.robots
+    gate = PeerGate(robots)
     t0 = time.perf_counter()
     ended = 'done'
     while not world.done:
@@ -49,7 +116,7 @@ def run_inprocess(spec, knowledge=None, out_dir=None, progress=None, should_stop
             commands[i] = cmd
             for message in cmd.outbox:
                 # the same gate as the ROS radio: an invalid message is counted and not routed
-                if validation.check_peer(message, robots) is None and message.sender_id == i:
+                if gate.check(message) is None and message.sender_id == i:
                     pairs.append((i, message))
                 else:
                     radio.reject('malformed' if message.sender_id == i else 'spoofed')
