@@ -231,14 +231,30 @@ class World:
         self._center_pad = ((rows + 2) * w + cols + 2).tolist()
         self._credit_pad = np.full(w * w, -1.0)
         self._credit_inner = self._credit_pad.reshape(w, w)[2:-2, 2:-2]
-        # rows: 0 elimination time left (-1 off-map), 1 robot count (0 off-map)
-        self._int_pad = np.zeros((2, w * w), dtype=np.int64)
-        self._int_pad[0].reshape(w, w)[...] = -1
         # elimination: max elimination_step of the area's alive survivors; no survivor -> base 0
         self._elim_pad = np.zeros(w * w, dtype=np.int64)
-        self._elim_base = np.full(w * w, -1, dtype=np.int64)
-        self._elim_base.reshape(w, w)[2:-2, 2:-2] = 0
         self._elim_none = np.ones(w * w, dtype=bool)
+        # Per area, the window cells on the map as (window position, area index) pairs, and the
+        # static windows: elimination (-1 off-map, 0 on it) and robot count (0 everywhere).
+        self._win_cells = []
+        elim_base = []
+        for a in range(g * g):
+            r0, c0 = divmod(a, g)
+            cells, base = [], []
+            for pos, (dr, dc) in enumerate(grid.WINDOW_OFFSETS):
+                r, c = r0 + dr, c0 + dc
+                if 0 <= r < g and 0 <= c < g:
+                    cells.append((pos, r * g + c))
+                    base.append(0)
+                else:
+                    base.append(-1)
+            self._win_cells.append(tuple(cells))
+            elim_base.append(tuple(base))
+        self._elim_base_win = elim_base
+        self._zero_win = (0,) * len(grid.WINDOW_OFFSETS)
+        # alive survivors' latest elimination_step per area (only areas that have one)
+        self._area_elim = {}
+        self._elim_win = {}      # area -> ((window position, elimination_step), ...), see _refresh
         for a in self._area_alive:
             self._set_area_elimination(a)
         share = np.full(w * w, -1.0)
@@ -248,7 +264,11 @@ class World:
         share.reshape(w, w)[2:-2, 2:-2] = (counts / float(self.area_size ** 2)).reshape(g, g)
         # static: one tuple per area, built once
         self._share_win = [tuple(v) for v in share[self._win_idx].tolist()]
-        self._count_pad_used = []
+        self._robot_area = [-1] * len(self.robot_ids)
+        self._areas_key = None   # robot areas the count windows and window index were built for
+        self._count_win = {}
+        self._areas = []
+        self._take_idx = None
         self._win_cache = {}
 
     def _set_area_elimination(self, a):
@@ -257,49 +277,89 @@ class World:
         ids = self._area_alive.get(a, ())
         p = self._center_pad[a]
         if ids:
-            self._elim_pad[p] = max(self.survivors[i].elimination_step for i in ids)
+            e = max(self.survivors[i].elimination_step for i in ids)
+            self._elim_pad[p] = e
             self._elim_none[p] = False
+            self._area_elim[a] = e
         else:
             self._elim_pad[p] = 0
             self._elim_none[p] = True
+            self._area_elim.pop(a, None)
+        self._elim_win.clear()    # rare (a survivor went): the windows around a are rebuilt lazily
 
     def _refresh(self):
-        """Per-step arrays behind the windows, built on the first observe() of a step, and the
-        windows of every robot's area in one vectorised take (the robots are usually all
-        observed, and one take for 5 windows costs about what one take for 1 does)."""
+        """Per-step windows of every robot's area, built on the first observe() of a step.
+
+        Why it is cheap: of the four windows only the credits change every step (one vectorised
+        take for all the robots' areas). The robot counts and the take index change only when a
+        robot changes area, so they are cached by the robots' areas; the elimination window is
+        static except for the (few) cells with an alive survivor, stored as (position,
+        elimination_step) pairs per area until a survivor goes, so most steps reuse one tuple."""
         self._credit_inner[...] = self._noise.values
-        left = self._int_pad[0]
-        np.subtract(self._elim_pad, self.step, out=left)
-        np.copyto(left, self._elim_base, where=self._elim_none)
-        cnt = self._int_pad[1]
-        for p in self._count_pad_used:
-            cnt[p] = 0
-        used = []
-        areas = []
-        cp = self._center_pad
+        a_sz, g = self.area_size, self.grid
+        ra = self._robot_area
+        xs, ys = self._x, self._y
         for rid in self.robot_ids:
-            a = self._area(self._x[rid], self._y[rid])
-            p = cp[a]
-            cnt[p] += 1
-            used.append(p)
-            areas.append(a)
-        self._count_pad_used = used
-        areas = list(dict.fromkeys(areas))
-        idx = self._win_idx[areas]
-        credits = self._credit_pad.take(idx).tolist()
-        elims, counts = self._int_pad[:, idx].tolist()
-        share = self._share_win
-        self._win_cache = {a: (tuple(c), tuple(e), share[a], tuple(n))
-                           for a, c, e, n in zip(areas, credits, elims, counts)}
-        self._fresh_step = self.step
+            # x, y are clamped to [0, size), so int() is floor and the index is on the map
+            ra[rid] = int(ys[rid]) // a_sz * g + int(xs[rid]) // a_sz
+        key = tuple(ra)
+        if key != self._areas_key:
+            self._areas_key = key
+            self._areas = areas = list(dict.fromkeys(key))
+            self._take_idx = self._win_idx[areas]
+            n = {}
+            for b in key:
+                n[b] = n.get(b, 0) + 1
+            cw = self._count_win = {}
+            for a in areas:
+                win = list(self._zero_win)
+                r0, c0 = divmod(a, g)
+                for b, k in n.items():
+                    dr, dc = b // g - r0, b % g - c0
+                    if -2 <= dr <= 2 and -2 <= dc <= 2:
+                        win[(dr + 2) * 5 + dc + 2] = k
+                cw[a] = tuple(win)
+        areas = self._areas
+        credits = self._credit_pad.take(self._take_idx).tolist()
+        share, counts = self._share_win, self._count_win
+        step = self.step
+        cache = {}
+        for a, c in zip(areas, credits):
+            cache[a] = (tuple(c), self._elim_window(a, step), share[a], counts[a])
+        self._win_cache = cache
+        self._fresh_step = step
+
+    def _elim_window(self, a, step):
+        """window_elimination of area a: steps left (elimination_step - step) where an alive
+        survivor is, 0 elsewhere on the map, -1 off it."""
+        pairs = self._elim_win.get(a)
+        if pairs is None:
+            ae = self._area_elim
+            pairs = self._elim_win[a] = tuple((pos, ae[b]) for pos, b in self._win_cells[a]
+                                              if b in ae)
+        base = self._elim_base_win[a]
+        if not pairs:
+            return base
+        win = list(base)
+        for pos, e in pairs:
+            win[pos] = e - step
+        return tuple(win)
 
     def _windows(self, a):
         win = self._win_cache.get(a)
-        if win is None:     # only after set_pose moved a robot into a new area mid-step
-            idx = self._win_idx[a]
-            credit = tuple(self._credit_pad.take(idx).tolist())
-            elim, count = self._int_pad.take(idx, axis=1).tolist()
-            win = self._win_cache[a] = (credit, tuple(elim), self._share_win[a], tuple(count))
+        if win is None:     # not a robot's area (the cache holds those): built on its own
+            credit = tuple(self._credit_pad.take(self._win_idx[a]).tolist())
+            n = self._count_win.get(a)
+            if n is None:
+                win_n = list(self._zero_win)
+                r0, c0 = divmod(a, self.grid)
+                for b in self._robot_area:
+                    dr, dc = b // self.grid - r0, b % self.grid - c0
+                    if -2 <= dr <= 2 and -2 <= dc <= 2:
+                        win_n[(dr + 2) * 5 + dc + 2] += 1
+                n = tuple(win_n)
+            win = self._win_cache[a] = (credit, self._elim_window(a, self.step),
+                                        self._share_win[a], n)
         return win
 
     # ---------------------------------------------------------------- public API
@@ -338,29 +398,40 @@ class World:
         if self._fresh_step != self.step:
             self._refresh()
         x, y = self._x[robot_id], self._y[robot_id]
-        a = self._area(x, y)
+        a = self._robot_area[robot_id]
         credit, elim, share, count = self._windows(a)
-        dets = []
-        r2 = self._r2
-        sv = self.survivors
-        for i in self._surv_index.get(x, y):
-            s = sv[i]
-            if s.state == ALIVE and (s.x - x) ** 2 + (s.y - y) ** 2 <= r2:
-                dets.append(self._surv_det[i])
-        ol = self._obs_list
-        for i in self._obs_index.get(x, y):
-            ox, oy = ol[i]
-            if (ox - x) ** 2 + (oy - y) ** 2 <= r2:
-                dets.append(self._obs_det[i])
+        dets = ()
+        cell = int(y) * self.size + int(x)
+        near_s = self._surv_index.cells
+        near_s = self._surv_index.all if near_s is None else near_s.get(cell)
+        near_o = self._obs_index.cells
+        near_o = self._obs_index.all if near_o is None else near_o.get(cell)
+        if near_s or near_o:
+            dets = []
+            r2 = self._r2
+            if near_s:
+                sv = self.survivors
+                for i in near_s:
+                    s = sv[i]
+                    if s.state == ALIVE and (s.x - x) ** 2 + (s.y - y) ** 2 <= r2:
+                        dets.append(self._surv_det[i])
+            if near_o:
+                ol = self._obs_list
+                for i in near_o:
+                    ox, oy = ol[i]
+                    if (ox - x) ** 2 + (oy - y) ** 2 <= r2:
+                        dets.append(self._obs_det[i])
+            dets = tuple(dets)
         initial = ()
         if self.step == 0:
             if self._initial_map is None:
                 self._initial_map = tuple(self._noise.values.ravel().tolist())
             initial = self._initial_map
+        g = self.grid
         return protocol.Observation(
             self.step, robot_id, self.robot_types[robot_id], x, y,
-            self._vx[robot_id], self._vy[robot_id], a // self.grid, a % self.grid,
-            credit, elim, share, count, tuple(dets), self._collided[robot_id],
+            self._vx[robot_id], self._vy[robot_id], a // g, a % g,
+            credit, elim, share, count, dets, self._collided[robot_id],
             self._rescued_last[robot_id], inbox_count, initial, self.done)
 
     def apply(self, commands):
