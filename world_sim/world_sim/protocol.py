@@ -14,7 +14,7 @@ One step t of the protocol (both engines):
      delivered at step t + 1 + delay;
   4. the world applies all commands at once and becomes step t + 1.
 """
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from typing import List, Optional, Tuple
 
 # Behaviours (RobotCommand constants).
@@ -35,6 +35,34 @@ HELP_REQUEST, HELP_ACK = 0, 1
 BROADCAST = -1
 
 
+def _fast_init(cls):
+    """Give a frozen slotted dataclass an __init__ that stores the fields through their slot
+    descriptors: same signature and defaults, same instances, about twice as fast.
+
+    Why: the generated frozen __init__ calls object.__setattr__(self, 'name', value) per field;
+    the world builds an Observation (19 fields) per robot per step and that was a tenth of a
+    step's cost. Instances stay frozen (assignment still raises FrozenInstanceError)."""
+    names, params, env = [], [], {}
+    for i, f in enumerate(fields(cls)):
+        if f.default_factory is not MISSING:
+            return cls          # not used by the frozen types; keep the generated __init__
+        env[f'_s{i}'] = getattr(cls, f.name).__set__
+        if f.default is MISSING:
+            params.append(f.name)
+        else:
+            env[f'_d{i}'] = f.default
+            params.append(f'{f.name}=_d{i}')
+        names.append(f.name)
+    body = ''.join(f'    _s{i}(self, {n})\n' for i, n in enumerate(names))
+    exec(f'def __init__(self, {", ".join(params)}):\n{body}', env)
+    init = env['__init__']
+    init.__qualname__ = f'{cls.__qualname__}.__init__'
+    init.__doc__ = cls.__init__.__doc__
+    cls.__init__ = init
+    return cls
+
+
+@_fast_init
 @dataclass(frozen=True, slots=True)
 class Detection:
     kind: int            # SURVIVOR or OBSTACLE
@@ -44,6 +72,7 @@ class Detection:
     survivor_type: int   # -1 for obstacles
 
 
+@_fast_init
 @dataclass(frozen=True, slots=True)
 class Observation:
     """What one robot perceives at the start of a step (SPEC 2.5)."""
@@ -68,6 +97,7 @@ class Observation:
     done: bool = False
 
 
+@_fast_init
 @dataclass(frozen=True, slots=True)
 class MaskCell:
     index: int           # row * 25 + col
@@ -75,6 +105,7 @@ class MaskCell:
     flag: int
 
 
+@_fast_init
 @dataclass(frozen=True, slots=True)
 class KnowledgeShare:
     step: int
@@ -88,6 +119,7 @@ class KnowledgeShare:
     delivery_step: int = 0
 
 
+@_fast_init
 @dataclass(frozen=True, slots=True)
 class Help:
     step: int
@@ -113,6 +145,7 @@ def inbox_key(message):
     return (message.step, kind, message.sender_id, message.seq)
 
 
+@_fast_init
 @dataclass(frozen=True, slots=True)
 class AreaChoice:
     from_row: int
@@ -139,6 +172,7 @@ class Command:
     outbox: List[object] = field(default_factory=list)  # KnowledgeShare / Help, seq in order
 
 
+@_fast_init
 @dataclass(frozen=True, slots=True)
 class Event:
     """One world event (WorldEvent); `data` holds kind-specific ints, see WorldEvent.msg."""
