@@ -23,8 +23,10 @@ from launch_scripts.summary_from_messages import SUMMARY_KEYS
 from launch_scripts.swarm import SwarmSpec
 
 ROBOTS = 5
-# 600 steps with early eliminations: a few rescues and an elimination in about 5 s of stepping
-SPEC = dict(seed=1, max_steps=600, elimination_min=400, elimination_max=3000, robots=ROBOTS)
+# early eliminations: rescues and eliminations within 2000 steps (about 8 s of stepping here). Not
+# shorter: DDS discovery between the recorder and a new process sometimes takes about 3 s, and a
+# robot that is gone before the recorder has seen it leaves no topics in the bag.
+SPEC = dict(seed=1, max_steps=2000, elimination_min=400, elimination_max=3000, robots=ROBOTS)
 
 WORLD_TOPICS = {
     '/clock': 'rosgraph_msgs/msg/Clock',
