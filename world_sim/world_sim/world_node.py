@@ -14,11 +14,13 @@ the radio's /robot_<i>/inbox/{knowledge,help} and /radio/stats. It listens to /r
 import math
 import json
 import os
+import signal
 import sys
 import time
 from dataclasses import replace
 
 import rclpy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.clock import Clock as RosClock, ClockType
@@ -148,6 +150,13 @@ class WorldNode(Node):
         self.started = False
         self.finished = False
         self.rejected = {'command': 0, 'join': 0}
+        # dropped without being hostile: commands of another step (a late robot, a restarted
+        # robot answering replayed observations), duplicate answers, and what arrives before the
+        # run starts (the transient-local history of a robot that served a previous world)
+        self.ignored = {'command_stale': 0, 'command_duplicate': 0, 'outbox_duplicate': 0,
+                        'before_start': 0}
+        self._rejoining = set()     # lost robots that joined again: active from the next step
+        self.interrupted = False
         self._late_now = []
         self._truth_version = -1
         self._t_status = time.monotonic()
@@ -197,9 +206,13 @@ class WorldNode(Node):
         if robot_id not in self.joined:
             self.joined[robot_id] = msg.controller
             self.get_logger().info(f'robot {robot_id} joined ({msg.controller})')
-        if self.started and self.barrier.rejoin(robot_id):
-            self.get_logger().info(f'robot {robot_id} rejoined at step {self.world.step}')
-            self._publish_observation(robot_id)
+        if (self.started and not self.finished and robot_id in self.barrier.lost
+                and robot_id not in self._rejoining):
+            # waited for from the next step on (the step under way has already been routed), at
+            # the pose the world kept for it (_advance)
+            self._rejoining.add(robot_id)
+            self.get_logger().info(f'robot {robot_id} joins again during step {self.world.step}: '
+                                   f'taking part from step {self.world.step + 1}')
 
     def _robot_ready(self, i):
         r = self.radio_node
@@ -240,6 +253,7 @@ class WorldNode(Node):
     # ---- lockstep arrivals -------------------------------------------------------------------
     def _on_command(self, robot_id, msg):
         if not self.started or self.finished:
+            self.ignored['before_start'] += not self.started
             return
         try:
             cmd = conv.command_from_msg(msg)
@@ -257,8 +271,17 @@ class WorldNode(Node):
             return
         if self.barrier.add_command(cmd, msg.outbox_count):
             self._maybe_advance()
+        elif cmd.step == self.world.step and robot_id in self.barrier.active:
+            self.ignored['command_duplicate'] += 1
+        else:
+            self.ignored['command_stale'] += 1
 
     def on_outbox(self, robot_id, message):
+        if not self.started:
+            # an honest robot sends only in answer to an observation: this is the history of a
+            # robot that served a previous world (transient local), replayed on matching
+            self.ignored['before_start'] += 1
+            return
         if self.mode == 'realtime':
             box = self.barrier.outbox.setdefault(robot_id, {})
             box[(message.step, message.seq)] = message
@@ -271,7 +294,10 @@ class WorldNode(Node):
             # no honest robot is ahead of the world (it answers observations): count and say so
             self.radio.reject('stale')
             self.get_logger().warning(f'message on /robot_{robot_id}/outbox dropped: step {message.step} '
-                                      f'is ahead of the world (step {self.world.step})')
+                                      f'is ahead of the world (step {self.world.step})',
+                                      throttle_duration_sec=2.0)
+        else:
+            self.ignored['outbox_duplicate'] += 1   # a seq already in, or a robot not waited for
 
     def _maybe_advance(self):
         if self.barrier.ready():
@@ -299,6 +325,7 @@ class WorldNode(Node):
             self.world.mark_lost(i)
             events.append(Event(step=step, kind='robot_lost', robot_id=i))
             self.get_logger().warning(f'robot {i} lost after {self.lost_after} late steps')
+        rejoined = sorted(i for i in self._rejoining if i in self.barrier.lost) if self._rejoining else []
         positions = self.world.positions()
         if self.mode == 'realtime':
             # realtime robots answer whichever observation they last had: what they sent since the
@@ -306,6 +333,16 @@ class WorldNode(Node):
             pairs = [(i, replace(msg, step=step)) for i, msg in pairs]
         radio_events = self.radio.route(step, pairs, positions) or []
         world_events = self.world.apply(commands)
+        for i in rejoined:
+            # active again from the next step, where the world kept it (no longer held still)
+            x, y = self.world.positions()[i]
+            self.world.set_pose(i, x, y)
+            self.barrier.rejoin(i)
+            events.append(Event(step=step, kind='robot_joined', robot_id=i, x=float(x), y=float(y)))
+            self.get_logger().info(f'robot {i} rejoined: waited for from step {step + 1}, at ({x:.1f}, {y:.1f})')
+        self._rejoining.clear()
+        if lost or rejoined:
+            self._publish_status(m.WorldStatus.RUNNING)   # robots_lost changed: say it now
         step_events = events + list(world_events) + list(radio_events)
         self.recorder.add_step(step_events)
         if step_events:
@@ -362,6 +399,8 @@ class WorldNode(Node):
                      wall_s=round(wall, 3),
                      steps_per_s=round(self.world.step / wall, 1) if wall > 0 else 0.0,
                      radio=dict(self.radio.counters), rejected=dict(self.rejected),
+                     ignored=dict(self.ignored), radio_pending=self.radio.pending(),
+                     robots_lost=sorted(self.barrier.lost),
                      controllers={str(k): v for k, v in sorted(self.joined.items())})
         if self.output_dir:
             return self.recorder.write(self.output_dir, **extra)
@@ -505,7 +544,10 @@ class RadioNode(Node):
 
 def main(args=None):
     try:
-        rclpy.init(args=args)
+        # The world handles SIGINT and SIGTERM itself: after one it must still publish (tell every
+        # robot that the run ended, with a done observation) and write its output with
+        # ended=interrupted; rclpy's own handler would shut the context down before that.
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as e:  # malformed --ros-args (e.g. `-p robots`): one line, no traceback
         print(f'world: {e}', file=sys.stderr)
         sys.exit(2)
@@ -515,14 +557,28 @@ def main(args=None):
         print(f'world: {e}', file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)
+    received = []
+
+    def on_signal(signum, frame):
+        received.append(signum)
+        if len(received) > 1:
+            raise KeyboardInterrupt   # a second signal: leave at once (output written in finally)
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
     # EventsExecutor is 4x faster than SingleThreadedExecutor here; spin_once in a loop (not spin())
-    # so that SIGINT/SIGTERM end it (ROS2_JAZZY_ON_PIP.md).
+    # so that a signal ends it (ROS2_JAZZY_ON_PIP.md).
     executor = EventsExecutor() if node.get_parameter('executor').value == 'events' else SingleThreadedExecutor()
     executor.add_node(node)
     executor.add_node(node.radio_node)
     try:
-        while rclpy.ok() and not node.finished:
+        while rclpy.ok() and not node.finished and not received:
             executor.spin_once(timeout_sec=0.1)
+        if received and not node.finished:
+            node.interrupted = True
+            node.get_logger().warning(f'{signal.Signals(received[0]).name} at step {node.world.step}: ending the run '
+                                      f'(robots are told it ended, output written)')
+            node._finish('interrupted')
         # let the final observations and status reach the robots before the publishers go
         end = time.monotonic() + 1.0
         while rclpy.ok() and time.monotonic() < end:
