@@ -10,9 +10,11 @@ command and the outbox. Every topic name is relative, so the namespace places th
   ros2 run caepso_ros robot --ros-args -r __ns:=/robot_3 -p robot_id:=3 -p controller:=caepso \
       -p knowledge_file:=knowledge.yaml
 """
+import math
 import sys
 import time
 
+import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
@@ -26,12 +28,15 @@ from caepso_msgs import msg as m
 from world_sim import conversions as conv
 from world_sim import validation
 from world_sim.params import declare_dataclass, read_dataclass
-from world_sim.protocol import inbox_key
+from world_sim.protocol import Command, inbox_key
 from world_sim.world_node import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS
 
 from .core.knowledge import KnowledgeError, load_knowledge
 from .core.params import ControllerParams
 from .core.registry import CONTROLLERS, make_controller
+
+# why an inbox message or observation was refused or not used (RobotNode.dropped)
+DROP_REASONS = ('invalid', 'stale', 'replay', 'duplicate', 'flood', 'excess', 'error')
 
 ROBOT_PARAM_DOC = {
     'size': 'Map side in px; must equal the world\'s.',
@@ -75,10 +80,32 @@ ROBOT_PARAM_DOC = {
 
 
 class RobotNode(Node):
-    """One robot: observation in, command and peer messages out, in lockstep with the world."""
+    """One robot: observation in, command and peer messages out, in lockstep with the world.
 
-    def __init__(self):
-        super().__init__('robot')
+    RobotNode() is the `robot` executable's node: its id comes from the robot_id parameter and its
+    namespace from the command line (-r __ns:=/robot_<id>). RobotNode(robot_id=3) puts the node in
+    /robot_3 with robot_id 3 whatever the command line says, so that one process can host several
+    robots (caepso_ros.multi_robot_node); parameter_overrides and context go to rclpy's Node.
+
+    Faults (README "Faults and scale"): a robot that hears no new observation for rejoin_after
+    seconds re-sends its join every 0.5 s (the world rejoins a lost robot at its next step); an
+    observation of a step lower than expected after such a silence is a new run of a restarted
+    world, for which the controller is rebuilt; a done observation ends the node (exit 0, "run
+    ended"). Inbox messages are validated and rate-limited (inbox_limit, inbox_buffer), and the
+    robot uses exactly the inbox_count messages its observation announced; everything dropped is
+    counted in self.dropped and logged when the node ends.
+    """
+
+    def __init__(self, robot_id=None, namespace=None, parameter_overrides=None, **kwargs):
+        overrides = list(parameter_overrides or [])
+        if robot_id is not None:
+            from rclpy.parameter import Parameter
+            overrides = [p for p in overrides if p.name != 'robot_id'] + [Parameter('robot_id', value=int(robot_id))]
+            if namespace is None:
+                namespace = f'/robot_{int(robot_id)}'
+        if namespace is not None:
+            kwargs['namespace'] = namespace
+        super().__init__('robot', parameter_overrides=overrides, **kwargs)
         # join and inbox timeouts run on the steady clock: before the world starts there is no /clock,
         # and a sim-time timer would never fire.
         self.wall = RosClock(clock_type=ClockType.STEADY_TIME)
@@ -105,6 +132,18 @@ class RobotNode(Node):
             description='Poses kept in the published path (>= 1).', **ro))
         self.declare_parameter('executor', 'events', ParameterDescriptor(
             description='Executor: events (fast) or single.', **ro))
+        self.declare_parameter('rejoin_after', 2.0, ParameterDescriptor(
+            description='Seconds without a new observation after which the robot re-sends its join '
+                        '(the world rejoins it, or a restarted world starts a new run with it) (> 0).', **ro))
+        self.declare_parameter('inbox_limit', 16, ParameterDescriptor(
+            description='Inbox messages kept per sender and delivery step; more are dropped and counted '
+                        '(an honest sender sends at most 2 a step) (>= 1).', **ro))
+        self.declare_parameter('inbox_buffer', 4096, ParameterDescriptor(
+            description='Inbox messages held for steps not yet decided, all senders; more are dropped '
+                        'and counted (>= 1).', **ro))
+        self.declare_parameter('mask_scale', 0.0, ParameterDescriptor(
+            description='Mask value shown as 100 on the mask grid: 0 = the current maximum; > 0 a fixed '
+                        'scale (values above it are shown as 100).', **ro))
         self._names = declare_dataclass(self, ControllerParams, ROBOT_PARAM_DOC)
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
 
@@ -120,7 +159,14 @@ class RobotNode(Node):
         self.path_period = int(gp('path_period'))
         self.state_period = int(gp('state_period'))
         self.path_length = int(gp('path_length'))
+        self.rejoin_after = float(gp('rejoin_after'))
+        self.inbox_limit = int(gp('inbox_limit'))
+        self.inbox_buffer = int(gp('inbox_buffer'))
+        self.mask_scale = float(gp('mask_scale'))
         for ok, name in ((self.inbox_timeout > 0, 'inbox_timeout'), (self.mask_period >= 1, 'mask_period'),
+                         (math.isfinite(self.rejoin_after) and self.rejoin_after > 0, 'rejoin_after'),
+                         (self.inbox_limit >= 1, 'inbox_limit'), (self.inbox_buffer >= 1, 'inbox_buffer'),
+                         (math.isfinite(self.mask_scale) and self.mask_scale >= 0, 'mask_scale'),
                          (self.state_period >= 1, 'state_period'),
                          (self.path_period >= 1, 'path_period'), (self.path_length >= 1, 'path_length'),
                          (gp('seed') >= 0, 'seed'), (gp('executor') in ('events', 'single'), 'executor')):
@@ -129,17 +175,27 @@ class RobotNode(Node):
         knowledge = None
         if gp('knowledge_file'):
             knowledge = load_knowledge(gp('knowledge_file'))  # KnowledgeError: one line with the path
-        self.controller = make_controller(self.controller_name, self.robot_id, self.params, gp('seed'),
+        self.knowledge = knowledge
+        self.seed = gp('seed')
+        self.controller = make_controller(self.controller_name, self.robot_id, self.params, self.seed,
                                           knowledge=knowledge)
         self.step_ns = 100_000_000  # sim time per step; only used for stamps, the world owns /clock
 
         self.next_step = 0
         self.pending = None
         self.pending_since = None
-        self.inbox = {}
-        self.sent = self.received = self.rejected = 0
+        self.buffer = InboxBuffer(self.inbox_limit, self.inbox_buffer)
+        self.sent = self.received = 0
+        self.done_step = None
+        # every message refused or not used, by reason (logged when the node ends); `rejected`
+        # (sent on /robot_<i>/state) is their sum
+        self.dropped = dict.fromkeys(DROP_REASONS, 0)
+        self.runs = 1
+        self.decided = 0
         self.finished = False
         self.joined = False
+        self._last_obs = time.monotonic()   # last new observation (or start): silence measure
+        self._waiting_logged = False
         self.path = []
 
         self.pub_join = self.create_publisher(m.Join, 'join', STREAM_QOS)
@@ -159,70 +215,127 @@ class RobotNode(Node):
         self.get_logger().info(f'robot {self.robot_id} ({self.controller_name}) joining'
                                + (f' with knowledge {gp("knowledge_file")}' if knowledge else ''))
 
+    # ---- joining, silence, new runs -----------------------------------------------------------
+    @property
+    def rejected(self):
+        """Messages refused or not used (replays of answered steps are normal and not counted)."""
+        return sum(n for k, n in self.dropped.items() if k != 'replay')
+
+    def _drop(self, reason, n=1):
+        self.dropped[reason] += n
+
     def _tick(self):
-        if not self.joined:
+        silent = time.monotonic() - self._last_obs
+        if not self.joined or (self.pending is None and silent >= self.rejoin_after):
+            # before the first observation; or the world went silent: it lost this robot (and
+            # rejoins it at its next step on this join), or it is gone (a restarted world with the
+            # same parameters starts a new run with this robot)
+            if self.joined and not self._waiting_logged:
+                self._waiting_logged = True
+                self.get_logger().info(f'no observation for {silent:.1f} s (expecting step {self.next_step}): '
+                                       f'waiting for the world, re-sending join')
             self.pub_join.publish(self._join_msg)
         if self.pending is not None and time.monotonic() - self.pending_since > self.inbox_timeout:
-            got = len(self.inbox.get(self.pending.step, ()))
+            got = self.buffer.count(self.pending.step)
             self.get_logger().warning(f'step {self.pending.step}: {got} of {self.pending.inbox_count} '
                                       f'inbox messages after {self.inbox_timeout} s; deciding without the rest')
             self._decide()
 
+    def _new_run(self, obs, silent):
+        """A restarted world: its first observation has a lower step than this robot expected."""
+        self.get_logger().info(
+            f'observation of step {obs.step} after {silent:.1f} s of silence (expected step {self.next_step}): '
+            f'a new run; controller rebuilt')
+        self.controller = make_controller(self.controller_name, self.robot_id, self.params, self.seed,
+                                          knowledge=self.knowledge)
+        self._drop('stale', self.buffer.clear())
+        self.path = []
+        self.runs += 1
+        self.next_step = 0
+
     def _on_observation(self, msg):
         try:
             obs = conv.observation_from_msg(msg)
+            why = check_observation(obs, self.robot_id, self.params.size, self.params.size // self.params.area_size)
         except Exception as e:  # never die on a malformed message
-            self.rejected += 1
-            self.get_logger().warning(f'observation dropped: unreadable ({e})')
-            return
-        if obs.robot_id != self.robot_id:
-            self.rejected += 1
-            self.get_logger().warning(f'observation for robot {obs.robot_id} on robot {self.robot_id}\'s topic dropped')
+            why = f'unreadable ({e})'
+        if why:
+            self._drop('invalid')
+            self.get_logger().warning(f'observation dropped: {why}', throttle_duration_sec=5.0)
             return
         if obs.done:
             self.finished = True
+            self.done_step = obs.step
             return
-        if obs.step < self.next_step and self.joined:
-            return  # a replay of a step already answered (transient local)
+        now = time.monotonic()
+        if self.joined and obs.step < self.next_step:
+            silent = now - self._last_obs
+            if self.pending is not None or silent < self.rejoin_after:
+                self._drop('replay')  # a step already answered (transient local replay)
+                return
+            self._new_run(obs, silent)
         self.joined = True
+        self._last_obs = now
+        self._waiting_logged = False
         self.next_step = obs.step
-        self.pending, self.pending_since = obs, time.monotonic()
+        self.pending, self.pending_since = obs, now
+        self._drop('stale', self.buffer.purge_before(obs.step))
         self._try_decide()
 
     def _on_inbox(self, msg, convert):
         try:
             message = convert(msg)
             why = validation.check_peer(message, self.params.swarm_size)
+            if why is None and message.sender_id == self.robot_id:
+                why = f'claims to come from robot {self.robot_id} itself'
         except Exception as e:
             why = f'unreadable ({e})'
         if why:
-            self.rejected += 1
+            self._drop('invalid')
             self.get_logger().warning(f'inbox message dropped: {why}', throttle_duration_sec=5.0)
             return
         if message.delivery_step < self.next_step:
-            self.rejected += 1  # stale: a replay, or a delivery that arrived after its step
+            self._drop('stale')  # a replay, or a delivery that arrived after its step
+            return
+        why = self.buffer.add(message)
+        if why:
+            self._drop(why)
+            self.get_logger().warning(f'inbox message from {message.sender_id} for step {message.delivery_step} '
+                                      f'dropped: {why}', throttle_duration_sec=5.0)
             return
         self.received += 1
-        self.inbox.setdefault(message.delivery_step, []).append(message)
         self._try_decide()
 
     def _try_decide(self):
-        if self.pending is not None and len(self.inbox.get(self.pending.step, ())) >= self.pending.inbox_count:
+        if self.pending is not None and self.buffer.count(self.pending.step) >= self.pending.inbox_count:
             self._decide()
 
     def _decide(self):
         obs, self.pending = self.pending, None
-        inbox = sorted(self.inbox.pop(obs.step, ()), key=inbox_key)
-        for stale in [s for s in self.inbox if s < obs.step]:
-            del self.inbox[stale]
-        cmd = self.controller.step(obs, inbox)
+        inbox, extra = self.buffer.take(obs.step, obs.inbox_count)
+        self._drop('excess', extra)
+        self._drop('stale', self.buffer.purge_before(obs.step))
+        inbox.sort(key=inbox_key)
+        try:
+            cmd = self.controller.step(obs, inbox)
+        except Exception as e:  # a hostile observation the checks let through: hold still, stay up
+            self._drop('error')
+            self.get_logger().error(f'step {obs.step}: controller failed ({type(e).__name__}: {e}); holding still',
+                                    throttle_duration_sec=5.0)
+            cmd = Command(step=obs.step, robot_id=self.robot_id, vx=0.0, vy=0.0)
         for message in cmd.outbox:
             msg = conv.peer_to_msg(message, self.step_ns)
             (self.pub_out_k if isinstance(msg, m.KnowledgeShare) else self.pub_out_h).publish(msg)
         self.sent += len(cmd.outbox)
         self.pub_cmd.publish(conv.command_to_msg(cmd, self.step_ns, len(cmd.outbox)))
         self.next_step = obs.step + 1
+        self.decided += 1
         self._publish_watch(obs, cmd)
+
+    def stats_line(self):
+        dropped = ', '.join(f'{k} {n}' for k, n in self.dropped.items() if n) or 'none'
+        return (f'robot {self.robot_id}: {self.decided} steps decided in {self.runs} run(s), sent {self.sent}, '
+                f'received {self.received}, dropped: {dropped}')
 
     # ---- what a person watches ---------------------------------------------------------------
     def _publish_watch(self, obs, cmd):
@@ -254,25 +367,155 @@ class RobotNode(Node):
         if obs.step % self.mask_period == 0:
             mask = self.controller.mask()
             if mask is not None:
-                self.pub_mask.publish(mask_to_grid(mask[0], self.params.area_size, stamp))
+                self.pub_mask.publish(mask_to_grid(mask[0], self.params.area_size, stamp, top=self.mask_scale or None))
 
 
-def mask_to_grid(values, area_size, stamp):
-    """A mask as an OccupancyGrid in frame map: one cell per area, 0..100 = value / max value."""
+def mask_to_grid(values, area_size, stamp, top=None):
+    """A mask as an OccupancyGrid in frame map: one cell per area, 0..100 = value / top, where top
+    is the mask's current maximum unless given (robot parameter mask_scale); values above a given
+    top are shown as 100."""
     grid = OccupancyGrid()
     grid.header.stamp, grid.header.frame_id = stamp, conv.FRAME
     rows, cols = values.shape
     grid.info.resolution = float(area_size)
     grid.info.width, grid.info.height = cols, rows
     grid.info.origin.orientation.w = 1.0
-    top = float(values.max())
-    scaled = (values * (100.0 / top)).round().astype('int8') if top > 0 else values.astype('int8') * 0
+    top = float(values.max()) if top is None else float(top)
+    if top > 0:
+        scaled = np.minimum((values * (100.0 / top)).round(), 100.0).astype('int8')
+    else:
+        scaled = values.astype('int8') * 0
     grid.data = scaled.ravel().tolist()
     return grid
 
 
+def check_observation(obs, robot_id, size, grid):
+    """None if an observation for robot_id is one the world could have sent, else a one-line reason.
+
+    Only what would make a controller misbehave or fail: the world is trusted for the rest (see
+    docs/SECURITY.md)."""
+    if obs.robot_id != robot_id:
+        return f'for robot {obs.robot_id} on robot {robot_id}\'s topic'
+    if obs.done:
+        return None
+    if not all(math.isfinite(v) for v in (obs.x, obs.y, obs.vx, obs.vy)):
+        return 'non-finite position or velocity'
+    if not (0.0 <= obs.x <= size and 0.0 <= obs.y <= size):
+        return f'position ({obs.x}, {obs.y}) outside the map'
+    if not (0 <= obs.area_row < grid and 0 <= obs.area_col < grid):
+        return f'area ({obs.area_row}, {obs.area_col}) outside the grid'
+    if obs.robot_type < 0:
+        return f'robot type {obs.robot_type}'
+    if not all(math.isfinite(v) for v in obs.window_credit + obs.window_obstacle_share):
+        return 'non-finite window value'
+    for d in obs.detections:
+        if d.kind not in (0, 1) or d.id < 0 or not (math.isfinite(d.x) and math.isfinite(d.y)):
+            return f'bad detection (kind {d.kind}, id {d.id}, at {d.x}, {d.y})'
+        if not (0.0 <= d.x <= size and 0.0 <= d.y <= size):
+            return f'detection at ({d.x}, {d.y}) outside the map'
+    if obs.initial_map:
+        if len(obs.initial_map) != grid * grid:
+            return f'initial map of {len(obs.initial_map)} values, not {grid * grid}'
+        if not all(math.isfinite(v) and v >= 0.0 for v in obs.initial_map):
+            return 'initial map value non-finite or negative'
+    if len(obs.rescued_ids) > 10_000:
+        return f'{len(obs.rescued_ids)} rescued ids'
+    return None
+
+
+class InboxBuffer:
+    """Inbox messages by delivery step, in arrival order, until the robot decides that step.
+
+    Bounded whatever peers send: at most per_sender messages per (delivery step, sender) and total
+    messages in all; a message with the inbox key (step, kind, sender, seq) of one already held
+    for its delivery step is a duplicate. add() returns None, or the reason it refused.
+    """
+
+    def __init__(self, per_sender, total):
+        self.per_sender, self.total = per_sender, total
+        self.steps = {}      # delivery step -> [messages]
+        self._keys = {}      # delivery step -> {inbox key}
+        self._senders = {}   # delivery step -> {sender id: count}
+        self.size = 0
+
+    def add(self, message):
+        d = message.delivery_step
+        key = inbox_key(message)
+        keys = self._keys.get(d)
+        if keys is not None and key in keys:
+            return 'duplicate'
+        senders = self._senders.get(d)
+        if senders is not None and senders.get(message.sender_id, 0) >= self.per_sender:
+            return 'flood'
+        if self.size >= self.total:
+            return 'flood'
+        if keys is None:
+            self.steps[d], keys, senders = [], set(), {}
+            self._keys[d], self._senders[d] = keys, senders
+        self.steps[d].append(message)
+        keys.add(key)
+        senders[message.sender_id] = senders.get(message.sender_id, 0) + 1
+        self.size += 1
+        return None
+
+    def count(self, step):
+        return len(self.steps.get(step, ()))
+
+    def _pop(self, step):
+        self._keys.pop(step, None)
+        self._senders.pop(step, None)
+        msgs = self.steps.pop(step, [])
+        self.size -= len(msgs)
+        return msgs
+
+    def take(self, step, n):
+        """The first n messages that arrived for step, and how many more were held (dropped)."""
+        msgs = self._pop(step)
+        return msgs[:n], max(0, len(msgs) - n)
+
+    def purge_before(self, step):
+        """Drop everything held for steps before `step`; returns how many messages."""
+        old = [d for d in self.steps if d < step]
+        return sum(len(self._pop(d)) for d in old)
+
+    def clear(self):
+        return sum(len(self._pop(d)) for d in list(self.steps))
+
+
+def spin_robots(nodes, executor_kind='events'):
+    """Spin robot nodes in one executor until every one got its done observation, or a signal.
+
+    spin_once in a loop, not spin(): EventsExecutor.spin() does not return on SIGINT/SIGTERM,
+    while rclpy's signal handler makes spin_once raise (ROS2_JAZZY_ON_PIP.md). Each node says how
+    it ended and what it dropped."""
+    executor = EventsExecutor() if executor_kind == 'events' else SingleThreadedExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        while rclpy.ok() and not all(n.finished for n in nodes):
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for node in nodes:
+            if node.finished:
+                print(f'[robot {node.robot_id}] run ended: robot {node.robot_id} exits '
+                      f'(the world ended the run at step {node.done_step})', flush=True)
+            else:
+                print(f'[robot {node.robot_id}] interrupted: robot {node.robot_id} exits', flush=True)
+            print(f'[robot {node.robot_id}] {node.stats_line()}', flush=True)
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
 def main(args=None):
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as e:  # malformed --ros-args: one line, no traceback
+        print(f'robot: {e}', file=sys.stderr)
+        sys.exit(2)
     try:
         node = RobotNode()
     except (ValueError, KnowledgeError) as e:  # bad parameter or knowledge file: one line, exit 2
@@ -283,19 +526,7 @@ def main(args=None):
         print(f'robot: {type(e).__name__}: {e}', file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)
-    executor = EventsExecutor() if node.get_parameter('executor').value == 'events' else SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while rclpy.ok() and not node.finished:
-            executor.spin_once(timeout_sec=0.1)
-        if node.finished:
-            node.get_logger().info(f'run ended: robot {node.robot_id} exits')
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_robots([node], node.get_parameter('executor').value)
 
 
 if __name__ == '__main__':
