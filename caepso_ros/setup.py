@@ -21,6 +21,7 @@ setup(
     entry_points={
         'console_scripts': [
             'robot = caepso_ros.robot_node:main',
+            'robots = caepso_ros.multi_robot_node:main',
         ],
     },
 )

@@ -2,7 +2,8 @@
 
 A `SwarmSpec` holds the world configuration, the controller of each robot, the robot-side
 parameters and the knowledge file. `process_list(spec)` turns it into the processes of the
-distributed system (one world, one robot per id). The ROS launch file (launch/swarm.launch.py)
+distributed system (one world; one robot per id, or robots_per_process robot nodes per
+process). The ROS launch file (launch/swarm.launch.py)
 and the project's own launcher (engine_ros.py) both read this list, so they cannot drift apart.
 """
 from dataclasses import dataclass, field, fields, replace
@@ -52,6 +53,8 @@ class SwarmSpec:
     robot_overrides: Tuple[Tuple[str, object], ...] = ()   # extra ControllerParams values
     mode: str = 'lockstep'
     world_extra: Tuple[Tuple[str, object], ...] = ()      # node-only world params (timeouts, ...)
+    robot_extra: Tuple[Tuple[str, object], ...] = ()      # node-only robot params (inbox_limit, ...)
+    robots_per_process: int = 1   # > 1: `robots` processes hosting that many robot nodes each
 
     def validate(self):
         self.world.validate()
@@ -59,6 +62,8 @@ class SwarmSpec:
             raise ValueError(f'invalid controller {self.controller!r}: must be one of {", ".join(CONTROLLERS)}')
         if self.mode not in ('lockstep', 'realtime'):
             raise ValueError(f'invalid mode {self.mode!r}: must be lockstep or realtime')
+        if not isinstance(self.robots_per_process, int) or self.robots_per_process < 1:
+            raise ValueError(f'invalid robots_per_process {self.robots_per_process!r}: must be an integer >= 1')
         self.controller_params().validate()
         return self
 
@@ -89,23 +94,38 @@ def world_parameters(spec, output_dir=''):
     return tuple(params)
 
 
-def robot_parameters(spec, robot_id):
+def robot_parameters(spec, robot_id=None):
+    """Parameters of one robot node (robot_id None: those its process-mates share, without robot_id)."""
     p = spec.controller_params()
-    params = [('robot_id', robot_id), ('controller', spec.controller), ('seed', spec.world.seed)]
+    params = [] if robot_id is None else [('robot_id', robot_id)]
+    params += [('controller', spec.controller), ('seed', spec.world.seed)]
     if spec.knowledge_file and spec.controller == 'caepso':
         params.append(('knowledge_file', spec.knowledge_file))
     defaults = ControllerParams()
     # only what differs from the defaults, so the command lines stay readable
     params += [(f.name, getattr(p, f.name)) for f in fields(ControllerParams)
                if getattr(p, f.name) != getattr(defaults, f.name)]
+    params += list(spec.robot_extra)
     return tuple(params)
 
 
 def process_list(spec, output_dir=''):
-    """The processes of one distributed run: the world (with its radio) and one robot per id."""
+    """The processes of one distributed run: the world (with its radio) and the robots.
+
+    One `robot` process per id (namespace /robot_<id>), or with spec.robots_per_process = k > 1,
+    `robots` processes hosting k consecutive ids each (the last one the rest), named
+    robots_<first>-<last>, without a namespace (each node puts itself into /robot_<id>).
+    """
     procs = [ProcessSpec('world', 'world_sim', 'world', '', world_parameters(spec, output_dir))]
-    for i in range(spec.world.robots):
-        procs.append(ProcessSpec(f'robot_{i}', 'caepso_ros', 'robot', f'/robot_{i}', robot_parameters(spec, i)))
+    k = spec.robots_per_process
+    if k <= 1:
+        for i in range(spec.world.robots):
+            procs.append(ProcessSpec(f'robot_{i}', 'caepso_ros', 'robot', f'/robot_{i}', robot_parameters(spec, i)))
+        return procs
+    for first in range(0, spec.world.robots, k):
+        ids = tuple(range(first, min(first + k, spec.world.robots)))
+        procs.append(ProcessSpec(f'robots_{ids[0]}-{ids[-1]}', 'caepso_ros', 'robots', '',
+                                 (('robot_ids', ids),) + robot_parameters(spec)))
     return procs
 
 

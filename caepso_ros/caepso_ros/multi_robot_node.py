@@ -1,0 +1,65 @@
+"""The `robots` executable: several robot nodes in one process, spun by one executor.
+
+Each id of `robot_ids` gets its own RobotNode in namespace /robot_<id>, exactly the node the
+`robot` executable runs (same topics, same parameters, same controller), so a swarm of 50 robots
+can run as a handful of processes instead of 50 (an idle rclpy process costs 65-77 MB; see
+README "Faults and scale"). Every other parameter on the command line applies to all of them.
+
+  ros2 run caepso_ros robots --ros-args -p robot_ids:=[0,1,2] -p controller:=caepso -p seed:=1
+
+Do not give a namespace (-r __ns:=...): it would put every robot into the same one.
+The process ends when every robot got the world's done observation, or on SIGINT/SIGTERM.
+"""
+import sys
+
+import rclpy
+from rclpy.node import Node
+from rcl_interfaces.msg import ParameterDescriptor
+
+from .core.knowledge import KnowledgeError
+from .robot_node import RobotNode, spin_robots
+
+
+def read_robot_ids(context=None):
+    """robot_ids (and executor) from the command line, through a short-lived node of their own."""
+    host = Node('robots', context=context, automatically_declare_parameters_from_overrides=False)
+    try:
+        host.declare_parameter('robot_ids', [0], ParameterDescriptor(
+            description='Ids of the robots this process hosts, each in namespace /robot_<id>.', read_only=True))
+        host.declare_parameter('executor', 'events', ParameterDescriptor(
+            description='Executor: events (fast) or single.', read_only=True))
+        ids = list(host.get_parameter('robot_ids').value)
+        executor = host.get_parameter('executor').value
+    finally:
+        host.destroy_node()
+    if not ids or len(set(ids)) != len(ids) or any(not isinstance(i, int) or i < 0 for i in ids):
+        raise ValueError(f'invalid parameter robot_ids={ids!r}: distinct ids >= 0')
+    return ids, executor
+
+
+def main(args=None):
+    try:
+        rclpy.init(args=args)
+    except Exception as e:  # malformed --ros-args: one line, no traceback
+        print(f'robots: {e}', file=sys.stderr)
+        sys.exit(2)
+    nodes = []
+    try:
+        ids, executor = read_robot_ids()
+        for i in ids:
+            nodes.append(RobotNode(robot_id=i))
+    except (ValueError, KnowledgeError) as e:  # bad parameter or knowledge file: one line, exit 2
+        print(f'robots: {e}', file=sys.stderr)
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        sys.exit(2)
+    except Exception as e:
+        print(f'robots: {type(e).__name__}: {e}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    spin_robots(nodes, executor)
+
+
+if __name__ == '__main__':
+    main()
