@@ -278,6 +278,8 @@ COMMANDS = {'run': cmd_run, 'train': cmd_train, 'test': cmd_test, 'paper': cmd_p
 
 
 def main(argv=None):
+    from .processes import Terminated, install_sigterm_as_interrupt
+    install_sigterm_as_interrupt()   # SIGTERM ends a command like Ctrl-C: children stopped, results kept
     try:
         a = build_parser().parse_args(argv)
         return COMMANDS[a.cmd](a)
@@ -290,9 +292,9 @@ def main(argv=None):
     except RuntimeError as e:   # a distributed run that failed: the message names the log
         print(f'caepso: {e}', file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:
         print('\ncaepso: interrupted; finished runs and results written so far are kept', file=sys.stderr)
-        return 130
+        return 143 if isinstance(e, Terminated) else 130
 
 
 if __name__ == '__main__':

@@ -2,13 +2,14 @@
 
 It starts the processes of swarm.process_list (the same list the launch file uses) with their
 own ROS_DOMAIN_ID, waits for the world to finish the mission and write its output directory, and
-stops every process it started, whatever happens (Ctrl-C included).
+stops every process it started, whatever happens (Ctrl-C and SIGTERM included: SIGTERM is
+turned into an exception, so the world is stopped with SIGINT and writes ended=interrupted).
 """
 import json
 import os
 import time
 
-from .processes import DomainLease, command_line, start, stop_all
+from .processes import DomainLease, command_line, sigterm_as_interrupt, start, stop_all
 from .swarm import process_list
 
 
@@ -43,33 +44,41 @@ def run_ros(spec, out_dir, domain_id=None, timeout=None, progress=None, extra_en
     env.update(extra_env or {})
     procs = {}
     t0 = time.monotonic()
-    try:
-        for ps in procs_spec:
-            procs[ps.name] = start(command_line(ps), env, os.path.join(log_dir, f'{ps.name}.log'))
-        world = procs['world']
-        last = 0.0
-        while world.poll() is None:
-            time.sleep(0.1)
-            for name, p in procs.items():
-                if name != 'world' and p.poll() not in (None, 0):
-                    raise RunFailed(f'{name} exited with status {p.returncode}; see {log_dir}/{name}.log')
-            if timeout is not None and time.monotonic() - t0 > timeout:
-                raise RunFailed(f'the run took longer than {timeout} s; see {log_dir}')
-            if progress is not None and time.monotonic() - last > 1.0:
-                last = time.monotonic()
-                progress(time.monotonic() - t0, _read_progress(out_dir))
-        if world.returncode != 0:
-            raise RunFailed(f'world exited with status {world.returncode}; see {log_dir}/world.log')
-    finally:
-        stop_all(list(procs.values()))
-        lease.release()
+    with sigterm_as_interrupt():
+        try:
+            _supervise(procs, procs_spec, env, log_dir, out_dir, t0, timeout, progress)
+        finally:
+            stop_all(list(procs.values()))
+            lease.release()
     if not os.path.exists(summary_path):
         raise RunFailed(f'the world wrote no summary; see {log_dir}/world.log')
     with open(summary_path) as f:
         summary = json.load(f)
     summary.update(controller=spec.controller, engine='ros', domain_id=lease.domain_id,
                    knowledge=bool(spec.knowledge_file and spec.controller == 'caepso'),
+                   robots_per_process=spec.robots_per_process,
                    launcher_wall_s=round(time.monotonic() - t0, 3))
     from world_sim.recorder import write_atomic
     write_atomic(summary_path, json.dumps(summary, indent=2, sort_keys=True) + '\n')
     return summary
+
+
+def _supervise(procs, procs_spec, env, log_dir, out_dir, t0, timeout, progress):
+    """Start the processes (into procs, so that the caller stops them whatever happens) and wait
+    for the world to end; a robot process failing, or the timeout, raises RunFailed."""
+    for ps in procs_spec:
+        procs[ps.name] = start(command_line(ps), env, os.path.join(log_dir, f'{ps.name}.log'))
+    world = procs['world']
+    last = 0.0
+    while world.poll() is None:
+        time.sleep(0.1)
+        for name, p in procs.items():
+            if name != 'world' and p.poll() not in (None, 0):
+                raise RunFailed(f'{name} exited with status {p.returncode}; see {log_dir}/{name}.log')
+        if timeout is not None and time.monotonic() - t0 > timeout:
+            raise RunFailed(f'the run took longer than {timeout} s; see {log_dir}')
+        if progress is not None and time.monotonic() - last > 1.0:
+            last = time.monotonic()
+            progress(time.monotonic() - t0, _read_progress(out_dir))
+    if world.returncode != 0:
+        raise RunFailed(f'world exited with status {world.returncode}; see {log_dir}/world.log')

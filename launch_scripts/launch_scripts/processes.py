@@ -2,14 +2,19 @@
 
 Fast DDS can livelock in teardown (ROS2_JAZZY_ON_PIP.md), so stopping is SIGINT, then SIGTERM,
 then SIGKILL after grace periods, each to the child's whole process group. Every child is
-started in its own session so that a signal to the launcher does not race the orderly stop.
+started in its own session so that a signal to the launcher does not race the orderly stop, and
+gets PR_SET_PDEATHSIG so that the kernel kills it if the launcher dies without stopping it. A
+launcher turns SIGTERM into an exception (sigterm_as_interrupt) so that it stops its children the
+same orderly way as on Ctrl-C: the world then writes its output (ended=interrupted).
 """
+import contextlib
 import ctypes
 import fcntl
 import os
 import signal
 import subprocess
 import tempfile
+import threading
 import time
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
@@ -65,6 +70,35 @@ class DomainLease:
 
     def __exit__(self, *exc):
         self.release()
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that every `finally` (stopping the swarm) runs."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt():
+    """Within the block, SIGTERM raises Terminated (a KeyboardInterrupt) in the main thread, as
+    Ctrl-C does: a launcher killed with SIGTERM then stops its children (stop_all in a finally)
+    instead of dying at once. Outside the main thread (signals cannot be set there) it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def install_sigterm_as_interrupt():
+    """sigterm_as_interrupt() for the rest of the process (the `caepso` command)."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _raise_terminated)
 
 
 def _die_with_parent():
