@@ -6,7 +6,8 @@ batch of runs is fast and its results equal those of the `ros` engine for the sa
 """
 import time
 from dataclasses import replace
-from operator import attrgetter
+from itertools import compress
+from operator import attrgetter, not_
 
 from world_sim import validation
 from world_sim.protocol import KnowledgeShare, MaskCell
@@ -67,7 +68,8 @@ class PeerGate:
         if type(cells) is tuple and len(cells) <= validation.MAX_CELLS:
             if id(cells) in known:          # this very tuple passed before
                 return validation.check_peer(replace(message, cells=()), self.robots)
-            new = tuple([c for c in cells if id(c) not in known])
+            # the cells whose id is not known, filtered at C speed
+            new = tuple(compress(cells, map(not_, map(known.__contains__, map(id, cells)))))
             if (len(new) < len(cells) and (not new or _plain_cells(new))
                     and len(set(map(_index, cells))) == len(cells)
                     and validation.check_peer(replace(message, cells=new), self.robots) is None):
@@ -106,22 +108,29 @@ def run_inprocess(spec, knowledge=None, out_dir=None, progress=None, should_stop
     gate = PeerGate(robots)
     t0 = time.perf_counter()
     ended = 'done'
+    ids = world.robot_ids
+    steppers = [controllers[i].step for i in ids]
+    observe, apply = world.observe, world.apply
+    check = gate.check
     while not world.done:
         step = world.step
         deliveries = radio.deliveries(step)
         commands, pairs = {}, []
-        for i in world.robot_ids:
+        for i, ctrl_step in zip(ids, steppers):
             inbox = deliveries.get(i, [])
-            cmd = controllers[i].step(world.observe(i, len(inbox)), inbox)
+            cmd = ctrl_step(observe(i, len(inbox)), inbox)
             commands[i] = cmd
             for message in cmd.outbox:
                 # the same gate as the ROS radio: an invalid message is counted and not routed
-                if gate.check(message) is None and message.sender_id == i:
+                if check(message) is None and message.sender_id == i:
                     pairs.append((i, message))
                 else:
                     radio.reject('malformed' if message.sender_id == i else 'spoofed')
-        radio_events = radio.route(step, pairs, world.positions()) or []
-        events = list(world.apply(commands)) + list(radio_events)
+        # route() of nothing is a no-op: most steps send no message
+        radio_events = radio.route(step, pairs, world.positions()) if pairs else None
+        events = list(apply(commands))
+        if radio_events:
+            events.extend(radio_events)
         recorder.add_step(events)
         if progress is not None and world.step % 1000 == 0:
             progress(world.step, world)
