@@ -113,3 +113,56 @@ def test_killed_robot_is_lost_then_rejoins_where_it_stopped(spawn, tmp_path, wat
     assert all(np.abs(np.diff(pos[:, i], axis=0)).sum() > 0 for i in others)
     routed, accounted = radio_accounting(summary)
     assert routed == accounted, summary['radio']
+
+
+# --------------------------------------------------------------------------- 2. the world stopped
+
+def test_interrupted_world_tells_the_robots_and_keeps_its_output(spawn, tmp_path, watcher):
+    spec = fault_spec(robots=3, max_steps=200000)
+    procs = start_swarm(spawn, spec, tmp_path)
+    watcher.spin_until(lambda: watcher.step >= 200, 90, procs, 'step 200')
+    os.killpg(procs['world'].pid, signal.SIGINT)
+    t0 = time.monotonic()
+    rc = wait_exit(procs, 20, spin=watcher.spin)
+    took = time.monotonic() - t0
+    assert rc == {n: 0 for n in procs}, {n: procs[n].output()[-2000:] for n, c in rc.items() if c}
+    assert took < 10, f'the swarm took {took:.1f} s to end after SIGINT to the world'
+    summary, events, pos = read_run(tmp_path)
+    assert summary['ended'] == 'interrupted'
+    assert summary['steps_run'] >= 200 and pos.shape[0] == summary['steps_run'] + 1
+    log = procs['world'].output()
+    assert 'SIGINT at step' in log and 'Traceback' not in log
+    for i in range(3):
+        out = procs[f'robot_{i}'].output()
+        assert f'run ended: robot {i} exits (the world ended the run at step {summary["steps_run"]})' in out, out
+        assert 'Traceback' not in out
+
+
+def test_robots_wait_for_a_restarted_world_and_run_its_mission(spawn, tmp_path, watcher):
+    """A world that vanishes (SIGKILL: no done observation) leaves its robots waiting; a new world
+    with the same parameters starts a new run with them, from step 0, and it is the same run as
+    the in-process one (the robots rebuilt their controllers)."""
+    spec = fault_spec(robots=3, max_steps=1000)
+    first, second = tmp_path / 'first', tmp_path / 'second'
+    procs = start_swarm(spawn, spec, first)
+    watcher.spin_until(lambda: watcher.step >= 100, 90, procs, 'step 100')
+    world = procs.pop('world')
+    os.killpg(world.pid, signal.SIGKILL)
+    assert world.wait(5) == -signal.SIGKILL
+    assert not (first / 'summary.json').exists()
+    time.sleep(3.0)   # silence: the robots must neither crash nor leave
+    for name, p in procs.items():
+        assert p.poll() is None, f'{name} ended without its world:\n{p.output()[-2000:]}'
+        assert 'waiting for the world, re-sending join' in p.output(), p.output()[-2000:]
+    procs['world'] = spawn(command(process_spec(spec, 'world', second)), name='world_again')
+    rc = wait_exit(procs, 120, spin=watcher.spin)
+    assert rc == {n: 0 for n in procs}, {n: procs[n].output()[-2000:] for n, c in rc.items() if c}
+    summary, events, _ = read_run(second)
+    assert summary['ended'] == 'done' and summary['steps_run'] == 1000
+    assert not kinds(events, 'robot_late'), kinds(events, 'robot_late')[:5]
+    for i in range(3):
+        out = procs[f'robot_{i}'].output()
+        assert 'a new run; controller rebuilt' in out and 'in 2 run(s)' in out, out[-2000:]
+        assert f'run ended: robot {i} exits (the world ended the run at step 1000)' in out
+    _, rec = run_inprocess(spec)
+    assert rec.event_dicts() == events, 'the new run differs from the in-process run'
