@@ -23,10 +23,10 @@ from launch_scripts.summary_from_messages import SUMMARY_KEYS
 from launch_scripts.swarm import SwarmSpec
 
 ROBOTS = 5
-# early eliminations: rescues and eliminations within 2000 steps (about 8 s of stepping here). Not
+# early eliminations: rescues and eliminations within 1200 steps (about 5 s of stepping here). Not
 # shorter: DDS discovery between the recorder and a new process sometimes takes about 3 s, and a
 # robot that is gone before the recorder has seen it leaves no topics in the bag.
-SPEC = dict(seed=1, max_steps=2000, elimination_min=400, elimination_max=3000, robots=ROBOTS)
+SPEC = dict(seed=1, max_steps=1200, elimination_min=400, elimination_max=3000, robots=ROBOTS)
 
 WORLD_TOPICS = {
     '/clock': 'rosgraph_msgs/msg/Clock',
@@ -92,20 +92,29 @@ def read_events(path):
         return [json.loads(line) for line in f]
 
 
-@pytest.fixture(scope='module')
+def monitor_cmd(output):
+    return [exe('launch_scripts', 'monitor'), '--ros-args', '-p', f'output:={output}']
+
+
+@pytest.fixture(scope='session')
 def recorded(tmp_path_factory):
+    """One real run watched by `caepso record` and a `monitor` (test_monitor.py uses it too)."""
     base = tmp_path_factory.mktemp('bags')
     domain = free_domain()
     bag = base / 'bag'
-    rec = spawn(caepso('record', '-o', str(bag)), env={'ROS_DOMAIN_ID': domain}, name='caepso-record')
+    env = {'ROS_DOMAIN_ID': domain}
+    rec = spawn(caepso('record', '-o', str(bag)), env=env, name='caepso-record')
+    mon = spawn(monitor_cmd(base / 'live.json'), env=env, name='monitor-live')
     wait_for_output(rec, 'recording topics matching', timeout=30)
-    summary = run_swarm(base / 'run', [rec], domain)
+    wait_for_output(mon, 'monitoring', timeout=30)
+    summary = run_swarm(base / 'run', [rec, mon], domain)
     assert 'the run is FINISHED' in rec.output()
     report = base / 'report'
     done = subprocess.run(caepso('report', str(bag), '--out', str(report)), capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
-    return dict(bag=bag, run=base / 'run', summary=summary, report=report, report_stdout=done.stdout)
+    return dict(base=base, bag=bag, run=base / 'run', summary=summary, report=report, report_stdout=done.stdout,
+                monitor_output=mon.output(), monitor_file=base / 'live.json')
 
 
 def test_report_gives_the_runs_counts(recorded):
@@ -185,3 +194,69 @@ def test_record_refuses_an_existing_bag_and_a_bad_regex(recorded, tmp_path):
         done = subprocess.run(caepso('record', *args), capture_output=True, text=True, timeout=60)
         assert done.returncode == 2, done.stderr
         assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
+def _last_messages(bag, topics):
+    from pathlib import Path
+    from rosbags.highlevel import AnyReader
+    last, stamps = {}, {}
+    with AnyReader([Path(bag)]) as reader:
+        conns = [c for c in reader.connections if c.topic in topics]
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = last[conn.topic] = reader.deserialize(raw, conn.msgtype)
+            stamp = getattr(msg, 'header', None) or msg.markers[0].header
+            stamps.setdefault(conn.topic, []).append(stamp.stamp.sec * 10**9 + stamp.stamp.nanosec)
+    return last, stamps
+
+
+def test_visualization_topics_in_the_bag(recorded):
+    """The world's markers and credit maps: latched, every publish_period steps, stamped, scaled 0..100."""
+    topics = ('/world/markers', '/world/true_credit_map', '/world/noisy_credit_map', '/world/ground_truth')
+    last, stamps = _last_messages(recorded['bag'], topics)
+    steps = recorded['summary']['steps_run']
+    stamp_ns = steps * 100_000_000            # sim time of the last step (step_duration 0.1 s)
+    for name in ('/world/true_credit_map', '/world/noisy_credit_map'):
+        grid = last[name]
+        assert grid.header.frame_id == 'map'
+        assert grid.header.stamp.sec * 10**9 + grid.header.stamp.nanosec == stamp_ns
+        assert (grid.info.width, grid.info.height, grid.info.resolution) == (25, 25, 20.0)
+        data = np.asarray(grid.data)
+        assert data.shape == (625,) and data.min() >= 0 and data.max() in (0, 100)
+    truth = last['/world/ground_truth']
+    true_credit = np.asarray(truth.true_credit)
+    want = np.rint(true_credit * 100.0 / true_credit.max()) if true_credit.max() > 0 else 0 * true_credit
+    assert np.array_equal(np.asarray(last['/world/true_credit_map'].data), want)
+    # every publish_period (10) steps while running, once more at the end; not on every step
+    steps_seen = [ns // 100_000_000 for ns in stamps['/world/markers']]
+    assert steps_seen[-1] == steps
+    assert all(k % 10 == 0 for k in steps_seen[:-1]) and len(set(steps_seen)) == len(steps_seen)
+    markers = last['/world/markers'].markers
+    by_ns = {}
+    for mk in markers:
+        by_ns.setdefault(mk.ns, []).append(mk)
+        assert mk.header.frame_id == 'map'
+        assert mk.header.stamp.sec * 10**9 + mk.header.stamp.nanosec == stamp_ns
+    assert len(by_ns['survivors']) == 15 and len(by_ns['robots']) == ROBOTS == len(by_ns['robot_ids'])
+    assert [mk.text for mk in by_ns['robot_ids']] == [str(i) for i in range(ROBOTS)]
+    assert len(by_ns['obstacles']) == 1 and len(by_ns['obstacles'][0].points) == 50
+    assert len(by_ns['grid'][0].points) == 2 * 2 * 26     # 26 lines each way, 2 points a line
+    from world_sim.visualization import SURVIVOR_COLOURS
+    for mk, s in zip(sorted(by_ns['survivors'], key=lambda m: m.id), truth.survivors):
+        assert (mk.pose.position.x, mk.pose.position.y) == (s.position.x, s.position.y)
+        assert np.allclose((mk.color.r, mk.color.g, mk.color.b), SURVIVOR_COLOURS[s.state])
+    with open(recorded['run'] / 'trajectories.npz', 'rb') as f:
+        final = np.load(f)['positions'][-1]
+    for mk in by_ns['robots']:
+        assert (mk.pose.position.x, mk.pose.position.y) == tuple(final[mk.id])
+
+
+def test_credit_grid_scaling():
+    from world_sim.conversions import sim_time
+    from world_sim.visualization import credit_grid
+    values = np.zeros((25, 25))
+    values[0, 1], values[24, 0] = 4.0, 1.0
+    grid = credit_grid(values, 20, sim_time(3, 100_000_000))
+    data = np.asarray(grid.data).reshape(25, 25)
+    assert data[0, 1] == 100 and data[24, 0] == 25 and data.sum() == 125   # row-major, row 0 = y 0..20
+    assert grid.header.stamp.nanosec == 300_000_000 and grid.info.origin.orientation.w == 1.0
+    assert set(credit_grid(np.zeros((25, 25)), 20, sim_time(0, 1)).data) == {0}

@@ -1,6 +1,7 @@
 """The `monitor` node, live on a real distributed run and on that run's bag played back.
 
-The monitor subscribes only the swarm's public topics; its final summary (-p output:=FILE) must
+The run is test_bags.py's (one session fixture: a monitor and `caepso record` watch it). The
+monitor subscribes only the swarm's public topics; its final summary (-p output:=FILE) must
 equal the world's own summary.json on every key those topics carry. The bag recorded alongside is
 then published again, message by message, by an rclpy player in this process (what
 `ros2 bag play` does; rosbag2 is not installable here) into a fresh monitor: same summary.
@@ -11,18 +12,14 @@ from pathlib import Path
 
 import pytest
 
-from helpers import exe, spawn, stop, wait_for_output
+from helpers import spawn, stop, wait_for_output
 
 from launch_scripts import summary_from_messages as sfm
 from launch_scripts.summary_from_messages import SUMMARY_KEYS, UNKNOWN_KEYS, RunSummary
 
-from test_bags import caepso, free_domain, run_swarm
+from test_bags import monitor_cmd, recorded  # noqa: F401  (recorded: the session's recorded run)
 
 PUBLIC_TOPICS = ('/world/description', '/world/ground_truth', '/world/events', '/world/status', '/radio/stats')
-
-
-def monitor_cmd(output):
-    return [exe('launch_scripts', 'monitor'), '--ros-args', '-p', f'output:={output}']
 
 
 def derivable(world_summary, monitor_summary):
@@ -33,21 +30,13 @@ def derivable(world_summary, monitor_summary):
     return out
 
 
-@pytest.fixture(scope='module')
-def watched(tmp_path_factory):
-    base = tmp_path_factory.mktemp('monitor')
-    domain = free_domain()
-    env = {'ROS_DOMAIN_ID': domain}
-    mon = spawn(monitor_cmd(base / 'live.json'), env=env, name='monitor-live')
-    rec = spawn(caepso('record', '-o', str(base / 'bag')), env=env, name='caepso-record')
-    wait_for_output(mon, 'monitoring', timeout=30)
-    wait_for_output(rec, 'recording topics matching', timeout=30)
-    summary = run_swarm(base / 'run', [mon, rec], domain)
-    return dict(base=base, summary=summary, monitor_output=mon.output())
+@pytest.fixture
+def watched(recorded):
+    return recorded
 
 
 def test_live_monitor_summary_equals_the_worlds(watched):
-    with open(watched['base'] / 'live.json') as f:
+    with open(watched['monitor_file']) as f:
         got = json.load(f)
     assert set(got) == set(SUMMARY_KEYS)
     assert got == derivable(watched['summary'], got)
@@ -99,7 +88,7 @@ def test_monitor_on_the_replayed_bag_gives_the_same_summary(watched, tmp_path):
     out = tmp_path / 'replay.json'
     mon = spawn(monitor_cmd(out), name='monitor-replay')   # this pytest run's own domain
     wait_for_output(mon, 'monitoring', timeout=30)
-    node, executor, n = _play(watched['base'] / 'bag', PUBLIC_TOPICS)
+    node, executor, n = _play(watched['bag'], PUBLIC_TOPICS)
     try:
         assert n > 10
         deadline = time.monotonic() + 30   # the publishers stay until the monitor has all it needs
@@ -112,7 +101,7 @@ def test_monitor_on_the_replayed_bag_gives_the_same_summary(watched, tmp_path):
     assert stop(mon) == 0, mon.output()
     with open(out) as f:
         replayed = json.load(f)
-    with open(watched['base'] / 'live.json') as f:
+    with open(watched['monitor_file']) as f:
         live = json.load(f)
     assert replayed == live
 
