@@ -166,3 +166,55 @@ def test_robots_wait_for_a_restarted_world_and_run_its_mission(spawn, tmp_path, 
         assert f'run ended: robot {i} exits (the world ended the run at step 1000)' in out
     _, rec = run_inprocess(spec)
     assert rec.event_dicts() == events, 'the new run differs from the in-process run'
+
+
+# --------------------------------------------------------------------------- 3. radio loss and delay
+
+def test_lossy_radio_is_reproducible():
+    """The loss draws are seeded: the same seed gives the same events, another seed others."""
+    spec = SwarmSpec(controller='caepso').with_world(seed=1, radio_loss=0.3, max_steps=3000)
+    s1, r1 = run_inprocess(spec)
+    s2, r2 = run_inprocess(spec)
+    assert r1.event_dicts() == r2.event_dicts()
+    assert s1['radio'] == s2['radio'] and s1['radio']['lost'] > 0
+    r = s1['radio']
+    # every copy in range is lost with probability 0.3 (hundreds of draws: within 0.2..0.4)
+    assert 0.2 < r['lost'] / (r['lost'] + r['delivered']) < 0.4, r
+    assert r['sent'] * (s1['robots'] - 1) >= r['delivered'] + r['lost'] + r['out_of_range']
+    _, other = run_inprocess(spec.with_world(seed=2))
+    assert other.event_dicts() != r1.event_dicts()
+    _, lossless = run_inprocess(spec.with_world(radio_loss=0.0))
+    assert lossless.event_dicts() != r1.event_dicts()
+
+
+@pytest.mark.long
+def test_lossy_radio_missions_complete_and_rescue():
+    """Whole missions (up to 20,000 steps) with 0, 10 and 30 % loss on three seeds: each ends
+    (no deadlock: the lockstep never waits for a lost copy); the rescue rates are printed."""
+    from launch_scripts.cli import bundled_knowledge
+    base = SwarmSpec(controller='caepso', knowledge_file=bundled_knowledge())
+    lines = []
+    for loss in (0.0, 0.1, 0.3):
+        rescued = []
+        for seed in (1, 2, 3):
+            s, _ = run_inprocess(base.with_world(seed=seed, radio_loss=loss))
+            assert s['ended'] == 'done' and (s['steps_run'] == 20000 or s['alive'] == 0), s
+            assert (s['radio']['lost'] > 0) == (loss > 0)
+            rescued.append(s['rescued'] / s['survivors'])
+        lines.append(f'radio loss {loss:.0%}: rescued {100 * np.mean(rescued):.1f} % '
+                     f'({", ".join(f"{100 * r:.0f}" for r in rescued)} on seeds 1-3)')
+    print('\n' + '\n'.join(lines))
+
+
+def test_lossy_delayed_radio_is_the_same_in_both_engines(tmp_path):
+    spec = SwarmSpec(controller='caepso').with_world(seed=1, max_steps=1200, radio_loss=0.3, radio_delay=2)
+    summary = run_ros(spec, str(tmp_path / 'ros'), timeout=180)
+    s_in, rec = run_inprocess(spec)
+    _, events, pos = read_run(tmp_path / 'ros')
+    assert summary['ended'] == 'done' and summary['steps_run'] == 1200
+    assert not kinds(events, 'robot_late')
+    assert events == rec.event_dicts()
+    assert np.array_equal(pos, np.asarray(rec.positions))
+    assert summary['radio'] == s_in['radio'] and summary['radio']['lost'] > 0
+    routed, accounted = radio_accounting(summary)
+    assert routed == accounted, summary
