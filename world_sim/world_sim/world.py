@@ -441,25 +441,30 @@ class World:
         commands were for."""
         if self.done:
             raise RuntimeError(f'the run is over at step {self.step}: apply() is not allowed')
+        n = len(self.robot_ids)
         for rid in commands:
-            self._check_id(rid)
+            if not (type(rid) is int and 0 <= rid < n):
+                self._check_id(rid)
         version = self.truth_version
         t = self.step
         events = []
-        old = list(zip(self._x, self._y))
-        hi, vmax2 = self._hi, self._vmax2
+        xs, ys, vxs, vys = self._x, self._y, self._vx, self._vy
+        lost = self._lost
+        collided = self._collided
         # Area choices are scored first, against the true credits of step t: those that existed when
         # the robot decided, not those left after this step's rescues.
         for rid in self.robot_ids:
             cmd = commands.get(rid)
-            if cmd is not None and cmd.area_choice is not None and rid not in self._lost:
-                events.append(self._score_area_choice(t, rid, cmd.area_choice, old[rid]))
+            if cmd is not None and cmd.area_choice is not None and rid not in lost:
+                events.append(self._score_area_choice(t, rid, cmd.area_choice, (xs[rid], ys[rid])))
+        hi, vmax2 = self._hi, self._vmax2
+        self._rescued_last = [()] * n
+        pending = self._cov_pending
         for rid in self.robot_ids:
-            self._rescued_last[rid] = ()
-            self._collided[rid] = False
+            collided[rid] = False
             cmd = commands.get(rid)
-            if cmd is None or rid in self._lost:
-                self._vx[rid] = self._vy[rid] = 0.0
+            if cmd is None or rid in lost:
+                vxs[rid] = vys[rid] = 0.0
                 continue
             vx, vy = float(cmd.vx), float(cmd.vy)
             if not (math.isfinite(vx) and math.isfinite(vy)):
@@ -469,22 +474,31 @@ class World:
                 k = self.config.vmax / math.sqrt(n2)
                 vx *= k
                 vy *= k
-            x, y = self._x[rid], self._y[rid]
-            nx = min(max(x + vx, 0.0), hi)
-            ny = min(max(y + vy, 0.0), hi)
+            x, y = xs[rid], ys[rid]
+            # clamp to [0, hi]: the same comparisons as min(max(v, 0.0), hi), without the calls
+            nx = x + vx
+            if nx < 0.0:
+                nx = 0.0
+            elif nx > hi:
+                nx = hi
+            ny = y + vy
+            if ny < 0.0:
+                ny = 0.0
+            elif ny > hi:
+                ny = hi
             if nx == x and ny == y:
-                self._vx[rid] = self._vy[rid] = 0.0
+                vxs[rid] = vys[rid] = 0.0
                 continue
             hit = self._blocking_obstacle(x, y, nx, ny)
             if hit >= 0:
-                self._vx[rid] = self._vy[rid] = 0.0
-                self._collided[rid] = True
+                vxs[rid] = vys[rid] = 0.0
+                collided[rid] = True
                 self.collisions += 1
                 events.append(protocol.Event(t, 'collision', rid, hit, x, y))
                 continue
-            self._vx[rid], self._vy[rid] = nx - x, ny - y
-            self._x[rid], self._y[rid] = nx, ny
-            self._cov_pending.append((nx, ny))
+            vxs[rid], vys[rid] = nx - x, ny - y
+            xs[rid], ys[rid] = nx, ny
+            pending.append((nx, ny))
         self.step = t + 1         # from here on, survivors that go are gone at step t + 1
         events.extend(self._rescue(t))
         events.extend(self._eliminate_due(t))
@@ -493,7 +507,8 @@ class World:
 
     def _blocking_obstacle(self, x0, y0, x1, y1):
         """Id of the first obstacle (by id) the segment passes closer than the clearance to, -1."""
-        cand = self._clear_index.get(x0, y0)
+        index = self._clear_index
+        cand = index.all if index.cells is None else index.cells.get(int(y0) * self.size + int(x0))
         if not cand:
             return -1
         dx, dy = x1 - x0, y1 - y0
@@ -517,9 +532,15 @@ class World:
         by the nearest such robot (ties: lowest id)."""
         best = {}
         r2, sv = self._r2, self.survivors
+        index = self._surv_index
+        cells, size = index.cells, self.size
+        xs, ys, types = self._x, self._y, self.robot_types
         for rid in self.robot_ids:
-            x, y, kind = self._x[rid], self._y[rid], self.robot_types[rid]
-            for i in self._surv_index.get(x, y):
+            x, y, kind = xs[rid], ys[rid], types[rid]
+            near = index.all if cells is None else cells.get(int(y) * size + int(x))
+            if not near:
+                continue
+            for i in near:
                 s = sv[i]
                 if s.state != ALIVE or s.type != kind:
                     continue
