@@ -218,3 +218,98 @@ def test_lossy_delayed_radio_is_the_same_in_both_engines(tmp_path):
     assert summary['radio'] == s_in['radio'] and summary['radio']['lost'] > 0
     routed, accounted = radio_accounting(summary)
     assert routed == accounted, summary
+
+
+# --------------------------------------------------------------------------- 4. Ctrl-C and SIGTERM
+
+def _marked_env():
+    marker = f'caepso-fault-{uuid.uuid4().hex}'
+    return marker, {'CAEPSO_TEST_MARK': marker}
+
+
+def _wait_progress(proc, out, step, timeout=90):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            if json.loads((out / 'progress.json').read_text())['step'] >= step:
+                return
+        except (OSError, ValueError, KeyError):
+            pass
+        assert proc.poll() is None, f'{proc.name} exited with {proc.returncode}:\n{proc.output()[-3000:]}'
+        time.sleep(0.1)
+    raise AssertionError(f'{out}/progress.json never reached step {step}:\n{proc.output()[-3000:]}')
+
+
+def _assert_interrupted_run(out, marker, proc, rc, want_rc):
+    left = wait_no_marked(marker, 10)
+    assert not left, f'processes of the run outlived it: {left}'
+    assert rc == want_rc, f'exit {rc}:\n{proc.output()[-3000:]}'
+    summary, events, pos = read_run(out)
+    assert summary['ended'] == 'interrupted', summary
+    assert summary['steps_run'] >= 200 and pos.shape[0] == summary['steps_run'] + 1
+    assert 'Traceback' not in proc.output()
+    for log in (out / 'logs').glob('*.log'):
+        assert 'Traceback' not in log.read_text(errors='replace'), log
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_signal_to_caepso_run_ros_stops_every_process(spawn, tmp_path, sig):
+    marker, env = _marked_env()
+    out = tmp_path / 'run'
+    proc = spawn([CAEPSO, 'run', '--engine', 'ros', '--steps', 200000, '--out', out], env=env, name='caepso')
+    _wait_progress(proc, out, 200)
+    assert len(marked_processes(marker)) >= 6, 'the launcher, the world and 5 robots'
+    os.kill(proc.pid, sig)        # the launcher only, as `kill PID` or Ctrl-C would (children have own sessions)
+    rc = wait_exit({'caepso': proc}, 30)['caepso']
+    _assert_interrupted_run(out, marker, proc, rc, 130 if sig == signal.SIGINT else 143)
+    assert 'caepso: interrupted; finished runs and results written so far are kept' in proc.output()
+
+
+@pytest.mark.long
+@pytest.mark.parametrize('how', ['group-SIGINT', 'make-SIGTERM'])
+def test_ctrl_c_and_sigterm_on_make_run_stop_every_process(spawn, tmp_path, how):
+    """`make run` as a user runs it: Ctrl-C (SIGINT to the terminal's foreground process group),
+    or SIGTERM to make alone (a CI job cancelled)."""
+    marker, env = _marked_env()
+    out = tmp_path / 'run'
+    proc = spawn(['make', '-C', str(helpers.ROOT), 'run',
+                  f'CAEPSO_RUN=caepso run --engine ros --steps 200000 --out {out}'], env=env, name='make')
+    _wait_progress(proc, out, 200, timeout=240)    # make first checks that the setup is up to date
+    if how == 'group-SIGINT':
+        sig = signal.SIGINT
+        os.killpg(proc.pid, sig)
+    else:
+        sig = signal.SIGTERM
+        os.kill(proc.pid, sig)     # make passes a fatal signal on to its recipe, then dies of it
+    rc = wait_exit({'make': proc}, 30)['make']
+    _assert_interrupted_run(out, marker, proc, rc, -sig)
+    assert f'Error {128 + sig}' in proc.output()          # the caepso command ended by the signal
+    assert 'caepso: interrupted' in proc.output()
+
+
+@pytest.mark.long
+def test_sigterm_on_caepso_paper_keeps_finished_runs(spawn, tmp_path):
+    marker, env = _marked_env()
+    out = tmp_path / 'paper'
+    proc = spawn([CAEPSO, 'paper', '--runs', 2, '--steps', 2000, '--jobs', 2, '--out', out], env=env, name='paper')
+    deadline = time.monotonic() + 180
+    while not list(out.glob('runs/*/*/seed_*/summary.json')):
+        assert proc.poll() is None, proc.output()[-3000:]
+        assert time.monotonic() < deadline, 'no run finished in 180 s'
+        time.sleep(0.1)
+    time.sleep(1.0)
+    assert len(marked_processes(marker)) >= 3, 'caepso and its two workers'
+    os.kill(proc.pid, signal.SIGTERM)
+    rc = wait_exit({'paper': proc}, 30)['paper']
+    left = wait_no_marked(marker, 10)
+    assert not left, f'processes of the paper run outlived it: {left}'
+    assert rc == 143, proc.output()[-3000:]
+    assert 'caepso: interrupted; finished runs and results written so far are kept' in proc.output()
+    assert 'Traceback' not in proc.output()
+    runs = [p for p in out.glob('runs/*/*/seed_*') if p.is_dir()]
+    done = [p for p in runs if (p / 'summary.json').exists()]
+    assert done, runs
+    for p in done:     # every kept run is whole
+        s = json.loads((p / 'summary.json').read_text())
+        assert s['steps_run'] >= 1 and s['ended'] == 'done'
+        assert (p / 'events.jsonl').exists() and np.load(p / 'trajectories.npz')['positions'].shape[0] == s['steps_run'] + 1
