@@ -313,3 +313,111 @@ def test_sigterm_on_caepso_paper_keeps_finished_runs(spawn, tmp_path):
         s = json.loads((p / 'summary.json').read_text())
         assert s['steps_run'] >= 1 and s['ended'] == 'done'
         assert (p / 'events.jsonl').exists() and np.load(p / 'trajectories.npz')['positions'].shape[0] == s['steps_run'] + 1
+
+
+# --------------------------------------------------------------------------- 5. bad input
+
+def _knowledge_files(tmp_path):
+    """A good knowledge file and bad ones, written from the good one's text."""
+    good = tmp_path / 'good.yaml'
+    save_knowledge(good, PastKnowledge(a=(4, 3, 2, 1, 0, 1, 2, 3), b=(5,) * 8, c=(1,) * 8,
+                                       provenance={'seeds': [1]}))
+    text = good.read_text()
+    assert '\nversion: 1\n' in text and '  5: {a: 0, b: 5, c: 1}\n' in text and '  4: {a: 1,' in text
+    bad = {
+        'truncated': text[:len(text) // 2],
+        'version': text.replace('\nversion: 1\n', '\nversion: 3\n'),
+        'negative': text.replace('  4: {a: 1,', '  4: {a: -1,'),
+        'no_direction_5': text.replace('  5: {a: 0, b: 5, c: 1}\n', ''),
+    }
+    paths = {}
+    for name, body in bad.items():
+        paths[name] = tmp_path / f'{name}.yaml'
+        paths[name].write_text(body)
+    return good, paths
+
+
+def _run_all(cmds, cwd, timeout=60):
+    """Run the commands at once (each is a second of start-up); {key: CompletedProcess-like}."""
+    procs = {k: subprocess.Popen([str(a) for a in c], cwd=cwd, env=helpers.ros_env(), stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True,
+                                 start_new_session=True)
+             for k, c in cmds.items()}
+    out = {}
+    for k, p in procs.items():
+        try:
+            stdout, stderr = p.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            stdout, stderr = p.communicate()
+            stderr += f'\n(still running after {timeout} s)'
+        out[k] = subprocess.CompletedProcess(p.args, p.returncode, stdout, stderr)
+    return out
+
+
+def test_bad_knowledge_files_arguments_and_run_dirs_give_one_line(tmp_path):
+    good, bad = _knowledge_files(tmp_path)
+    assert load_knowledge(good)
+    run_dir = tmp_path / 'run'
+    run_inprocess(SwarmSpec(controller='random').with_world(seed=1, max_steps=50), out_dir=str(run_dir))
+    corrupt = {}
+    for name, damage in (('summary', lambda d: (d / 'summary.json').write_text((run_dir / 'summary.json').read_text()[:40])),
+                         ('npz', lambda d: (d / 'trajectories.npz').write_bytes(b'PK\x03\x04garbage')),
+                         ('paper', lambda d: (d / 'protocol.json').write_text('{"runs": 2, "max_st'))):
+        d = tmp_path / f'corrupt-{name}'
+        d.mkdir()
+        for f in run_dir.iterdir():
+            if f.is_file():
+                (d / f.name).write_bytes(f.read_bytes())
+        damage(d)
+        corrupt[name] = d
+    robot = [helpers.exe('caepso_ros', 'robot'), '--ros-args', '-r', '__ns:=/robot_0', '-p', 'robot_id:=0']
+    robots = [helpers.exe('caepso_ros', 'robots'), '--ros-args', '-p', 'robot_ids:=[0,1]']
+    cases = {   # key: (command, words the line must hold)
+        **{f'test-{k}': ([CAEPSO, 'test', '--knowledge', p, '--runs', 1, '--steps', 10], [p.name])
+           for k, p in bad.items()},
+        'run-truncated': ([CAEPSO, 'run', '--knowledge', bad['truncated'], '--steps', 10], ['truncated.yaml']),
+        'robot-no-direction': (robot + ['-p', f'knowledge_file:={bad["no_direction_5"]}'], ['no_direction_5.yaml']),
+        'robots-version': (robots + ['-p', f'knowledge_file:={bad["version"]}'], ['version.yaml', 'version']),
+        'robots-bad-ids': (robots[:2] + ['-p', 'robot_ids:=[1,1]'], ['robot_ids']),
+        'robot-inbox-limit': (robot + ['-p', 'inbox_limit:=0'], ['inbox_limit']),
+        'run-robots-0': ([CAEPSO, 'run', '--robots', 0], ['--robots']),
+        'run-loss': ([CAEPSO, 'run', '--radio-loss', 1.5], ['--radio-loss', '1.5']),
+        'run-steps': ([CAEPSO, 'run', '--steps', 'many'], ['--steps', 'many']),
+        'run-knowledge-dir': ([CAEPSO, 'run', '--knowledge', tmp_path], ['--knowledge']),
+        'train-seeds': ([CAEPSO, 'train', '--seeds', '5-x', '--out', tmp_path / 'k.yaml'], ['seeds', '5-x']),
+        'test-methods': ([CAEPSO, 'test', '--knowledge', good, '--methods', 'pso,foo'], ['foo']),
+        'paper-no-out': ([CAEPSO, 'paper', '--runs', 1], ['--out']),
+        'report-summary': ([CAEPSO, 'report', corrupt['summary']], ['corrupt-summary', 'summary.json']),
+        'report-npz': ([CAEPSO, 'report', corrupt['npz']], ['corrupt-npz', 'trajectories.npz']),
+        'report-paper': ([CAEPSO, 'report', corrupt['paper']], ['corrupt-paper']),
+    }
+    results = _run_all({k: c for k, (c, _) in cases.items()}, cwd=tmp_path)
+    problems = []
+    for key, (cmd, words) in cases.items():
+        r = results[key]
+        lines = r.stderr.strip().splitlines()
+        if r.returncode not in (1, 2) or len(lines) != 1 or 'Traceback' in r.stderr + r.stdout \
+                or not all(str(w) in lines[0] for w in words):
+            problems.append(f'{key}: exit {r.returncode}, stderr {r.stderr!r}')
+    assert not problems, '\n'.join(problems)
+    assert results['report-summary'].returncode == 2
+    assert not (tmp_path / 'runs').exists() and not (tmp_path / 'k.yaml').exists()   # nothing was started
+
+
+def test_interrupted_training_leaves_the_existing_knowledge_file_intact(spawn, tmp_path):
+    good, _ = _knowledge_files(tmp_path)
+    before = good.read_bytes()
+    proc = spawn([CAEPSO, 'train', '--runs', 4, '--steps', 20000, '--jobs', 1, '--out', good, '--work', tmp_path / 'W'],
+                 cwd=tmp_path, name='train')
+    deadline = time.monotonic() + 120
+    while not list((tmp_path / 'W').glob('runs/*/aepso/seed_*/summary.json')):
+        assert proc.poll() is None, proc.output()
+        assert time.monotonic() < deadline, 'no training run finished in 120 s'
+        time.sleep(0.1)
+    os.kill(proc.pid, signal.SIGTERM)
+    assert wait_exit({'train': proc}, 30)['train'] == 143, proc.output()
+    assert good.read_bytes() == before
+    assert load_knowledge(good).provenance == {'seeds': [1]}
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith('.good.yaml')], 'a temporary file was left'
+    assert 'Traceback' not in proc.output()

@@ -255,17 +255,38 @@ def cmd_report(a):
         return report_command(a)
     if os.path.exists(os.path.join(d, 'protocol.json')):
         from .paper import write_report
-        print(write_report(d))
+        print(_saved(d, 'paper', lambda: write_report(d)))
         return 0
     if os.path.exists(os.path.join(d, 'summary.json')) and os.path.exists(os.path.join(d, 'trajectories.npz')):
         from .plots import save_trajectories
-        with open(os.path.join(d, 'summary.json')) as f:
-            s = json.load(f)
-        save_trajectories(os.path.join(d, 'trajectories.npz'), os.path.join(d, 'trajectories.png'),
-                          title=f'{s.get("controller", "")}, seed {s.get("seed", "")}')
-        _print_summary(s, d)
+
+        def redraw():
+            path = os.path.join(d, 'summary.json')
+            with open(path) as f:
+                try:
+                    s = json.load(f)
+                except ValueError as e:
+                    raise ValueError(f'summary.json is truncated or not JSON ({e})') from None
+            if not isinstance(s, dict):
+                raise ValueError('summary.json is not a JSON object')
+            try:
+                save_trajectories(os.path.join(d, 'trajectories.npz'), os.path.join(d, 'trajectories.png'),
+                                  title=f'{s.get("controller", "")}, seed {s.get("seed", "")}')
+            except Exception as e:   # a truncated or foreign .npz raises zipfile, numpy, key errors
+                raise ValueError(f'trajectories.npz is unreadable ({type(e).__name__}: {e})') from None
+            _print_summary(s, d)
+        _saved(d, 'run', redraw)
         return 0
     raise UsageError(f'caepso report: {d}: not a run or paper directory (no summary.json or protocol.json)')
+
+
+def _saved(d, what, read):
+    """read() of a saved run or paper directory; any sign of a corrupt file -> one UsageError line."""
+    try:
+        return read()
+    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError, EOFError) as e:
+        why = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise UsageError(f'caepso report: {d}: unreadable {what} directory: {why}') from None
 
 
 def cmd_record(a):
