@@ -299,16 +299,22 @@ class Coverage:
         fx, fy = int(x + 0.5) - ax0 + pad, int(y + 0.5) - ay0 + pad
         if pad <= fx <= pad + a and pad <= fy <= pad + a:
             for r, ring in self._rings:
-                v = (ring << ((fy - r) * w + fx - r)) & unseen
+                base = (fy - r) * w + fx - r
+                v = (ring << base) & unseen
                 if v:
+                    # Visit the set bits lowest first (the tie order) through the binary string
+                    # of v >> base: a few C-level rfind calls instead of three big-int operations
+                    # per bit. Bit j of v >> base is bits[n - 1 - j].
+                    bits = format(v >> base, 'b')
+                    top = base + len(bits) - 1
                     best, bd = -1, -math.inf
-                    while v:
-                        low = v & -v
-                        t = low.bit_length() - 1
-                        v ^= low
+                    i = bits.rfind('1')
+                    while i >= 0:
+                        t = top - i
                         d = (t % w - fx) * hx + (t // w - fy) * hy
                         if d > bd:
                             best, bd = t, d
+                        i = bits.rfind('1', 0, i)
                     self._target = best
                     return ax0 + best % w - pad, ay0 + best // w - pad
         return self._scan(x, y)
@@ -360,7 +366,7 @@ class Eq6Scorer:
 
     __slots__ = ('size', 'area_size', 'hi', 'r2', 'clear2', 'reward_positive', 'reward_rescue',
                  'punish_collision', 'coverage', 'x', 'y', 'area_row', 'area_col', 'window',
-                 'survivors', 'obstacles', 'stay_fitness')
+                 'survivors', 'obstacles', 'stay_fitness', '_memo', '_memo_unseen')
 
     def __init__(self, params, coverage):
         self.size = params.size
@@ -378,6 +384,10 @@ class Eq6Scorer:
         self.survivors = ()
         self.obstacles = ()
         self.stay_fitness = 0.0       # primary fitness of staying still, set by best()
+        # reveal counts by disc shift, valid while the coverage's unseen bits are those they were
+        # computed with (see best())
+        self._memo = {}
+        self._memo_unseen = None
 
     def primary(self, nx, ny):
         """Predicted reward at (nx, ny), without the collision term."""
@@ -407,6 +417,14 @@ class Eq6Scorer:
         a = self.area_size
         ax0, ay0 = cov.ax0, cov.ay0
         unseen, disc, w, reach = cov.unseen, cov.disc, cov.w, cov.reach
+        # The reveal count of a candidate is a pure function of its disc shift (rounded position
+        # in the area frame) and of the unseen bits: the 7 candidates often round to the same few pixels, and a robot that saw
+        # nothing new keeps the same unseen bits, so counts are memoised by disc shift (three
+        # operations on a ~1300-bit int each saved).
+        memo = self._memo
+        if unseen != self._memo_unseen:
+            memo.clear()
+            self._memo_unseen = unseen
         pos = self.reward_positive
         here = pos if self.window[12] > 0.0 else 0.0
         bk, bvx, bvy, bp, br = 0, 0.0, 0.0, -math.inf, -1
@@ -432,8 +450,10 @@ class Eq6Scorer:
             if p < bp:
                 continue
             if inside:
-                r = ((disc << ((int(ry + 0.5) + reach) * w + int(rx + 0.5) + reach))
-                     & unseen).bit_count()
+                shift = (int(ry + 0.5) + reach) * w + int(rx + 0.5) + reach
+                r = memo.get(shift)
+                if r is None:
+                    r = memo[shift] = ((disc << shift) & unseen).bit_count()
             else:
                 r = 0
             if p > bp or r > br:
