@@ -24,6 +24,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.clock import Clock as RosClock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import ParameterDescriptor
@@ -579,10 +580,18 @@ def main(args=None):
             node.get_logger().warning(f'{signal.Signals(received[0]).name} at step {node.world.step}: ending the run '
                                       f'(robots are told it ended, output written)')
             node._finish('interrupted')
-        # let the final observations and status reach the robots before the publishers go
+        # let the final observations and status reach the robots before the publishers go: a
+        # reliable publisher that exits at once loses what was not acknowledged yet (a recorder or
+        # monitor then misses the end of the run)
         end = time.monotonic() + 1.0
         while rclpy.ok() and time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
+        end = time.monotonic() + 2.0   # at most 2 s in all, whatever the subscribers do
+        for n in (node, node.radio_node):
+            for pub in n.publishers:
+                left = end - time.monotonic()
+                if left <= 0 or not pub.wait_for_all_acked(Duration(seconds=left)):
+                    break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
