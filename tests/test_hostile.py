@@ -1,0 +1,401 @@
+"""Hostile input: fuzzed messages to every handler, and hostile peers on a real swarm's topics.
+
+1. Fuzz (hypothesis, in this process, no DDS traffic needed): a WorldNode (with its RadioNode) and
+   a RobotNode are built in a test rclpy Context with parameters, and their handlers are called
+   directly with generated caepso_msgs messages: NaN/inf, huge values, wrong array lengths,
+   out-of-range indices and ids, huge hop counts, duplicates. No handler raises, and every message
+   is either used or counted (world: rejected/ignored/radio counters; robot: dropped by reason).
+2. A hostile node floods robot 0's inbox with KnowledgeShare cells of huge values (claiming the
+   other robots' ids, replayed and future steps) during a real mission: robot 0 drops and counts
+   what is beyond its limits, its published mask never rises, no robot leaves the map.
+3. A hostile node publishes on the robots' outboxes with claimed ids and replayed or future steps:
+   the radio rejects every one and the mission is exactly the in-process one.
+See docs/SECURITY.md for what this does not protect against.
+"""
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from nav_msgs.msg import OccupancyGrid
+from rclpy.logging import LoggingSeverity
+from rclpy.parameter import Parameter
+
+import helpers
+from swarm_harness import Watcher, kinds, read_run, start_swarm, wait_exit
+from caepso_msgs import msg as m
+from caepso_ros.robot_node import DROP_REASONS, RobotNode
+from launch_scripts.engine_inprocess import run_inprocess
+from launch_scripts.swarm import SwarmSpec
+from world_sim import conversions as conv
+from world_sim.config import WorldConfig
+from world_sim.world import World
+from world_sim.world_node import LATCHED_QOS, WorldNode
+
+pytestmark = pytest.mark.timeout(300)
+
+NODES = Path(__file__).resolve().parent / 'nodes'
+FLOOD = NODES / 'hostile_flood.py'
+ROBOTS = 3
+FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+# --------------------------------------------------------------------------- strategies
+
+U8, U16, U32 = st.integers(0, 255), st.integers(0, 2**16 - 1), st.integers(0, 2**32 - 1)
+I32 = st.integers(-2**31, 2**31 - 1)
+WEIRD = st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1e308, -1.0, -0.0, 5e-324, 500.0, 500.000001])
+FLOAT = st.one_of(WEIRD, st.floats(allow_nan=True, allow_infinity=True), st.floats(0.0, 500.0))
+IDS = st.one_of(st.sampled_from([-2**31, -1, 0, 1, 2, 3, 42, 2**31 - 1]), I32)
+
+
+# A step relative to the one a handler expects (its node's state), or any: strategies draw only
+# this choice, and the test resolves it against the node, so that data generation does not depend
+# on state hypothesis cannot see.
+STEP = st.sampled_from(range(8)).flatmap(
+    lambda k: st.tuples(st.just('abs'), U32) if k == 7 else st.tuples(st.just('rel'), st.integers(-2, 2)))
+
+
+def resolve(choice, current):
+    kind, v = choice
+    return min(max(0, current + v), 2**32 - 1) if kind == 'rel' else v   # a uint32 on the wire
+
+
+def point(x, y):
+    return conv._point(0.0, 0.0).__class__(x=x, y=y, z=0.0)
+
+
+@st.composite
+def observation_msgs(draw, world, robot_id):
+    """build(step): a real observation of the robot (so that some reach its controller), mutated."""
+    obs = world.observe(robot_id, 0)
+    msg = conv.observation_to_msg(obs, 100_000_000)
+    step = draw(STEP)
+    msg.initial_map = list(obs.initial_map) if draw(st.booleans()) else []
+    msg.inbox_count = draw(st.sampled_from(range(8)).flatmap(lambda k: U32 if k == 7 else st.integers(0, k // 4)))
+    for _ in range(draw(st.sampled_from([0, 0, 1, 1, 2, 3]))):
+        field = draw(st.sampled_from(['robot_id', 'robot_type', 'position', 'velocity', 'area', 'window',
+                                      'detections', 'rescued', 'initial_map', 'done']))
+        if field == 'robot_id':
+            msg.robot_id = draw(IDS)
+        elif field == 'robot_type':
+            msg.robot_type = draw(IDS)
+        elif field == 'position':
+            msg.position = point(draw(FLOAT), draw(FLOAT))
+        elif field == 'velocity':
+            msg.velocity.x, msg.velocity.y = draw(FLOAT), draw(FLOAT)
+        elif field == 'area':
+            msg.area_row, msg.area_col = draw(IDS), draw(IDS)
+        elif field == 'window':
+            credit = list(msg.window_credit)
+            credit[draw(st.integers(0, 24))] = draw(FLOAT)
+            msg.window_credit = credit
+            elim = list(msg.window_elimination)
+            elim[draw(st.integers(0, 24))] = draw(I32)
+            msg.window_elimination = elim
+        elif field == 'detections':
+            msg.detections = [m.Detection(kind=draw(U8), id=draw(I32), position=point(draw(FLOAT), draw(FLOAT)),
+                                          survivor_type=draw(I32)) for _ in range(draw(st.integers(0, 4)))]
+        elif field == 'rescued':
+            msg.rescued_ids = draw(st.lists(I32, max_size=5))
+        elif field == 'initial_map':
+            n = draw(st.sampled_from([0, 1, 624, 625, 626, 700]))
+            values = [1.0] * n
+            if n:
+                values[draw(st.integers(0, n - 1))] = draw(FLOAT)
+            msg.initial_map = values
+        else:
+            msg.done = True
+
+    def build(current):
+        msg.step = resolve(step, current)
+        return msg
+    return build
+
+
+def maybe(good, bad):
+    """Mostly an honest value (so that messages also get through the checks), sometimes a bad one."""
+    return st.sampled_from(range(8)).flatmap(lambda k: bad if k == 7 else good)
+
+
+COORD = maybe(st.floats(0.0, 500.0), FLOAT)
+SMALL = maybe(st.floats(0.0, 10.0), FLOAT)
+ROBOT = maybe(st.integers(0, ROBOTS - 1), IDS)
+AREA = maybe(st.integers(0, 24), IDS)
+
+
+@st.composite
+def knowledge_msgs(draw, sender=None):
+    step, delivery = draw(STEP), draw(STEP)
+    k = m.KnowledgeShare(sender_id=draw(maybe(st.just(sender), IDS) if sender is not None else IDS),
+                         seq=draw(maybe(st.integers(0, 2), U32)), expertness=draw(SMALL),
+                         personal_best_fitness=draw(SMALL))
+    k.personal_best = point(draw(COORD), draw(COORD))
+    n = draw(st.sampled_from([0, 1, 3, 30, 625, 626]))
+    flags = maybe(st.integers(1, 4), U8)
+    index = maybe(st.integers(0, 624), U16)
+    if n > 30:   # many cells: one drawn index/value/flag, the others plain (drawing 625 is slow)
+        cells = [m.MaskCell(index=i % 625, value=1.0, flag=m.MaskCell.SELF_SPECULATION) for i in range(n)]
+        j = draw(st.integers(0, n - 1))
+        cells[j] = m.MaskCell(index=draw(index), value=draw(SMALL), flag=draw(flags))
+    else:
+        cells = [m.MaskCell(index=draw(index), value=draw(SMALL), flag=draw(flags)) for _ in range(n)]
+    k.cells = cells
+
+    def build(current):
+        k.step, k.delivery_step = resolve(step, current), resolve(delivery, current + 1)
+        return k
+    return build
+
+
+@st.composite
+def help_msgs(draw, sender=None):
+    step, delivery = draw(STEP), draw(STEP)
+    kind = draw(maybe(st.integers(0, 1), U8))
+    h = m.Help(kind=kind, sender_id=draw(maybe(st.just(sender), IDS) if sender is not None else IDS),
+               seq=draw(maybe(st.integers(0, 2), U32)), origin_id=draw(ROBOT),
+               request_seq=draw(maybe(st.integers(0, 3), U32)),     # few ids: duplicates
+               helper_id=draw(ROBOT) if kind == 1 else -1, area_row=draw(AREA), area_col=draw(AREA),
+               survivor_type=draw(maybe(st.integers(-1, 1), IDS)), deadline_step=draw(U32),
+               hops=draw(maybe(st.integers(0, 3), U8)))
+    h.target = point(draw(COORD), draw(COORD))
+
+    def build(current):
+        h.step, h.delivery_step = resolve(step, current), resolve(delivery, current + 1)
+        return h
+    return build
+
+
+@st.composite
+def command_msgs(draw, robot_id):
+    step = draw(STEP)
+    c = m.RobotCommand(robot_id=draw(maybe(st.just(robot_id), IDS)),
+                       behaviour=draw(U8), target_row=draw(I32), target_col=draw(I32),
+                       reward=draw(FLOAT), total_reward=draw(FLOAT), total_punishment=draw(FLOAT),
+                       expertness=draw(FLOAT), outbox_count=draw(maybe(st.just(0), U32)))
+    c.velocity.x, c.velocity.y = draw(maybe(st.floats(-2.0, 2.0), FLOAT)), draw(maybe(st.floats(-2.0, 2.0), FLOAT))
+    c.area_choices = [m.AreaChoice(from_row=draw(AREA), from_col=draw(AREA), direction=draw(maybe(st.integers(0, 8), U8)),
+                                   positive=draw(st.booleans()))
+                      for _ in range(draw(st.integers(0, 2)))]
+
+    def build(current):
+        c.step = resolve(step, current)
+        return c
+    return build
+
+
+# --------------------------------------------------------------------------- nodes in this process
+
+@pytest.fixture(scope='module')
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def world_params():
+    return [Parameter('robots', value=ROBOTS), Parameter('max_steps', value=10**6), Parameter('seed', value=3),
+            Parameter('illusion_warmup', value=5), Parameter('lockstep_timeout', value=1000.0),
+            Parameter('lost_after', value=3)]
+
+
+@pytest.fixture(scope='module')
+def world_node(context):
+    node = WorldNode(context=context, parameter_overrides=world_params())
+    quiet(node, node.radio_node)
+    node._start()
+    yield node
+    node.radio_node.destroy_node()
+    node.destroy_node()
+
+
+@pytest.fixture(scope='module')
+def robot_node(context):
+    node = RobotNode(robot_id=0, context=context, parameter_overrides=[
+        Parameter('swarm_size', value=ROBOTS), Parameter('controller', value='caepso'), Parameter('seed', value=3),
+        Parameter('inbox_limit', value=4), Parameter('inbox_buffer', value=64)])
+    quiet(node)
+    yield node
+    node.destroy_node()
+
+
+@pytest.fixture(scope='module')
+def world_model():
+    return World(WorldConfig(seed=3, robots=ROBOTS, illusion_warmup=5))
+
+
+def quiet(*nodes):
+    """The handlers log every message they drop (warnings): hundreds here, so only errors."""
+    for node in nodes:
+        node.get_logger().set_level(LoggingSeverity.ERROR)
+
+
+def world_counts(w):
+    return (sum(w.rejected.values()), sum(w.ignored.values()),
+            sum(v for k, v in w.radio.counters.items() if k.startswith('rejected_')))
+
+
+def in_map(w):
+    size = w.config.size
+    return all(0.0 <= x <= size and 0.0 <= y <= size and math.isfinite(x) and math.isfinite(y)
+               for x, y in w.world.positions().values())
+
+
+def honest_answers(w, skip=()):
+    """Answer the current step for every active robot not in skip (hold still, no outbox)."""
+    for i in sorted(w.barrier.active):
+        if i not in skip and i not in w.barrier.commands:
+            w._on_command(i, m.RobotCommand(step=w.world.step, robot_id=i, outbox_count=0))
+
+
+# --------------------------------------------------------------------------- 1. fuzz
+
+@FUZZ
+@given(data=st.data())
+def test_world_command_and_join_handlers_never_raise_and_count(world_node, data):
+    w = world_node
+    i = data.draw(st.integers(0, ROBOTS - 1))
+    step = w.world.step
+    if data.draw(st.booleans()):
+        msg = data.draw(command_msgs(i))(w.world.step)
+        before, n = world_counts(w), len(w.barrier.commands)
+        w._on_command(i, msg)
+        used = w.world.step != step or len(w.barrier.commands) > n
+        counted = sum(world_counts(w)) - sum(before)
+        assert used + counted == 1, (msg, before, world_counts(w))
+    else:
+        msg = m.Join(robot_id=data.draw(IDS), controller=data.draw(st.text(max_size=20)), robot_type=data.draw(IDS))
+        before = w.rejected['join']
+        w._on_join(i, msg)
+        assert (w.rejected['join'] - before) == (msg.robot_id != i)
+    if data.draw(st.integers(0, 4)) == 0:      # move on: the others answer, or the deadline passes
+        honest_answers(w)
+        if w.world.step == step:
+            w._advance()
+    assert in_map(w)
+
+
+@FUZZ
+@given(data=st.data())
+def test_radio_outbox_handler_never_raises_and_counts(world_node, data):
+    w = world_node
+    r = w.radio_node
+    i = data.draw(st.integers(0, ROBOTS - 1))
+    if data.draw(st.booleans()):
+        msg, convert = data.draw(knowledge_msgs(sender=i))(w.world.step), conv.knowledge_from_msg
+    else:
+        msg, convert = data.draw(help_msgs(sender=i))(w.world.step), conv.help_from_msg
+    before, step = world_counts(w), w.world.step
+    held = sum(len(b) for b in w.barrier.outbox.values())
+    r._on_outbox(i, msg, convert)
+    used = w.world.step != step or sum(len(b) for b in w.barrier.outbox.values()) > held
+    counted = sum(world_counts(w)) - sum(before)
+    assert used + counted == 1, (msg, before, world_counts(w))
+    if data.draw(st.integers(0, 4)) == 0:
+        w._advance()      # as the lockstep deadline would: partial outboxes dropped, late robots held
+        w._rejoining.update(w.barrier.lost)
+    assert in_map(w)
+
+
+def robot_counts(node):
+    return dict(node.dropped), node.received, node.decided, node.pending, node.finished
+
+
+@FUZZ
+@given(data=st.data())
+def test_robot_observation_and_inbox_handlers_never_raise_and_count(robot_node, world_model, data):
+    node = robot_node
+    node.finished = False
+    what = data.draw(st.sampled_from(['observation', 'knowledge', 'help']))
+    dropped, received, decided, pending, _ = robot_counts(node)
+    if what == 'observation':
+        msg = data.draw(observation_msgs(world_model, 0))(node.next_step)
+        node._on_observation(msg)
+        d = {k: node.dropped[k] - dropped[k] for k in DROP_REASONS}
+        used = node.finished or node.pending is not pending or node.decided > decided
+        counted = d['invalid'] + d['replay']
+        assert used + counted == 1, (msg, d)
+    else:
+        strategy = knowledge_msgs if what == 'knowledge' else help_msgs
+        msg = data.draw(strategy(sender=data.draw(st.integers(0, ROBOTS - 1))))(max(0, node.next_step - 1))
+        node._on_inbox(msg, conv.knowledge_from_msg if what == 'knowledge' else conv.help_from_msg)
+        d = {k: node.dropped[k] - dropped[k] for k in DROP_REASONS}
+        counted = d['invalid'] + d['stale'] + d['duplicate'] + d['flood']
+        assert (node.received - received) + counted == 1, (msg, d)
+    assert node.buffer.size <= node.inbox_buffer
+    assert all(len(v) <= node.inbox_limit * ROBOTS for v in node.buffer.steps.values())
+    mask = node.controller.mask()
+    if mask is not None:
+        assert np.isfinite(mask[0]).all() and (mask[0] >= 0).all()
+
+
+def test_robot_merges_hostile_cells_without_raising_its_mask(context, world_model):
+    """Hostile shares used by the controller (they fill the announced inbox_count): huge values,
+    claimed experts, observation and speculation flags; the mask values only ever fall."""
+    node = RobotNode(robot_id=0, context=context, parameter_overrides=[
+        Parameter('swarm_size', value=ROBOTS), Parameter('controller', value='caepso'), Parameter('seed', value=3)])
+    try:
+        world = World(WorldConfig(seed=3, robots=ROBOTS, illusion_warmup=5))
+        previous = None
+        merged = 0
+        for t in range(60):
+            flags = (m.MaskCell.SELF_SPECULATION, m.MaskCell.NEIGHBOR_SPECULATION,
+                     m.MaskCell.SELF_OBSERVATION, m.MaskCell.NEIGHBOR_OBSERVATION)
+            shares = []
+            for sender in (1, 2):
+                k = m.KnowledgeShare(step=max(0, t - 1), delivery_step=t, sender_id=sender, seq=0,
+                                     expertness=1e300, personal_best_fitness=1e300)
+                k.personal_best = point(500.0, 0.0)
+                k.cells = [m.MaskCell(index=j, value=1e300 if j % 7 else 0.0, flag=flags[(j + t) % 4])
+                           for j in range(0, 625, 3 + sender)]
+                shares.append(k)
+            for k in shares:
+                node._on_inbox(k, conv.knowledge_from_msg)
+            obs = conv.observation_to_msg(world.observe(0, len(shares)), 100_000_000)
+            decided = node.decided
+            node._on_observation(obs)
+            assert node.decided == decided + 1
+            merged += len(shares)
+            values = node.controller.mask()[0].copy()
+            assert np.isfinite(values).all()
+            if previous is not None:
+                assert (values <= previous).all(), 'a hostile share raised a mask value'
+            previous = values
+            world.apply({0: None})
+        assert merged == 120 and node.dropped['excess'] == 0 and node.rejected == 0
+    finally:
+        node.destroy_node()
+
+
+def test_duplicates_and_floods_are_dropped_and_counted(context):
+    node = RobotNode(robot_id=1, context=context, parameter_overrides=[
+        Parameter('swarm_size', value=ROBOTS), Parameter('controller', value='aepso'),
+        Parameter('inbox_limit', value=3), Parameter('inbox_buffer', value=10)])
+    try:
+        h = m.Help(step=0, delivery_step=1, kind=m.Help.REQUEST, sender_id=2, seq=0, origin_id=2, request_seq=7,
+                   helper_id=-1, area_row=3, area_col=3, survivor_type=0, deadline_step=900, hops=0)
+        h.target = point(70.0, 70.0)
+        for _ in range(3):
+            node._on_inbox(h, conv.help_from_msg)          # the same message three times
+        assert node.received == 1 and node.dropped['duplicate'] == 2
+        for seq in range(1, 6):                           # one sender: at most inbox_limit per step
+            h.seq = seq
+            node._on_inbox(h, conv.help_from_msg)
+        assert node.received == 3 and node.dropped['flood'] == 3
+        for step in range(2, 20):                         # far-future steps: the total bound
+            h.delivery_step = step
+            node._on_inbox(h, conv.help_from_msg)
+        assert node.buffer.size == 10 and node.dropped['flood'] == 3 + 11
+        h.sender_id = h.origin_id = 1                     # its own id
+        node._on_inbox(h, conv.help_from_msg)
+        assert node.dropped['invalid'] == 1
+        assert node.rejected == 2 + 14 + 1
+        assert 'dropped: invalid 1, duplicate 2, flood 14' in node.stats_line()
+    finally:
+        node.destroy_node()
