@@ -57,12 +57,26 @@ class Watcher:
         self.events = []        # (monotonic arrival time, protocol.Event)
         self.status = []        # (monotonic arrival time, WorldStatus)
         self.step = -1          # latest /clock step
+        self.got, self.subs = {}, {}
         self.node.create_subscription(m.WorldEvents, '/world/events', self._on_events, PEER_QOS)
         self.node.create_subscription(m.WorldStatus, '/world/status', self._on_status, LATCHED_QOS)
         if clock:
             self.node.create_subscription(Clock, '/clock', self._on_clock, STREAM_QOS)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+
+    def listen(self, msg_type, topic, qos):
+        """Record every message of a topic (in self.got[topic]); returns that list."""
+        got = self.got.setdefault(topic, [])
+        self.subs[topic] = self.node.create_subscription(msg_type, topic, got.append, qos)
+        return got
+
+    def wait_matched(self, topics, timeout=30.0):
+        deadline = time.monotonic() + timeout
+        while any(self.subs[t].get_publisher_count() == 0 for t in topics):
+            if time.monotonic() > deadline:
+                raise AssertionError(f'no publisher on {[t for t in topics if not self.subs[t].get_publisher_count()]}')
+            self.spin(0.05)
 
     def _on_events(self, msg):
         now = time.monotonic()

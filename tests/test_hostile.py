@@ -399,3 +399,88 @@ def test_duplicates_and_floods_are_dropped_and_counted(context):
         assert 'dropped: invalid 1, duplicate 2, flood 14' in node.stats_line()
     finally:
         node.destroy_node()
+
+
+# --------------------------------------------------------------------------- 2. hostile peers, real swarm
+
+def flood_cmd(mode, robots, target=0, period=0.01):
+    return [sys.executable, str(FLOOD), '--mode', mode, '--robots', str(robots), '--target', str(target),
+            '--period', str(period)]
+
+
+def dropped_counts(output, robot_id):
+    """The 'dropped: ...' counts of a robot's final stats line."""
+    line = [x for x in output.splitlines() if f'robot {robot_id}: ' in x and 'dropped:' in x][-1]
+    counts = {}
+    for part in line.split('dropped:')[1].split(','):
+        part = part.strip()
+        if part and part != 'none':
+            k, n = part.rsplit(' ', 1)
+            counts[k] = int(n)
+    received = int(line.split('received ')[1].split(',')[0])
+    return counts, received
+
+
+def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tmp_path):
+    steps = 400
+    start = (100.0, 100.0, 140.0, 100.0)      # in range of each other: honest shares every 10 steps
+    world = World(WorldConfig(seed=2, robots=2, robot_start=start))
+    top = max(world.observe(0).initial_map)   # robot 0's mask is drawn on this fixed scale
+    spec = SwarmSpec(controller='caepso', world_extra=(('join_timeout', 60.0),),
+                     robot_extra=(('mask_period', 2), ('mask_scale', top))).with_world(
+        seed=2, robots=2, robot_start=start, max_steps=steps)
+    w = Watcher(clock=False)
+    try:
+        masks = w.listen(OccupancyGrid, '/robot_0/mask', LATCHED_QOS)
+        procs = start_swarm(spawn, spec, tmp_path, only=('robot_0', 'robot_1'))
+        w.wait_matched(['/robot_0/mask'])            # before the run starts: no mask is missed
+        procs.update(start_swarm(spawn, spec, tmp_path, only=('world',)))
+        flood = spawn(flood_cmd('inbox', 2), name='flood')
+        rc = wait_exit(procs, 180, spin=w.spin)
+        assert rc == {n: 0 for n in procs}, {n: procs[n].output()[-2000:] for n, c in rc.items() if c}
+        assert wait_exit({'flood': flood}, 20) == {'flood': 0}, flood.output()
+        w.spin(0.5)
+    finally:
+        w.close()
+    summary, events, pos = read_run(tmp_path)
+    assert summary['ended'] == 'done' and summary['steps_run'] == steps
+    sent = int(flood.output().split('inbox: ')[1].split(' ')[0])
+    assert sent >= 1000, flood.output()
+    dropped, received = dropped_counts(procs['robot_0'].output(), 0)
+    # what it received beyond the radio's deliveries (to both robots) was the flood; the far-future,
+    # replayed, own-id and 255-hop messages and those beyond the announced inbox_count are counted
+    assert received > summary['radio']['delivered'], (received, summary['radio'])
+    assert dropped.get('invalid', 0) > 0 and dropped.get('stale', 0) > 0 and dropped.get('excess', 0) > 0, dropped
+    assert sum(dropped.values()) + received >= sent * 0.5, (dropped, received, sent)
+    # the robots stay on the map whatever personal best they were told
+    assert (pos >= 0).all() and (pos < 500).all()
+    # robot 0's mask, on a fixed scale, never rises in any cell
+    grids = sorted(masks, key=lambda g: (g.header.stamp.sec, g.header.stamp.nanosec))
+    assert len(grids) >= steps // 2 * 0.8, len(grids)
+    data = np.array([list(g.data) for g in grids])
+    assert data.min() >= 0 and data.max() <= 100
+    rises = np.argwhere(np.diff(data, axis=0) > 0)
+    assert not len(rises), f'mask cells rose: (mask, cell) {rises[:10].tolist()}'
+    assert (data[-1] < data[0]).any(), 'the mask never changed: a trivial check'
+
+
+def test_outbox_attack_is_refused_and_the_mission_is_the_in_process_one(spawn, tmp_path):
+    steps, robots = 400, 3
+    spec = SwarmSpec(controller='caepso', world_extra=(('join_timeout', 60.0),)).with_world(
+        seed=1, robots=robots, max_steps=steps)
+    procs = start_swarm(spawn, spec, tmp_path)
+    # 20 bursts a second (360 messages/s): a flood that fills the world's reader history (KEEP_LAST
+    # 1000) faster than it reads would push honest messages out, a denial of service
+    # docs/SECURITY.md describes; this test is about what gets through
+    flood = spawn(flood_cmd('outbox', robots, period=0.05), name='flood')
+    rc = wait_exit(procs, 180)
+    assert rc == {n: 0 for n in procs}, {n: procs[n].output()[-2000:] for n, c in rc.items() if c}
+    assert wait_exit({'flood': flood}, 20) == {'flood': 0}, flood.output()
+    summary, events, pos = read_run(tmp_path)
+    assert summary['ended'] == 'done' and summary['steps_run'] == steps
+    radio = summary['radio']
+    assert radio['rejected_spoofed'] > 0 and radio['rejected_stale'] > 0 and radio['rejected_malformed'] > 0, radio
+    assert summary['rejected']['command'] > 0 and summary['ignored']['command_stale'] > 0, summary
+    _, rec = run_inprocess(spec)
+    assert events == rec.event_dicts(), 'a hostile message changed the run'
+    assert np.array_equal(pos, np.asarray(rec.positions))
