@@ -75,6 +75,9 @@ ROBOT_PARAM_DOC = {
     'obstacle_clearance': 'A move passing closer than this (px) to an obstacle is blocked; the world\'s value [C 0.5].',
     'stagnation_speed': 'An Eq. 6 velocity below this (px/step) is a stall [C 0.001].',
     'tie_tolerance': 'Credits closer than this are ties [C 1e-9].',
+    'leave_force': 'Ablation switch: CAEPSO leave force on (SPEC 4.3 d).',
+    'speculation': 'Ablation switch: CAEPSO speculation on (SPEC 4.3 c).',
+    'help_enabled': 'Ablation switch: the robot makes help requests (SPEC 4.2 e).',
     'choice_ties_random': 'Area-choice ties left after the elimination time go to a random direction (else the lowest number) [C false].',
 }
 

@@ -219,11 +219,11 @@ class AEPSOController(Controller):
 
         # help triggers and re-sends
         hm = self.help
-        for d in others:
+        for d in (others if p.help_enabled else ()):
             row, col = int(d.y) // p.area_size, int(d.x) // p.area_size
             hm.ask_survivor(t, d.id, row, col, d.x, d.y, d.survivor_type,
                             self._elimination_at(obs, row, col), out)
-        if beh == EXPLOIT and not self.area_help_asked:
+        if beh == EXPLOIT and p.help_enabled and not self.area_help_asked:
             left = obs.window_elimination[12]
             if left > 0:
                 unseen = p.area_size * p.area_size - self.cov.area_seen

@@ -140,6 +140,8 @@ class CAEPSOController(AEPSOController):
         return obs.area_row * self.grid + obs.area_col
 
     def _leave_force(self, index):
+        if not self.params.leave_force:
+            return
         m = self._mask
         before = (m.values[index], m.flags[index])
         m.leave_force(index, self.params.leave_cut)
@@ -157,7 +159,8 @@ class CAEPSOController(AEPSOController):
         # Speculation is min(mask, perceived) and mask values only fall, so after one call the
         # window's cells are <= what was perceived; if nothing perceived has dropped since (same
         # area), another call cannot change anything: skip it (the literal illusion only grows).
-        if idx != self._spec_area or not all(map(operator.ge, w, self._spec_window)):
+        if self.params.speculation and (idx != self._spec_area
+                                        or not all(map(operator.ge, w, self._spec_window))):
             if m.speculate(obs.area_row, obs.area_col, w):
                 g = self.grid
                 for dr, dc in env.WINDOW_OFFSETS:

@@ -69,6 +69,10 @@ class ControllerParams:
     choice_ties_random: bool = False    # [C] area-choice ties left after the elimination time go
                                         #     to a random tied direction instead of the lowest
                                         #     number (SPEC 4.2 b: lowest number)
+    # -- ablation switches (the report's "CAEPSO minus one heuristic"; all on = the method) -------
+    leave_force: bool = True            # CAEPSO leave force (SPEC 4.3 d)
+    speculation: bool = True            # CAEPSO speculation on the perception window (SPEC 4.3 c)
+    help_enabled: bool = True           # help requests are made (SPEC 4.2 e); acks and forwards stay
     # -- baselines (SPEC 4.5) ---------------------------------------------------------------------
     random_heading_period: int = 50     # [C] random walk: steps between new headings
     lane_spacing: float = 10.0          # [C] linear sweep: px between lanes
