@@ -309,17 +309,6 @@ def interpolated(positions):
     return out
 
 
-def save_figure(traj, png_path, title=''):
-    """The trajectory figure of launch_scripts.plots from arrays (save_trajectories reads an npz)."""
-    from .plots import draw_trajectories, plt
-    fig, ax = plt.subplots(figsize=(5, 5), dpi=110)
-    draw_trajectories(ax, traj, title)
-    ax.legend(fontsize=5, loc='upper right')
-    fig.tight_layout()
-    fig.savefig(png_path)
-    plt.close(fig)
-
-
 def report(bag, out_dir=None):
     """Write summary.json, events.jsonl, trajectories.npz/.png of a bag into out_dir; returns the summary."""
     from world_sim.recorder import write_atomic
@@ -332,8 +321,9 @@ def report(bag, out_dir=None):
     traj = trajectories(run, positions)
     np.savez_compressed(os.path.join(out_dir, 'trajectories.npz'), **traj)
     d = run.description_msg or {}
-    save_figure(dict(traj, positions=interpolated(traj['positions'])), os.path.join(out_dir, 'trajectories.png'),
-                title=f'bag {os.path.basename(os.path.abspath(bag))}, seed {d.get("seed", "?")}')
+    from .plots import save_trajectories
+    save_trajectories(dict(traj, positions=interpolated(traj['positions'])), os.path.join(out_dir, 'trajectories.png'),
+                      title=f'bag {os.path.basename(os.path.abspath(bag))}, seed {d.get("seed", "?")}')
     write_atomic(os.path.join(out_dir, 'summary.json'), json.dumps(summary, indent=2, sort_keys=True) + '\n')
     if not run.finished:
         print(f'caepso report: {bag}: the run does not finish in this bag; the summary covers what it holds',

@@ -35,8 +35,10 @@ def draw_trajectories(ax, traj, title=''):
         ax.set_title(title, fontsize=8)
 
 
-def save_trajectories(npz_path, png_path, title=''):
-    traj = np.load(npz_path)
+def save_trajectories(traj, png_path, title=''):
+    """traj: a trajectories.npz path, or a mapping with its arrays (positions, obstacles, survivors)."""
+    if isinstance(traj, (str, bytes)) or hasattr(traj, '__fspath__'):
+        traj = np.load(traj)
     fig, ax = plt.subplots(figsize=(5, 5), dpi=110)
     draw_trajectories(ax, traj, title)
     ax.legend(fontsize=5, loc='upper right')
