@@ -115,6 +115,41 @@ def test_killed_robot_is_lost_then_rejoins_where_it_stopped(spawn, tmp_path, wat
     assert routed == accounted, summary['radio']
 
 
+@pytest.mark.long
+def test_launcher_finishes_the_mission_when_a_robot_process_dies(tmp_path):
+    """run_ros (caepso run --engine ros): a robot process killed mid-run does not abort the run;
+    the world loses it and the others finish; the exit is reported in the summary."""
+    import threading
+    marker, env = _marked_env()
+    out = tmp_path / 'run'
+    spec = fault_spec(max_steps=3000)
+    killed = {}
+
+    def kill_robot_2():
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and 'pid' not in killed:
+            try:
+                if json.loads((out / 'progress.json').read_text())['step'] >= 200:
+                    for pid in marked_processes(marker):
+                        line = open(f'/proc/{pid}/cmdline', 'rb').read().replace(b'\0', b' ')
+                        if b'/caepso_ros/robot ' in line and b'robot_id:=2 ' in line:
+                            os.kill(pid, signal.SIGKILL)
+                            killed['pid'] = pid
+            except (OSError, ValueError, KeyError):
+                pass
+            time.sleep(0.05)
+
+    th = threading.Thread(target=kill_robot_2, daemon=True)
+    th.start()
+    summary = run_ros(spec, str(out), timeout=240, extra_env=env)
+    th.join()
+    assert 'pid' in killed
+    assert summary['ended'] == 'done' and summary['steps_run'] == 3000
+    assert summary['robots_lost'] == [2] and summary['robot_exits'] == {'robot_2': -signal.SIGKILL}
+    _, events, _ = read_run(out)
+    assert [e['robot_id'] for e in kinds(events, 'robot_lost')] == [2]
+
+
 # --------------------------------------------------------------------------- 2. the world stopped
 
 def test_interrupted_world_tells_the_robots_and_keeps_its_output(spawn, tmp_path, watcher):
