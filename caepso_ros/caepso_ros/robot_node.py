@@ -496,7 +496,14 @@ def spin_robots(nodes, executor_kind='events'):
         executor.add_node(node)
     try:
         while rclpy.ok() and not all(n.finished for n in nodes):
-            executor.spin_once(timeout_sec=0.1)
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except RuntimeError:
+                # a signal can shut the context down while the EventsExecutor is inside a callback
+                # of rclpy's C++ layer, which then raises a bare RuntimeError: that is the shutdown
+                if rclpy.ok():
+                    raise
+                break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
