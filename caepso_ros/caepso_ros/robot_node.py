@@ -92,7 +92,7 @@ class RobotNode(Node):
 
     Faults (README "Faults and scale"): a robot that hears no new observation for rejoin_after
     seconds re-sends its join every 0.5 s (the world rejoins a lost robot at its next step); an
-    observation of a step lower than expected after such a silence is a new run of a restarted
+    observation of step 0 after such a silence, when a later step was expected, is a new run of a restarted
     world, for which the controller is rebuilt; a done observation ends the node (exit 0, "run
     ended"). Inbox messages are validated and rate-limited (inbox_limit, inbox_buffer), and the
     robot uses exactly the inbox_count messages its observation announced; everything dropped is
@@ -245,7 +245,7 @@ class RobotNode(Node):
             self._decide()
 
     def _new_run(self, obs, silent):
-        """A restarted world: its first observation has a lower step than this robot expected."""
+        """A restarted world: an observation of step 0 after a silence, when a later step was expected."""
         self.get_logger().info(
             f'observation of step {obs.step} after {silent:.1f} s of silence (expected step {self.next_step}): '
             f'a new run; controller rebuilt')
@@ -273,8 +273,11 @@ class RobotNode(Node):
         now = time.monotonic()
         if self.joined and obs.step < self.next_step:
             silent = now - self._last_obs
-            if self.pending is not None or silent < self.rejoin_after:
-                self._drop('replay')  # a step already answered (transient local replay)
+            # a restarted world starts again at step 0; any other lower step is a replay of a step
+            # already answered (transient local, or a slow world re-sending it), however long the
+            # silence before it: treating that as a new run would reset the controller mid-run
+            if self.pending is not None or silent < self.rejoin_after or obs.step != 0:
+                self._drop('replay')
                 return
             self._new_run(obs, silent)
         self.joined = True
