@@ -426,7 +426,7 @@ def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tm
     start = (100.0, 100.0, 140.0, 100.0)      # in range of each other: honest shares every 10 steps
     world = World(WorldConfig(seed=2, robots=2, robot_start=start))
     top = max(world.observe(0).initial_map)   # robot 0's mask is drawn on this fixed scale
-    spec = SwarmSpec(controller='caepso', world_extra=(('join_timeout', 60.0),),
+    spec = SwarmSpec(controller='caepso', world_extra=(('join_timeout', 60.0), ('lockstep_timeout', 60.0)),
                      robot_extra=(('mask_period', 2), ('mask_scale', top))).with_world(
         seed=2, robots=2, robot_start=start, max_steps=steps)
     w = Watcher(clock=False)
@@ -466,7 +466,9 @@ def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tm
 
 def test_outbox_attack_is_refused_and_the_mission_is_the_in_process_one(spawn, tmp_path):
     steps, robots = 400, 3
-    spec = SwarmSpec(controller='caepso', world_extra=(('join_timeout', 60.0),)).with_world(
+    # a long lockstep timeout: on a loaded machine a robot may be slower than the default 5 s
+    # for a step, and a late robot changes the run; this test is about the hostile messages
+    spec = SwarmSpec(controller='caepso', world_extra=(('join_timeout', 60.0), ('lockstep_timeout', 60.0))).with_world(
         seed=1, robots=robots, max_steps=steps)
     procs = start_swarm(spawn, spec, tmp_path)
     # 20 bursts a second (360 messages/s): a flood that fills the world's reader history (KEEP_LAST
