@@ -75,18 +75,24 @@ def run_paper(out, runs=20, jobs=1, max_steps=20000, quiet=False):
     tasks = []
     for name, (base, seeds, methods, kscen) in sets.items():
         tasks += [ex.make_task(m, base, s, knowledge[kscen]) for m in methods for s in seeds]
-    ex.run_batch(tasks, out, jobs, label='testing', quiet=quiet)
+    # written first, so that an interrupted protocol can still be reported (`caepso report DIR`)
     with open(os.path.join(out, 'protocol.json'), 'w') as f:
         json.dump({'runs': runs, 'max_steps': max_steps, 'train_seeds': train_seeds,
                    'sets': {n: {'seeds': s[1], 'methods': list(s[2]), 'noise': s[0].world.noise,
                                 'scenario': s[0].world.scenario, 'knowledge': knowledge[s[3]]}
                             for n, s in sets.items()}}, f, indent=2)
+    ex.run_batch(tasks, out, jobs, label='testing', quiet=quiet)
     return write_report(out)
 
 
 def _load(out, key):
     with open(os.path.join(out, key, 'summary.json')) as f:
         return json.load(f)
+
+
+def _load_done(out, keys):
+    """Summaries of the runs among keys that have finished (an interrupted protocol has fewer)."""
+    return [_load(out, k) for k in keys if os.path.exists(os.path.join(out, k, 'summary.json'))]
 
 
 def write_report(out):
@@ -109,13 +115,17 @@ def write_report(out):
                   'knowledge msgs | help requests / acks |', '|---|---|---|---|---|---|---|---|---|']
         curves = {}
         for m in s['methods']:
-            sums = [_load(out, ex.make_task(m, base, seed, s['knowledge']).key) for seed in s['seeds']]
+            sums = _load_done(out, [ex.make_task(m, base, seed, s['knowledge']).key for seed in s['seeds']])
+            paper = PAPER.get((s['scenario'], m), '')
+            if not sums:
+                lines.append(f'| {METHOD_LABEL[m]} | not run yet | {paper} | | | | | | |')
+                continue
+            label = METHOD_LABEL[m] + ('' if len(sums) == len(s['seeds']) else f' ({len(sums)} of {len(s["seeds"])} runs)')
             resc = [100.0 * x['rescued'] / x['survivors'] for x in sums]
             mu, hw = ci95(resc)
-            paper = PAPER.get((s['scenario'], m), '')
             ev = [x.get('event_counts', {}) for x in sums]
             lines.append(
-                f'| {METHOD_LABEL[m]} | {mu:.1f} ± {hw:.1f} | {paper} | '
+                f'| {label} | {mu:.1f} ± {hw:.1f} | {paper} | '
                 f'{mean(x["eliminated"] for x in sums):.1f} | {100 * mean(x["mapped_fraction"] for x in sums):.1f} | '
                 f'{mean(x["collisions"] for x in sums):.0f} | {mean(x["steps_run"] for x in sums):.0f} | '
                 f'{mean(e.get("knowledge_share", 0) for e in ev):.0f} | '
@@ -136,16 +146,20 @@ def write_report(out):
             from caepso_ros.core.knowledge import PastKnowledge
             base = ex.SwarmSpec().with_world(scenario=scen, noise=s['noise'], max_steps=max_steps)
             keys = [ex.make_task('caepso+pk', base, seed, s['knowledge']).key for seed in s['seeds']]
-            tk = ex.knowledge_from_runs(out, keys, {})
-            lines += [f'## Decisions in testing, {scen}-new (CAEPSO + past knowledge; cf. Table 3)', '',
-                      '```', as_table(PastKnowledge(tk.a, tk.b, tk.c)), '```', '']
+            keys = [k for k in keys if os.path.exists(os.path.join(out, k, 'summary.json'))]
+            if keys:
+                tk = ex.knowledge_from_runs(out, keys, {})
+                lines += [f'## Decisions in testing, {scen}-new (CAEPSO + past knowledge, {len(keys)} runs; '
+                          'cf. Table 3)', '', '```', as_table(PastKnowledge(tk.a, tk.b, tk.c)), '```', '']
     # trajectory figures like Figs. 2, 5 and 6 (first seed of each set)
     items = []
     for name, s in list(proto['sets'].items())[:1]:
         base = ex.SwarmSpec().with_world(scenario=s['scenario'], noise=s['noise'], max_steps=max_steps)
         for m in s['methods']:
             key = ex.make_task(m, base, s['seeds'][0], s['knowledge']).key
-            items.append((os.path.join(out, key, 'trajectories.npz'), f'{METHOD_LABEL[m]}, seed {s["seeds"][0]}'))
+            if os.path.exists(os.path.join(out, key, 'trajectories.npz')):
+                items.append((os.path.join(out, key, 'trajectories.npz'),
+                              f'{METHOD_LABEL[m]}, seed {s["seeds"][0]}'))
     plots.save_trajectory_grid(items, os.path.join(fig_dir, 'trajectories.png'))
     lines += ['## Trajectories (cf. the paper\'s Figs. 2, 5, 6)', '',
               'One colour per robot; survivors as blue dots (filled: rescued), obstacles as yellow squares.', '',
