@@ -114,7 +114,7 @@ def spec_for(robots, steps, per_process=1, seed=1):
 def bench_sizes(sizes, per_process):
     print('robots  processes  steps   steps/s   peak memory (VmHWM): all / world / per robot', flush=True)
     for n in sizes:
-        layouts = [1] + ([per_process] if per_process > 1 and n > per_process else [])
+        layouts = [1] + ([per_process] if 1 < per_process <= n else [])
         for k in layouts:
             spec = spec_for(n, STEPS.get(n, 500), k)
             s, sampler, _ = measured_run(spec, timeout=1800)
