@@ -43,7 +43,8 @@ pytestmark = pytest.mark.timeout(300)
 NODES = Path(__file__).resolve().parent / 'nodes'
 FLOOD = NODES / 'hostile_flood.py'
 ROBOTS = 3
-FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FUZZ = settings(max_examples=300, deadline=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 # --------------------------------------------------------------------------- strategies
 
@@ -205,7 +206,10 @@ def world_params():
             Parameter('lost_after', value=3)]
 
 
-@pytest.fixture(scope='module')
+# Function scope (shared by the examples of one test, gone after it): a live node of this process
+# on the run's domain is a peer of the real swarms of later tests: a fuzzed world would feed their
+# robots its observations (transient local), a fuzzed robot its commands.
+@pytest.fixture
 def world_node(context):
     node = WorldNode(context=context, parameter_overrides=world_params())
     quiet(node, node.radio_node)
@@ -215,7 +219,7 @@ def world_node(context):
     node.destroy_node()
 
 
-@pytest.fixture(scope='module')
+@pytest.fixture
 def robot_node(context):
     node = RobotNode(robot_id=0, context=context, parameter_overrides=[
         Parameter('swarm_size', value=ROBOTS), Parameter('controller', value='caepso'), Parameter('seed', value=3),

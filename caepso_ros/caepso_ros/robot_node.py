@@ -29,7 +29,7 @@ from world_sim import conversions as conv
 from world_sim import validation
 from world_sim.params import declare_dataclass, read_dataclass
 from world_sim.protocol import Command, inbox_key
-from world_sim.world_node import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS
+from world_sim.world_node import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, peer_writer_qos
 
 from .core.knowledge import KnowledgeError, load_knowledge
 from .core.params import ControllerParams
@@ -203,8 +203,8 @@ class RobotNode(Node):
 
         self.pub_join = self.create_publisher(m.Join, 'join', STREAM_QOS)
         self.pub_cmd = self.create_publisher(m.RobotCommand, 'command', LOCKSTEP_QOS)
-        self.pub_out_k = self.create_publisher(m.KnowledgeShare, 'outbox/knowledge', PEER_QOS)
-        self.pub_out_h = self.create_publisher(m.Help, 'outbox/help', PEER_QOS)
+        self.pub_out_k = self.create_publisher(m.KnowledgeShare, 'outbox/knowledge', peer_writer_qos())
+        self.pub_out_h = self.create_publisher(m.Help, 'outbox/help', peer_writer_qos())
         self.pub_state = self.create_publisher(m.RobotState, 'state', STREAM_QOS)
         self.pub_mask = self.create_publisher(OccupancyGrid, 'mask', LATCHED_QOS)
         self.pub_path = self.create_publisher(Path, 'path', LATCHED_QOS)
@@ -303,7 +303,10 @@ class RobotNode(Node):
         if message.delivery_step < self.next_step:
             self._drop('stale')  # a replay, or a delivery that arrived after its step
             return
+        evicted = self.buffer.evicted
         why = self.buffer.add(message)
+        if self.buffer.evicted != evicted:
+            self._drop('flood', self.buffer.evicted - evicted)   # pushed out by a nearer step's
         if why:
             self._drop(why)
             self.get_logger().warning(f'inbox message from {message.sender_id} for step {message.delivery_step} '
@@ -434,7 +437,10 @@ class InboxBuffer:
 
     Bounded whatever peers send: at most per_sender messages per (delivery step, sender) and total
     messages in all; a message with the inbox key (step, kind, sender, seq) of one already held
-    for its delivery step is a duplicate. add() returns None, or the reason it refused.
+    for its delivery step is a duplicate. add() returns None, or the reason it refused. When the
+    buffer is full, a message for a nearer step than the farthest one held takes the place of a
+    message of that farthest step (counted in `evicted`): junk announced for far-future steps can
+    never keep out the messages of the step under way (honest traffic never fills the buffer).
     """
 
     def __init__(self, per_sender, total):
@@ -443,6 +449,7 @@ class InboxBuffer:
         self._keys = {}      # delivery step -> {inbox key}
         self._senders = {}   # delivery step -> {sender id: count}
         self.size = 0
+        self.evicted = 0     # messages pushed out by nearer ones (all time)
 
     def add(self, message):
         d = message.delivery_step
@@ -454,7 +461,17 @@ class InboxBuffer:
         if senders is not None and senders.get(message.sender_id, 0) >= self.per_sender:
             return 'flood'
         if self.size >= self.total:
-            return 'flood'
+            far = max(self.steps)
+            if d >= far:
+                return 'flood'
+            old = self.steps[far].pop()
+            self._keys[far].discard(inbox_key(old))
+            self._senders[far][old.sender_id] -= 1
+            self.size -= 1
+            if not self.steps[far]:
+                self._pop(far)
+            self.evicted += 1
+            keys, senders = self._keys.get(d), self._senders.get(d)
         if keys is None:
             self.steps[d], keys, senders = [], set(), {}
             self._keys[d], self._senders[d] = keys, senders
