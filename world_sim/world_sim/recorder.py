@@ -9,6 +9,7 @@ truncated file and a good file is never replaced by a partial one.
 """
 import json
 import os
+from array import array
 
 import numpy as np
 
@@ -26,12 +27,23 @@ class RunRecorder:
     def __init__(self, world):
         self.world = world
         self.events = []
-        self.positions = []
+        # positions as packed float64 (x, y per robot per step): 16 bytes a robot a step, where
+        # lists of (x, y) tuples took some 120, the larger part of a long run's memory growth
+        self._xy = array('d')
+        self._steps = 0
         self.record_positions()
 
     def record_positions(self):
         pos = self.world.positions()
-        self.positions.append([pos[i] for i in self.world.robot_ids])
+        xy = self._xy
+        for i in self.world.robot_ids:
+            xy.extend(pos[i])
+        self._steps += 1
+
+    @property
+    def positions(self):
+        """positions[step, robot] = (x, y): a (steps + 1, robots, 2) float64 array (a copy)."""
+        return np.frombuffer(self._xy, dtype=np.float64).reshape(self._steps, len(self.world.robot_ids), 2).copy()
 
     def add_step(self, events):
         """Call after each world.apply with that step's events (world's, then radio's)."""
@@ -58,7 +70,7 @@ class RunRecorder:
         survivors = np.array([[s.x, s.y, s.type, s.elimination_step, s.state, s.rescued_by, s.end_step]
                               for s in w.survivors], dtype=np.float64)
         tmp = os.path.join(out_dir, f'.trajectories-{os.getpid()}.npz')
-        np.savez_compressed(tmp, positions=np.asarray(self.positions, dtype=np.float64),
+        np.savez_compressed(tmp, positions=self.positions,
                             robot_ids=np.asarray(w.robot_ids), robot_types=np.asarray(w.robot_types),
                             obstacles=np.asarray(w.obstacles), survivors=survivors)
         os.replace(tmp, os.path.join(out_dir, 'trajectories.npz'))

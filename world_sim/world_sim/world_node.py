@@ -53,6 +53,21 @@ LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 PEER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# What a peer-message *writer* keeps (the radio's inboxes, a robot's outbox): in lockstep a writer
+# publishes a step's messages only after its readers took the previous step's, so its history
+# needs one or two steps of traffic, not 1000. Bounded writer histories keep a long run's memory
+# flat: with 1000 the world's grew by some 80 MB over 20,000 steps as the shares grew (bench_scale).
+# Depth is not part of QoS matching: readers (PEER_QOS, 1000) match these writers unchanged.
+PEER_WRITER_DEPTH = 64
+
+
+def peer_writer_qos(robots=0):
+    """PEER_QOS for a writer: PEER_WRITER_DEPTH, or 4 per robot for a radio inbox of a large swarm
+    (an honest robot sends at most 2 messages a step, so one inbox takes at most 2 per peer)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(PEER_WRITER_DEPTH, 4 * robots),
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -497,10 +512,11 @@ class RadioNode(Node):
         self.radio = world_node.radio
         robots = world_node.config.robots
         self.pub_inbox_k, self.pub_inbox_h, self.sub_out_k, self.sub_out_h = {}, {}, {}, {}
+        inbox_qos = peer_writer_qos(robots)
         for i in world_node.world.robot_ids:
             ns = f'/robot_{i}'
-            self.pub_inbox_k[i] = self.create_publisher(m.KnowledgeShare, f'{ns}/inbox/knowledge', PEER_QOS)
-            self.pub_inbox_h[i] = self.create_publisher(m.Help, f'{ns}/inbox/help', PEER_QOS)
+            self.pub_inbox_k[i] = self.create_publisher(m.KnowledgeShare, f'{ns}/inbox/knowledge', inbox_qos)
+            self.pub_inbox_h[i] = self.create_publisher(m.Help, f'{ns}/inbox/help', inbox_qos)
             self.sub_out_k[i] = self.create_subscription(
                 m.KnowledgeShare, f'{ns}/outbox/knowledge',
                 lambda msg, i=i: self._on_outbox(i, msg, conv.knowledge_from_msg), PEER_QOS)
