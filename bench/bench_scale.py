@@ -2,7 +2,7 @@
 memory over a long run.
 
   . ./activate && python bench/bench_scale.py [--robots 5,10,20,50] [--per-process 5]
-        [--long-steps 20000] [--skip-long] [--skip-detect]
+        [--long-steps 20000] [--skip-sizes] [--skip-detect] [--skip-long]
 
 1. For each swarm size, a CAEPSO mission of a few hundred to a few thousand steps with one robot
    process per robot, then with --per-process robot nodes per `robots` process: the world's
@@ -12,7 +12,7 @@ memory over a long run.
    world's robot_lost (lockstep_timeout x lost_after, here 1.0 s x 5).
 3. Memory over a long run (--long-steps, 20,000 by default, 5 robots, no early end): VmRSS of the
    world and of robot 0 every 2 s; flat means the last sample is within 10 % of the one taken at
-   20 % of the run.
+   20 % of the run (samples from the first step to before the final output is written).
 Processes are found by an environment marker, so nothing else on the machine is measured.
 """
 import argparse
@@ -71,13 +71,21 @@ def vm(pid, key):
 class Sampler(threading.Thread):
     """Samples VmHWM (peak) and VmRSS of the marked processes until stopped."""
 
-    def __init__(self, marker, period=0.5):
+    def __init__(self, marker, period=0.5, progress=None):
         super().__init__(daemon=True)
-        self.marker, self.period = marker, period
+        self.marker, self.period, self.progress = marker, period, progress
+        self.steps = []       # the world's progress step of each sample (-1: unknown)
         self.peak = {}        # pid -> (role, highest VmHWM seen)
         self.rss = []         # (seconds, {pid: (role, VmRSS)})
         self.stop = threading.Event()
         self.t0 = time.monotonic()
+
+    def _step(self):
+        try:
+            with open(self.progress) as f:
+                return json.load(f)['step']
+        except (TypeError, OSError, ValueError, KeyError):
+            return -1
 
     def run(self):
         while not self.stop.is_set():
@@ -89,14 +97,15 @@ class Sampler(threading.Thread):
                 if rss is not None:
                     sample[pid] = (role, rss)
             self.rss.append((time.monotonic() - self.t0, sample))
+            self.steps.append(self._step())
             self.stop.wait(self.period)
 
 
 def measured_run(spec, period=0.5, **kw):
     marker = f'caepso-bench-{uuid.uuid4().hex}'
-    sampler = Sampler(marker, period)
-    sampler.start()
     out = tempfile.mkdtemp(prefix=f'bench-scale-{spec.world.robots}-')
+    sampler = Sampler(marker, period, os.path.join(out, 'progress.json'))
+    sampler.start()
     try:
         summary = run_ros(spec, out, extra_env={'CAEPSO_BENCH_MARK': marker}, **kw)
     finally:
@@ -183,7 +192,10 @@ def bench_detection(robots=5, timeout=1.0, lost_after=5):
 def bench_long(steps, robots=5):
     spec = spec_for(robots, steps)
     s, sampler, _ = measured_run(spec, period=2.0, timeout=3600)
-    samples = [(t, smp) for t, smp in sampler.rss if smp]
+    # samples of the run itself: from its first step to before the world writes its output at
+    # the end (the final write allocates for a moment; it is not the run's footprint)
+    samples = [(t, smp) for (t, smp), step in zip(sampler.rss, sampler.steps)
+               if smp and 0 < step < steps]
     if len(samples) < 5:
         print('memory over a long run: too few samples', flush=True)
         return
@@ -214,8 +226,10 @@ def main():
     ap.add_argument('--long-steps', type=int, default=20000)
     ap.add_argument('--skip-long', action='store_true')
     ap.add_argument('--skip-detect', action='store_true')
+    ap.add_argument('--skip-sizes', action='store_true')
     a = ap.parse_args()
-    bench_sizes([int(n) for n in a.robots.split(',')], a.per_process)
+    if not a.skip_sizes:
+        bench_sizes([int(n) for n in a.robots.split(',')], a.per_process)
     if not a.skip_detect:
         bench_detection()
     if not a.skip_long:
