@@ -11,6 +11,7 @@ command and the outbox. Every topic name is relative, so the namespace places th
       -p knowledge_file:=knowledge.yaml
 """
 import math
+import signal
 import sys
 import time
 
@@ -520,13 +521,22 @@ def spin_robots(nodes, executor_kind='events'):
                 executor.spin_once(timeout_sec=0.1)
             except RuntimeError:
                 # a signal can shut the context down while the EventsExecutor is inside a callback
-                # of rclpy's C++ layer, which then raises a bare RuntimeError: that is the shutdown
+                # of rclpy's C++ layer, which then raises a bare RuntimeError: that is the shutdown,
+                # which may complete a moment after the error (rclpy shuts down from its signal
+                # handler's thread): give it that moment before taking the error for a real one
+                end = time.monotonic() + 1.0
+                while rclpy.ok() and time.monotonic() < end:
+                    time.sleep(0.01)
                 if rclpy.ok():
                     raise
                 break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # the launcher's SIGINT may come while the robot ends after its done observation: the
+        # teardown must not be cut short by it (a traceback); a hung teardown still gets SIGKILL
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
         for node in nodes:
             if node.finished:
                 print(f'[robot {node.robot_id}] run ended: robot {node.robot_id} exits '

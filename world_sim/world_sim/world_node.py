@@ -611,6 +611,9 @@ def main(args=None):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # nothing cuts the output or the teardown short now (a hung teardown still gets SIGKILL)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
         if not node.finished:
             node.write_output('interrupted')
         executor.shutdown()
