@@ -287,7 +287,6 @@ def _assert_interrupted_run(out, marker, proc, rc, want_rc):
         assert 'Traceback' not in log.read_text(errors='replace'), log
 
 
-@pytest.mark.xfail(reason='fails on a clean clone since the last fault-handling changes; under investigation (see closing note)', strict=False)
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_signal_to_caepso_run_ros_stops_every_process(spawn, tmp_path, sig):
     marker, env = _marked_env()

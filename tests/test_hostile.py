@@ -434,7 +434,6 @@ def dropped_counts(output, robot_id):
     return counts, received
 
 
-@pytest.mark.xfail(reason='fails on a clean clone since the last fault-handling changes; under investigation (see closing note)', strict=False)
 def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tmp_path):
     steps = 400
     start = (100.0, 100.0, 140.0, 100.0)      # in range of each other: honest shares every 10 steps
@@ -459,7 +458,7 @@ def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tm
     summary, events, pos = read_run(tmp_path)
     assert summary['ended'] == 'done' and summary['steps_run'] == steps
     sent = int(flood.output().split('inbox: ')[1].split(' ')[0])
-    assert sent >= 1000, flood.output()
+    assert sent >= 6 * steps // 2 and f'last step seen {steps - 1}' in flood.output(), flood.output()
     dropped, received = dropped_counts(procs['robot_0'].output(), 0)
     # what it received beyond the radio's deliveries (to both robots) was the flood; the far-future,
     # replayed, own-id and 255-hop messages and those beyond the announced inbox_count are counted
@@ -478,7 +477,6 @@ def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tm
     assert (data[-1] < data[0]).any(), 'the mask never changed: a trivial check'
 
 
-@pytest.mark.xfail(reason='fails on a clean clone since the last fault-handling changes; under investigation (see closing note)', strict=False)
 def test_outbox_attack_is_refused_and_the_mission_is_the_in_process_one(spawn, tmp_path):
     steps, robots = 400, 3
     # a long lockstep timeout: on a loaded machine a robot may be slower than the default 5 s

@@ -1,7 +1,7 @@
 """A hostile participant for integration tests: floods a swarm's peer topics while it runs.
 
-It follows the run through /robot_<target>/observation (the step under way) and, every --period
-seconds, publishes a batch:
+It follows the run through /robot_<target>/observation (the step under way) and publishes a batch
+on every new step it sees and every --period seconds:
 
 --mode inbox: on /robot_<target>/inbox/knowledge, KnowledgeShare messages that claim to come
   from the other robots, "delivered" for the step under way, the next ones, far-future and past
@@ -61,8 +61,9 @@ class Flood(Node):
     def on_obs(self, msg):
         if msg.done:
             self.done = True
-        else:
-            self.step = max(self.step, msg.step)
+        elif msg.step > self.step:
+            self.step = msg.step
+            self.burst()      # one burst per step seen, whatever the speed of the run, and more by the timer
 
     def burst(self):
         t = self.step
