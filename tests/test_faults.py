@@ -440,6 +440,7 @@ def test_bad_knowledge_files_arguments_and_run_dirs_give_one_line(tmp_path):
     assert not (tmp_path / 'runs').exists() and not (tmp_path / 'k.yaml').exists()   # nothing was started
 
 
+@pytest.mark.long
 def test_interrupted_training_leaves_the_existing_knowledge_file_intact(spawn, tmp_path):
     good, _ = _knowledge_files(tmp_path)
     before = good.read_bytes()
