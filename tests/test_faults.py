@@ -332,8 +332,12 @@ def test_sigterm_on_caepso_paper_keeps_finished_runs(spawn, tmp_path):
         assert proc.poll() is None, proc.output()[-3000:]
         assert time.monotonic() < deadline, 'no run finished in 180 s'
         time.sleep(0.1)
-    time.sleep(1.0)
-    assert len(marked_processes(marker)) >= 3, 'caepso and its two workers'
+    # each phase (training, then each testing batch) has its own pool: between two phases only
+    # caepso is alive, so wait for a moment when the next phase's two workers run
+    while len(marked_processes(marker)) < 3:
+        assert proc.poll() is None, proc.output()[-3000:]
+        assert time.monotonic() < deadline + 60, 'caepso and its two workers never ran at once'
+        time.sleep(0.05)
     os.kill(proc.pid, signal.SIGTERM)
     rc = wait_exit({'paper': proc}, 30)['paper']
     left = wait_no_marked(marker, 10)

@@ -21,8 +21,13 @@ pytestmark = pytest.mark.timeout(600)
 
 
 def scale_spec(robots, steps, per_process=1, seed=4):
-    # join_timeout: a swarm that never completes its discovery ends instead of hanging the test
-    return replace(SwarmSpec(controller='caepso', world_extra=(('join_timeout', 240.0),)).with_world(
+    # join_timeout: a swarm that never completes its discovery ends instead of hanging the test.
+    # lockstep_timeout: "nothing lost" is about messages, not about a deadline. On a loaded 2-core
+    # machine (CI after 400 tests) a DDS sample dropped from a full socket or shared-memory buffer
+    # waits for the reliable protocol's heartbeat to be resent, and with 50 robots that can exceed
+    # the default 5 s: the robot would be held still (robot_late) although no message is lost.
+    return replace(SwarmSpec(controller='caepso', world_extra=(('join_timeout', 240.0),
+                                                               ('lockstep_timeout', 30.0))).with_world(
         seed=seed, robots=robots, max_steps=steps), robots_per_process=per_process)
 
 
@@ -41,7 +46,8 @@ def run_both(spec, tmp_path, timeout):
 
 def assert_nothing_lost(spec, summary, events, pos, s_in, rec):
     assert summary['ended'] == 'done' and summary['steps_run'] == spec.world.max_steps
-    assert not kinds(events, 'robot_late') and not kinds(events, 'robot_lost'), kinds(events, 'robot_late')[:5]
+    late = [(e['step'], e['robot_id']) for e in kinds(events, 'robot_late') + kinds(events, 'robot_lost')]
+    assert not late, f'(step, robot) late or lost: {late[:20]}'
     routed, accounted = radio_accounting(summary)
     assert routed == accounted, summary['radio']
     assert summary['radio']['sent'] > 0 and summary['radio']['delivered'] > 0
