@@ -86,9 +86,10 @@ def readable_file(text):
 
 
 def add_world_args(p, steps=True):
-    p.add_argument('--scenario', choices=SCENARIOS, default='homogeneous')
-    p.add_argument('--noise', choices=NOISE_MODES, default='illusion')
-    p.add_argument('--robots', type=positive_int, default=5)
+    p.add_argument('--scenario', choices=SCENARIOS, default='homogeneous',
+                   help='homogeneous: any robot rescues any survivor; heterogeneous: 2 robot types (SPEC 5.1)')
+    p.add_argument('--noise', choices=NOISE_MODES, default='illusion', help='noise on the area credits (SPEC 3)')
+    p.add_argument('--robots', type=positive_int, default=5, help='swarm size (default 5)')
     if steps:
         p.add_argument('--steps', type=positive_int, default=20000, help='maximum steps (default 20000)')
 
@@ -98,44 +99,49 @@ def build_parser():
     sub = ap.add_subparsers(dest='cmd', required=True, parser_class=Parser)
 
     r = sub.add_parser('run', help='one mission', description='Run one mission and write its output directory.')
-    r.add_argument('--engine', choices=('inprocess', 'ros'), default='inprocess')
-    r.add_argument('--controller', choices=CONTROLLERS, default='caepso')
+    r.add_argument('--engine', choices=('inprocess', 'ros'), default='inprocess',
+                   help='inprocess: one Python process; ros: the world node and one robot process per robot')
+    r.add_argument('--controller', choices=CONTROLLERS, default='caepso', help='robot controller (default caepso)')
     r.add_argument('--knowledge', type=readable_file, default=None,
                    help='past-knowledge file for caepso (default: the bundled one; "none" via --no-knowledge)')
     r.add_argument('--no-knowledge', action='store_true', help='CAEPSO without past knowledge')
     add_world_args(r)
-    r.add_argument('--seed', type=nonneg_int, default=1)
-    r.add_argument('--radio-loss', type=probability, default=0.0)
-    r.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
+    r.add_argument('--seed', type=nonneg_int, default=1, help='run seed: placement and every random draw')
+    r.add_argument('--radio-loss', type=probability, default=0.0, help='probability that the radio drops a copy (0-1)')
+    r.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
+                   help='ros engine: lockstep (deterministic) or realtime (fixed rate)')
     r.add_argument('--out', default=None, help='output directory (default runs/<controller>-seed<N>)')
 
     t = sub.add_parser('train', help='AEPSO training phase -> knowledge file',
                        description='Run AEPSO on the training seeds and count its area choices (SPEC 4.4.1).')
-    t.add_argument('--runs', type=positive_int, default=20)
+    t.add_argument('--runs', type=positive_int, default=20, help='training runs (default 20)')
     t.add_argument('--seeds', default=None, help='A-B or a,b,c (default 1-RUNS)')
     add_world_args(t)
-    t.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)))
+    t.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)),
+                   help='runs in parallel (default: the CPU count)')
     t.add_argument('--work', default='runs/train', help='directory for the training runs')
     t.add_argument('--out', required=True, help='knowledge YAML to write')
 
     e = sub.add_parser('test', help='CAEPSO testing phase',
                        description='Run CAEPSO with a knowledge file (and, with --methods, the others).')
-    e.add_argument('--knowledge', type=readable_file, required=True)
-    e.add_argument('--runs', type=positive_int, default=20)
+    e.add_argument('--knowledge', type=readable_file, required=True, help='past-knowledge file from caepso train')
+    e.add_argument('--runs', type=positive_int, default=20, help='testing runs per method (default 20)')
     e.add_argument('--seeds', default=None, help='A-B or a,b,c (default 1001-(1000+RUNS))')
     add_world_args(e)
     e.add_argument('--methods', default='caepso+pk', help='comma-separated, of: random,linear,pso,aepso,caepso,caepso+pk')
-    e.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)))
-    e.add_argument('--out', default='runs/test')
+    e.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)),
+                   help='runs in parallel (default: the CPU count)')
+    e.add_argument('--out', default='runs/test', help='directory for the testing runs (default runs/test)')
 
     pp = sub.add_parser('paper', help='the whole protocol of SPEC 5',
                         description='Training, the four test sets and the recomputed-noise set; writes DIR/results.md.')
-    pp.add_argument('--runs', type=positive_int, default=20)
-    pp.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)))
+    pp.add_argument('--runs', type=positive_int, default=20, help='runs per method and set (default 20)')
+    pp.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)),
+                   help='runs in parallel (default: the CPU count)')
     pp.add_argument('--engine', choices=('inprocess',), default='inprocess',
                     help='inprocess (the ros engine runs single missions: caepso run --engine ros)')
-    pp.add_argument('--steps', type=positive_int, default=20000)
-    pp.add_argument('--out', required=True)
+    pp.add_argument('--steps', type=positive_int, default=20000, help='maximum steps per run (default 20000)')
+    pp.add_argument('--out', required=True, help='protocol directory (runs/, results.md, figures/); a rerun resumes')
 
     rp = sub.add_parser('report', help='redraw figures and tables of saved runs, or analyse a bag',
                         description='DIR is a `caepso paper` directory, a `caepso run` directory, or a bag '

@@ -71,7 +71,10 @@ class Flood(Node):
             return
         self.n += 1
         if self.a.mode == 'inbox':
-            for d in (t, t + 1, t + 2, t + 1000, t - 5):
+            # t is the step this node last saw, and a fast run is already some steps further on:
+            # deliveries up to 100 steps ahead are still ahead of the robot whatever the speed
+            # (so some are taken in place of honest ones: what the test shows to be harmless)
+            for d in (t, t + 1, t + 2, t + 10, t + 30, t + 100, t + 1000, t - 5):
                 for sender in self.others:
                     self.k.publish(share(d - 1, d, sender, self.n % 7, self.cells))
                     self.sent += 1
@@ -84,14 +87,19 @@ class Flood(Node):
             return
         for i in range(self.a.robots):
             other = (i + 1) % self.a.robots
-            for msg in (share(t, 0, other, 0, self.cells),            # spoofed: another robot's id
-                        share(t - 1, 0, i, 0, self.cells),            # a past step (replay)
-                        share(t + 1000, 0, i, 0, self.cells),         # far ahead
-                        share(t, 0, 42, 0, self.cells)):              # an unknown robot
+            msgs = [share(t, 0, other, 0, self.cells),                 # spoofed: another robot's id
+                    share(t + 1000, 0, i, 0, self.cells),              # far ahead
+                    share(t, 0, 42, 0, self.cells)]                    # an unknown robot
+            cmds = [m.RobotCommand(step=t, robot_id=other, outbox_count=0)]   # another robot's id
+            if t >= 1:
+                # replays of a past step; at step 0 there is none (a "past" step clamped to 0 would
+                # be the step under way, with the robot's own id: a message the world must accept)
+                msgs.append(share(t - 1, 0, i, 0, self.cells))
+                cmds.append(m.RobotCommand(step=t - 1, robot_id=i, outbox_count=0))
+            for msg in msgs:
                 self.out[i].publish(msg)
                 self.sent += 1
-            for c in (m.RobotCommand(step=max(0, t - 1), robot_id=i, outbox_count=0),   # a past step
-                      m.RobotCommand(step=t, robot_id=other, outbox_count=0)):          # another id
+            for c in cmds:
                 c.velocity.x = 1.0
                 self.cmd[i].publish(c)
                 self.sent += 1
