@@ -1,6 +1,7 @@
 # caepso-ros2: build and test entry points. Everything sets itself up on a fresh clone:
-#   make test        setup (venv + colcon build, both skipped when unchanged), then pytest tests/
-#   make test-long   the same with the long tests only (pytest -m long)
+#   make test        setup (venv + colcon build, both skipped when unchanged), then the whole
+#                    test suite, long tests included (about 10 minutes on 2 cores)
+#   make test-quick  the same without the long tests (about 5 minutes); make test-long: those only
 #   make run         setup, then $(CAEPSO_RUN)
 #   make bench       setup, then every bench/*.py
 #   make setup       Python environment (.venv) + colcon build; make build: colcon build only
@@ -34,7 +35,7 @@ PYTEST := $(IN_ENV) python -m pytest
 PYTEST_ARGS ?=
 CAEPSO_RUN ?= caepso run --engine ros --controller caepso
 
-.PHONY: setup deps build test test-long run bench freeze clean distclean
+.PHONY: setup deps build test test-quick test-long run bench freeze clean distclean
 
 setup: $(BUILD_STAMP)
 
@@ -57,7 +58,11 @@ build: $(DEPS_STAMP)
 	@scripts/setup.sh build --force
 	@touch $(BUILD_STAMP)
 
+# -m "": no marker filter (pytest.ini deselects the long tests by default, for quick runs)
 test: setup
+	$(PYTEST) -q -m "" tests $(PYTEST_ARGS)
+
+test-quick: setup
 	$(PYTEST) -q tests $(PYTEST_ARGS)
 
 # pytest exits 5 when it selects no test: that is fine here (no long test yet). Selection is

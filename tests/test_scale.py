@@ -4,7 +4,7 @@ Every distributed run here must answer every step (no robot_late), account for e
 radio routed (delivered, lost, out of range, or still queued at the end), and give exactly the
 in-process run's events and trajectories. Several robots per process (the `robots` executable,
 SwarmSpec.robots_per_process) must change nothing but the process count.
-10, 20 and 50 robots are long tests (`make test-long`); bench/bench_scale.py measures their
+10, 20 and 50 robots are long tests (in `make test`, not in `make test-quick`); bench/bench_scale.py measures their
 speed and memory.
 """
 from dataclasses import replace

@@ -138,8 +138,9 @@ def build_parser():
     pp.add_argument('--runs', type=positive_int, default=20, help='runs per method and set (default 20)')
     pp.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)),
                    help='runs in parallel (default: the CPU count)')
-    pp.add_argument('--engine', choices=('inprocess',), default='inprocess',
-                    help='inprocess (the ros engine runs single missions: caepso run --engine ros)')
+    pp.add_argument('--engine', choices=('inprocess', 'ros'), default='inprocess',
+                    help='inprocess (default), or ros: every run a distributed mission (same results, '
+                         'some 15 times slower; runs of the two engines are kept apart)')
     pp.add_argument('--steps', type=positive_int, default=20000, help='maximum steps per run (default 20000)')
     pp.add_argument('--out', required=True, help='protocol directory (runs/, results.md, figures/); a rerun resumes')
 
@@ -247,7 +248,7 @@ def cmd_test(a):
 def cmd_paper(a):
     from .paper import run_paper
     t0 = time.monotonic()
-    text = run_paper(os.path.abspath(a.out), a.runs, a.jobs, a.steps)
+    text = run_paper(os.path.abspath(a.out), a.runs, a.jobs, a.steps, engine=a.engine)
     print(text)
     print(f'caepso paper: {time.monotonic() - t0:.0f} s; results in {a.out}/results.md')
     return 0

@@ -66,19 +66,23 @@ class RunTask:
     engine: str = 'inprocess'
 
 
-def run_key(method, spec):
+def run_key(method, spec, engine='inprocess'):
     w = spec.world
     extra = '' if w.max_steps == 20000 else f'-{w.max_steps}steps'
+    # both engines give the same events, but not the same summary (engine, speed): apart
+    extra += '' if engine == 'inprocess' else f'-{engine}'
     return os.path.join('runs', f'{w.scenario}-{w.noise}{extra}', method, f'seed_{w.seed:04d}')
 
 
-def make_task(method, base, seed, knowledge_file=''):
-    """The run of `method` (a VARIANTS name) on base's world with this seed."""
+def make_task(method, base, seed, knowledge_file='', engine='inprocess'):
+    """The run of `method` (a VARIANTS name) on base's world with this seed, by that engine."""
+    if engine not in ('inprocess', 'ros'):
+        raise ValueError(f'invalid engine {engine!r}: must be inprocess or ros')
     controller, uses_knowledge, overrides = VARIANTS[method]
     spec = replace(base.with_world(seed=seed), controller=controller,
                    knowledge_file=knowledge_file if uses_knowledge else '',
                    robot_overrides=tuple(base.robot_overrides) + overrides)
-    return RunTask(run_key(method, spec), spec, spec.knowledge_file, 'inprocess')
+    return RunTask(run_key(method, spec, engine), spec, spec.knowledge_file, engine)
 
 
 def _run_one(args):
@@ -155,12 +159,12 @@ def knowledge_from_runs(root, keys, provenance):
     return PastKnowledge(k.a, k.b, k.c, provenance)
 
 
-def train(base, seeds, out_file, root, jobs=1, quiet=False):
+def train(base, seeds, out_file, root, jobs=1, quiet=False, engine='inprocess'):
     """SPEC 4.4.1: AEPSO runs, their area choices counted into a past-knowledge file."""
-    tasks = [make_task('aepso', base, s) for s in seeds]
+    tasks = [make_task('aepso', base, s, engine=engine) for s in seeds]
     run_batch(tasks, root, jobs, label='training', quiet=quiet)
     w = base.world
-    provenance = {'software': SOFTWARE, 'phase': 'training', 'controller': 'aepso',
+    provenance = {'software': SOFTWARE, 'phase': 'training', 'controller': 'aepso', 'engine': engine,
                   'runs': len(seeds), 'seeds': list(seeds), 'scenario': w.scenario, 'noise': w.noise,
                   'world': dict(p.split('=', 1) for p in w.with_(seed=0).as_params()),
                   'controller_params': {k: str(v) for k, v in vars(base.controller_params()).items()}}
@@ -169,8 +173,8 @@ def train(base, seeds, out_file, root, jobs=1, quiet=False):
     return knowledge
 
 
-def test(base, seeds, knowledge_file, root, jobs=1, methods=('caepso+pk',), quiet=False):
+def test(base, seeds, knowledge_file, root, jobs=1, methods=('caepso+pk',), quiet=False, engine='inprocess'):
     load_knowledge(knowledge_file)  # refuse a bad file before any run starts
-    tasks = [make_task(m, base, s, knowledge_file) for m in methods for s in seeds]
-    results = run_batch(tasks, root, jobs, label='testing', quiet=quiet)
-    return {m: [results[make_task(m, base, s, knowledge_file).key] for s in seeds] for m in methods}
+    tasks = {(m, s): make_task(m, base, s, knowledge_file, engine) for m in methods for s in seeds}
+    results = run_batch(list(tasks.values()), root, jobs, label='testing', quiet=quiet)
+    return {m: [results[tasks[m, s].key] for s in seeds] for m in methods}

@@ -1,0 +1,83 @@
+"""`caepso paper` end to end on a small protocol: every set and method reported, a rerun resumes
+without running anything again, `caepso report` redraws the same page, and (long) the whole
+protocol by the distributed engine gives the in-process report's numbers.
+"""
+import json
+import re
+
+import pytest
+
+from test_cli import caepso, ok
+
+pytestmark = pytest.mark.timeout(600)
+
+STEPS = 300       # short runs: some survivors are found, none is eliminated before step 5000
+
+
+def table_rows(text):
+    """{(set, method label): the row's cells after the label} of a results.md."""
+    rows, section = {}, None
+    for line in text.splitlines():
+        if line.startswith('## '):
+            section = line[3:].split(' (')[0]
+        elif line.startswith('| ') and not line.startswith('| method') and section:
+            cells = [c.strip() for c in line.strip('|').split('|')]
+            rows[section, cells[0]] = cells[1:]
+    return rows
+
+
+def summaries(out):
+    return {str(p.relative_to(out)): p.stat().st_mtime_ns for p in out.glob('runs/*/*/seed_*/summary.json')}
+
+
+def run_small_paper(tmp_path, engine, jobs=2):
+    out = tmp_path / f'paper-{engine}'
+    r = ok(caepso('paper', '--runs', 1, '--steps', STEPS, '--jobs', jobs, '--engine', engine, '--out', out,
+                  cwd=tmp_path, timeout=560))
+    return out, r
+
+
+def test_small_paper_reports_every_set_resumes_and_redraws(tmp_path):
+    out, r = run_small_paper(tmp_path, 'inprocess')
+    proto = json.loads((out / 'protocol.json').read_text())
+    assert proto['engine'] == 'inprocess' and proto['runs'] == 1 and proto['max_steps'] == STEPS
+    text = (out / 'results.md').read_text()
+    assert r.stdout.startswith(text)            # what it printed is the page it wrote
+    rows = table_rows(text)
+    for name, s in proto['sets'].items():
+        assert len([k for k in rows if k[0] == name]) == len(s['methods']), (name, rows.keys())
+    assert not [k for k, cells in rows.items() if 'not run yet' in cells[0] or ' of ' in k[1]], rows
+    for name in proto['sets']:
+        assert (out / 'figures' / f'rescues-{name}.png').stat().st_size > 1000
+    assert (out / 'figures' / 'trajectories.png').stat().st_size > 1000
+    for scen in ('homogeneous', 'heterogeneous'):
+        assert 'Past knowledge, ' + scen in text and (out / f'knowledge-{scen}.yaml').exists()
+
+    before = summaries(out)
+    assert len(before) >= 30
+    r2 = ok(caepso('paper', '--runs', 1, '--steps', STEPS, '--jobs', 2, '--out', out, cwd=tmp_path))
+    assert summaries(out) == before, 'a rerun of a finished protocol ran something again'
+    assert (out / 'results.md').read_text() == text
+    (out / 'results.md').unlink()
+    ok(caepso('report', out, cwd=tmp_path))
+    assert (out / 'results.md').read_text() == text
+    assert 'caepso paper:' in r2.stdout
+
+
+@pytest.mark.long
+def test_paper_by_the_ros_engine_gives_the_in_process_numbers(tmp_path):
+    ros, _ = run_small_paper(tmp_path, 'ros')
+    inproc, _ = run_small_paper(tmp_path, 'inprocess')
+    assert json.loads((ros / 'protocol.json').read_text())['engine'] == 'ros'
+    runs = list(ros.glob('runs/*/*/seed_*/summary.json'))
+    assert runs and all(re.search(r'-ros/', str(p)) for p in runs)
+    assert {json.loads(p.read_text())['engine'] for p in runs} == {'ros'}
+    a, b = table_rows((ros / 'results.md').read_text()), table_rows((inproc / 'results.md').read_text())
+    assert a.keys() == b.keys()
+    for k in a:
+        # rescued, eliminated, mapped, collisions, steps, messages, help: everything but the paper column
+        assert a[k][:1] + a[k][2:] == b[k][:1] + b[k][2:], k
+    for scen in ('homogeneous', 'heterogeneous'):
+        counts = [re.findall(r'^  [1-8]: .*$', (d / name).read_text(), re.M)
+                  for d, name in ((ros, f'knowledge-{scen}-ros.yaml'), (inproc, f'knowledge-{scen}.yaml'))]
+        assert counts[0] == counts[1] and len(counts[0]) == 8
