@@ -277,7 +277,8 @@ def test_world_command_and_join_handlers_never_raise_and_count(world_node, data)
         msg = m.Join(robot_id=data.draw(IDS), controller=data.draw(st.text(max_size=20)), robot_type=data.draw(IDS))
         before = w.rejected['join']
         w._on_join(i, msg)
-        assert (w.rejected['join'] - before) == (msg.robot_id != i)
+        wrong_type = 0 <= msg.robot_type != w.world.robot_types[i]
+        assert (w.rejected['join'] - before) == (msg.robot_id != i or wrong_type)
     if data.draw(st.integers(0, 4)) == 0:      # move on: the others answer, or the deadline passes
         honest_answers(w)
         if w.world.step == step:

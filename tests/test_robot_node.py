@@ -15,6 +15,7 @@ import json
 import math
 import subprocess
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -308,11 +309,36 @@ def test_bad_parameters_give_one_line_and_a_nonzero_exit(tmp_path, case):
         assert word in lines[0], (word, lines[0])
 
 
+def test_a_robot_declaring_another_type_is_refused_in_one_line(spawn, tmp_path):
+    # homogeneous: the world gives every robot type 0; a robot started as type 1 is misconfigured
+    spec = SwarmSpec(controller='random', world_extra=(('join_timeout', 4.0),),
+                     robot_extra=(('robot_type', 1),)).with_world(seed=1, robots=1, max_steps=50)
+    procs = start_swarm(spawn, spec, tmp_path)
+    deadline = time.monotonic() + 60
+    while procs['world'].poll() is None:
+        assert time.monotonic() < deadline, procs['world'].output()[-2000:]
+        time.sleep(0.1)
+    out = procs['world'].output()
+    refusals = [line for line in out.splitlines() if 'declares robot_type 1' in line]
+    assert refusals and 'gives it type 0' in refusals[0] and 'join refused' in refusals[0], out[-2000:]
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['ended'] == 'join timeout' and summary['steps_run'] == 0, summary
+    assert summary['rejected']['join'] >= 1
+    assert 'Traceback' not in out
+
+
 # --------------------------------------------------------------------------- what a person watches
 
-def test_robot_publishes_mask_and_path(spawn, tmp_path, context):
+@pytest.mark.parametrize('step_duration', [None, 0.25], ids=['default-step', 'step-0.25s'])
+def test_robot_publishes_mask_and_path(spawn, tmp_path, context, step_duration):
     steps = 260
     spec = make_spec('caepso', seed=2, robots=2, max_steps=steps)
+    step_ns = STEP_NS
+    if step_duration is not None:
+        # the world's sim seconds per step: the launcher passes them to the robots, whose stamps follow
+        spec = replace(spec, world_extra=spec.world_extra + (('step_duration', step_duration),))
+        step_ns = int(step_duration * 1e9)
+        assert ('step_duration', step_duration) in process_list(spec)[1].parameters
     obs = Observer(context)
     for i in (0, 1):
         obs.listen(OccupancyGrid, f'/robot_{i}/mask', LATCHED_QOS)
@@ -337,7 +363,7 @@ def test_robot_publishes_mask_and_path(spawn, tmp_path, context):
             commands[i] = ctrls[i].step(world.observe(i, len(inbox)), inbox)
             pairs += [(i, m) for m in commands[i].outbox if validation.check_peer(m, 2) is None]
             if t in mask_steps:
-                expected[i][t] = mask_to_grid(ctrls[i].mask()[0], 20, sim_time(t, STEP_NS)).data.tolist()
+                expected[i][t] = mask_to_grid(ctrls[i].mask()[0], 20, sim_time(t, step_ns)).data.tolist()
         radio.route(t, pairs, world.positions())
         world.apply(commands)
     for i in (0, 1):
@@ -351,7 +377,7 @@ def test_robot_publishes_mask_and_path(spawn, tmp_path, context):
             assert g.info.origin.orientation.w == 1.0
             assert len(g.data) == 625
             assert min(g.data) >= 0 and max(g.data) <= 100
-            step = (g.header.stamp.sec * 1_000_000_000 + g.header.stamp.nanosec) // STEP_NS
+            step = (g.header.stamp.sec * 1_000_000_000 + g.header.stamp.nanosec) // step_ns
             stamps.append(step)
             assert list(g.data) == expected[i][step], f'robot {i} mask at step {step}'
         assert stamps[-1] == mask_steps[-1] and set(stamps) <= set(mask_steps)
@@ -362,6 +388,6 @@ def test_robot_publishes_mask_and_path(spawn, tmp_path, context):
         assert len(last.poses) == 20       # a pose every 10 steps, published every 10 poses: 0..190
         for k, pose in enumerate(last.poses):
             assert pose.header.frame_id == 'map'
-            step = (pose.header.stamp.sec * 1_000_000_000 + pose.header.stamp.nanosec) // STEP_NS
+            step = (pose.header.stamp.sec * 1_000_000_000 + pose.header.stamp.nanosec) // step_ns
             assert step == 10 * k
             assert (pose.pose.position.x, pose.pose.position.y) == tuple(positions[step, i]), (i, step)

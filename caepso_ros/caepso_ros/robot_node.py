@@ -119,7 +119,9 @@ class RobotNode(Node):
         self.declare_parameter('controller', 'caepso', ParameterDescriptor(
             description='Controller: ' + ', '.join(CONTROLLERS) + '.', **ro))
         self.declare_parameter('robot_type', -1, ParameterDescriptor(
-            description='Robot type it declares when joining (-1: the world assigns it).', **ro))
+            description='Robot type it declares when joining: -1 takes the type the world gives it '
+                        '(its scenario or robot_types); another value must be that type, or the world '
+                        'refuses the join.', **ro))
         self.declare_parameter('knowledge_file', '', ParameterDescriptor(
             description='Past-knowledge YAML of an AEPSO training phase (CAEPSO); "" for none.', **ro))
         self.declare_parameter('seed', 0, ParameterDescriptor(
@@ -145,6 +147,9 @@ class RobotNode(Node):
         self.declare_parameter('inbox_buffer', 4096, ParameterDescriptor(
             description='Inbox messages held for steps not yet decided, all senders; more are dropped '
                         'and counted (>= 1).', **ro))
+        self.declare_parameter('step_duration', 0.1, ParameterDescriptor(
+            description='Sim seconds per step, the world\'s step_duration: stamps of what the robot '
+                        'publishes (> 0).', **ro))
         self.declare_parameter('mask_scale', 0.0, ParameterDescriptor(
             description='Mask value shown as 100 on the mask grid: 0 = the current maximum; > 0 a fixed '
                         'scale (values above it are shown as 100).', **ro))
@@ -167,10 +172,12 @@ class RobotNode(Node):
         self.inbox_limit = int(gp('inbox_limit'))
         self.inbox_buffer = int(gp('inbox_buffer'))
         self.mask_scale = float(gp('mask_scale'))
+        step_duration = float(gp('step_duration'))
         for ok, name in ((self.inbox_timeout > 0, 'inbox_timeout'), (self.mask_period >= 1, 'mask_period'),
                          (math.isfinite(self.rejoin_after) and self.rejoin_after > 0, 'rejoin_after'),
                          (self.inbox_limit >= 1, 'inbox_limit'), (self.inbox_buffer >= 1, 'inbox_buffer'),
                          (math.isfinite(self.mask_scale) and self.mask_scale >= 0, 'mask_scale'),
+                         (math.isfinite(step_duration) and step_duration > 0, 'step_duration'),
                          (self.state_period >= 1, 'state_period'),
                          (self.path_period >= 1, 'path_period'), (self.path_length >= 1, 'path_length'),
                          (gp('seed') >= 0, 'seed'), (gp('executor') in ('events', 'single'), 'executor')):
@@ -183,7 +190,7 @@ class RobotNode(Node):
         self.seed = gp('seed')
         self.controller = make_controller(self.controller_name, self.robot_id, self.params, self.seed,
                                           knowledge=knowledge)
-        self.step_ns = 100_000_000  # sim time per step; only used for stamps, the world owns /clock
+        self.step_ns = int(round(step_duration * 1e9))  # for stamps only: the world owns /clock
 
         self.next_step = 0
         self.pending = None

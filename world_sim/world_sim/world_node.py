@@ -219,6 +219,15 @@ class WorldNode(Node):
             self.rejected['join'] += 1
             self.get_logger().warning(f'join on /robot_{robot_id}/join claims robot_id {msg.robot_id}: dropped')
             return
+        want = self.world.robot_types[robot_id]
+        if msg.robot_type >= 0 and msg.robot_type != want:
+            # the world's scenario (or robot_types) decides what each robot can rescue: a robot
+            # started as another type is a configuration error, not something to run with
+            self.rejected['join'] += 1
+            self.get_logger().error(f'robot {robot_id} declares robot_type {msg.robot_type}, but the world gives '
+                                    f'it type {want} (scenario {self.config.scenario}, robot_types): join refused; '
+                                    f'start it with robot_type -1 or {want}', throttle_duration_sec=5.0)
+            return
         if robot_id not in self.joined:
             self.joined[robot_id] = msg.controller
             self.get_logger().info(f'robot {robot_id} joined ({msg.controller})')
