@@ -100,6 +100,7 @@ CASES = [
     dict(robots='3', controller='pso', seed='7', noise='none'),
     dict(robots='8', controller='aepso', scenario='heterogeneous', seed='2', noise='relational', mode='realtime'),
     dict(controller='caepso', knowledge_file='KNOWLEDGE'),
+    dict(controller='caepso', knowledge_file='none'),
 ]
 
 
@@ -109,10 +110,15 @@ def test_process_list_is_the_launchers(args):
     if args.get('knowledge_file') == 'KNOWLEDGE':
         args['knowledge_file'] = bundled_knowledge()
     spec, output_dir = spec_from_arguments(args)
-    launcher = _launcher_spec(robots=int(args.get('robots', 5)), controller=args.get('controller', 'caepso'),
+    controller = args.get('controller', 'caepso')
+    # `caepso run` loads the bundled knowledge file unless --no-knowledge: so does the launch file
+    # (knowledge_file:=none is --no-knowledge)
+    knowledge = args.get('knowledge_file') or bundled_knowledge()
+    knowledge = '' if knowledge == 'none' or controller != 'caepso' else knowledge
+    launcher = _launcher_spec(robots=int(args.get('robots', 5)), controller=controller,
                               scenario=args.get('scenario', 'homogeneous'), seed=int(args.get('seed', 1)),
                               noise=args.get('noise', 'illusion'), mode=args.get('mode', 'lockstep'),
-                              knowledge=args.get('knowledge_file', ''))
+                              knowledge=knowledge)
     assert spec == launcher
     procs = process_list(spec, output_dir=output_dir)
     assert procs == process_list(launcher)
@@ -124,8 +130,10 @@ def test_process_list_is_the_launchers(args):
         params = dict(proc.parameters)
         assert params['robot_id'] == i and params['controller'] == spec.controller
         assert params['seed'] == spec.world.seed
-        if spec.controller == 'caepso' and spec.knowledge_file:
+        if spec.controller == 'caepso':    # '' too, so that a parameters file cannot add one
             assert params['knowledge_file'] == spec.knowledge_file
+        # the world-derived values always, so that a parameters file cannot make them disagree
+        assert params['swarm_size'] == n and params['size'] == spec.world.size
     world = dict(procs[0].parameters)
     assert world['robots'] == n and world['seed'] == spec.world.seed and world['mode'] == spec.mode
     assert world['noise'] == spec.world.noise and world['scenario'] == spec.world.scenario
@@ -142,22 +150,35 @@ def test_process_list_is_the_launchers(args):
 
 
 def test_params_file_is_read_into_the_spec(tmp_path):
-    # config/swarm.yaml lists every default: the same swarm as no file
+    # config/swarm.yaml holds the values `caepso run` uses: the same swarm as no file, and as
+    # `caepso run --engine ros` (bundled knowledge)
     config = ROOT / 'launch_scripts' / 'config' / 'swarm.yaml'
     spec, _ = spec_from_arguments({'params_file': str(config)})
-    assert process_list(spec) == process_list(_launcher_spec())
+    assert process_list(spec) == process_list(spec_from_arguments({})[0])
+    assert process_list(spec) == process_list(_launcher_spec(knowledge=bundled_knowledge()))
     custom = tmp_path / 'swarm.yaml'
     custom.write_text('/world:\n  ros__parameters:\n    comm_range: 50.0\n    seed: 99\n'
                       '/robot_*/robot:\n  ros__parameters:\n    c1: 0.7\n    swarm_size: 99\n')
     spec, _ = spec_from_arguments({'params_file': str(custom), 'robots': '3'})
     assert spec.world.comm_range == 50.0
-    assert spec.world.seed == 1            # the seed argument wins over the file
-    assert spec.world.robots == 3
+    assert spec.world.seed == 99           # no seed argument: the file's
+    assert spec.world.robots == 3          # the robots argument wins over the file
     assert spec.controller_params().c1 == 0.7
     assert spec.controller_params().swarm_size == 3   # from the world, never from the robot section
     procs = process_list(spec)
     assert dict(procs[0].parameters)['comm_range'] == 50.0
     assert all(dict(p.parameters)['c1'] == 0.7 for p in procs[1:])
+    # the file is given to every node before the process list's values: those must override the
+    # file's swarm_size 99, or the robots would disagree with the world
+    assert all(dict(p.parameters)['swarm_size'] == 3 for p in procs[1:])
+    spec, _ = spec_from_arguments({'params_file': str(custom), 'seed': '4'})
+    assert spec.world.seed == 4 and spec.world.robots == 5
+    # every argument the file can set, from the file when not given
+    custom.write_text('/world:\n  ros__parameters:\n    robots: 4\n    scenario: heterogeneous\n    noise: none\n'
+                      '    mode: realtime\n/robot_*/robot:\n  ros__parameters:\n    controller: aepso\n')
+    spec, _ = spec_from_arguments({'params_file': str(custom)})
+    assert (spec.world.robots, spec.world.scenario, spec.world.noise, spec.mode, spec.controller,
+            spec.knowledge_file) == (4, 'heterogeneous', 'none', 'realtime', 'aepso', '')
 
 
 def test_bag_topics_regex_matches_the_swarm_topics():

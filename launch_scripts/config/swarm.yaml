@@ -1,7 +1,11 @@
 # Parameters of a swarm, for `ros2 launch launch_scripts swarm.launch.py params_file:=...` or
-# `ros2 run ... --ros-args --params-file swarm.yaml`. Every value here is the default; change what
-# you need. [P] = stated by the paper, [C] = our interpretation (SPEC.md). All are read-only once
-# a node runs (`ros2 param describe /world <name>` explains each).
+# `ros2 run ... --ros-args --params-file swarm.yaml`: the commonly changed world and robot
+# parameters, with the values the launch uses. These are the nodes' defaults except `seed`, which
+# is 1 here, as `caepso run` uses (the nodes' default is 0). Not every parameter is listed (e.g.
+# robot_types, robot_start, rejoin_after, inbox_limit and most controller fields are not): the full
+# list with defaults is in the README's parameter tables and `ros2 param describe /world <name>`
+# (or /robot_0/robot). Change what you need. [P] = stated by the paper, [C] = our interpretation
+# (docs/SPEC.md). All are read-only once a node runs.
 /**:
   ros__parameters:
     use_sim_time: false       # the protocol runs on steady time; stamps are sim time of the step
@@ -45,7 +49,7 @@
   ros__parameters:
     controller: caepso        # random | linear | pso | aepso | caepso
     robot_type: -1            # -1: the world assigns it from the scenario
-    knowledge_file: ''        # past knowledge (CAEPSO)
+    knowledge_file: ''        # past knowledge (CAEPSO). Launch: '' = the bundled file, none = without; a node alone: '' = without
     seed: 1                   # must equal the world's seed
     swarm_size: 5             # must equal the world's robots
     w1: 0.2                   # [P] Eq. 2 (as printed: w rises from w1 to w2)

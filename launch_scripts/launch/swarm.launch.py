@@ -1,7 +1,7 @@
 """Launch a whole swarm: the world (with its radio) and one robot node per id.
 
-  ros2 launch launch_scripts swarm.launch.py robots:=5 controller:=caepso seed:=1 \
-      knowledge_file:=$(ros2 pkg prefix launch_scripts)/share/launch_scripts/knowledge/aepso-illusion-homogeneous.yaml
+  ros2 launch launch_scripts swarm.launch.py robots:=5 controller:=caepso seed:=1   # bundled knowledge
+  ros2 launch launch_scripts swarm.launch.py knowledge_file:=none                   # without it
   ros2 launch launch_scripts swarm.launch.py params_file:=my_swarm.yaml record:=true bag:=run1
 
 The processes come from launch_scripts.swarm.process_list, the same list the `caepso run

@@ -88,7 +88,7 @@ def readable_file(text):
 def add_world_args(p, steps=True):
     p.add_argument('--scenario', choices=SCENARIOS, default='homogeneous',
                    help='homogeneous: any robot rescues any survivor; heterogeneous: 2 robot types (SPEC 5.1)')
-    p.add_argument('--noise', choices=NOISE_MODES, default='illusion', help='noise on the area credits (SPEC 3)')
+    p.add_argument('--noise', choices=NOISE_MODES, default='illusion', help='noise on the area credits (SPEC 2)')
     p.add_argument('--robots', type=positive_int, default=5, help='swarm size (default 5)')
     if steps:
         p.add_argument('--steps', type=positive_int, default=20000, help='maximum steps (default 20000)')

@@ -40,6 +40,8 @@ def format_param(value):
         return 'true' if value else 'false'
     if isinstance(value, float):
         return repr(value)
+    if value == '':
+        return "''"          # ROS reads a -p value as YAML: `name:=` alone would not be a string
     if isinstance(value, (tuple, list)):
         return '[' + ','.join(format_param(v) for v in value) + ']'
     return str(value)
@@ -94,17 +96,27 @@ def world_parameters(spec, output_dir=''):
     return tuple(params)
 
 
+# robot parameters that come from the world's configuration (SwarmSpec.controller_params)
+WORLD_DERIVED = ('size', 'area_size', 'vmax', 'max_steps', 'detection_radius', 'swarm_size', 'obstacle_clearance')
+
+
 def robot_parameters(spec, robot_id=None):
     """Parameters of one robot node (robot_id None: those its process-mates share, without robot_id)."""
     p = spec.controller_params()
     params = [] if robot_id is None else [('robot_id', robot_id)]
     params += [('controller', spec.controller), ('seed', spec.world.seed)]
-    if spec.knowledge_file and spec.controller == 'caepso':
+    if spec.controller == 'caepso':
+        # '' too: CAEPSO without past knowledge, whatever a parameters file given to the node says
         params.append(('knowledge_file', spec.knowledge_file))
     defaults = ControllerParams()
-    # only what differs from the defaults, so the command lines stay readable
+    # what the robot must share with the world always (a parameters file given to every node, as
+    # the launch file does, must not make a robot disagree with the world), the rest only where
+    # it differs from the defaults, so the command lines stay readable
+    shared = set(WORLD_DERIVED)
     params += [(f.name, getattr(p, f.name)) for f in fields(ControllerParams)
-               if getattr(p, f.name) != getattr(defaults, f.name)]
+               if f.name in shared or getattr(p, f.name) != getattr(defaults, f.name)]
+    # the world's sim seconds per step, so that the robots' stamps agree with /clock
+    params += [(k, v) for k, v in spec.world_extra if k == 'step_duration']
     params += list(spec.robot_extra)
     return tuple(params)
 
