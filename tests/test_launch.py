@@ -9,6 +9,7 @@ only be run on a machine with ROS 2 Jazzy from apt.
 """
 import ast
 import py_compile
+import re
 
 import pytest
 import yaml
@@ -179,6 +180,35 @@ def test_params_file_is_read_into_the_spec(tmp_path):
     spec, _ = spec_from_arguments({'params_file': str(custom)})
     assert (spec.world.robots, spec.world.scenario, spec.world.noise, spec.mode, spec.controller,
             spec.knowledge_file) == (4, 'heterogeneous', 'none', 'realtime', 'aepso', '')
+
+
+def _declared(path):
+    """Names a node file declares one by one (declare_parameter('name', ...))."""
+    return set(re.findall(r"declare_parameter\('([a-z_0-9]+)'", path.read_text()))
+
+
+def test_swarm_yaml_lists_every_parameter_with_the_nodes_defaults():
+    from dataclasses import fields
+    from caepso_ros.core.params import ControllerParams
+    from world_sim.config import WorldConfig
+    config = ROOT / 'launch_scripts' / 'config' / 'swarm.yaml'
+    text = config.read_text()
+    doc = yaml.safe_load(text)
+    world, robot = doc['/world']['ros__parameters'], doc['/robot_*/robot']['ros__parameters']
+    world_names = {f.name for f in fields(WorldConfig)} | _declared(ROOT / 'world_sim' / 'world_sim' / 'world_node.py')
+    robot_names = ({f.name for f in fields(ControllerParams)}
+                   | _declared(ROOT / 'caepso_ros' / 'caepso_ros' / 'robot_node.py')) - {'robot_id'}
+    # empty lists have no type in a parameters file: those two are listed as comments
+    arrays = {'robot_types', 'robot_start'}
+    assert world_names - set(world) == arrays and all(f'# {a}: [' in text for a in arrays)
+    assert robot_names - set(robot) == set(), robot_names - set(robot)
+    assert not set(world) - world_names and not set(robot) - robot_names
+    # the values are the defaults (seed: 1, as caepso run uses, instead of the nodes' 0)
+    for f in fields(WorldConfig):
+        if f.name not in arrays:
+            assert world[f.name] == (1 if f.name == 'seed' else getattr(WorldConfig(), f.name)), f.name
+    for f in fields(ControllerParams):
+        assert robot[f.name] == getattr(ControllerParams(), f.name), f.name
 
 
 def test_bag_topics_regex_matches_the_swarm_topics():

@@ -1,10 +1,8 @@
 # Parameters of a swarm, for `ros2 launch launch_scripts swarm.launch.py params_file:=...` or
-# `ros2 run ... --ros-args --params-file swarm.yaml`: the commonly changed world and robot
-# parameters, with the values the launch uses. These are the nodes' defaults except `seed`, which
-# is 1 here, as `caepso run` uses (the nodes' default is 0). Not every parameter is listed (e.g.
-# robot_types, robot_start, rejoin_after, inbox_limit and most controller fields are not): the full
-# list with defaults is in the README's parameter tables and `ros2 param describe /world <name>`
-# (or /robot_0/robot). Change what you need. [P] = stated by the paper, [C] = our interpretation
+# `ros2 run ... --ros-args --params-file swarm.yaml`: every world and robot parameter, with the
+# value the launch uses. These are the nodes' defaults except `seed`, which is 1 here as
+# `caepso run` uses (the nodes' default is 0). Change what you need; `ros2 param describe /world
+# <name>` (or /robot_0/robot) explains each. [P] = stated by the paper, [C] = our interpretation
 # (docs/SPEC.md). All are read-only once a node runs.
 /**:
   ros__parameters:
@@ -16,6 +14,9 @@
     size: 500                 # [P] map side, px (1 px = 1 m)
     area_size: 20             # [P] area side, px (25 x 25 areas)
     robots: 5                 # [P] robots the world waits for (ids 0..robots-1)
+    # robot_types: [0, 1, 0, 1, 0]          # explicit type per id (default: from the scenario)
+    # robot_start: [x0, y0, x1, y1, ...]    # explicit start poses, px (default: random from the seed)
+    # (empty lists have no type in a ROS parameters file: set them only to give values)
     survivors: 15             # [P]
     obstacles: 50             # [P]
     elimination_min: 5000     # [P] survivor elimination step range
@@ -52,14 +53,59 @@
     knowledge_file: ''        # past knowledge (CAEPSO). Launch: '' = the bundled file, none = without; a node alone: '' = without
     seed: 1                   # must equal the world's seed
     swarm_size: 5             # must equal the world's robots
+    # the world's geometry: the launchers give every robot the world's values (WORLD_DERIVED),
+    # whatever is written here; a node started by hand must be given them (README)
+    size: 500                 # Map side in px; must equal the world's.
+    area_size: 20             # Area side in px; must equal the world's.
+    vmax: 1.0                 # Speed limit, px/step [C 1].
+    max_steps: 20000          # Steps of a run (Eq. 2 maxiter) [P 20000].
+    detection_radius: 5.0     # Detection radius, px [P 5].
+    obstacle_clearance: 0.5   # A move passing closer than this (px) to an obstacle is blocked; the world's value [C 0.5].
+    # controller (caepso_ros/core/params.py; [P] paper, [C] our reading)
     w1: 0.2                   # [P] Eq. 2 (as printed: w rises from w1 to w2)
     w2: 1.0                   # [P]
     c1: 0.5                   # [P]
     c2: 2.5                   # [P]
+    reward_rescue: 10.0       # Reward per survivor rescued [C 10].
+    reward_positive: 1.0      # Reward per step inside a positive-credit area [C 1].
+    punish_idle: 1.0          # Punishment per step once idle for t_idle steps [C 1].
+    punish_collision: 5.0     # Punishment per collision [C 5].
     t_idle: 100               # [C] steps without a find before the idle punishment
     t_suspend: 100            # [C] steps without a find before a relocation
-    share_period: 10          # [C] steps between knowledge broadcasts
+    punish_suspend: 1.0       # One-off punishment of a suspend relocation [C 1].
+    suspend_per_area: false   # Suspend counter counts only steps exploiting the current area (else: since the last find) [C false].
+    boundary_margin: 10.0     # Distance to the border (px) that triggers the boundary condition [C 10].
+    boundary_steps: 25        # Steps a boundary relocation keeps its heading [C 25].
+    boundary_angle_deg: 45.0  # Max angle (deg) between the relocation heading and the centre [C 45].
+    boundary_free_only: true  # Boundary condition only for free-heading motion, not for exploiting or travelling [C true].
+    observe_fraction: 0.95    # Share of an area's free pixels seen to count it observed [C 0.95].
+    coverage_radius: 4.25     # Pixels within this radius (px) of the robot count as seen [C 4.25].
+    t_leave: 100              # Steps of exploitation between leave-force cuts [C 100].
+    leave_cut: 0.1            # Leave-force cut of an area's mask value [P 0.10].
     beta: 1.0                 # [C] weight of past knowledge
+    use_knowledge: true       # CAEPSO uses the past knowledge file when one is given.
+    suspend_on_observation: true  # CAEPSO: an area fully mapped counts as progress for the suspend factor [C true].
+    share_period: 10          # [C] steps between knowledge broadcasts
+    help_max_hops: 3          # A help request is forwarded while hops < this [C 3].
+    help_resend: 50           # Steps between re-sends of an unanswered help request [C 50].
+    help_deadline: 1000       # A help request expires this many steps after it is made [C 1000].
+    stagnation_speed: 0.001   # An Eq. 6 velocity below this (px/step) is a stall [C 0.001].
+    tie_tolerance: 1.0e-09    # Credits closer than this are ties [C 1e-9].
+    choice_ties_random: false # Area-choice ties left after the elimination time go to a random direction (else the lowest number) [C false].
+    leave_force: true         # Ablation switch: CAEPSO leave force on (SPEC 4.3 d).
+    speculation: true         # Ablation switch: CAEPSO speculation on (SPEC 4.3 c).
+    help_enabled: true        # Ablation switch: the robot makes help requests (SPEC 4.2 e).
+    random_heading_period: 50 # Random baseline: steps between new headings [C 50].
+    lane_spacing: 10.0        # Linear baseline: px between sweep lanes [C 10].
+    # node: what it publishes for people, and its limits
     inbox_timeout: 5.0        # s to wait for announced inbox messages
     mask_period: 50           # steps between mask OccupancyGrid messages
     path_period: 10           # steps between path poses
+    state_period: 10          # steps between /robot_<i>/state messages
+    path_length: 2000         # poses kept in the published path
+    mask_scale: 0.0           # mask value shown as 100 on the mask grid (0: the current maximum)
+    rejoin_after: 2.0         # s without an observation before the robot re-sends its join
+    inbox_limit: 16           # inbox messages kept per sender and delivery step
+    inbox_buffer: 4096        # inbox messages held for steps not yet decided, all senders
+    step_duration: 0.1        # sim seconds per step, the world's (the launchers pass it)
+    executor: events          # events | single
