@@ -299,7 +299,8 @@ class RobotNode(Node):
     def _on_inbox(self, msg, convert):
         try:
             message = convert(msg)
-            why = validation.check_peer(message, self.params.swarm_size)
+            why = validation.check_peer(message, self.params.swarm_size, self.params.size,
+                                        self.params.size // self.params.area_size)
             if why is None and message.sender_id == self.robot_id:
                 why = f'claims to come from robot {self.robot_id} itself'
         except Exception as e:

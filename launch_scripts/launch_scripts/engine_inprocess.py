@@ -54,28 +54,29 @@ class PeerGate:
 
     MAX_KNOWN = 50_000      # cells and tuples remembered; past that the memory restarts
 
-    def __init__(self, robots):
+    def __init__(self, robots, size=500, grid_size=25):
         self.robots = robots
+        self.limits = (size, grid_size)     # the map's: positions and cell indices are checked on it
         # id -> object of every plain cell and cells tuple that passed; holding the objects keeps
         # them alive, so no other object can have one of these ids
         self._known = {}
 
     def check(self, message):
         if type(message) is not KnowledgeShare or not message.cells:
-            return validation.check_peer(message, self.robots)
+            return validation.check_peer(message, self.robots, *self.limits)
         cells = message.cells
         known = self._known
-        if type(cells) is tuple and len(cells) <= validation.MAX_CELLS:
+        if type(cells) is tuple and len(cells) <= self.limits[1] ** 2:
             if id(cells) in known:          # this very tuple passed before
-                return validation.check_peer(replace(message, cells=()), self.robots)
+                return validation.check_peer(replace(message, cells=()), self.robots, *self.limits)
             # the cells whose id is not known, filtered at C speed
             new = tuple(compress(cells, map(not_, map(known.__contains__, map(id, cells)))))
             if (len(new) < len(cells) and (not new or _plain_cells(new))
                     and len(set(map(_index, cells))) == len(cells)
-                    and validation.check_peer(replace(message, cells=new), self.robots) is None):
+                    and validation.check_peer(replace(message, cells=new), self.robots, *self.limits) is None):
                 self._remember(cells, new)
                 return None
-        why = validation.check_peer(message, self.robots)
+        why = validation.check_peer(message, self.robots, *self.limits)
         if why is None and type(cells) is tuple and _plain_cells(cells):
             self._remember(cells, cells)
         return why
@@ -105,7 +106,7 @@ def run_inprocess(spec, knowledge=None, out_dir=None, progress=None, should_stop
     world, radio, controllers = make_swarm(spec, knowledge)
     recorder = RunRecorder(world)
     robots = spec.world.robots
-    gate = PeerGate(robots)
+    gate = PeerGate(robots, spec.world.size, spec.world.size // spec.world.area_size)
     t0 = time.perf_counter()
     ended = 'done'
     ids = world.robot_ids

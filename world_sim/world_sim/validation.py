@@ -10,7 +10,7 @@ from .protocol import (HELP_ACK, HELP_REQUEST, OBSERVATION_FLAGS, SPECULATION_FL
                        KnowledgeShare)
 
 MAX_HOPS = 16          # far above any honest hop count (help_max_hops = 3)
-MAX_CELLS = grid.N_AREAS
+MAX_CELLS = grid.N_AREAS   # of the default map; a map of other size or area size passes grid_size
 
 
 def _finite(*values):
@@ -23,7 +23,8 @@ def check_robot_id(robot_id, robots):
     return None
 
 
-def check_knowledge(msg, robots, size=grid.WORLD_SIZE):
+def check_knowledge(msg, robots, size=grid.WORLD_SIZE, grid_size=grid.GRID):
+    max_cells = grid_size * grid_size
     if not isinstance(msg, KnowledgeShare):
         return 'not a KnowledgeShare'
     why = check_robot_id(msg.sender_id, robots)
@@ -33,12 +34,12 @@ def check_knowledge(msg, robots, size=grid.WORLD_SIZE):
         return 'non-finite expertness or personal best'
     if not (0.0 <= msg.best_x <= size and 0.0 <= msg.best_y <= size):
         return f'personal best ({msg.best_x}, {msg.best_y}) outside the map'
-    if len(msg.cells) > MAX_CELLS:
-        return f'{len(msg.cells)} cells, more than the {MAX_CELLS} areas'
+    if len(msg.cells) > max_cells:
+        return f'{len(msg.cells)} cells, more than the {max_cells} areas'
     seen = set()
     for cell in msg.cells:
-        if not 0 <= cell.index < MAX_CELLS:
-            return f'cell index {cell.index} outside 0..{MAX_CELLS - 1}'
+        if not 0 <= cell.index < max_cells:
+            return f'cell index {cell.index} outside 0..{max_cells - 1}'
         if cell.index in seen:
             return f'cell index {cell.index} twice'
         seen.add(cell.index)
@@ -71,16 +72,16 @@ def check_help(msg, robots, size=grid.WORLD_SIZE, grid_size=grid.GRID):
     return None
 
 
-def check_peer(msg, robots):
-    """Check a KnowledgeShare or Help message."""
+def check_peer(msg, robots, size=grid.WORLD_SIZE, grid_size=grid.GRID):
+    """Check a KnowledgeShare or Help message (of a map of side size px, grid_size areas a side)."""
     if isinstance(msg, KnowledgeShare):
-        return check_knowledge(msg, robots)
+        return check_knowledge(msg, robots, size, grid_size)
     if isinstance(msg, Help):
-        return check_help(msg, robots)
+        return check_help(msg, robots, size, grid_size)
     return f'unexpected message type {type(msg).__name__}'
 
 
-def check_command(cmd, robots):
+def check_command(cmd, robots, grid_size=grid.GRID):
     why = check_robot_id(cmd.robot_id, robots)
     if why:
         return why
@@ -90,6 +91,6 @@ def check_command(cmd, robots):
     if ac is not None:
         if not 0 <= ac.direction <= 8:
             return f'area choice direction {ac.direction} outside 0..8'
-        if not (0 <= ac.from_row < grid.GRID and 0 <= ac.from_col < grid.GRID):
+        if not (0 <= ac.from_row < grid_size and 0 <= ac.from_col < grid_size):
             return f'area choice from ({ac.from_row}, {ac.from_col}) outside the grid'
     return None

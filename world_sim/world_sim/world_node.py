@@ -165,6 +165,8 @@ class WorldNode(Node):
         self.joined = {}
         self.started = False
         self.finished = False
+        self.ended = None             # why the run ended, once it has
+        self.output_written = False   # summary.json and the rest (or the summary) are written
         self.rejected = {'command': 0, 'join': 0}
         # dropped without being hostile: commands of another step (a late robot, a restarted
         # robot answering replayed observations), duplicate answers, and what arrives before the
@@ -282,7 +284,7 @@ class WorldNode(Node):
             return
         try:
             cmd = conv.command_from_msg(msg)
-            why = validation.check_command(cmd, self.config.robots)
+            why = validation.check_command(cmd, self.config.robots, self.config.size // self.config.area_size)
             if why is None and cmd.robot_id != robot_id:
                 why = f'claims robot_id {cmd.robot_id}'
         except Exception as e:  # a malformed message must never take the world down
@@ -405,6 +407,9 @@ class WorldNode(Node):
 
     def _finish(self, why):
         self.finished = True
+        self.ended = why
+        # the output first: a second signal during the publications below must not lose it
+        summary = self.write_output(why)
         for i in self.world.robot_ids:
             self._publish_observation(i, 0, done=True)
         self._publish_truth()
@@ -412,7 +417,6 @@ class WorldNode(Node):
         self._publish_visualization()
         self._publish_status(m.WorldStatus.FINISHED)
         wall = time.monotonic() - (self._t_start or time.monotonic())
-        summary = self.write_output(why)
         self.get_logger().info(
             f'run finished ({why}) at step {self.world.step}: rescued {summary["rescued"]}/'
             f'{summary["survivors"]}, eliminated {summary["eliminated"]}, {wall:.1f} s')
@@ -428,8 +432,11 @@ class WorldNode(Node):
                      robots_lost=sorted(self.barrier.lost),
                      controllers={str(k): v for k, v in sorted(self.joined.items())})
         if self.output_dir:
-            return self.recorder.write(self.output_dir, **extra)
-        return self.recorder.summary(**extra)
+            summary = self.recorder.write(self.output_dir, **extra)
+        else:
+            summary = self.recorder.summary(**extra)
+        self.output_written = True
+        return summary
 
     # ---- latched / periodic publications -----------------------------------------------------
     def _publish_description(self):
@@ -532,12 +539,14 @@ class RadioNode(Node):
             self.sub_out_h[i] = self.create_subscription(
                 m.Help, f'{ns}/outbox/help', lambda msg, i=i: self._on_outbox(i, msg, conv.help_from_msg), PEER_QOS)
         self.robots = robots
+        c = world_node.config
+        self.map_limits = (c.size, c.size // c.area_size)   # what validation checks positions against
         self.pub_stats = self.create_publisher(m.RadioStats, '/radio/stats', LATCHED_QOS)
 
     def _on_outbox(self, robot_id, msg, convert):
         try:
             message = convert(msg)
-            why = validation.check_peer(message, self.robots)
+            why = validation.check_peer(message, self.robots, *self.map_limits)
         except Exception as e:  # never die on a peer's message
             why, message = f'unreadable ({e})', None
         if why:
@@ -623,8 +632,8 @@ def main(args=None):
         # nothing cuts the output or the teardown short now (a hung teardown still gets SIGKILL)
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_IGN)
-        if not node.finished:
-            node.write_output('interrupted')
+        if not node.output_written:       # never finished, or a signal cut _finish short
+            node.write_output(node.ended or 'interrupted')
         executor.shutdown()
         node.radio_node.destroy_node()
         node.destroy_node()
