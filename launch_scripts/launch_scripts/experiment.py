@@ -85,18 +85,36 @@ def make_task(method, base, seed, knowledge_file='', engine='inprocess'):
     return RunTask(run_key(method, spec, engine), spec, spec.knowledge_file, engine)
 
 
+def finished_summary(out):
+    """The summary of a run directory if the run finished (ended 'done'), else None: a run that
+    was interrupted, or whose swarm never joined, wrote a summary too, and is run again."""
+    try:
+        with open(os.path.join(out, 'summary.json')) as f:
+            summary = json.load(f)
+    except (OSError, ValueError):
+        return None
+    return summary if isinstance(summary, dict) and summary.get('ended') == 'done' else None
+
+
+class RunNotFinished(RuntimeError):
+    pass
+
+
 def _run_one(args):
     task, root = args
     out = os.path.join(root, task.key)
-    done = os.path.join(out, 'summary.json')
-    if os.path.exists(done):
-        with open(done) as f:
-            return task.key, json.load(f), True
+    summary = finished_summary(out)
+    if summary is not None:
+        return task.key, summary, True
     if task.engine == 'ros':
         from .engine_ros import run_ros
         summary = run_ros(task.spec, out)
     else:
         summary, _ = run_inprocess(task.spec, out_dir=out)
+    if summary.get('ended') != 'done':
+        # kept on disk for a look, never counted: a rerun runs it again
+        raise RunNotFinished(f'{task.key}: the run ended {summary.get("ended")!r} after {summary.get("steps_run")} '
+                             f'steps (see {out})')
     return task.key, summary, False
 
 
@@ -109,7 +127,7 @@ def run_batch(tasks, root, jobs=1, label='runs', quiet=False):
     os.makedirs(root, exist_ok=True)
     unique = list({t.key: t for t in tasks}.values())
     results, t0, done_new = {}, time.monotonic(), 0
-    todo = [t for t in unique if not os.path.exists(os.path.join(root, t.key, 'summary.json'))]
+    todo = [t for t in unique if finished_summary(os.path.join(root, t.key)) is None]
 
     def report(key, summary, cached):
         nonlocal done_new

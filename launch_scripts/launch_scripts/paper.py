@@ -9,6 +9,8 @@ import math
 import os
 from statistics import mean, stdev
 
+from world_sim.recorder import write_atomic
+
 from caepso_ros.core.knowledge import as_table, load_knowledge
 
 from . import experiment as ex
@@ -76,23 +78,20 @@ def run_paper(out, runs=20, jobs=1, max_steps=20000, quiet=False, engine='inproc
     for name, (base, seeds, methods, kscen) in sets.items():
         tasks += [ex.make_task(m, base, s, knowledge[kscen], engine) for m in methods for s in seeds]
     # written first, so that an interrupted protocol can still be reported (`caepso report DIR`)
-    with open(os.path.join(out, 'protocol.json'), 'w') as f:
-        json.dump({'runs': runs, 'max_steps': max_steps, 'engine': engine, 'train_seeds': train_seeds,
-                   'sets': {n: {'seeds': s[1], 'methods': list(s[2]), 'noise': s[0].world.noise,
-                                'scenario': s[0].world.scenario, 'knowledge': knowledge[s[3]]}
-                            for n, s in sets.items()}}, f, indent=2)
+    # (atomically: a Ctrl-C mid-write must not leave a truncated one that `caepso report` refuses)
+    write_atomic(os.path.join(out, 'protocol.json'), json.dumps(
+        {'runs': runs, 'max_steps': max_steps, 'engine': engine, 'train_seeds': train_seeds,
+         'sets': {n: {'seeds': s[1], 'methods': list(s[2]), 'noise': s[0].world.noise,
+                      'scenario': s[0].world.scenario, 'knowledge': knowledge[s[3]]}
+                  for n, s in sets.items()}}, indent=2))
     ex.run_batch(tasks, out, jobs, label='testing', quiet=quiet)
     return write_report(out)
 
 
-def _load(out, key):
-    with open(os.path.join(out, key, 'summary.json')) as f:
-        return json.load(f)
-
-
 def _load_done(out, keys):
     """Summaries of the runs among keys that have finished (an interrupted protocol has fewer)."""
-    return [_load(out, k) for k in keys if os.path.exists(os.path.join(out, k, 'summary.json'))]
+    found = (ex.finished_summary(os.path.join(out, k)) for k in keys)
+    return [s for s in found if s is not None]
 
 
 def write_report(out):
@@ -148,7 +147,7 @@ def write_report(out):
             from caepso_ros.core.knowledge import PastKnowledge
             base = ex.SwarmSpec().with_world(scenario=scen, noise=s['noise'], max_steps=max_steps)
             keys = [ex.make_task('caepso+pk', base, seed, s['knowledge'], engine).key for seed in s['seeds']]
-            keys = [k for k in keys if os.path.exists(os.path.join(out, k, 'summary.json'))]
+            keys = [k for k in keys if ex.finished_summary(os.path.join(out, k)) is not None]
             if keys:
                 tk = ex.knowledge_from_runs(out, keys, {})
                 lines += [f'## Decisions in testing, {scen}-new (CAEPSO + past knowledge, {len(keys)} runs; '
@@ -159,7 +158,7 @@ def write_report(out):
         base = ex.SwarmSpec().with_world(scenario=s['scenario'], noise=s['noise'], max_steps=max_steps)
         for m in s['methods']:
             key = ex.make_task(m, base, s['seeds'][0], s['knowledge'], engine).key
-            if os.path.exists(os.path.join(out, key, 'trajectories.npz')):
+            if ex.finished_summary(os.path.join(out, key)) is not None:
                 items.append((os.path.join(out, key, 'trajectories.npz'),
                               f'{METHOD_LABEL[m]}, seed {s["seeds"][0]}'))
     plots.save_trajectory_grid(items, os.path.join(fig_dir, 'trajectories.png'))
@@ -167,6 +166,5 @@ def write_report(out):
               'One colour per robot; survivors as blue dots (filled: rescued), obstacles as yellow squares.', '',
               '![trajectories](figures/trajectories.png)', '']
     text = '\n'.join(lines) + '\n'
-    with open(os.path.join(out, 'results.md'), 'w') as f:
-        f.write(text)
+    write_atomic(os.path.join(out, 'results.md'), text)
     return text
