@@ -300,6 +300,26 @@ def test_signal_to_caepso_run_ros_stops_every_process(spawn, tmp_path, sig):
     assert 'caepso: interrupted; finished runs and results written so far are kept' in proc.output()
 
 
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_signal_to_caepso_run_inprocess_keeps_the_run_so_far(spawn, tmp_path, sig):
+    out = tmp_path / 'run'
+    proc = spawn([CAEPSO, 'run', '--steps', 200000, '--out', out], name='caepso')
+    deadline = time.monotonic() + 60
+    while 'step 2000/' not in proc.output():          # the progress line, every 1000 steps
+        assert proc.poll() is None, proc.output()[-3000:]
+        assert time.monotonic() < deadline, proc.output()[-3000:]
+        time.sleep(0.05)
+    os.kill(proc.pid, sig)
+    rc = wait_exit({'caepso': proc}, 30)['caepso']
+    assert rc == (130 if sig == signal.SIGINT else 143), proc.output()[-3000:]
+    summary, events, pos = read_run(out)
+    assert summary['ended'] == 'interrupted' and summary['engine'] == 'inprocess', summary
+    assert 2000 <= summary['steps_run'] < 200000 and pos.shape[0] == summary['steps_run'] + 1
+    assert (out / 'trajectories.png').exists()
+    assert 'caepso: interrupted; finished runs and results written so far are kept' in proc.output()
+    assert 'Traceback' not in proc.output()
+
+
 @pytest.mark.long
 @pytest.mark.parametrize('how', ['group-SIGINT', 'make-SIGTERM'])
 def test_ctrl_c_and_sigterm_on_make_run_stop_every_process(spawn, tmp_path, how):
