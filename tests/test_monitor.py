@@ -115,6 +115,47 @@ def test_monitor_ctrl_c_prints_and_writes_what_it_saw(tmp_path):
     assert json.loads(out.read_text()) == {'steps_run': 0, 'collisions': 0}
 
 
+def test_monitor_drops_an_unreadable_event_and_keeps_running(tmp_path):
+    import rclpy
+    from caepso_msgs import msg as m
+    from world_sim.world_node import PEER_QOS
+    out = tmp_path / 'seen.json'
+    mon = spawn(monitor_cmd(out), name='monitor-hostile')
+    wait_for_output(mon, 'monitoring', timeout=30)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        node = rclpy.create_node('hostile_events', context=ctx)
+        pub = node.create_publisher(m.WorldEvents, '/world/events', PEER_QOS)
+        deadline = time.monotonic() + 30
+        while pub.get_subscription_count() == 0:
+            assert time.monotonic() < deadline, 'the monitor never subscribed /world/events'
+            time.sleep(0.05)
+        bad = m.WorldEvents(step=3, events=[m.WorldEvent(step=3, kind=200)])   # no such kind
+        pub.publish(bad)
+        wait_for_output(mon, 'message on /world/events dropped', timeout=30)
+        assert mon.poll() is None, mon.output()
+        assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    assert stop(mon) == 0, mon.output()
+    assert 'event kind 200 unknown' in mon.output() and '1 unreadable messages dropped' in mon.output()
+    assert 'Traceback' not in mon.output()
+    assert json.loads(out.read_text())['steps_run'] == 0
+
+
+@pytest.mark.parametrize('value', ['abc', '-1.0'])
+def test_monitor_bad_parameter_is_one_line(value):
+    import subprocess
+    import helpers
+    r = subprocess.run(monitor_cmd('/tmp/x.json') + ['-p', f'drain:={value}'], env=helpers.ros_env(),
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, r
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'drain' in lines[0] and 'Traceback' not in r.stderr, r.stderr
+
+
 # ---- the pure summariser --------------------------------------------------------------------------
 
 def _event(step, kind, robot=0, other=-1):

@@ -44,19 +44,33 @@ class MonitorNode(Node):
         self.output = self.get_parameter('output').value
         self.exit_on_finish = bool(self.get_parameter('exit_on_finish').value)
         self.drain = float(self.get_parameter('drain').value)
+        if not (self.drain >= 0 and self.drain != float('inf')):
+            raise ValueError(f'invalid parameter drain={self.drain!r}: seconds, finite and >= 0')
+        self.dropped = 0          # messages it could not read (anyone on the domain may publish)
         self.run = sfm.RunSummary()
         self._last_line = None
         self.finished_at = None   # monotonic time the FINISHED status arrived (only to bound the drain)
-        self.create_subscription(m.WorldDescription, '/world/description',
-                                 lambda msg: self.run.add_description(sfm.description_dict(msg)), LATCHED_QOS)
-        self.create_subscription(m.GroundTruth, '/world/ground_truth',
-                                 lambda msg: self.run.add_ground_truth(sfm.truth_dict(msg)), LATCHED_QOS)
-        self.create_subscription(m.WorldEvents, '/world/events',
-                                 lambda msg: self.run.add_events(sfm.events_dict(msg)), PEER_QOS)
-        self.create_subscription(m.RadioStats, '/radio/stats',
-                                 lambda msg: self.run.add_radio(sfm.radio_dict(msg)), LATCHED_QOS)
-        self.create_subscription(m.WorldStatus, '/world/status', self._on_status, LATCHED_QOS)
+        for msg_type, topic, handler, qos in (
+                (m.WorldDescription, '/world/description',
+                 lambda msg: self.run.add_description(sfm.description_dict(msg)), LATCHED_QOS),
+                (m.GroundTruth, '/world/ground_truth',
+                 lambda msg: self.run.add_ground_truth(sfm.truth_dict(msg)), LATCHED_QOS),
+                (m.WorldEvents, '/world/events', lambda msg: self.run.add_events(sfm.events_dict(msg)), PEER_QOS),
+                (m.RadioStats, '/radio/stats', lambda msg: self.run.add_radio(sfm.radio_dict(msg)), LATCHED_QOS),
+                (m.WorldStatus, '/world/status', self._on_status, LATCHED_QOS)):
+            self.create_subscription(msg_type, topic, self._guarded(topic, handler), qos)
         self.get_logger().info('monitoring /world/* and /radio/stats')
+
+    def _guarded(self, topic, handler):
+        """handler, but a message it cannot read is dropped, counted and reported, never fatal."""
+        def on_message(msg):
+            try:
+                handler(msg)
+            except Exception as e:
+                self.dropped += 1
+                self.get_logger().warning(f'message on {topic} dropped: {type(e).__name__}: {e}',
+                                          throttle_duration_sec=5.0)
+        return on_message
 
     def _on_status(self, msg):
         self.run.add_status(sfm.status_dict(msg))
@@ -84,10 +98,15 @@ class MonitorNode(Node):
         print(f'summary: rescued {s.get("rescued")}/{s.get("survivors")}, eliminated {s.get("eliminated")}, '
               f'alive {s.get("alive")}, steps {s.get("steps_run")}, collisions {s.get("collisions")}', flush=True)
         print(json.dumps(s, sort_keys=True), flush=True)
+        if self.dropped:
+            print(f'monitor: {self.dropped} unreadable messages dropped', file=sys.stderr, flush=True)
         if self.output:
-            os.makedirs(os.path.dirname(os.path.abspath(self.output)), exist_ok=True)
-            write_atomic(self.output, json.dumps(s, indent=2, sort_keys=True) + '\n')
-            print(f'summary written to {self.output}', flush=True)
+            try:
+                os.makedirs(os.path.dirname(os.path.abspath(self.output)), exist_ok=True)
+                write_atomic(self.output, json.dumps(s, indent=2, sort_keys=True) + '\n')
+                print(f'summary written to {self.output}', flush=True)
+            except OSError as e:
+                print(f'monitor: cannot write the summary to {self.output}: {e}', file=sys.stderr, flush=True)
         return s
 
 
@@ -97,7 +116,12 @@ def main(args=None):
     except Exception as e:  # malformed --ros-args: one line, no traceback
         print(f'monitor: {e}', file=sys.stderr)
         sys.exit(2)
-    node = MonitorNode()
+    try:
+        node = MonitorNode()
+    except Exception as e:  # a bad parameter (type or value): one line, exit 2, no traceback
+        print(f'monitor: {e}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

@@ -49,6 +49,8 @@ def status_dict(msg):
 
 def event_dict(e):
     """One WorldEvent as the run's events.jsonl writes it (protocol.Event.as_dict)."""
+    if not 0 <= int(e.kind) < len(EVENT_KINDS):
+        raise ValueError(f'event kind {int(e.kind)} unknown (0..{len(EVENT_KINDS) - 1})')
     return {'step': int(e.step), 'kind': EVENT_KINDS[int(e.kind)], 'robot_id': int(e.robot_id),
             'other_id': int(e.other_id), 'x': float(e.position.x), 'y': float(e.position.y),
             'best_direction': int(e.best_direction), 'positive': bool(e.positive),
