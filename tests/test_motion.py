@@ -135,7 +135,7 @@ def test_eq6_ties_go_to_most_revealed_pixels_then_lowest_number():
 def test_a_move_out_of_the_area_reveals_nothing_of_it():
     sc = scorer(x=259.4, y=250.5)
     assert sc.coverage.reveal(260.4, 250.5) == 0
-    assert sc.coverage.reveal(258.4, 250.5) >= 0
+    assert sc.coverage.reveal(258.4, 250.5) == 9     # the same unit move, inside: its crescent
 
 
 # ------------------------------------------------------------------------------- coverage

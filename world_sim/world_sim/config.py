@@ -4,11 +4,13 @@
 here so that a reader with the 2010 paper can change it without touching code. `validate()` raises
 ValueError with one line naming the parameter, which the nodes and the CLI print as is.
 """
+import math
 from dataclasses import dataclass, fields, replace
 from typing import Tuple
 
 NOISE_MODES = ('illusion', 'illusion-recomputed', 'relational', 'random', 'none')
 SCENARIOS = ('homogeneous', 'heterogeneous')
+STEP_MAX = 2**31 - 1     # any step count: messages carry steps as uint32, numpy draws them as int64
 
 
 @dataclass(frozen=True)
@@ -42,6 +44,12 @@ class WorldConfig:
         def need(ok, name, why):
             if not ok:
                 raise ValueError(f'invalid parameter {name}={getattr(self, name)!r}: {why}')
+        for name in ('detection_radius', 'obstacle_clearance', 'vmax', 'noise_a', 'noise_b', 'random_noise_s',
+                     'comm_range', 'radio_loss'):
+            # inf passes every comparison below and fails far away (int(inf), NaN credits)
+            need(math.isfinite(getattr(self, name)), name, 'must be a finite number')
+        for name in ('elimination_min', 'elimination_max', 'max_steps', 'illusion_warmup', 'radio_delay'):
+            need(getattr(self, name) <= STEP_MAX, name, f'must be <= {STEP_MAX} (steps are uint32 in messages)')
         need(self.seed >= 0, 'seed', 'must be >= 0')
         need(self.area_size > 0, 'area_size', 'must be > 0')
         need(self.size > 0 and self.size % self.area_size == 0, 'size', 'must be a positive multiple of area_size')
