@@ -43,6 +43,17 @@ def start_swarm(spawn, spec, out_dir, env=None, only=None):
     return procs
 
 
+def start_swarm_watched(spawn, spec, out_dir, watcher, env=None):
+    """start_swarm, but the robots only once the watcher hears the world: a short run on a quiet
+    machine can be over before a watcher started with it has even discovered the world (discovery
+    takes up to ~3 s here), and the world does not step before its robots have joined."""
+    procs = start_swarm(spawn, spec, out_dir, env=env, only=('world',))
+    watcher.wait_matched([t for t in ('/world/status', '/world/events', '/clock') if t in watcher.subs])
+    robots = [ps.name for ps in process_list(spec) if ps.name != 'world']
+    procs.update(start_swarm(spawn, spec, out_dir, env=env, only=robots))
+    return procs
+
+
 def process_spec(spec, name, out_dir=''):
     return next(ps for ps in process_list(spec, output_dir=str(out_dir)) if ps.name == name)
 
@@ -58,10 +69,12 @@ class Watcher:
         self.status = []        # (monotonic arrival time, WorldStatus)
         self.step = -1          # latest /clock step
         self.got, self.subs = {}, {}
-        self.node.create_subscription(m.WorldEvents, '/world/events', self._on_events, PEER_QOS)
-        self.node.create_subscription(m.WorldStatus, '/world/status', self._on_status, LATCHED_QOS)
+        self.subs['/world/events'] = self.node.create_subscription(m.WorldEvents, '/world/events',
+                                                                   self._on_events, PEER_QOS)
+        self.subs['/world/status'] = self.node.create_subscription(m.WorldStatus, '/world/status',
+                                                                   self._on_status, LATCHED_QOS)
         if clock:
-            self.node.create_subscription(Clock, '/clock', self._on_clock, STREAM_QOS)
+            self.subs['/clock'] = self.node.create_subscription(Clock, '/clock', self._on_clock, STREAM_QOS)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 

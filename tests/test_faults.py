@@ -29,7 +29,7 @@ import pytest
 
 import helpers
 from swarm_harness import (Watcher, kinds, marked_processes, process_spec, radio_accounting, read_run,
-                           start_swarm, command, wait_exit, wait_no_marked)
+                           start_swarm, start_swarm_watched, command, wait_exit, wait_no_marked)
 from caepso_ros.core.knowledge import PastKnowledge, load_knowledge, save_knowledge
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.engine_ros import run_ros
@@ -63,7 +63,7 @@ def watcher():
 def test_killed_robot_is_lost_then_rejoins_where_it_stopped(spawn, tmp_path, watcher):
     timeout, lost_after, victim, steps = 0.5, 4, 2, 6000
     spec = fault_spec(max_steps=steps, timeout=timeout, lost_after=lost_after)
-    procs = start_swarm(spawn, spec, tmp_path)
+    procs = start_swarm_watched(spawn, spec, tmp_path, watcher)
     w = watcher
     w.spin_until(lambda: w.step >= 150, 90, procs, 'step 150')
     killed = procs.pop(f'robot_{victim}')
@@ -154,7 +154,7 @@ def test_launcher_finishes_the_mission_when_a_robot_process_dies(tmp_path):
 
 def test_interrupted_world_tells_the_robots_and_keeps_its_output(spawn, tmp_path, watcher):
     spec = fault_spec(robots=3, max_steps=200000)
-    procs = start_swarm(spawn, spec, tmp_path)
+    procs = start_swarm_watched(spawn, spec, tmp_path, watcher)
     watcher.spin_until(lambda: watcher.step >= 200, 90, procs, 'step 200')
     os.killpg(procs['world'].pid, signal.SIGINT)
     t0 = time.monotonic()
@@ -177,9 +177,10 @@ def test_robots_wait_for_a_restarted_world_and_run_its_mission(spawn, tmp_path, 
     """A world that vanishes (SIGKILL: no done observation) leaves its robots waiting; a new world
     with the same parameters starts a new run with them, from step 0, and it is the same run as
     the in-process one (the robots rebuilt their controllers)."""
-    spec = fault_spec(robots=3, max_steps=1000)
+    steps = 3000     # long enough that the kill at step >= 100 comes well before the end
+    spec = fault_spec(robots=3, max_steps=steps)
     first, second = tmp_path / 'first', tmp_path / 'second'
-    procs = start_swarm(spawn, spec, first)
+    procs = start_swarm_watched(spawn, spec, first, watcher)
     watcher.spin_until(lambda: watcher.step >= 100, 90, procs, 'step 100')
     world = procs.pop('world')
     os.killpg(world.pid, signal.SIGKILL)
@@ -193,12 +194,12 @@ def test_robots_wait_for_a_restarted_world_and_run_its_mission(spawn, tmp_path, 
     rc = wait_exit(procs, 120, spin=watcher.spin)
     assert rc == {n: 0 for n in procs}, {n: procs[n].output()[-2000:] for n, c in rc.items() if c}
     summary, events, _ = read_run(second)
-    assert summary['ended'] == 'done' and summary['steps_run'] == 1000
+    assert summary['ended'] == 'done' and summary['steps_run'] == steps
     assert not kinds(events, 'robot_late'), kinds(events, 'robot_late')[:5]
     for i in range(3):
         out = procs[f'robot_{i}'].output()
         assert 'a new run; controller rebuilt' in out and 'in 2 run(s)' in out, out[-2000:]
-        assert f'run ended: robot {i} exits (the world ended the run at step 1000)' in out
+        assert f'run ended: robot {i} exits (the world ended the run at step {steps})' in out
     _, rec = run_inprocess(spec)
     assert rec.event_dicts() == events, 'the new run differs from the in-process run'
 

@@ -448,8 +448,9 @@ def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tm
         masks = w.listen(OccupancyGrid, '/robot_0/mask', LATCHED_QOS)
         procs = start_swarm(spawn, spec, tmp_path, only=('robot_0', 'robot_1'))
         w.wait_matched(['/robot_0/mask'])            # before the run starts: no mask is missed
-        procs.update(start_swarm(spawn, spec, tmp_path, only=('world',)))
         flood = spawn(flood_cmd('inbox', 2), name='flood')
+        helpers.wait_for_output(flood, 'hostile_flood: matched', timeout=60)   # it reaches robot 0's inbox
+        procs.update(start_swarm(spawn, spec, tmp_path, only=('world',)))
         rc = wait_exit(procs, 180, spin=w.spin)
         assert rc == {n: 0 for n in procs}, {n: procs[n].output()[-2000:] for n, c in rc.items() if c}
         assert wait_exit({'flood': flood}, 20) == {'flood': 0}, flood.output()
@@ -484,11 +485,15 @@ def test_outbox_attack_is_refused_and_the_mission_is_the_in_process_one(spawn, t
     # for a step, and a late robot changes the run; this test is about the hostile messages
     spec = SwarmSpec(controller='caepso', world_extra=(('join_timeout', 60.0), ('lockstep_timeout', 60.0))).with_world(
         seed=1, robots=robots, max_steps=steps)
-    procs = start_swarm(spawn, spec, tmp_path)
+    procs = start_swarm(spawn, spec, tmp_path, only=('world',))
     # 20 bursts a second (360 messages/s): a flood that fills the world's reader history (KEEP_LAST
     # 1000) faster than it reads would push honest messages out, a denial of service
     # docs/SECURITY.md describes; this test is about what gets through
     flood = spawn(flood_cmd('outbox', robots, period=0.05), name='flood')
+    # the robots only once the flood reaches the world and the radio (the world steps only when
+    # they have joined): a short run could otherwise end before discovery lets the flood in
+    helpers.wait_for_output(flood, 'hostile_flood: matched', timeout=60)
+    procs.update(start_swarm(spawn, spec, tmp_path, only=tuple(f'robot_{i}' for i in range(robots))))
     rc = wait_exit(procs, 180)
     assert rc == {n: 0 for n in procs}, {n: procs[n].output()[-2000:] for n, c in rc.items() if c}
     assert wait_exit({'flood': flood}, 20) == {'flood': 0}, flood.output()

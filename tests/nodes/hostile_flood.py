@@ -118,9 +118,16 @@ def main():
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     end = time.monotonic() + a.duration
+    pubs = [p for p in node.publishers if p.topic_name.startswith('/robot_')]
+    matched = False
     try:
         while rclpy.ok() and not node.done and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
+            if not matched and all(p.get_subscription_count() > 0 for p in pubs):
+                # the test starts the rest of the swarm only now: a short run could otherwise be
+                # over before discovery (up to ~3 s here) lets a single message through
+                matched = True
+                print(f'hostile_flood: matched {len(pubs)} topics', flush=True)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
