@@ -68,3 +68,14 @@ def spawn():
     yield _spawn
     for proc in reversed(started):
         helpers.stop(proc)
+
+
+@pytest.fixture
+def context():
+    """An rclpy context of its own for nodes in the test's process (other tests may hold the
+    default one); shut down when the test ends."""
+    import rclpy
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)

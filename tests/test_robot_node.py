@@ -45,14 +45,6 @@ STEP_NS = 100_000_000       # the nodes' default step_duration (0.1 s of sim tim
 
 # --------------------------------------------------------------------------- harness
 
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 class Observer:
     """An rclpy node of the test: subscriptions that record what they get, spun by the test."""
 

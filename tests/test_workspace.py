@@ -67,15 +67,6 @@ def assert_msg_equal(a, b, path='msg'):
         assert a == b, f'{path}: {a!r} != {b!r}'
 
 
-@pytest.fixture
-def context():
-    """An rclpy context of its own (other tests may hold the default one)."""
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 # --------------------------------------------------------------------------- runtime
 
 def test_rclpy_init_shutdown_uses_the_run_domain():

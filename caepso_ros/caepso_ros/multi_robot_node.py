@@ -10,13 +10,11 @@ README "Faults and scale"). Every other parameter on the command line applies to
 Do not give a namespace (-r __ns:=...): it would put every robot into the same one.
 The process ends when every robot got the world's done observation, or on SIGINT/SIGTERM.
 """
-import sys
-
-import rclpy
 from rclpy.node import Node
 from rcl_interfaces.msg import ParameterDescriptor
 
-from .core.knowledge import KnowledgeError
+from world_sim.entry import build_or_exit, init_or_exit
+
 from .robot_node import RobotNode, spin_robots
 
 
@@ -38,26 +36,12 @@ def read_robot_ids(context=None):
 
 
 def main(args=None):
-    try:
-        rclpy.init(args=args)
-    except Exception as e:  # malformed --ros-args: one line, no traceback
-        print(f'robots: {e}', file=sys.stderr)
-        sys.exit(2)
-    nodes = []
-    try:
+    init_or_exit('robots', args)
+
+    def build():
         ids, executor = read_robot_ids()
-        for i in ids:
-            nodes.append(RobotNode(robot_id=i))
-    except (ValueError, KnowledgeError) as e:  # bad parameter or knowledge file: one line, exit 2
-        print(f'robots: {e}', file=sys.stderr)
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        sys.exit(2)
-    except Exception as e:
-        print(f'robots: {type(e).__name__}: {e}', file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
+        return [RobotNode(robot_id=i) for i in ids], executor
+    nodes, executor = build_or_exit('robots', build)   # a bad parameter or file: one line, exit 2
     spin_robots(nodes, executor)
 
 

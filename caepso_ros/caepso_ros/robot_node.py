@@ -12,7 +12,6 @@ command and the outbox. Every topic name is relative, so the namespace places th
 """
 import math
 import signal
-import sys
 import time
 
 import numpy as np
@@ -28,11 +27,12 @@ from caepso_msgs import msg as m
 
 from world_sim import conversions as conv
 from world_sim import validation
+from world_sim.entry import build_or_exit, init_or_exit
 from world_sim.params import declare_dataclass, read_dataclass
 from world_sim.protocol import Command, inbox_key
 from world_sim.world_node import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, peer_writer_qos
 
-from .core.knowledge import KnowledgeError, load_knowledge
+from .core.knowledge import load_knowledge
 from .core.params import ControllerParams
 from .core.registry import CONTROLLERS, make_controller
 
@@ -267,7 +267,7 @@ class RobotNode(Node):
     def _on_observation(self, msg):
         try:
             obs = conv.observation_from_msg(msg)
-            why = check_observation(obs, self.robot_id, self.params.size, self.params.size // self.params.area_size)
+            why = check_observation(obs, self.robot_id, self.params.size, self.params.grid)
         except Exception as e:  # never die on a malformed message
             why = f'unreadable ({e})'
         if why:
@@ -299,8 +299,7 @@ class RobotNode(Node):
     def _on_inbox(self, msg, convert):
         try:
             message = convert(msg)
-            why = validation.check_peer(message, self.params.swarm_size, self.params.size,
-                                        self.params.size // self.params.area_size)
+            why = validation.check_peer(message, self.params.swarm_size, self.params.size, self.params.grid)
             if why is None and message.sender_id == self.robot_id:
                 why = f'claims to come from robot {self.robot_id} itself'
         except Exception as e:
@@ -559,21 +558,8 @@ def spin_robots(nodes, executor_kind='events'):
 
 
 def main(args=None):
-    try:
-        rclpy.init(args=args)
-    except Exception as e:  # malformed --ros-args: one line, no traceback
-        print(f'robot: {e}', file=sys.stderr)
-        sys.exit(2)
-    try:
-        node = RobotNode()
-    except (ValueError, KnowledgeError) as e:  # bad parameter or knowledge file: one line, exit 2
-        print(f'robot: {e}', file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    except Exception as e:
-        print(f'robot: {type(e).__name__}: {e}', file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
+    init_or_exit('robot', args)
+    node = build_or_exit('robot', RobotNode)   # a bad parameter or knowledge file: one line, exit 2
     spin_robots([node], node.get_parameter('executor').value)
 
 

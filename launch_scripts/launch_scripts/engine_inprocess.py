@@ -106,7 +106,7 @@ def run_inprocess(spec, knowledge=None, out_dir=None, progress=None, should_stop
     world, radio, controllers = make_swarm(spec, knowledge)
     recorder = RunRecorder(world)
     robots = spec.world.robots
-    gate = PeerGate(robots, spec.world.size, spec.world.size // spec.world.area_size)
+    gate = PeerGate(robots, spec.world.size, spec.world.grid)
     t0 = time.perf_counter()
     ended = 'done'
     ids = world.robot_ids

@@ -23,6 +23,7 @@ from rclpy.node import Node
 from rcl_interfaces.msg import ParameterDescriptor
 from caepso_msgs import msg as m
 
+from world_sim.entry import build_or_exit, init_or_exit
 from world_sim.recorder import write_atomic
 from world_sim.world_node import LATCHED_QOS, PEER_QOS
 
@@ -111,17 +112,8 @@ class MonitorNode(Node):
 
 
 def main(args=None):
-    try:
-        rclpy.init(args=args)
-    except Exception as e:  # malformed --ros-args: one line, no traceback
-        print(f'monitor: {e}', file=sys.stderr)
-        sys.exit(2)
-    try:
-        node = MonitorNode()
-    except Exception as e:  # a bad parameter (type or value): one line, exit 2, no traceback
-        print(f'monitor: {e}', file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
+    init_or_exit('monitor', args)
+    node = build_or_exit('monitor', MonitorNode)   # a bad parameter (type or value): one line, exit 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

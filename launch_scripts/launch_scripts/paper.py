@@ -65,12 +65,17 @@ def protocol(runs=20, train_seeds=None, new_seeds=None, max_steps=20000):
     return train_seeds, sets
 
 
+def knowledge_path(out, scenario, engine):
+    """The training phase's knowledge file of a protocol directory (one per scenario and engine)."""
+    return os.path.join(out, f'knowledge-{scenario}{"" if engine == "inprocess" else "-" + engine}.yaml')
+
+
 def run_paper(out, runs=20, jobs=1, max_steps=20000, quiet=False, engine='inprocess'):
     train_seeds, sets = protocol(runs, max_steps=max_steps)
     knowledge = {}
     for scen in ('homogeneous', 'heterogeneous'):
         base = SwarmSpec().with_world(scenario=scen, noise='illusion', max_steps=max_steps)
-        path = os.path.join(out, f'knowledge-{scen}{"" if engine == "inprocess" else "-" + engine}.yaml')
+        path = knowledge_path(out, scen, engine)
         if not os.path.exists(path):
             ex.train(base, train_seeds, path, out, jobs, quiet=quiet, engine=engine)
         knowledge[scen] = path
@@ -137,7 +142,7 @@ def write_report(out):
         lines += ['', f'![rescues over time](figures/rescues-{name}.png)', '']
     # a/b/c tables: training (AEPSO) and testing (CAEPSO + past knowledge), like Tables 2 and 3
     for scen in ('homogeneous', 'heterogeneous'):
-        kpath = os.path.join(out, f'knowledge-{scen}{"" if engine == "inprocess" else "-" + engine}.yaml')
+        kpath = knowledge_path(out, scen, engine)
         if os.path.exists(kpath):
             k = load_knowledge(kpath)
             lines += [f'## Past knowledge, {scen} training (AEPSO, summed over {k.provenance.get("runs")} runs; '

@@ -40,6 +40,11 @@ class WorldConfig:
     radio_delay: int = 0                # extra steps before delivery (0: next step)
     end_when_done: bool = True          # [C] end early when no survivor is left to rescue
 
+    @property
+    def grid(self):
+        """Areas per side of the map (25 by default)."""
+        return self.size // self.area_size
+
     def validate(self):
         def need(ok, name, why):
             if not ok:

@@ -95,7 +95,7 @@ class World:
         c = self.config = config.validate()
         self.size = c.size
         self.area_size = c.area_size
-        self.grid = c.size // c.area_size
+        self.grid = c.grid
         self._hi = c.size - _EPS
         self._r2 = c.detection_radius * c.detection_radius
         self._vmax2 = c.vmax * c.vmax

@@ -15,7 +15,6 @@ import math
 import json
 import os
 import signal
-import sys
 import time
 from dataclasses import replace
 
@@ -37,6 +36,7 @@ from . import conversions as conv
 from . import validation
 from . import visualization as viz
 from .config import NOISE_MODES, SCENARIOS, WorldConfig
+from .entry import build_or_exit, init_or_exit
 from .lockstep import StepBarrier
 from .params import declare_dataclass, read_dataclass
 from .protocol import Event
@@ -284,7 +284,7 @@ class WorldNode(Node):
             return
         try:
             cmd = conv.command_from_msg(msg)
-            why = validation.check_command(cmd, self.config.robots, self.config.size // self.config.area_size)
+            why = validation.check_command(cmd, self.config.robots, self.config.grid)
             if why is None and cmd.robot_id != robot_id:
                 why = f'claims robot_id {cmd.robot_id}'
         except Exception as e:  # a malformed message must never take the world down
@@ -447,7 +447,7 @@ class WorldNode(Node):
         msg.seed = self.config.seed
         msg.width = msg.height = self.config.size
         msg.area_size = self.config.area_size
-        msg.grid_rows = msg.grid_cols = self.config.size // self.config.area_size
+        msg.grid_rows = msg.grid_cols = self.config.grid
         msg.noise_mode = self.config.noise
         msg.scenario = self.config.scenario
         msg.max_steps = self.config.max_steps
@@ -540,7 +540,7 @@ class RadioNode(Node):
                 m.Help, f'{ns}/outbox/help', lambda msg, i=i: self._on_outbox(i, msg, conv.help_from_msg), PEER_QOS)
         self.robots = robots
         c = world_node.config
-        self.map_limits = (c.size, c.size // c.area_size)   # what validation checks positions against
+        self.map_limits = (c.size, c.grid)   # what validation checks positions against
         self.pub_stats = self.create_publisher(m.RadioStats, '/radio/stats', LATCHED_QOS)
 
     def _on_outbox(self, robot_id, msg, convert):
@@ -578,20 +578,11 @@ class RadioNode(Node):
 
 
 def main(args=None):
-    try:
-        # The world handles SIGINT and SIGTERM itself: after one it must still publish (tell every
-        # robot that the run ended, with a done observation) and write its output with
-        # ended=interrupted; rclpy's own handler would shut the context down before that.
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as e:  # malformed --ros-args (e.g. `-p robots`): one line, no traceback
-        print(f'world: {e}', file=sys.stderr)
-        sys.exit(2)
-    try:
-        node = WorldNode()
-    except Exception as e:  # invalid parameters: one line, non-zero exit, no traceback
-        print(f'world: {e}', file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
+    # The world handles SIGINT and SIGTERM itself: after one it must still publish (tell every
+    # robot that the run ended, with a done observation) and write its output with
+    # ended=interrupted; rclpy's own handler would shut the context down before that.
+    init_or_exit('world', args, signal_handler_options=SignalHandlerOptions.NO)
+    node = build_or_exit('world', WorldNode)
     received = []
 
     def on_signal(signum, frame):

@@ -66,7 +66,7 @@ class AEPSOController(Controller):
     def __init__(self, robot_id, params, seed, knowledge=None):
         super().__init__(robot_id, params, seed, knowledge)
         p = self.params
-        self.grid = p.size // p.area_size
+        self.grid = p.grid
         self.best = PersonalBest(p.share_period)
         self.cov = Coverage(p.size, p.area_size, p.coverage_radius, self.remember_coverage)
         self.scorer = Eq6Scorer(p, self.cov)

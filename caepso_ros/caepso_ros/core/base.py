@@ -139,7 +139,7 @@ class Controller:
         if not self._peer_ok(msg, step):
             return False
         s = self._size
-        g = self.params.size // self.params.area_size
+        g = self.params.grid
         if not (_finite(msg.target_x, msg.target_y) and 0.0 <= msg.target_x <= s
                 and 0.0 <= msg.target_y <= s and 0 <= msg.area_row < g and 0 <= msg.area_col < g
                 and msg.hops >= 0 and msg.origin_id >= 0):

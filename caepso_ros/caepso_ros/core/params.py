@@ -77,6 +77,11 @@ class ControllerParams:
     random_heading_period: int = 50     # [C] random walk: steps between new headings
     lane_spacing: float = 10.0          # [C] linear sweep: px between lanes
 
+    @property
+    def grid(self):
+        """Areas per side of the map (25 by default)."""
+        return self.size // self.area_size
+
     def validate(self):
         def need(ok, name, why):
             if not ok:

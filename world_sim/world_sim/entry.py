@@ -1,0 +1,28 @@
+"""What every node executable does before it spins: rclpy.init, then building its node(s). Each
+fails with one line on stderr and exit status 2, never a traceback (a malformed --ros-args, an
+invalid parameter, an unreadable file)."""
+import sys
+
+import rclpy
+from rclpy.exceptions import ParameterException
+
+
+def init_or_exit(prog, args=None, **init_kwargs):
+    try:
+        rclpy.init(args=args, **init_kwargs)
+    except Exception as e:  # malformed --ros-args: rclpy's own message names the argument
+        print(f'{prog}: {e}', file=sys.stderr)
+        sys.exit(2)
+
+
+def build_or_exit(prog, build):
+    """build() (the node, or nodes); on failure one line, shutdown, exit 2. Invalid parameters and
+    files (ValueError, rclpy's ParameterException) say their message, anything else its type too."""
+    try:
+        return build()
+    except (ValueError, ParameterException) as e:
+        print(f'{prog}: {e}', file=sys.stderr)
+    except Exception as e:
+        print(f'{prog}: {type(e).__name__}: {e}', file=sys.stderr)
+    rclpy.try_shutdown()
+    sys.exit(2)
