@@ -12,7 +12,6 @@ Every wrong argument or unreadable file gives one line on stderr and exit status
 import argparse
 import json
 import os
-import signal
 import sys
 import time
 
@@ -186,12 +185,13 @@ def cmd_run(a):
           f'up to {a.steps} steps', flush=True)
     if a.engine == 'inprocess':
         from .engine_inprocess import run_inprocess
+        from .processes import StopBetweenSteps
 
         def progress(step, world):
             s = world.summary()
             print(f'\rstep {step}/{a.steps}: rescued {s["rescued"]}, eliminated {s["eliminated"]}   ',
                   end='', file=sys.stderr, flush=True)
-        with _stop_between_steps() as stop:
+        with StopBetweenSteps() as stop:
             summary, _ = run_inprocess(spec, out_dir=out, progress=progress, should_stop=stop)
         print(file=sys.stderr)
     else:
@@ -214,38 +214,6 @@ def cmd_run(a):
         raise stop.signal_as_exception()   # exit 130 or 143, as for the ros engine
     return 0
 
-
-class _stop_between_steps:
-    """Within the block, the first SIGINT or SIGTERM only sets a flag (the in-process run ends after
-    the step under way and writes its output, ended=interrupted); a second one raises at once.
-    Called, the object says whether to stop (run_inprocess's should_stop)."""
-
-    def __init__(self):
-        self.signum = None
-
-    def __call__(self):
-        return self.signum is not None
-
-    def _handler(self, signum, frame):
-        if self.signum is not None:
-            raise self.signal_as_exception()
-        self.signum = signum
-
-    def signal_as_exception(self):
-        from .processes import Terminated
-        return Terminated() if self.signum == signal.SIGTERM else KeyboardInterrupt()
-
-    def __enter__(self):
-        import threading
-        self._old = None
-        if threading.current_thread() is threading.main_thread():
-            self._old = {s: signal.signal(s, self._handler) for s in (signal.SIGINT, signal.SIGTERM)}
-        return self
-
-    def __exit__(self, *exc):
-        for s, h in (self._old or {}).items():
-            signal.signal(s, h)
-        return False
 
 
 def _seeds(text, default):

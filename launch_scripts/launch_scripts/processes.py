@@ -95,6 +95,37 @@ def sigterm_as_interrupt():
         signal.signal(signal.SIGTERM, previous)
 
 
+class StopBetweenSteps:
+    """Within the block, the first SIGINT or SIGTERM only sets a flag (the in-process run ends after
+    the step under way and writes its output, ended=interrupted); a second one raises at once.
+    Called, the object says whether to stop (run_inprocess's should_stop)."""
+
+    def __init__(self):
+        self.signum = None
+
+    def __call__(self):
+        return self.signum is not None
+
+    def _handler(self, signum, frame):
+        if self.signum is not None:
+            raise self.signal_as_exception()
+        self.signum = signum
+
+    def signal_as_exception(self):
+        return Terminated() if self.signum == signal.SIGTERM else KeyboardInterrupt()
+
+    def __enter__(self):
+        self._old = None
+        if threading.current_thread() is threading.main_thread():
+            self._old = {s: signal.signal(s, self._handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def __exit__(self, *exc):
+        for s, h in (self._old or {}).items():
+            signal.signal(s, h)
+        return False
+
+
 def install_sigterm_as_interrupt():
     """sigterm_as_interrupt() for the rest of the process (the `caepso` command)."""
     if threading.current_thread() is threading.main_thread():
