@@ -10,7 +10,8 @@ import time
 import pytest
 
 import helpers
-from caepso_ros.core.knowledge import PastKnowledge, counts_from_events, load_knowledge, merge_counts
+from caepso_ros.core.knowledge import (PastKnowledge, counts_from_events, dumps_knowledge, load_knowledge,
+                                       merge_counts)
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -49,11 +50,32 @@ def test_help_exits_zero(tmp_path, sub):
     (['test', '--knowledge', '/nope'], ['--knowledge', '/nope']),
     (['train'], ['--out']),
     (['report', '{empty}'], ['not a run or paper directory']),
-], ids=['bad-controller', 'negative-seed', 'missing-knowledge', 'train-without-out', 'report-empty-dir'])
+    # issue 14.6: '' silently became the default directory (or the current one)
+    (['run', '--out', ''], ['--out', 'empty']),
+    (['train', '--out', ''], ['--out', 'empty']),
+    (['train', '--out', 'k.yaml', '--work', ''], ['--work', 'empty']),
+    (['test', '--knowledge', '{knowledge}', '--out', ''], ['--out', 'empty']),
+    (['paper', '--out', ''], ['--out', 'empty']),
+    # issue 14.6: one seed rule for both engines, checked before anything starts
+    (['run', '--seed', str(2 ** 63)], ['--seed', str(2 ** 63), str(2 ** 63 - 1)]),
+    (['run', '--engine', 'ros', '--seed', str(2 ** 64 + 5)], ['--seed', str(2 ** 63 - 1)]),
+    (['train', '--out', 'k.yaml', '--seeds', f'1,{2 ** 63}'], ['seed', str(2 ** 63 - 1)]),
+    # issue 14.5: a swarm the machine cannot hold, refused with the limit and why
+    (['run', '--robots', '240000', '--steps', '1'], ['240000 robots', 'MB a robot', 'at most']),
+    (['run', '--engine', 'ros', '--robots', '240000', '--steps', '1'], ['240000 robots', '80 MB a robot process']),
+    (['test', '--knowledge', '{knowledge}', '--robots', '240000'], ['240000 robots', 'at most']),
+], ids=['bad-controller', 'negative-seed', 'missing-knowledge', 'train-without-out', 'report-empty-dir',
+        'run-out-empty', 'train-out-empty', 'train-work-empty', 'test-out-empty', 'paper-out-empty',
+        'seed-2**63', 'ros-seed-2**64', 'train-seed-2**63', 'run-too-many-robots', 'ros-too-many-robots',
+        'test-too-many-robots'])
 def test_wrong_arguments_exit_2_with_one_line(tmp_path, args, named):
     empty = tmp_path / 'empty-dir'
     empty.mkdir()
-    r = caepso(*[a.format(empty=empty) for a in args], cwd=tmp_path)
+    knowledge = tmp_path / 'k.yaml'
+    knowledge.write_text(dumps_knowledge(PastKnowledge.empty()))
+    t0 = time.monotonic()
+    r = caepso(*[a.format(empty=empty, knowledge=knowledge) for a in args], cwd=tmp_path)
+    assert time.monotonic() - t0 < 30, 'refused only after a long set-up'
     assert r.returncode == 2, r
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1, r.stderr

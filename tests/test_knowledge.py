@@ -156,6 +156,12 @@ BAD_FILES = {
     'python_tag': '!!python/object/apply:os.system ["true"]\n',
     'deep_nesting': '[' * 100000 + ']' * 100000,
     'tabs': 'format:\tcaepso-past-knowledge\n\tversion: 1\n',
+    # issue 14.2: counts past the float range passed and raised OverflowError mid-run
+    'count_beyond_float_range': _mutate(lambda d: d['directions'][3].update(b=10 ** 400)),
+    'count_beyond_2_53': _mutate(lambda d: d['directions'][6].update(c=2 ** 53 + 1)),
+    'provenance_int_beyond_64_bits': _mutate(lambda d: d['provenance'].update(seeds=[10 ** 30])),
+    'provenance_infinite': _mutate(lambda d: d['provenance'].update(x=float('inf'))),
+    'provenance_nan_nested': _mutate(lambda d: d['provenance'].update(x={'y': [1, float('nan')]})),
 }
 
 
@@ -193,6 +199,16 @@ def test_huge_file_refused(tmp_path):
     p = write(tmp_path / 'big.yaml', '#' * (kn.MAX_FILE_BYTES + 10))
     with pytest.raises(KnowledgeError, match='larger'):
         load_knowledge(p)
+
+
+def test_counts_up_to_the_bound_load_and_score_finitely(tmp_path):
+    p = write(tmp_path / 'max.yaml', _mutate(lambda d: d['directions'][3].update(b=kn.MAX_COUNT, c=kn.MAX_COUNT)))
+    k = load_knowledge(p)
+    assert k.b[2] == kn.MAX_COUNT
+    import math
+    assert math.isfinite(direction_score(1.0, 3, k, 1.0))
+    with pytest.raises(ValueError, match='2\\*\\*53'):
+        PastKnowledge((0,) * 8, (kn.MAX_COUNT + 1,) + (0,) * 7, (0,) * 8)
 
 
 def test_knowledge_error_is_value_error():

@@ -67,6 +67,21 @@ def int_at_least(minimum):
 
 positive_int = int_at_least(1)
 nonneg_int = int_at_least(0)
+SEED_MAX = 2 ** 63 - 1   # experiment.SEED_MAX: a ROS int64 parameter, one rule for both engines
+
+
+def seed_int(text):
+    v = nonneg_int(text)
+    if v > SEED_MAX:
+        raise argparse.ArgumentTypeError(f'{v} must be <= {SEED_MAX} (the run seed is a ROS int64 parameter)')
+    return v
+
+
+def path_arg(text):
+    """A file or directory name: '' would silently become the default or the current directory."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError('must not be empty')
+    return text
 
 
 def probability(text):
@@ -106,11 +121,13 @@ def build_parser():
                    help='past-knowledge file for caepso (default: the bundled one; "none" via --no-knowledge)')
     r.add_argument('--no-knowledge', action='store_true', help='CAEPSO without past knowledge')
     add_world_args(r)
-    r.add_argument('--seed', type=nonneg_int, default=1, help='run seed: placement and every random draw')
+    r.add_argument('--seed', type=seed_int, default=1, help='run seed: placement and every random draw (0..2**63-1)')
     r.add_argument('--radio-loss', type=probability, default=0.0, help='probability that the radio drops a copy (0-1)')
     r.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
                    help='ros engine: lockstep (deterministic) or realtime (fixed rate)')
-    r.add_argument('--out', default=None, help='output directory (default runs/<controller>-seed<N>)')
+    r.add_argument('--out', type=path_arg, default=None, help='output directory (default runs/<controller>-seed<N>)')
+    r.add_argument('--force', action='store_true',
+                   help='replace the run in --out even if it was made with another configuration')
 
     t = sub.add_parser('train', help='AEPSO training phase -> knowledge file',
                        description='Run AEPSO on the training seeds and count its area choices (SPEC 4.4.1).')
@@ -119,8 +136,8 @@ def build_parser():
     add_world_args(t)
     t.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)),
                    help='runs in parallel (default: the CPU count)')
-    t.add_argument('--work', default='runs/train', help='directory for the training runs')
-    t.add_argument('--out', required=True, help='knowledge YAML to write')
+    t.add_argument('--work', type=path_arg, default='runs/train', help='directory for the training runs')
+    t.add_argument('--out', type=path_arg, required=True, help='knowledge YAML to write')
 
     e = sub.add_parser('test', help='CAEPSO testing phase',
                        description='Run CAEPSO with a knowledge file (and, with --methods, the others).')
@@ -131,7 +148,7 @@ def build_parser():
     e.add_argument('--methods', default='caepso+pk', help='comma-separated, of: random,linear,pso,aepso,caepso,caepso+pk')
     e.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)),
                    help='runs in parallel (default: the CPU count)')
-    e.add_argument('--out', default='runs/test', help='directory for the testing runs (default runs/test)')
+    e.add_argument('--out', type=path_arg, default='runs/test', help='directory for the testing runs (default runs/test)')
 
     pp = sub.add_parser('paper', help='the whole protocol of SPEC 5',
                         description='Training, the four test sets and the recomputed-noise set; writes DIR/results.md.')
@@ -142,7 +159,8 @@ def build_parser():
                     help='inprocess (default), or ros: every run a distributed mission (same results, '
                          'some 15 times slower; runs of the two engines are kept apart)')
     pp.add_argument('--steps', type=positive_int, default=20000, help='maximum steps per run (default 20000)')
-    pp.add_argument('--out', required=True, help='protocol directory (runs/, results.md, figures/); a rerun resumes')
+    pp.add_argument('--out', type=path_arg, required=True,
+                    help='protocol directory (runs/, results.md, figures/); a rerun resumes')
 
     rp = sub.add_parser('report', help='redraw figures and tables of saved runs, or analyse a bag',
                         description='DIR is a `caepso paper` directory, a `caepso run` directory, or a bag '
@@ -178,7 +196,13 @@ def cmd_run(a):
         seed=a.seed, scenario=a.scenario, noise=a.noise, robots=a.robots, max_steps=a.steps,
         radio_loss=a.radio_loss)
     spec.validate()
-    out = os.path.abspath(a.out or os.path.join('runs', f'{a.controller}-seed{a.seed}'))
+    from world_sim import capacity
+    capacity.check(a.robots, a.engine, a.steps, spec.robots_per_process, who='caepso run')
+    from .experiment import run_config_key
+    key = run_config_key(spec, a.engine)
+    out = os.path.abspath(a.out if a.out is not None else os.path.join('runs', f'{a.controller}-seed{a.seed}'))
+    if not a.force:
+        _refuse_other_run(out, key)
     os.makedirs(out, exist_ok=True)
     print(f'caepso run: {a.engine} engine, {a.robots} {a.controller} robots'
           f'{" with past knowledge" if knowledge else ""}, {a.scenario}, noise {a.noise}, seed {a.seed}, '
@@ -191,8 +215,12 @@ def cmd_run(a):
             s = world.summary()
             print(f'\rstep {step}/{a.steps}: rescued {s["rescued"]}, eliminated {s["eliminated"]}   ',
                   end='', file=sys.stderr, flush=True)
+        from .engine_inprocess import SetupInterrupted
         with StopBetweenSteps() as stop:
-            summary, _ = run_inprocess(spec, out_dir=out, progress=progress, should_stop=stop)
+            try:
+                summary, _ = run_inprocess(spec, out_dir=out, progress=progress, should_stop=stop)
+            except SetupInterrupted:
+                raise stop.signal_as_exception() from None   # nothing ran: exit 130 or 143
         print(file=sys.stderr)
     else:
         from .engine_ros import run_ros
@@ -206,6 +234,15 @@ def cmd_run(a):
             print(f'\r{line}   ', end='', file=sys.stderr, flush=True)
         summary = run_ros(spec, out, progress=progress)
         print(file=sys.stderr)
+    # what made this run, in its summary: a later run into this directory is refused unless it is
+    # the same run (or --force)
+    from .experiment import write_summary
+    summary['config_key'] = key
+    write_summary(out, summary)
+    if summary.get('ended') == 'failed':
+        # no result from a run in which a robot could not decide (its files stay for a look)
+        raise RuntimeError(f'the run failed: {summary.get("failure", "see the logs")}; no result is reported '
+                           f'(files in {out})')
     from .plots import save_trajectories
     save_trajectories(os.path.join(out, 'trajectories.npz'), os.path.join(out, 'trajectories.png'),
                       title=f'{a.controller}, {a.scenario}, {a.noise}, seed {a.seed}')
@@ -214,6 +251,27 @@ def cmd_run(a):
         raise stop.signal_as_exception()   # exit 130 or 143, as for the ros engine
     return 0
 
+
+
+RUN_FILES = ('summary.json', 'events.jsonl', 'trajectories.npz', 'progress.json', 'protocol.json', 'metadata.yaml')
+
+
+def _refuse_other_run(out, key):
+    """UsageError if out holds another run's files (or a protocol, a bag): they would be replaced."""
+    if not os.path.isdir(out):
+        if os.path.exists(out):
+            raise UsageError(f'caepso run: --out {out} exists and is not a directory')
+        return
+    found = [f for f in RUN_FILES if os.path.exists(os.path.join(out, f))]
+    if not found:
+        return
+    from .experiment import saved_summary
+    summary = saved_summary(out)
+    if found[0] == 'summary.json' and summary is not None and summary.get('config_key') == key:
+        return   # the same run again (resumed or repeated): its files are this run's
+    what = ('a run made with another configuration' if summary is not None and 'config_key' in summary
+            else f'files of another run or tool ({", ".join(found)})')
+    raise UsageError(f'caepso run: {out} holds {what}; choose another --out, or pass --force to replace it')
 
 
 def _seeds(text, default):
@@ -227,6 +285,8 @@ def cmd_train(a):
     seeds = _seeds(a.seeds, list(range(1, a.runs + 1)))
     base = SwarmSpec().with_world(scenario=a.scenario, noise=a.noise, robots=a.robots, max_steps=a.steps)
     base.validate()
+    from world_sim import capacity
+    capacity.check(a.robots, 'inprocess', a.steps, who='caepso train')
     k = train(base, seeds, a.out, a.work, a.jobs)
     print(as_table(k))
     print(f'knowledge written to {a.out}')
@@ -243,6 +303,8 @@ def cmd_test(a):
     seeds = _seeds(a.seeds, list(range(1001, 1001 + a.runs)))
     base = SwarmSpec().with_world(scenario=a.scenario, noise=a.noise, robots=a.robots, max_steps=a.steps)
     base.validate()
+    from world_sim import capacity
+    capacity.check(a.robots, 'inprocess', a.steps, who='caepso test')
     res = test(base, seeds, a.knowledge, a.out, a.jobs, methods)
     for m, sums in res.items():
         mu, hw = ci95([100.0 * s['rescued'] / s['survivors'] for s in sums])

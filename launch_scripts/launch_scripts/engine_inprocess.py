@@ -19,16 +19,30 @@ from caepso_ros.core.knowledge import load_knowledge
 from caepso_ros.core.registry import make_controller
 
 
-def make_swarm(spec, knowledge=None):
-    """World, radio and controllers of a run (knowledge: a PastKnowledge, else spec's file)."""
+class SetupInterrupted(KeyboardInterrupt):
+    """should_stop() said stop while the swarm was being set up: there is no run to write."""
+
+
+def controller_failure(robot_id, step, exc):
+    """The one line that says a robot's controller failed (summary 'failure', CLI message)."""
+    text = ' '.join(str(exc).split())[:200]
+    return f'robot {robot_id} at step {step}: controller failed ({type(exc).__name__}: {text})'
+
+
+def make_swarm(spec, knowledge=None, should_stop=None):
+    """World, radio and controllers of a run (knowledge: a PastKnowledge, else spec's file).
+    should_stop() is asked after every controller built (a big swarm takes a while)."""
     spec.validate()
     world = World(spec.world)
     radio = Radio(spec.world)
     if knowledge is None and spec.knowledge_file and spec.controller == 'caepso':
         knowledge = load_knowledge(spec.knowledge_file)
     params = spec.controller_params()
-    controllers = {i: make_controller(spec.controller, i, params, spec.world.seed, knowledge=knowledge)
-                   for i in world.robot_ids}
+    controllers = {}
+    for i in world.robot_ids:
+        if should_stop is not None and should_stop():
+            raise SetupInterrupted()
+        controllers[i] = make_controller(spec.controller, i, params, spec.world.seed, knowledge=knowledge)
     return world, radio, controllers
 
 
@@ -101,14 +115,20 @@ def run_inprocess(spec, knowledge=None, out_dir=None, progress=None, should_stop
     """Run one mission; returns its summary dict (and writes out_dir if given).
 
     progress(step, world) is called every 1000 steps; should_stop() ends the run early
-    (Ctrl-C handling of the CLI), in which case the summary says ended='interrupted'.
+    (Ctrl-C handling of the CLI), in which case the summary says ended='interrupted'; during the
+    set-up it is asked after every robot, and a set-up it stops raises SetupInterrupted.
+
+    A controller that raises ends the run at that step with ended='failed' and a one-line
+    `failure` (robot, step, exception) in the summary: a run in which a robot could not decide is
+    no result (the batch and the CLI refuse it), whatever the other robots did.
     """
-    world, radio, controllers = make_swarm(spec, knowledge)
+    world, radio, controllers = make_swarm(spec, knowledge, should_stop)
     recorder = RunRecorder(world)
     robots = spec.world.robots
     gate = PeerGate(robots, spec.world.size, spec.world.grid)
     t0 = time.perf_counter()
     ended = 'done'
+    failure = None
     ids = world.robot_ids
     steppers = [controllers[i].step for i in ids]
     observe, apply = world.observe, world.apply
@@ -119,7 +139,12 @@ def run_inprocess(spec, knowledge=None, out_dir=None, progress=None, should_stop
         commands, pairs = {}, []
         for i, ctrl_step in zip(ids, steppers):
             inbox = deliveries.get(i, [])
-            cmd = ctrl_step(observe(i, len(inbox)), inbox)
+            obs = observe(i, len(inbox))
+            try:
+                cmd = ctrl_step(obs, inbox)
+            except Exception as e:   # a bug, or an input the checks let through: no result
+                failure = controller_failure(i, step, e)
+                break
             commands[i] = cmd
             for message in cmd.outbox:
                 # the same gate as the ROS radio: an invalid message is counted and not routed
@@ -127,6 +152,9 @@ def run_inprocess(spec, knowledge=None, out_dir=None, progress=None, should_stop
                     pairs.append((i, message))
                 else:
                     radio.reject('malformed' if message.sender_id == i else 'spoofed')
+        if failure is not None:
+            ended = 'failed'
+            break
         # route() of nothing is a no-op: most steps send no message
         radio_events = radio.route(step, pairs, world.positions()) if pairs else None
         events = list(apply(commands))
@@ -142,7 +170,7 @@ def run_inprocess(spec, knowledge=None, out_dir=None, progress=None, should_stop
     extra = dict(engine='inprocess', controller=spec.controller, noise=spec.world.noise,
                  scenario=spec.world.scenario, seed=spec.world.seed, robots=robots,
                  knowledge=bool(knowledge) or bool(spec.knowledge_file and spec.controller == 'caepso'),
-                 ended=ended, wall_s=round(wall, 3),
+                 ended=ended, wall_s=round(wall, 3), **({'failure': failure} if failure else {}),
                  steps_per_s=round(world.step / wall, 1) if wall > 0 else 0.0,
                  radio=dict(radio.counters))
     if out_dir:

@@ -3,17 +3,27 @@
 Every run has its own directory named by what it is (method, scenario, noise, seed), so a run
 needed by two sets is run once, a batch interrupted by Ctrl-C keeps every finished run (its
 summary.json is written last) and a rerun resumes where it stopped.
+
+A directory name does not say everything that determines a run (swarm size, knowledge, every
+parameter): each summary also holds the run's config key, a sha256 over the whole SwarmSpec
+(dataclasses.asdict: a field added later is in it without a change here), the controller
+parameters, the engine and the knowledge file's content. A saved run is reused only if its key is
+the one asked for; any other is run again in its place.
 """
+import hashlib
 import json
 import multiprocessing
 import os
 import signal
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 
 from caepso_ros.core.knowledge import (PastKnowledge, counts_from_events, load_knowledge,
                                        merge_counts, save_knowledge)
+
+from world_sim.joinkey import file_sha256
+from world_sim.recorder import write_atomic
 
 from .engine_inprocess import run_inprocess
 from .swarm import SwarmSpec
@@ -39,6 +49,7 @@ VARIANTS = {
 ABLATIONS = ('caepso+pk', 'caepso+pk-leave', 'caepso+pk-speculation', 'caepso+pk-sharing', 'caepso+pk-help',
              'caepso', 'aepso', 'aepso-randomties', 'aepso-randomties-areasuspend')
 SOFTWARE = 'caepso-ros2 0.1.0'
+SEED_MAX = 2 ** 63 - 1   # a seed is a ROS int64 parameter for the ros engine: one rule for both
 
 
 def parse_seeds(text):
@@ -55,6 +66,8 @@ def parse_seeds(text):
         raise ValueError(f'invalid seeds {text!r}: use A-B or a comma-separated list of integers')
     if not seeds or min(seeds) < 0:
         raise ValueError(f'invalid seeds {text!r}: need at least one seed, all >= 0')
+    if max(seeds) > SEED_MAX:
+        raise ValueError(f'invalid seeds {text!r}: a seed must be <= {SEED_MAX} (a ROS int64 parameter)')
     return seeds
 
 
@@ -64,6 +77,25 @@ class RunTask:
     spec: SwarmSpec
     knowledge_file: str = ''  # past knowledge for caepso+pk
     engine: str = 'inprocess'
+    config_key: str = ''      # run_config_key of spec and engine: what a saved run must match
+
+
+def run_config(spec, engine='inprocess'):
+    """Everything that determines a run, as plain data: the whole spec (generic, so fields added to
+    WorldConfig, SwarmSpec or ControllerParams are in it), the controller parameters it yields, the
+    engine and the knowledge file's content hash (not its path: another file at the same path is
+    another run, the same file elsewhere the same run)."""
+    config = asdict(spec)
+    knowledge = config.pop('knowledge_file')
+    used = knowledge if spec.controller == 'caepso' else ''
+    config.update(controller_params=asdict(spec.controller_params()), engine=engine, software=SOFTWARE,
+                  knowledge_sha256=file_sha256(used) if used else '')
+    return config
+
+
+def run_config_key(spec, engine='inprocess'):
+    text = json.dumps(run_config(spec, engine), sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def run_key(method, spec, engine='inprocess'):
@@ -82,18 +114,30 @@ def make_task(method, base, seed, knowledge_file='', engine='inprocess'):
     spec = replace(base.with_world(seed=seed), controller=controller,
                    knowledge_file=knowledge_file if uses_knowledge else '',
                    robot_overrides=tuple(base.robot_overrides) + overrides)
-    return RunTask(run_key(method, spec, engine), spec, spec.knowledge_file, engine)
+    return RunTask(run_key(method, spec, engine), spec, spec.knowledge_file, engine, run_config_key(spec, engine))
 
 
-def finished_summary(out):
-    """The summary of a run directory if the run finished (ended 'done'), else None: a run that
-    was interrupted, or whose swarm never joined, wrote a summary too, and is run again."""
+def saved_summary(out):
+    """The summary.json of a run directory as a dict, or None (missing, unreadable, not a dict)."""
     try:
         with open(os.path.join(out, 'summary.json')) as f:
             summary = json.load(f)
     except (OSError, ValueError):
         return None
-    return summary if isinstance(summary, dict) and summary.get('ended') == 'done' else None
+    return summary if isinstance(summary, dict) else None
+
+
+def finished_summary(out, config_key=None):
+    """The summary of a run directory if the run finished (ended 'done') and, given config_key,
+    was made with that configuration; else None. A run that was interrupted, whose swarm never
+    joined, or that was made with other parameters or knowledge, wrote a summary too: it is not
+    this run, and is run again."""
+    summary = saved_summary(out)
+    if summary is None or summary.get('ended') != 'done':
+        return None
+    if config_key is not None and summary.get('config_key') != config_key:
+        return None
+    return summary
 
 
 class RunNotFinished(RuntimeError):
@@ -103,7 +147,7 @@ class RunNotFinished(RuntimeError):
 def _run_one(args):
     task, root = args
     out = os.path.join(root, task.key)
-    summary = finished_summary(out)
+    summary = finished_summary(out, task.config_key)
     if summary is not None:
         return task.key, summary, True
     if task.engine == 'ros':
@@ -113,9 +157,17 @@ def _run_one(args):
         summary, _ = run_inprocess(task.spec, out_dir=out)
     if summary.get('ended') != 'done':
         # kept on disk for a look, never counted: a rerun runs it again
+        why = f': {summary["failure"]}' if summary.get('failure') else ''
         raise RunNotFinished(f'{task.key}: the run ended {summary.get("ended")!r} after {summary.get("steps_run")} '
-                             f'steps (see {out})')
+                             f'steps{why} (see {out})')
+    # the key last, in the summary written last: a run that stops before this line is run again
+    summary['config_key'] = task.config_key
+    write_summary(out, summary)
     return task.key, summary, False
+
+
+def write_summary(out, summary):
+    write_atomic(os.path.join(out, 'summary.json'), json.dumps(summary, indent=2, sort_keys=True) + '\n')
 
 
 def _ignore_sigint():
@@ -126,8 +178,12 @@ def run_batch(tasks, root, jobs=1, label='runs', quiet=False):
     """Run tasks (skipping finished ones); returns {key: summary}. Ctrl-C keeps finished runs."""
     os.makedirs(root, exist_ok=True)
     unique = list({t.key: t for t in tasks}.values())
+    first = {t.key: t for t in unique}
+    clash = next((t for t in tasks if t.config_key != first[t.key].config_key), None)
+    if clash is not None:   # two configurations for one directory: never one result for both
+        raise ValueError(f'{clash.key}: two different runs of this batch would share this directory')
     results, t0, done_new = {}, time.monotonic(), 0
-    todo = [t for t in unique if finished_summary(os.path.join(root, t.key)) is None]
+    todo = [t for t in unique if finished_summary(os.path.join(root, t.key), t.config_key) is None]
 
     def report(key, summary, cached):
         nonlocal done_new
@@ -177,12 +233,32 @@ def knowledge_from_runs(root, keys, provenance):
     return PastKnowledge(k.a, k.b, k.c, provenance)
 
 
+def training_tasks(base, seeds, engine='inprocess'):
+    return [make_task('aepso', base, s, engine=engine) for s in seeds]
+
+
+def training_key(tasks):
+    """One key for a training phase: those of its runs (in the knowledge file's provenance)."""
+    return hashlib.sha256(' '.join(sorted(t.config_key for t in tasks)).encode()).hexdigest()
+
+
+def trained_knowledge_matches(path, base, seeds, engine='inprocess'):
+    """True if path is a knowledge file that train(base, seeds, engine) wrote (its provenance holds
+    the training key of exactly these runs); a file of another training is trained again."""
+    try:
+        k = load_knowledge(path)
+    except (OSError, ValueError):
+        return False
+    return k.provenance.get('training_key') == training_key(training_tasks(base, seeds, engine))
+
+
 def train(base, seeds, out_file, root, jobs=1, quiet=False, engine='inprocess'):
     """SPEC 4.4.1: AEPSO runs, their area choices counted into a past-knowledge file."""
-    tasks = [make_task('aepso', base, s, engine=engine) for s in seeds]
+    tasks = training_tasks(base, seeds, engine)
     run_batch(tasks, root, jobs, label='training', quiet=quiet)
     w = base.world
     provenance = {'software': SOFTWARE, 'phase': 'training', 'controller': 'aepso', 'engine': engine,
+                  'training_key': training_key(tasks),
                   'runs': len(seeds), 'seeds': list(seeds), 'scenario': w.scenario, 'noise': w.noise,
                   'world': dict(p.split('=', 1) for p in w.with_(seed=0).as_params()),
                   'controller_params': {k: str(v) for k, v in vars(base.controller_params()).items()}}

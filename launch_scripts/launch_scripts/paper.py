@@ -76,7 +76,8 @@ def run_paper(out, runs=20, jobs=1, max_steps=20000, quiet=False, engine='inproc
     for scen in ('homogeneous', 'heterogeneous'):
         base = SwarmSpec().with_world(scenario=scen, noise='illusion', max_steps=max_steps)
         path = knowledge_path(out, scen, engine)
-        if not os.path.exists(path):
+        # a knowledge file of another training (steps, runs, engine, parameters) is trained again
+        if not ex.trained_knowledge_matches(path, base, train_seeds, engine):
             ex.train(base, train_seeds, path, out, jobs, quiet=quiet, engine=engine)
         knowledge[scen] = path
     tasks = []
@@ -93,9 +94,10 @@ def run_paper(out, runs=20, jobs=1, max_steps=20000, quiet=False, engine='inproc
     return write_report(out)
 
 
-def _load_done(out, keys):
-    """Summaries of the runs among keys that have finished (an interrupted protocol has fewer)."""
-    found = (ex.finished_summary(os.path.join(out, k)) for k in keys)
+def _load_done(out, tasks):
+    """Summaries of the runs among tasks that have finished with their configuration (an
+    interrupted protocol has fewer; a run of another configuration is not one of them)."""
+    found = (ex.finished_summary(os.path.join(out, t.key), t.config_key) for t in tasks)
     return [s for s in found if s is not None]
 
 
@@ -121,7 +123,7 @@ def write_report(out):
                   'knowledge msgs | help requests / acks |', '|---|---|---|---|---|---|---|---|---|']
         curves = {}
         for m in s['methods']:
-            sums = _load_done(out, [ex.make_task(m, base, seed, s['knowledge'], engine).key for seed in s['seeds']])
+            sums = _load_done(out, [ex.make_task(m, base, seed, s['knowledge'], engine) for seed in s['seeds']])
             paper = PAPER.get((s['scenario'], m), '')
             if not sums:
                 lines.append(f'| {METHOD_LABEL[m]} | not run yet | {paper} | | | | | | |')
@@ -151,8 +153,8 @@ def write_report(out):
         if s:
             from caepso_ros.core.knowledge import PastKnowledge
             base = ex.SwarmSpec().with_world(scenario=scen, noise=s['noise'], max_steps=max_steps)
-            keys = [ex.make_task('caepso+pk', base, seed, s['knowledge'], engine).key for seed in s['seeds']]
-            keys = [k for k in keys if ex.finished_summary(os.path.join(out, k)) is not None]
+            tasks = [ex.make_task('caepso+pk', base, seed, s['knowledge'], engine) for seed in s['seeds']]
+            keys = [t.key for t in tasks if ex.finished_summary(os.path.join(out, t.key), t.config_key) is not None]
             if keys:
                 tk = ex.knowledge_from_runs(out, keys, {})
                 lines += [f'## Decisions in testing, {scen}-new (CAEPSO + past knowledge, {len(keys)} runs; '
@@ -162,8 +164,9 @@ def write_report(out):
     for name, s in list(proto['sets'].items())[:1]:
         base = ex.SwarmSpec().with_world(scenario=s['scenario'], noise=s['noise'], max_steps=max_steps)
         for m in s['methods']:
-            key = ex.make_task(m, base, s['seeds'][0], s['knowledge'], engine).key
-            if ex.finished_summary(os.path.join(out, key)) is not None:
+            task = ex.make_task(m, base, s['seeds'][0], s['knowledge'], engine)
+            key = task.key
+            if ex.finished_summary(os.path.join(out, key), task.config_key) is not None:
                 items.append((os.path.join(out, key, 'trajectories.npz'),
                               f'{METHOD_LABEL[m]}, seed {s["seeds"][0]}'))
     plots.save_trajectory_grid(items, os.path.join(fig_dir, 'trajectories.png'))

@@ -1,6 +1,6 @@
 """What every node executable does before it spins: rclpy.init, then building its node(s). Each
 fails with one line on stderr and exit status 2, never a traceback (a malformed --ros-args, an
-invalid parameter, an unreadable file)."""
+invalid parameter, an unreadable file); Ctrl-C during the set-up is one line and exit 130."""
 import sys
 
 import rclpy
@@ -20,6 +20,10 @@ def build_or_exit(prog, build):
     files (ValueError, rclpy's ParameterException) say their message, anything else its type too."""
     try:
         return build()
+    except KeyboardInterrupt:   # Ctrl-C during a long set-up (a big swarm): one line, no traceback
+        print(f'{prog}: interrupted during set-up', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(130)
     except (ValueError, ParameterException) as e:
         print(f'{prog}: {e}', file=sys.stderr)
     except Exception as e:

@@ -5,7 +5,8 @@ Used by the world node and by the in-process engine alike, so both write the sam
   trajectories.npz   positions[step, robot, 2] (float64), robot_ids, obstacles, survivors
   summary.json       the figures of the run (written last: its presence means the run is complete)
 Files are written to a temporary name and renamed, so an interrupted write never leaves a
-truncated file and a good file is never replaced by a partial one.
+truncated file and a good file is never replaced by a partial one; a write that fails (a full
+disk) or is interrupted (Ctrl-C, SIGTERM turned into an exception) removes its temporary file.
 """
 import json
 import os
@@ -16,11 +17,27 @@ import numpy as np
 
 def write_atomic(path, data, mode='w'):
     tmp = f'{path}.tmp-{os.getpid()}'
+    _replace_from_tmp(tmp, path, lambda: _write(tmp, data, mode))
+
+
+def _write(tmp, data, mode):
     with open(tmp, mode) as f:
         f.write(data)
         f.flush()
         os.fsync(f.fileno())
-    os.replace(tmp, path)
+
+
+def _replace_from_tmp(tmp, path, write):
+    """write() the temporary file, then rename it to path; whatever stops it, no tmp is left."""
+    try:
+        write()
+        os.replace(tmp, path)
+    except BaseException:   # OSError (ENOSPC, EFBIG), KeyboardInterrupt, SystemExit: clean up, re-raise
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
 
 
 class RunRecorder:
@@ -70,10 +87,9 @@ class RunRecorder:
         survivors = np.array([[s.x, s.y, s.type, s.elimination_step, s.state, s.rescued_by, s.end_step]
                               for s in w.survivors], dtype=np.float64)
         tmp = os.path.join(out_dir, f'.trajectories-{os.getpid()}.npz')
-        np.savez_compressed(tmp, positions=self.positions,
-                            robot_ids=np.asarray(w.robot_ids), robot_types=np.asarray(w.robot_types),
-                            obstacles=np.asarray(w.obstacles), survivors=survivors)
-        os.replace(tmp, os.path.join(out_dir, 'trajectories.npz'))
+        _replace_from_tmp(tmp, os.path.join(out_dir, 'trajectories.npz'), lambda: np.savez_compressed(
+            tmp, positions=self.positions, robot_ids=np.asarray(w.robot_ids), robot_types=np.asarray(w.robot_types),
+            obstacles=np.asarray(w.obstacles), survivors=survivors))
         summary = self.summary(**summary_extra)
         write_atomic(os.path.join(out_dir, 'summary.json'), json.dumps(summary, indent=2, sort_keys=True) + '\n')
         return summary

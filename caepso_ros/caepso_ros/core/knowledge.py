@@ -12,6 +12,7 @@ The counts are saved to a versioned YAML file with their provenance; load_knowle
 file completely and reports any problem as a one-line KnowledgeError("<path>: <what is wrong>").
 """
 import datetime
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -23,6 +24,13 @@ FORMAT = 'caepso-past-knowledge'
 VERSION = 1
 N_DIRECTIONS = 8
 MAX_FILE_BYTES = 1 << 20  # a knowledge file is a few hundred bytes; refuse anything absurd
+# Largest count: 2**53, the last integer a float holds exactly. The score (c + 1) / (b + 2) is
+# float arithmetic: a count past the float range (about 1.8e308) raised OverflowError mid-run, and
+# one past 2**53 is not the count any more. A real training phase counts some 10**5 choices.
+MAX_COUNT = 2 ** 53
+# Numbers in the provenance are not used by any computation, but are bounded all the same (a
+# file is refused, never half-trusted): integers within 64 bits, floats finite.
+MAX_PROVENANCE_INT = 2 ** 64
 
 _TOP_KEYS = ('format', 'version', 'directions', 'provenance')
 _COUNT_KEYS = ('a', 'b', 'c')
@@ -38,7 +46,30 @@ def _one_line(text, limit=200):
 
 
 def _is_count(x):
-    return isinstance(x, int) and not isinstance(x, bool) and x >= 0
+    return isinstance(x, int) and not isinstance(x, bool) and 0 <= x <= MAX_COUNT
+
+
+def _unbounded_number(value, where='provenance', depth=0):
+    """The first number in value that is out of bounds, as 'where: value', else None."""
+    if depth > 50:
+        return f'{where}: nested too deeply'
+    if isinstance(value, bool) or value is None:
+        return None
+    if isinstance(value, int):
+        return None if abs(value) <= MAX_PROVENANCE_INT else f'{where}: integer {value!r:.40} beyond 64 bits'
+    if isinstance(value, float):
+        return None if math.isfinite(value) else f'{where}: non-finite number {value!r}'
+    if isinstance(value, dict):
+        for k, v in value.items():
+            why = _unbounded_number(k, f'{where} key', depth + 1) or _unbounded_number(v, f'{where}.{k}', depth + 1)
+            if why:
+                return why
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            why = _unbounded_number(v, f'{where}[{i}]', depth + 1)
+            if why:
+                return why
+    return None
 
 
 def _counts(name, values):
@@ -60,6 +91,8 @@ def _counts(name, values):
                              f'got {v!r}') from None
         if v < 0:
             raise ValueError(f'PastKnowledge.{name} for direction {d} is negative: {v}')
+        if v > MAX_COUNT:
+            raise ValueError(f'PastKnowledge.{name} for direction {d} is {v}, above {MAX_COUNT} (2**53)')
         out.append(int(v))
     return tuple(out)
 
@@ -282,14 +315,18 @@ def _from_document(path, doc):
                 raise _err(path, f'direction {d} is missing count {k!r}')
             v = entry[k]
             if not _is_count(v):
-                raise _err(path, f'direction {d} count {k} must be a non-negative integer, '
-                                 f'found {v!r}')
+                shown = f'{v!r:.40}' + ('...' if len(repr(v)) > 40 else '')
+                raise _err(path, f'direction {d} count {k} must be an integer in 0..{MAX_COUNT} (2**53), '
+                                 f'found {shown}')
             counts[k].append(v)
     provenance = doc.get('provenance', {})
     if provenance is None:
         provenance = {}
     if not isinstance(provenance, dict):
         raise _err(path, f"'provenance' must be a mapping, found {type(provenance).__name__}")
+    why = _unbounded_number(provenance)
+    if why:
+        raise _err(path, why)
     return PastKnowledge(tuple(counts['a']), tuple(counts['b']), tuple(counts['c']), provenance)
 
 
