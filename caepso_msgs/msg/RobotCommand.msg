@@ -31,3 +31,7 @@ float64 expertness
 # How many outbox messages (knowledge + help) the robot published for this step before this
 # command. The radio waits for them before it routes, so the step stays deterministic.
 uint32 outbox_count
+# Empty, or why this robot's controller failed at this step (an exception: a bug, or an input the
+# checks let through; the robot holds still). The world then ends the run as failed: no result is
+# reported from a run in which a robot could not decide.
+string failure

@@ -10,6 +10,8 @@ README "Faults and scale"). Every other parameter on the command line applies to
 Do not give a namespace (-r __ns:=...): it would put every robot into the same one.
 The process ends when every robot got the world's done observation, or on SIGINT/SIGTERM.
 """
+import sys
+
 from rclpy.node import Node
 from rcl_interfaces.msg import ParameterDescriptor
 
@@ -43,6 +45,8 @@ def main(args=None):
         return [RobotNode(robot_id=i) for i in ids], executor
     nodes, executor = build_or_exit('robots', build)   # a bad parameter or file: one line, exit 2
     spin_robots(nodes, executor)
+    if any(n.failure for n in nodes):
+        sys.exit(1)   # a controller failed: the run is failed (the world says so in its summary)
 
 
 if __name__ == '__main__':

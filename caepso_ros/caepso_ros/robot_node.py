@@ -12,7 +12,9 @@ command and the outbox. Every topic name is relative, so the namespace places th
 """
 import math
 import signal
+import sys
 import time
+from dataclasses import asdict
 
 import numpy as np
 import rclpy
@@ -26,7 +28,7 @@ from nav_msgs.msg import OccupancyGrid, Path
 from caepso_msgs import msg as m
 
 from world_sim import conversions as conv
-from world_sim import validation
+from world_sim import joinkey, validation
 from world_sim.entry import build_or_exit, init_or_exit
 from world_sim.params import declare_dataclass, read_dataclass
 from world_sim.protocol import Command, inbox_key
@@ -220,7 +222,15 @@ class RobotNode(Node):
         self.create_subscription(m.KnowledgeShare, 'inbox/knowledge',
                                  lambda msg: self._on_inbox(msg, conv.knowledge_from_msg), PEER_QOS)
         self.create_subscription(m.Help, 'inbox/help', lambda msg: self._on_inbox(msg, conv.help_from_msg), PEER_QOS)
-        self._join_msg = m.Join(robot_id=self.robot_id, controller=self.controller_name, robot_type=gp('robot_type'))
+        # the join says what determines this robot's decisions, so that the world can refuse a robot
+        # of another map, seed, swarm, parameters or knowledge, and which node it is (a second robot
+        # with a live robot's id is refused and fails the run)
+        parameters = joinkey.robot_parameters(self.seed, self.controller_name, asdict(self.params))
+        self._join_msg = m.Join(robot_id=self.robot_id, controller=self.controller_name, robot_type=gp('robot_type'),
+                                instance=joinkey.new_instance(), parameters=parameters,
+                                config_key=joinkey.config_key(parameters, joinkey.file_sha256(gp('knowledge_file'))))
+        self.failure = None          # why the controller failed (the run is then failed), else None
+        self._t_created = time.monotonic()
         self.create_timer(0.5, self._tick, clock=self.wall)
         self._tick()
         self.get_logger().info(f'robot {self.robot_id} ({self.controller_name}) joining'
@@ -237,7 +247,10 @@ class RobotNode(Node):
 
     def _tick(self):
         silent = time.monotonic() - self._last_obs
-        if not self.joined or (self.pending is None and silent >= self.rejoin_after):
+        # the first seconds too: a join sent before discovery matched it is lost, and a robot that
+        # gets the (transient local) observation at once would never be heard joining
+        if (not self.joined or (self.pending is None and silent >= self.rejoin_after)
+                or time.monotonic() - self._t_created < 3.0):
             # before the first observation; or the world went silent: it lost this robot (and
             # rejoins it at its next step on this join), or it is gone (a restarted world with the
             # same parameters starts a new run with this robot)
@@ -267,7 +280,7 @@ class RobotNode(Node):
     def _on_observation(self, msg):
         try:
             obs = conv.observation_from_msg(msg)
-            why = check_observation(obs, self.robot_id, self.params.size, self.params.grid)
+            why = check_observation(obs, self.robot_id, self.params.size, self.params.grid, self.params.max_steps)
         except Exception as e:  # never die on a malformed message
             why = f'unreadable ({e})'
         if why:
@@ -334,17 +347,25 @@ class RobotNode(Node):
         self._drop('stale', self.buffer.purge_before(obs.step))
         inbox.sort(key=inbox_key)
         try:
-            cmd = self.controller.step(obs, inbox)
-        except Exception as e:  # a hostile observation the checks let through: hold still, stay up
+            cmd = self.controller.step(obs, inbox) if self.failure is None else None
+        except Exception as e:
+            # a bug in the controller, or an input the checks let through: the node stays up and
+            # holds still, but the run is failed, never a result: the command says so and the world
+            # ends the run (ended=failed); this process then exits with status 1
             self._drop('error')
-            self.get_logger().error(f'step {obs.step}: controller failed ({type(e).__name__}: {e}); holding still',
-                                    throttle_duration_sec=5.0)
+            text = ' '.join(str(e).split())[:200]
+            self.failure = f'robot {self.robot_id} at step {obs.step}: controller failed ({type(e).__name__}: {text})'
+            self.get_logger().error(f'{self.failure}; the run is failed')
+            cmd = None
+        if cmd is None:
             cmd = Command(step=obs.step, robot_id=self.robot_id, vx=0.0, vy=0.0)
         for message in cmd.outbox:
             msg = conv.peer_to_msg(message, self.step_ns)
             (self.pub_out_k if isinstance(msg, m.KnowledgeShare) else self.pub_out_h).publish(msg)
         self.sent += len(cmd.outbox)
-        self.pub_cmd.publish(conv.command_to_msg(cmd, self.step_ns, len(cmd.outbox)))
+        cmd_msg = conv.command_to_msg(cmd, self.step_ns, len(cmd.outbox))
+        cmd_msg.failure = self.failure or ''
+        self.pub_cmd.publish(cmd_msg)
         self.next_step = obs.step + 1
         self.decided += 1
         self._publish_watch(obs, cmd)
@@ -406,7 +427,7 @@ def mask_to_grid(values, area_size, stamp, top=None):
     return grid
 
 
-def check_observation(obs, robot_id, size, grid):
+def check_observation(obs, robot_id, size, grid, max_steps=None):
     """None if an observation for robot_id is one the world could have sent, else a one-line reason.
 
     Only what would make a controller misbehave or fail: the world is trusted for the rest (see
@@ -415,6 +436,8 @@ def check_observation(obs, robot_id, size, grid):
         return f'for robot {obs.robot_id} on robot {robot_id}\'s topic'
     if obs.done:
         return None
+    if max_steps is not None and obs.step >= max_steps:
+        return f'step {obs.step} beyond the run\'s steps 0..{max_steps - 1}'
     if not all(math.isfinite(v) for v in (obs.x, obs.y, obs.vx, obs.vy)):
         return 'non-finite position or velocity'
     if not (0.0 <= obs.x <= size and 0.0 <= obs.y <= size):
@@ -551,6 +574,8 @@ def spin_robots(nodes, executor_kind='events'):
             else:
                 print(f'[robot {node.robot_id}] interrupted: robot {node.robot_id} exits', flush=True)
             print(f'[robot {node.robot_id}] {node.stats_line()}', flush=True)
+            if node.failure:
+                print(f'[robot {node.robot_id}] failed: {node.failure}', flush=True)
         executor.shutdown()
         for node in nodes:
             node.destroy_node()
@@ -561,6 +586,8 @@ def main(args=None):
     init_or_exit('robot', args)
     node = build_or_exit('robot', RobotNode)   # a bad parameter or knowledge file: one line, exit 2
     spin_robots([node], node.get_parameter('executor').value)
+    if node.failure:
+        sys.exit(1)   # its controller failed: the run is failed (the world says so in its summary)
 
 
 if __name__ == '__main__':

@@ -6,9 +6,10 @@ distributed system (one world; one robot per id, or robots_per_process robot nod
 process). The ROS launch file (launch/swarm.launch.py)
 and the project's own launcher (engine_ros.py) both read this list, so they cannot drift apart.
 """
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Dict, Optional, Tuple
 
+from world_sim import joinkey
 from world_sim.config import WorldConfig
 
 from caepso_ros.core.params import ControllerParams
@@ -47,6 +48,9 @@ def format_param(value):
     return str(value)
 
 
+SEED_MAX = 2 ** 63 - 1
+
+
 @dataclass(frozen=True)
 class SwarmSpec:
     world: WorldConfig = field(default_factory=WorldConfig)
@@ -60,6 +64,8 @@ class SwarmSpec:
 
     def validate(self):
         self.world.validate()
+        if self.world.seed > SEED_MAX:   # the ros engine passes it as an int64 parameter: one rule for both
+            raise ValueError(f'invalid parameter seed={self.world.seed}: must be <= {SEED_MAX} (a ROS int64 parameter)')
         if self.controller not in CONTROLLERS:
             raise ValueError(f'invalid controller {self.controller!r}: must be one of {", ".join(CONTROLLERS)}')
         if self.mode not in ('lockstep', 'realtime'):
@@ -91,9 +97,19 @@ def world_parameters(spec, output_dir=''):
     params = [(f.name, getattr(w, f.name)) for f in fields(WorldConfig)]
     params = [(k, v) for k, v in params if v != ()]  # an empty array parameter has no type in ROS
     params += [('mode', spec.mode)] + list(spec.world_extra)
+    # the key every robot must join with: a robot started with other controller parameters or
+    # knowledge than this spec's is refused (world_sim.joinkey; the robot computes the same)
+    params.append(('robot_config_key', robot_config_key(spec)))
     if output_dir:
         params.append(('output_dir', output_dir))
     return tuple(params)
+
+
+def robot_config_key(spec):
+    """The Join.config_key of every robot of spec (robot_node computes it from its parameters)."""
+    parameters = joinkey.robot_parameters(spec.world.seed, spec.controller, asdict(spec.controller_params()))
+    knowledge = spec.knowledge_file if spec.controller == 'caepso' else ''
+    return joinkey.config_key(parameters, joinkey.file_sha256(knowledge))
 
 
 # robot parameters that come from the world's configuration (SwarmSpec.controller_params)

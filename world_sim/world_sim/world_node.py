@@ -32,6 +32,7 @@ from nav_msgs.msg import OccupancyGrid
 from visualization_msgs.msg import MarkerArray
 from caepso_msgs import msg as m
 
+from . import capacity, joinkey
 from . import conversions as conv
 from . import validation
 from . import visualization as viz
@@ -133,6 +134,10 @@ class WorldNode(Node):
             description='Executor: events (rclpy.experimental.EventsExecutor, fast) or single.', **ro))
         self.declare_parameter('output_dir', '', ParameterDescriptor(
             description='Directory for summary.json, events.jsonl, trajectories.npz ("": none).', **ro))
+        self.declare_parameter('robot_config_key', '', ParameterDescriptor(
+            description='sha256 config key every robot must join with (world_sim.joinkey: its controller, '
+                        'parameters and knowledge content; the launchers set it): a robot with another is '
+                        'refused. "": not checked (the seed and map parameters a robot sends still are).', **ro))
 
         self.config = read_dataclass(self, WorldConfig, self._names)
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
@@ -158,6 +163,10 @@ class WorldNode(Node):
             if not ok:
                 raise ValueError(f'invalid parameter {name}={gp(name)!r}')
 
+        # a swarm this machine cannot hold is refused in one line, not after minutes of set-up
+        capacity.check(self.config.robots, 'world', who='invalid parameter robots')
+        self.robot_config_key = gp('robot_config_key')
+        self._world_values = joinkey.world_values(self.config)
         self.world = World(self.config)
         self.radio = Radio(self.config)
         self.recorder = RunRecorder(self.world)
@@ -166,6 +175,8 @@ class WorldNode(Node):
         self.started = False
         self.finished = False
         self.ended = None             # why the run ended, once it has
+        self.failure = None           # why the run failed (ended 'failed'): one line, in the summary
+        self.instances = {}           # robot id -> the instance (Join.instance) it runs with
         self.output_written = False   # summary.json and the rest (or the summary) are written
         self.rejected = {'command': 0, 'join': 0}
         # dropped without being hostile: commands of another step (a late robot, a restarted
@@ -230,6 +241,26 @@ class WorldNode(Node):
                                     f'it type {want} (scenario {self.config.scenario}, robot_types): join refused; '
                                     f'start it with robot_type -1 or {want}', throttle_duration_sec=5.0)
             return
+        known = self.instances.get(robot_id)
+        if (msg.instance and known and msg.instance != known and not self.finished
+                and robot_id not in self.barrier.lost):
+            # a second robot with the id of a live one: the two answer the same observations on the
+            # same topics and cannot be told apart, so no result can come from this run
+            self.rejected['join'] += 1
+            self.fail(f'two robots joined as robot {robot_id} (instances {known} and {msg.instance[:80]}): '
+                      f'the second is refused, and the run cannot tell their commands apart')
+            return
+        why = joinkey.mismatch(msg.parameters, self._world_values)
+        if why is None and self.robot_config_key and msg.config_key != self.robot_config_key:
+            why = (f'config key {msg.config_key[:12] or "(none)"}... is not the run\'s '
+                   f'{self.robot_config_key[:12]}... (other controller parameters or knowledge)')
+        if why:
+            # a robot of another map, seed, swarm or parameters would change the run silently
+            self.rejected['join'] += 1
+            self.get_logger().error(f'robot {robot_id} join refused: {why}', throttle_duration_sec=5.0)
+            return
+        if msg.instance:
+            self.instances[robot_id] = msg.instance
         if robot_id not in self.joined:
             self.joined[robot_id] = msg.controller
             self.get_logger().info(f'robot {robot_id} joined ({msg.controller})')
@@ -281,6 +312,11 @@ class WorldNode(Node):
     def _on_command(self, robot_id, msg):
         if not self.started or self.finished:
             self.ignored['before_start'] += not self.started
+            return
+        if msg.failure and msg.robot_id == robot_id:
+            # the robot's controller raised: it held still, and a run in which a robot could not
+            # decide is no result
+            self.fail(' '.join(str(msg.failure).split())[:300])
             return
         try:
             cmd = conv.command_from_msg(msg)
@@ -405,6 +441,14 @@ class WorldNode(Node):
         msg.done = done
         self.pub_obs[i].publish(msg)
 
+    def fail(self, why):
+        """End the run as failed (ended 'failed', `failure` in the summary): no result from it."""
+        if self.finished:
+            return
+        self.failure = why
+        self.get_logger().error(f'run failed at step {self.world.step}: {why}')
+        self._finish('failed')
+
     def _finish(self, why):
         self.finished = True
         self.ended = why
@@ -430,6 +474,7 @@ class WorldNode(Node):
                      radio=dict(self.radio.counters), rejected=dict(self.rejected),
                      ignored=dict(self.ignored), radio_pending=self.radio.pending(),
                      robots_lost=sorted(self.barrier.lost),
+                     **({'failure': self.failure} if self.failure else {}),
                      controllers={str(k): v for k, v in sorted(self.joined.items())})
         if self.output_dir:
             summary = self.recorder.write(self.output_dir, **extra)

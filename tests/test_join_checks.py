@@ -1,0 +1,114 @@
+"""A distributed run never gives a result the request did not ask for (issue 14, items 2 and 6).
+
+Real world and robot processes over real DDS (swarm_harness): a robot started with another seed,
+map size or controller parameters is refused at its join; a second robot with the id of a live one
+makes the run fail; a robot whose controller raises makes the run fail (summary ended=failed, a
+one-line `failure`, the robot exits 1) instead of holding still while the rest is reported as a
+result; a robot refuses an observation for a step beyond its max_steps.
+"""
+import json
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from rclpy.parameter import Parameter
+
+import helpers
+from swarm_harness import command, process_spec, read_run, start_swarm, wait_exit
+from caepso_ros.robot_node import RobotNode
+from launch_scripts.swarm import SwarmSpec
+from world_sim import conversions as conv
+from world_sim.config import WorldConfig
+from world_sim.world import World
+
+pytestmark = pytest.mark.timeout(240)
+
+NODES = Path(__file__).parent / 'nodes'
+
+
+def spec_of(max_steps=400, **extra):
+    return SwarmSpec(controller='aepso', world_extra=(('join_timeout', 15.0), ('status_period', 20)) + tuple(
+        extra.items())).with_world(seed=1, robots=3, max_steps=max_steps, end_when_done=False)
+
+
+def summary_of(out):
+    return json.loads((Path(out) / 'summary.json').read_text())
+
+
+def with_params(ps, *params):
+    """The command line of process spec ps with extra -p name:=value (the last one wins)."""
+    cmd = command(ps)
+    for p in params:
+        cmd += ['-p', p]
+    return cmd
+
+
+@pytest.mark.parametrize('param,why', [
+    ('seed:=99', 'seed=99 where the world has 1'),
+    ('size:=400', 'size=400 where the world has 500'),
+    ('max_steps:=999', 'max_steps=999 where the world has 400'),
+    ('w1:=0.3', 'config key'),
+], ids=['seed', 'size', 'max_steps', 'controller-parameter'])
+def test_a_robot_of_another_configuration_is_refused(spawn, tmp_path, param, why):
+    spec = spec_of()
+    procs = start_swarm(spawn, spec, tmp_path, only=('world', 'robot_0', 'robot_2'))
+    procs['robot_1'] = spawn(with_params(process_spec(spec, 'robot_1'), param), name='robot_1')
+    wait_exit({'world': procs['world']}, 90)
+    s = summary_of(tmp_path)
+    assert s['ended'] == 'join timeout' and s['steps_run'] == 0, s     # before: it ran with it
+    assert s['rejected']['join'] >= 1
+    assert f'robot 1 join refused: {why}' in procs['world'].output()
+
+
+def test_a_second_robot_with_a_live_robots_id_fails_the_run(spawn, tmp_path):
+    spec = spec_of(max_steps=100000)
+    procs = start_swarm(spawn, spec, tmp_path)
+    deadline = time.monotonic() + 60
+    while True:   # running: the progress file of the world says so
+        try:
+            if json.loads((tmp_path / 'progress.json').read_text())['step'] >= 20:
+                break
+        except (OSError, ValueError, KeyError):
+            pass
+        assert time.monotonic() < deadline, procs['world'].output()[-3000:]
+        time.sleep(0.1)
+    procs['robot_1_again'] = spawn(command(process_spec(spec, 'robot_1')), name='robot_1_again')
+    wait_exit({'world': procs['world']}, 60)
+    s = summary_of(tmp_path)
+    assert s['ended'] == 'failed', s            # before: the run went on with both
+    assert s['failure'].startswith('two robots joined as robot 1'), s['failure']
+    assert 0 < s['steps_run'] < 100000
+
+
+def test_a_robot_whose_controller_raises_fails_the_distributed_run(spawn, tmp_path):
+    spec = spec_of()
+    procs = start_swarm(spawn, spec, tmp_path, only=('world', 'robot_0', 'robot_1'))
+    ps = process_spec(spec, 'robot_2')
+    procs['robot_2'] = spawn([sys.executable, str(NODES / 'failing_robot.py')] + ps.ros_args(),
+                             env={'FAIL_AT_STEP': '40'}, name='robot_2')
+    codes = wait_exit(procs, 90)
+    s, events, _ = read_run(tmp_path)
+    assert s['ended'] == 'failed', s            # before: 'done', a result with robot 2 held still
+    assert s['failure'].startswith('robot 2 at step 40: controller failed (OverflowError'), s['failure']
+    assert s['steps_run'] == 40
+    assert codes['robot_2'] == 1 and codes['world'] == 0, codes
+    assert 'failed: robot 2 at step 40' in procs['robot_2'].output()
+
+
+def test_a_robot_refuses_an_observation_beyond_its_max_steps(context):
+    node = RobotNode(robot_id=0, context=context, parameter_overrides=[
+        Parameter('swarm_size', value=3), Parameter('controller', value='aepso'), Parameter('seed', value=1),
+        Parameter('max_steps', value=50)])
+    try:
+        world = World(WorldConfig(seed=1, robots=3, max_steps=50))
+        msg = conv.observation_to_msg(world.observe(0, 0), 100_000_000)
+        node._on_observation(msg)
+        assert node.decided == 1
+        for step in (50, 51, 2 ** 32 - 1):
+            msg.step = step
+            node._on_observation(msg)
+        assert node.decided == 1 and node.pending is None    # before: decided steps 50 and on
+        assert node.dropped['invalid'] == 3
+    finally:
+        node.destroy_node()
