@@ -7,6 +7,7 @@ from world_sim import grid
 from world_sim.protocol import (HELP_ACK, HELP_REQUEST, OBSTACLE, SURVIVOR, Detection, Help,
                                 KnowledgeShare, MaskCell, Observation)
 
+from caepso_ros.core.eliminations import KnownSurvivors
 from caepso_ros.core.params import ControllerParams
 
 G = grid.GRID
@@ -41,36 +42,37 @@ def window(center=0.0, near=None, far=None, default=0.0, row=12, col=12, off=-1.
     return tuple(vals)
 
 
-def elim(near=None, far=None, center=0):
-    vals = [0] * 25
-    vals[grid.WINDOW_CENTER] = center
-    for d, v in (near or {}).items():
-        vals[grid.NEAR_WINDOW_INDEX[d - 1]] = v
-    for f, v in (far or {}).items():
-        vals[grid.FAR_WINDOW_INDEX[f - 1]] = v
-    return tuple(vals)
+def known(step=0, row=12, col=12, near=None, far=None, center=0, area_size=20):
+    """A KnownSurvivors holding, for each window cell given (near direction / far number ->
+    steps left), one detected survivor in that area with that elimination time."""
+    k = KnownSurvivors(area_size, 25, 5.0)
+    cells = [(grid.WINDOW_CENTER, center)] if center else []
+    cells += [(grid.NEAR_WINDOW_INDEX[d - 1], v) for d, v in (near or {}).items()]
+    cells += [(grid.FAR_WINDOW_INDEX[f - 1], v) for f, v in (far or {}).items()]
+    for n, (i, left) in enumerate(cells):
+        dr, dc = grid.WINDOW_OFFSETS[i]
+        x, y = (col + dc + 0.5) * area_size, (row + dr + 0.5) * area_size
+        k.known[1000 + n] = (x, y, (row + dr) * 25 + col + dc, step + left)
+    return k
 
 
-def survivor(id, x, y, type=0):
-    return Detection(SURVIVOR, id, float(x), float(y), type)
+def survivor(id, x, y, type=0, elimination_step=20000):
+    return Detection(SURVIVOR, id, float(x), float(y), type, elimination_step)
 
 
 def obstacle(id, x, y):
-    return Detection(OBSTACLE, id, float(x), float(y), -1)
+    return Detection(OBSTACLE, id, float(x), float(y), -1, 0)
 
 
 def obs(step=0, x=250.5, y=250.5, robot_id=0, robot_type=0, vx=0.0, vy=0.0, credit=None,
-        elimination=None, detections=(), collided=False, rescued=(), inbox_count=0,
-        initial_map=(), done=False):
+        detections=(), collided=False, rescued=(), inbox_count=0, initial_map=(), done=False):
     row, col = area_of(x, y)
     if credit is None:
         credit = window(0.0, row=row, col=col)
-    if elimination is None:
-        elimination = tuple(0 if v >= 0 else -1 for v in credit)
     share = tuple(0.0 if v >= 0 else -1.0 for v in credit)
     return Observation(step, robot_id, robot_type, float(x), float(y), float(vx), float(vy), row, col,
-                       tuple(credit), tuple(elimination), share, (0,) * 25, tuple(detections),
-                       collided, tuple(rescued), inbox_count, tuple(initial_map), done)
+                       tuple(credit), share, tuple(detections), collided, tuple(rescued),
+                       inbox_count, tuple(initial_map), done)
 
 
 def share(sender, step, expertness=0.0, best=(250.0, 250.0), fitness=0.0, cells=(), seq=0):
@@ -139,7 +141,7 @@ class MiniWorld:
                  if (ox - self.x) ** 2 + (oy - self.y) ** 2 <= self.r2]
         credit = window_from_map(self.map, row, col)
         init = tuple(self.map) if (self.step == 0 and self.send_map) else ()
-        return obs(self.step, self.x, self.y, robot_id, self.type, self.vx, self.vy, credit, None,
+        return obs(self.step, self.x, self.y, robot_id, self.type, self.vx, self.vy, credit,
                    dets, self.collided, self.rescued, inbox_count, init)
 
     def apply(self, cmd):

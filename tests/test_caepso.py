@@ -15,7 +15,7 @@ from caepso_ros.core.knowledge import PastKnowledge
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import make_controller
 
-from sim_helpers import G, MiniWorld, cell, drive, elim, obs, share, window, window_from_map
+from sim_helpers import G, MiniWorld, cell, drive, obs, share, window, window_from_map
 
 P = ControllerParams()
 HERE = 12 * G + 12

@@ -9,7 +9,7 @@ from caepso_ros.core import environment as env
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import make_controller
 
-from sim_helpers import G, MiniWorld, angle_between, drive, elim, norm, obs, window
+from sim_helpers import G, MiniWorld, angle_between, drive, known, norm, obs, survivor, window
 
 P = ControllerParams()
 
@@ -46,13 +46,30 @@ def test_random_tie_break_option_draws_among_the_tied_only():
 
 def test_window_choice_near_then_far_then_none():
     w = window(0.0, near={3: 1.0}, far={7: 5.0})
-    assert env.window_choice(w, elim(), 1e-9) == ('near', 3)
+    assert env.window_choice(w, known(), 12, 12, 0, 1e-9) == ('near', 3)
     w = window(0.0, far={7: 5.0, 11: 5.0})
-    assert env.window_choice(w, elim(far={11: 40}), 1e-9) == ('far', 11)
-    assert env.window_choice(window(0.0), elim(), 1e-9) == (None, 0)
+    assert env.window_choice(w, known(far={11: 40}), 12, 12, 0, 1e-9) == ('far', 11)
+    assert env.window_choice(window(0.0), known(), 12, 12, 0, 1e-9) == (None, 0)
     # off-map neighbours (-1) never count
     w = window(0.0, row=0, col=0)
-    assert env.window_choice(w, elim(), 1e-9) == (None, 0)
+    assert env.window_choice(w, known(row=0, col=0), 0, 0, 0, 1e-9) == (None, 0)
+
+
+def test_known_eliminations_come_from_detections_and_are_forgotten_when_gone():
+    # SPEC 2.6: the tie-break's elimination times are those of survivors the robot detected
+    ctrl = make_controller('aepso', 0, P, 1)
+    other = survivor(7, 252.0, 258.0, type=1, elimination_step=900)     # area (12, 12)
+    ctrl.step(obs(10, 250.5, 255.5, robot_type=0, detections=[other]), [])
+    assert ctrl.known.left(12, 12, 10) == 890
+    assert ctrl.known.left(13, 12, 10) == 0            # nothing detected there: nothing known
+    # back within detection range, the survivor is no longer detected: someone rescued it
+    ctrl.step(obs(11, 252.0, 256.0, robot_type=0), [])
+    assert ctrl.known.left(12, 12, 11) == 0
+    # and a known survivor past its elimination step is forgotten
+    ctrl.step(obs(12, 250.5, 255.5, detections=[survivor(8, 252.0, 258.0, 1, 13)]), [])
+    assert ctrl.known.left(12, 12, 12) == 1
+    ctrl.step(obs(13, 240.5, 241.0), [])
+    assert not ctrl.known.known
 
 
 def test_targets_of_directions():
@@ -66,7 +83,8 @@ def test_targets_of_directions():
 def test_aepso_in_a_zero_area_goes_to_the_best_near_area_and_records_the_choice():
     ctrl = make_controller('aepso', 0, P, 1)
     credit = window(0.0, near={4: 2.0, 6: 2.0, 8: 1.0})
-    cmd = ctrl.step(obs(0, 250.5, 250.5, credit=credit, elimination=elim(near={4: 900, 6: 300})), [])
+    ctrl.known = known(near={4: 900, 6: 300})    # as if detected earlier: ties by known time
+    cmd = ctrl.step(obs(0, 250.5, 250.5, credit=credit), [])
     assert cmd.behaviour == EXPLORE
     assert cmd.area_choice == AreaChoice(12, 12, 6, True)
     assert (cmd.target_row, cmd.target_col) == (13, 12)

@@ -179,15 +179,33 @@ def test_a_helper_heads_to_the_target_until_within_detection_radius():
     assert HELP not in behaviours[6:]
 
 
-def test_an_exploiting_controller_forwards_instead_of_helping():
-    ctrl = make_controller('aepso', 1, P, 1)
+def answers(params, deadline=1000, detections=()):
+    """(kinds, hops) of the help messages an exploiting AEPSO robot sends on hearing a request."""
+    ctrl = make_controller('aepso', 1, params, 1)
     cmd = ctrl.step(obs(0, 250.5, 250.5, robot_id=1, credit=window(1.0)), [])
     assert cmd.behaviour == EXPLOIT
-    cmd = ctrl.step(obs(1, 250.5, 250.5, robot_id=1, credit=window(1.0)),
-                    [request(0, 0, target=(100.0, 100.0), step=0)])
-    helps = [m for m in cmd.outbox if isinstance(m, Help)]
-    assert [(m.kind, m.hops) for m in helps] == [(HELP_REQUEST, 1)]
-    assert cmd.behaviour == EXPLOIT
+    cmd = ctrl.step(obs(1, 250.5, 250.5, robot_id=1, credit=window(1.0), detections=detections),
+                    [request(0, 0, target=(100.0, 100.0), step=0, deadline=deadline)])
+    return [(m.kind, m.hops) for m in cmd.outbox if isinstance(m, Help)], cmd.behaviour
+
+
+def test_an_exploiting_robot_that_can_reach_the_target_acknowledges():
+    # SPEC 4.2 e [C]: the rule is on what the robot knows, not on the (inflated) area credit
+    sent, behaviour = answers(P)
+    assert sent == [(HELP_ACK, 0)] and behaviour == HELP
+
+
+def test_a_robot_that_cannot_reach_the_target_by_the_deadline_or_is_rescuing_forwards():
+    # 150 * sqrt(2) = 212 px to the target, 100 steps left at 1 px/step
+    assert answers(P, deadline=101)[0] == [(HELP_REQUEST, 1)]
+    own = survivor(9, 252.0, 252.0, type=0)     # a survivor of its own to rescue, detected now
+    assert answers(P, detections=[own])[0] == [(HELP_REQUEST, 1)]
+
+
+def test_the_first_versions_rule_an_exploiting_controller_forwards_instead_of_helping():
+    # the ablation help_ack_on_evidence=false: "available" = not exploiting
+    sent, behaviour = answers(ControllerParams(help_ack_on_evidence=False))
+    assert sent == [(HELP_REQUEST, 1)] and behaviour == EXPLOIT
 
 
 def test_hostile_help_messages_are_refused():

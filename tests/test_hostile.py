@@ -96,12 +96,13 @@ def observation_msgs(draw, world, robot_id):
             credit = list(msg.window_credit)
             credit[draw(st.integers(0, 24))] = draw(FLOAT)
             msg.window_credit = credit
-            elim = list(msg.window_elimination)
-            elim[draw(st.integers(0, 24))] = draw(I32)
-            msg.window_elimination = elim
+            share = list(msg.window_obstacle_share)
+            share[draw(st.integers(0, 24))] = draw(FLOAT)
+            msg.window_obstacle_share = share
         elif field == 'detections':
             msg.detections = [m.Detection(kind=draw(U8), id=draw(I32), position=point(draw(FLOAT), draw(FLOAT)),
-                                          survivor_type=draw(I32)) for _ in range(draw(st.integers(0, 4)))]
+                                          survivor_type=draw(I32), elimination_step=draw(U32))
+                              for _ in range(draw(st.integers(0, 4)))]
         elif field == 'rescued':
             msg.rescued_ids = draw(st.lists(I32, max_size=5))
         elif field == 'initial_map':

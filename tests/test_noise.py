@@ -145,6 +145,43 @@ def test_illusion_does_not_decay_after_rescue_and_uses_new_increment():
     assert noise.values[7, 7] >= 5.0
 
 
+def test_illusion_sourced_accumulates_like_the_recurrence_while_its_sources_persist():
+    t = hand_grid()
+    lit, src = Noise('illusion', warmup=3), Noise('illusion-sourced', warmup=3)
+    lit.reset(t)
+    src.reset(t)
+    for _ in range(40):
+        assert np.allclose(src.values, lit.values, rtol=0, atol=1e-9)
+        lit.step(t, changed=False)
+        src.step(t, changed=False)
+    # (6,6) holds no survivor and still shines: the illusion is there
+    assert src.values[6, 6] > 1.0 and t[6, 6] == 0
+
+
+def test_illusion_sourced_removes_a_rescued_survivors_whole_influence():
+    # the paper: mapping the most influential areas "results in eliminating their effects on
+    # other areas"; under the literal recurrence (test above) nothing ever falls
+    t = hand_grid()
+    noise = Noise('illusion-sourced', warmup=10)
+    noise.reset(t)
+    for _ in range(20):
+        noise.step(t, changed=False)
+    t2 = t.copy()
+    t2[7, 7] = 0                       # the 5 survivors of (7,7) are rescued
+    before = noise.values.copy()
+    noise.step(t2, changed=True)
+    # the rescued area reads what the others still cause, far below its 5 survivors
+    assert noise.values[7, 7] < 0.1 < 5.0 < before[7, 7]
+    # its ring darkens: (6,6) keeps only what the remaining sources give it
+    k = 10 + 21
+    want = np.asarray(increment(t2, 0.125, 0.125)) * k + t2
+    assert np.allclose(noise.values, want, rtol=0, atol=1e-12)
+    assert noise.values[6, 6] < before[6, 6]
+    # with every survivor gone the map is dark
+    noise.step(np.zeros_like(t), changed=True)
+    assert not noise.values.any()
+
+
 def test_warmup_default_is_100_steps_in_the_world_config():
     t = hand_grid()
     noise = make_noise(WorldConfig())

@@ -38,9 +38,30 @@ def test_velocity_is_eq1_with_the_controller_random_stream():
     b = (250.8, 250.6)
     peer = share(0, 0, best=(300.0, 200.0), fitness=10.0)
     cmd = ctrl.step(obs(1, *b, robot_id=rid, vx=0.3, vy=0.1, credit=window(0.0)), [peer])
-    want = expected_velocity((0.3, 0.1), b, a, (300.0, 200.0), 1, r[4:8])
+    # step 0 drew V(0) (4 draws, 2 used) and its r1, r2 (4): step 1 uses draws 8..11
+    want = expected_velocity((0.3, 0.1), b, a, (300.0, 200.0), 1, r[8:12])
     assert (cmd.vx, cmd.vy) == pytest.approx(want)
     assert math.hypot(cmd.vx, cmd.vy) <= P.vmax
+
+
+def test_the_first_velocity_is_a_random_v0_within_vmax_seeded_per_robot():
+    # SPEC 4.1: V(0) ~ U(-vmax, vmax) per axis; at step 0 p = g = x, so Eq. 1 gives w V(0)
+    for rid in (0, 3):
+        r = make_draws(5, rid)
+        cmd = make_controller('pso', rid, P, 5).step(obs(0, 250.5, 250.5, robot_id=rid), [])
+        v0 = ((2 * r[0] - 1) * P.vmax, (2 * r[1] - 1) * P.vmax)
+        w = inertia_weight(0, P.w1, P.w2, P.max_steps)
+        assert (cmd.vx, cmd.vy) == pytest.approx(clamp(w * v0[0], w * v0[1], P.vmax))
+        assert (cmd.vx, cmd.vy) != (0.0, 0.0)
+    # the ablation (the first version): V(0) = 0 and the swarm never moves
+    frozen = ControllerParams(random_initial_velocity=False)
+    world = MiniWorld([0.0] * 625, start=(250.5, 250.5))
+    drive(make_controller('pso', 0, frozen, 1), world, 200)
+    assert set(world.trace) == {(250.5, 250.5)}
+    # with V(0) it moves, and is pulled back to p = g = its start: the paper's stagnation
+    world = MiniWorld([0.0] * 625, start=(250.5, 250.5))
+    drive(make_controller('pso', 0, P, 1), world, 200)
+    assert max(math.hypot(x - 250.5, y - 250.5) for x, y in world.trace) > 0.1
 
 
 def test_personal_best_is_the_position_of_the_best_reward():

@@ -108,10 +108,8 @@ def make_observation():
     msg.velocity.x, msg.velocity.y = -1.5, 2.0
     msg.area_row, msg.area_col = 11, 5
     msg.window_credit = [float(i) - 1.0 for i in range(25)]
-    msg.window_elimination = list(range(-1, 24))
     msg.window_obstacle_share = [i / 25 for i in range(25)]
-    msg.window_robot_count = [i % 4 for i in range(25)]
-    det = Detection(kind=Detection.SURVIVOR, id=42, survivor_type=1)
+    det = Detection(kind=Detection.SURVIVOR, id=42, survivor_type=1, elimination_step=12000)
     det.position.x, det.position.y = 99.0, 230.0
     msg.detections = [det, Detection(kind=Detection.OBSTACLE, id=7)]
     msg.collided = True

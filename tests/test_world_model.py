@@ -293,14 +293,14 @@ def test_elimination_at_its_step_not_one_earlier_and_early_end():
     for _ in range(9):
         assert not w.apply({})
     assert w.step == 9 and all(s.state == ALIVE for s in w.survivors) and not w.done
-    # the elimination window counts down to 1 at step 9
+    # the area's elimination time (ground truth, for monitors) counts down to 1 at step 9; a robot
+    # learns it only by detecting the survivor (SPEC 2.6)
     s = w.survivors[0]
     r, c = grid.area_of(s.x, s.y)
-    w.set_pose(0, min(s.x + 12.0, 499.0), s.y)     # same or next area; look at the window
-    o = w.observe(0)
-    dr, dc = r - o.area_row, c - o.area_col
-    assert o.window_elimination[grid.window_index(dr, dc)] == 1
     assert w.elimination_left()[r, c] == 1
+    w.set_pose(0, s.x + 3.0 if s.x < 490 else s.x - 3.0, s.y)
+    dets = [d for d in w.observe(0).detections if d.kind == 0 and d.id == s.id]
+    assert dets and dets[0].elimination_step == 10
     w.set_pose(0, *quiet_spot(w))
     events = w.apply({})
     assert w.step == 10
@@ -338,18 +338,12 @@ def test_windows_off_map_centre_and_static_fields():
     assert (o.area_row, o.area_col) == (0, 0)
     for k, (dr, dc) in enumerate(grid.WINDOW_OFFSETS):
         if dr < 0 or dc < 0:
-            assert (o.window_credit[k], o.window_elimination[k], o.window_obstacle_share[k],
-                    o.window_robot_count[k]) == (-1.0, -1, -1.0, 0)
+            assert (o.window_credit[k], o.window_obstacle_share[k]) == (-1.0, -1.0)
         else:
             assert o.window_credit[k] == w.noisy_credit[dr, dc]
             n_obs = sum(1 for x, y in w.obstacles.tolist() if grid.area_of(x, y) == (dr, dc))
             assert o.window_obstacle_share[k] == pytest.approx(n_obs / 400)
-            alive = [s.elimination_step for s in w.survivors
-                     if s.state == ALIVE and grid.area_of(s.x, s.y) == (dr, dc)]
-            assert o.window_elimination[k] == (max(alive) - w.step if alive else 0)
-    assert o.window_robot_count[grid.WINDOW_CENTER] >= 2
-    assert len(o.window_credit) == len(o.window_elimination) == 25
-    assert all(isinstance(v, int) for v in o.window_elimination + o.window_robot_count)
+    assert len(o.window_credit) == len(o.window_obstacle_share) == 25
     assert all(isinstance(v, float) for v in o.window_credit)
 
 
@@ -357,18 +351,12 @@ def test_windows_everywhere_match_the_maps():
     w = World(WorldConfig(seed=8, survivors=60))
     g = make_rng(8, CONTROLLER, 1)
     for step in range(30):
-        counts = {}
-        for i, (x, y) in w.positions().items():
-            counts[grid.area_of(x, y)] = counts.get(grid.area_of(x, y), 0) + 1
-        left = w.elimination_left()
         for i in w.robot_ids:
             o = w.observe(i)
             for k, (dr, dc) in enumerate(grid.WINDOW_OFFSETS):
                 r, c = o.area_row + dr, o.area_col + dc
                 if grid.on_map(r, c):
                     assert o.window_credit[k] == w.noisy_credit[r, c]
-                    assert o.window_elimination[k] == left[r, c]
-                    assert o.window_robot_count[k] == counts.get((r, c), 0)
         w.apply({i: cmd(i, *g.uniform(-1, 1, 2)) for i in w.robot_ids})
         for i in w.robot_ids:       # big jumps so the robots visit many areas
             w.set_pose(i, *g.uniform(0, 499, 2))

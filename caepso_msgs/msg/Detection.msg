@@ -11,3 +11,6 @@ int32 id
 geometry_msgs/Point position
 # Survivor type (heterogeneous scenario: 0 or 1; homogeneous: 0); -1 for obstacles.
 int32 survivor_type
+# Survivors: the step at which it is eliminated unless rescued (what a robot perceives of a
+# survivor it detects, SPEC 2.6); obstacles: 0.
+uint32 elimination_step

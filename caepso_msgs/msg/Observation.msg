@@ -20,13 +20,13 @@ int32 area_col
 # row-major over d_row = -2..2, d_col = -2..2 (index 12 is the current area).
 # Noisy area credit (survivor count corrupted by the noise mode), >= 0; -1 for off-map areas.
 float64[25] window_credit
-# Steps left until the last alive survivor of the area is eliminated, 0 if none; -1 off-map.
-int32[25] window_elimination
-# Obstacle share of the area: obstacles / 400, in 0..1; -1 off-map.
+# Obstacle share of the area: obstacles / area_size^2, in 0..1; -1 off-map. Obstacles are public
+# static map facts (docs/SPEC.md 2.6, the information boundary).
 float64[25] window_obstacle_share
-# Number of robots in the area (this robot included); 0 off-map.
-uint16[25] window_robot_count
-# Survivors (alive, not yet rescued) and obstacles within the detection radius.
+# Nothing else about an area reaches a robot: no elimination time, no robot count, no survivor
+# count (SPEC 2.6). What the robot knows of survivors comes from its detections and its peers.
+# Survivors (alive, not yet rescued) and obstacles within the detection radius, each with what
+# the robot perceives of it (a survivor's type and elimination step included).
 Detection[] detections
 # True when the robot's last move was blocked by an obstacle (it stayed, punished).
 bool collided

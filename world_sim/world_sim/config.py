@@ -8,7 +8,7 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import Tuple
 
-NOISE_MODES = ('illusion', 'illusion-recomputed', 'relational', 'random', 'none')
+from .noise import MODES as NOISE_MODES   # one list of the modes, where they are implemented
 SCENARIOS = ('homogeneous', 'heterogeneous')
 STEP_MAX = 2**31 - 1     # any step count: messages carry steps as uint32, numpy draws them as int64
 

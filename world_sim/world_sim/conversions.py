@@ -44,11 +44,10 @@ def observation_to_msg(obs, step_ns):
     msg.area_row = obs.area_row
     msg.area_col = obs.area_col
     msg.window_credit = obs.window_credit
-    msg.window_elimination = obs.window_elimination
     msg.window_obstacle_share = obs.window_obstacle_share
-    msg.window_robot_count = obs.window_robot_count
     msg.detections = [m.Detection(kind=d.kind, id=d.id, position=_point(d.x, d.y),
-                                  survivor_type=d.survivor_type) for d in obs.detections]
+                                  survivor_type=d.survivor_type, elimination_step=d.elimination_step)
+                      for d in obs.detections]
     msg.collided = obs.collided
     msg.rescued_ids = list(obs.rescued_ids)
     msg.inbox_count = obs.inbox_count
@@ -63,11 +62,10 @@ def observation_from_msg(msg):
         x=msg.position.x, y=msg.position.y, vx=msg.velocity.x, vy=msg.velocity.y,
         area_row=msg.area_row, area_col=msg.area_col,
         window_credit=tuple(msg.window_credit.tolist()),
-        window_elimination=tuple(msg.window_elimination.tolist()),
         window_obstacle_share=tuple(msg.window_obstacle_share.tolist()),
-        window_robot_count=tuple(msg.window_robot_count.tolist()),
         detections=tuple(p.Detection(kind=d.kind, id=d.id, x=d.position.x, y=d.position.y,
-                                     survivor_type=d.survivor_type) for d in msg.detections),
+                                     survivor_type=d.survivor_type,
+                                     elimination_step=d.elimination_step) for d in msg.detections),
         collided=msg.collided, rescued_ids=tuple(msg.rescued_ids), inbox_count=msg.inbox_count,
         initial_map=tuple(msg.initial_map), done=msg.done)
 

@@ -12,6 +12,17 @@ blocks of PACK x PACK areas; an off-map neighbour or pack counts 0 and the divis
 (SPEC 1.3, 2.2). When the grid side is not a multiple of PACK, the last pack of a row or column is
 partial and its mean is taken over the areas it has.
 
+Mode `illusion-sourced` keeps what both of the paper's statements about the illusion say: it
+accumulates while its sources persist, and "identifying and mapping such areas results in
+eliminating their effects on other areas". Eq. 7 is linear in the true credits, so the noise an
+area has received is a sum over the survivors that caused it; this mode attributes it to them and
+removes a survivor's whole share when the survivor is rescued or eliminated:
+
+    C(t) = T(t) + k(t) * (N + S)(T(t)),   k(t) = illusion_warmup + t
+
+While no survivor goes it equals the literal recurrence (up to float rounding); after a rescue the
+areas around it darken at once, so speculation (min(mask, perceived)) can fire.
+
 Cost: the increment N + S depends only on the true credits, which change only when a survivor is
 rescued or eliminated (at most once per survivor per run). So it is computed once per change and
 cached; a step without change is one in-place add of 625 floats. The recurrence adds the same
@@ -22,7 +33,7 @@ import numpy as np
 
 from . import grid
 
-MODES = ('illusion', 'illusion-recomputed', 'relational', 'random', 'none')
+MODES = ('illusion', 'illusion-sourced', 'illusion-recomputed', 'relational', 'random', 'none')
 
 
 def near_sum(true_credit):
@@ -86,6 +97,8 @@ class Noise:
         self._rng = rng
         self.values = None
         self.increment = None   # cached N + S (recurrence and recomputed modes), else None
+        self._k = 0             # illusion-sourced: noise steps so far, warm-up included
+        self._true = None       # illusion-sourced: the true credits of the last change
 
     def _recompute(self, true_credit):
         self.increment = increment(true_credit, self.a, self.b, self.pack,
@@ -112,9 +125,18 @@ class Noise:
         elif self.mode == 'illusion-recomputed':
             self._recompute(t)
             np.add(t, self.increment, out=self.values)
+        elif self.mode == 'illusion-sourced':
+            self._recompute(t)
+            self._true = t.copy()
+            self._k = self.warmup
+            self._sourced()
         elif self.mode == 'random':
             self._draw_random(t)
         return self.values
+
+    def _sourced(self):
+        np.multiply(self.increment, float(self._k), out=self.values)
+        self.values += self._true
 
     def step(self, true_credit, changed):
         """One noise step with the current true credits; `changed` says whether they differ from
@@ -128,6 +150,12 @@ class Noise:
             if changed:
                 self._recompute(true_credit)
                 np.add(true_credit, self.increment, out=self.values)
+        elif self.mode == 'illusion-sourced':
+            self._k += 1
+            if changed:
+                self._true = np.array(true_credit, dtype=np.float64)
+                self._recompute(self._true)
+            self._sourced()
         elif self.mode == 'random':
             self._draw_random(np.asarray(true_credit, dtype=np.float64))
         elif changed:   # none

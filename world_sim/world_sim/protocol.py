@@ -70,6 +70,7 @@ class Detection:
     x: float
     y: float
     survivor_type: int   # -1 for obstacles
+    elimination_step: int = 0   # survivors: the step it is eliminated unless rescued; obstacles 0
 
 
 @_fast_init
@@ -86,9 +87,7 @@ class Observation:
     area_row: int
     area_col: int
     window_credit: Tuple[float, ...]          # 25 values, grid.WINDOW_OFFSETS order; -1.0 off-map
-    window_elimination: Tuple[int, ...]       # 25 values; steps left, 0 none, -1 off-map
-    window_obstacle_share: Tuple[float, ...]  # 25 values; -1.0 off-map
-    window_robot_count: Tuple[int, ...]       # 25 values
+    window_obstacle_share: Tuple[float, ...]  # 25 values; -1.0 off-map (public static map, SPEC 2.6)
     detections: Tuple[Detection, ...]
     collided: bool
     rescued_ids: Tuple[int, ...]

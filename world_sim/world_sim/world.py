@@ -162,9 +162,11 @@ class World:
         self._obs_index = _NearIndex(self.obstacles, r, c.size)
         # A segment of length <= vmax starting in a cell can only pass near these obstacles.
         self._clear_index = _NearIndex(self.obstacles, c.vmax + c.obstacle_clearance, c.size)
-        self._surv_det = [protocol.Detection(protocol.SURVIVOR, s.id, float(s.x), float(s.y), s.type)
-                          for s in self.survivors]
-        self._obs_det = [protocol.Detection(protocol.OBSTACLE, i, float(x), float(y), -1)
+        # A detected survivor's elimination step is part of what the robot perceives of it (the
+        # information boundary, SPEC 2.6): it is told nowhere else.
+        self._surv_det = [protocol.Detection(protocol.SURVIVOR, s.id, float(s.x), float(s.y), s.type,
+                                             s.elimination_step) for s in self.survivors]
+        self._obs_det = [protocol.Detection(protocol.OBSTACLE, i, float(x), float(y), -1, 0)
                          for i, (x, y) in enumerate(self._obs_list)]
         self._elim_order = sorted(range(ns), key=lambda i: (elim[i], i))
         self._elim_next = 0
@@ -234,27 +236,8 @@ class World:
         # elimination: max elimination_step of the area's alive survivors; no survivor -> base 0
         self._elim_pad = np.zeros(w * w, dtype=np.int64)
         self._elim_none = np.ones(w * w, dtype=bool)
-        # Per area, the window cells on the map as (window position, area index) pairs, and the
-        # static windows: elimination (-1 off-map, 0 on it) and robot count (0 everywhere).
-        self._win_cells = []
-        elim_base = []
-        for a in range(g * g):
-            r0, c0 = divmod(a, g)
-            cells, base = [], []
-            for pos, (dr, dc) in enumerate(grid.WINDOW_OFFSETS):
-                r, c = r0 + dr, c0 + dc
-                if 0 <= r < g and 0 <= c < g:
-                    cells.append((pos, r * g + c))
-                    base.append(0)
-                else:
-                    base.append(-1)
-            self._win_cells.append(tuple(cells))
-            elim_base.append(tuple(base))
-        self._elim_base_win = elim_base
-        self._zero_win = (0,) * len(grid.WINDOW_OFFSETS)
-        # alive survivors' latest elimination_step per area (only areas that have one)
-        self._area_elim = {}
-        self._elim_win = {}      # area -> ((window position, elimination_step), ...), see _refresh
+        # alive survivors' latest elimination_step per area, for elimination_left() (monitors and
+        # the ground-truth topic; never a robot's observation: SPEC 2.6)
         for a in self._area_alive:
             self._set_area_elimination(a)
         share = np.full(w * w, -1.0)
@@ -265,8 +248,7 @@ class World:
         # static: one tuple per area, built once
         self._share_win = [tuple(v) for v in share[self._win_idx].tolist()]
         self._robot_area = [-1] * len(self.robot_ids)
-        self._areas_key = None   # robot areas the count windows and window index were built for
-        self._count_win = {}
+        self._areas_key = None   # robot areas the window take index was built for
         self._areas = []
         self._take_idx = None
         self._win_cache = {}
@@ -280,21 +262,16 @@ class World:
             e = max(self.survivors[i].elimination_step for i in ids)
             self._elim_pad[p] = e
             self._elim_none[p] = False
-            self._area_elim[a] = e
         else:
             self._elim_pad[p] = 0
             self._elim_none[p] = True
-            self._area_elim.pop(a, None)
-        self._elim_win.clear()    # rare (a survivor went): the windows around a are rebuilt lazily
 
     def _refresh(self):
-        """Per-step windows of every robot's area, built on the first observe() of a step.
+        """Per-step credit windows of every robot's area, built on the first observe() of a step.
 
-        Why it is cheap: of the four windows only the credits change every step (one vectorised
-        take for all the robots' areas). The robot counts and the take index change only when a
-        robot changes area, so they are cached by the robots' areas; the elimination window is
-        static except for the (few) cells with an alive survivor, stored as (position,
-        elimination_step) pairs per area until a survivor goes, so most steps reuse one tuple."""
+        Why it is cheap: of the two windows only the credits change every step (one vectorised
+        take for all the robots' areas, whose take index changes only when a robot changes area);
+        the obstacle shares are static."""
         self._credit_inner[...] = self._noise.values
         a_sz, g = self.area_size, self.grid
         ra = self._robot_area
@@ -305,61 +282,18 @@ class World:
         key = tuple(ra)
         if key != self._areas_key:
             self._areas_key = key
-            self._areas = areas = list(dict.fromkeys(key))
-            self._take_idx = self._win_idx[areas]
-            n = {}
-            for b in key:
-                n[b] = n.get(b, 0) + 1
-            cw = self._count_win = {}
-            for a in areas:
-                win = list(self._zero_win)
-                r0, c0 = divmod(a, g)
-                for b, k in n.items():
-                    dr, dc = b // g - r0, b % g - c0
-                    if -2 <= dr <= 2 and -2 <= dc <= 2:
-                        win[(dr + 2) * 5 + dc + 2] = k
-                cw[a] = tuple(win)
-        areas = self._areas
+            self._areas = list(dict.fromkeys(key))
+            self._take_idx = self._win_idx[self._areas]
         credits = self._credit_pad.take(self._take_idx).tolist()
-        share, counts = self._share_win, self._count_win
-        step = self.step
-        cache = {}
-        for a, c in zip(areas, credits):
-            cache[a] = (tuple(c), self._elim_window(a, step), share[a], counts[a])
-        self._win_cache = cache
-        self._fresh_step = step
-
-    def _elim_window(self, a, step):
-        """window_elimination of area a: steps left (elimination_step - step) where an alive
-        survivor is, 0 elsewhere on the map, -1 off it."""
-        pairs = self._elim_win.get(a)
-        if pairs is None:
-            ae = self._area_elim
-            pairs = self._elim_win[a] = tuple((pos, ae[b]) for pos, b in self._win_cells[a]
-                                              if b in ae)
-        base = self._elim_base_win[a]
-        if not pairs:
-            return base
-        win = list(base)
-        for pos, e in pairs:
-            win[pos] = e - step
-        return tuple(win)
+        share = self._share_win
+        self._win_cache = {a: (tuple(c), share[a]) for a, c in zip(self._areas, credits)}
+        self._fresh_step = self.step
 
     def _windows(self, a):
         win = self._win_cache.get(a)
         if win is None:     # not a robot's area (the cache holds those): built on its own
             credit = tuple(self._credit_pad.take(self._win_idx[a]).tolist())
-            n = self._count_win.get(a)
-            if n is None:
-                win_n = list(self._zero_win)
-                r0, c0 = divmod(a, self.grid)
-                for b in self._robot_area:
-                    dr, dc = b // self.grid - r0, b % self.grid - c0
-                    if -2 <= dr <= 2 and -2 <= dc <= 2:
-                        win_n[(dr + 2) * 5 + dc + 2] += 1
-                n = tuple(win_n)
-            win = self._win_cache[a] = (credit, self._elim_window(a, self.step),
-                                        self._share_win[a], n)
+            win = self._win_cache[a] = (credit, self._share_win[a])
         return win
 
     # ---------------------------------------------------------------- public API
@@ -399,7 +333,7 @@ class World:
             self._refresh()
         x, y = self._x[robot_id], self._y[robot_id]
         a = self._robot_area[robot_id]
-        credit, elim, share, count = self._windows(a)
+        credit, share = self._windows(a)
         dets = ()
         cell = int(y) * self.size + int(x)
         near_s = self._surv_index.cells
@@ -431,7 +365,7 @@ class World:
         return protocol.Observation(
             self.step, robot_id, self.robot_types[robot_id], x, y,
             self._vx[robot_id], self._vy[robot_id], a // g, a % g,
-            credit, elim, share, count, dets, self._collided[robot_id],
+            credit, share, dets, self._collided[robot_id],
             self._rescued_last[robot_id], inbox_count, initial, self.done)
 
     def apply(self, commands):

@@ -18,12 +18,13 @@ One step, in order:
         closer than boundary_margin to the border relocates (BOUNDARY);
      e. (CAEPSO only) low performance -> exploration;
      f. BOUNDARY: suspend factor, t_suspend steps without a find -> punish_suspend and a
-        relocation (heading within boundary_angle_deg of the map centre), counter reset; with
+        relocation (heading within boundary_angle_deg of the map centre; uniformly random with
+        suspend_relocation_random), counter reset; with
         boundary_free_only false, also an exploiting robot closer than boundary_margin to the
         border;
      g. EXPLOIT: Eq. 6 velocity (motion.py) with the sweep rule below;
-  5. help triggers (a detected survivor of another type; an exploited area whose elimination time
-     is shorter than the time needed to finish it), re-sends; a KnowledgeShare every share_period
+  5. help triggers (a detected survivor of another type; an exploited area whose KNOWN elimination
+     time, eliminations.KnownSurvivors, is shorter than the time needed to finish it), re-sends; a KnowledgeShare every share_period
      steps (expertness (R - P)/(R + P + 1), personal best, no cells).
 
 Sweep rule [C]: the sweep heading (vmax towards the nearest unseen pixel of the current area)
@@ -53,6 +54,7 @@ from world_sim.protocol import (BOUNDARY, EXPLOIT, EXPLORE, HELP, OBSTACLE, Area
 
 from . import environment as env
 from .base import Controller, PersonalBest
+from .eliminations import KnownSurvivors
 from .help import HelpManager
 from .motion import Coverage, Eq6Scorer, avoid, eq6_candidates, heading, inertia_weight, steer
 
@@ -71,6 +73,7 @@ class AEPSOController(Controller):
         self.cov = Coverage(p.size, p.area_size, p.coverage_radius, self.remember_coverage)
         self.scorer = Eq6Scorer(p, self.cov)
         self.help = HelpManager(self.robot_id, p)
+        self.known = KnownSurvivors(p.area_size, self.grid, p.detection_radius)
         self._clear2 = p.obstacle_clearance * p.obstacle_clearance
         self._stall2 = p.stagnation_speed * p.stagnation_speed
         self._sweep_rate = 2.0 * p.coverage_radius * p.vmax      # px^2 a straight sweep sees / step
@@ -134,8 +137,8 @@ class AEPSOController(Controller):
 
     def _choose(self, obs):
         """(kind, number, (row, col)) of the next area, kind in near/far/map; (None, 0, None)."""
-        kind, n = env.window_choice(obs.window_credit, obs.window_elimination,
-                                    self.params.tie_tolerance, self._draw)
+        kind, n = env.window_choice(obs.window_credit, self.known, obs.area_row, obs.area_col,
+                                    obs.step, self.params.tie_tolerance, self._draw)
         r, c = obs.area_row, obs.area_col
         if kind == 'near':
             return kind, n, env.near_target(r, c, n)
@@ -184,6 +187,8 @@ class AEPSOController(Controller):
                     others.append(d)
             obstacle_ids = ids
         found = bool(surv) or bool(obs.rescued_ids)
+        if obs.detections or self.known.known:
+            self.known.update(obs)
         self.credit.update(len(obs.rescued_ids), obs.window_credit[12] > 0.0, found, obs.collided)
         if found:
             self.suspend = 0
@@ -212,7 +217,7 @@ class AEPSOController(Controller):
         self.cov.mark(x, y)
         self._perceive(obs, obstacle_ids)
         if inbox:
-            self._read_inbox(obs, inbox)
+            self._read_inbox(obs, inbox, bool(surv))
         self.best.update(x, y, self.credit.last)
 
         vx, vy, beh, tr, tc, choice = self._decide(obs, obst, surv)
@@ -222,9 +227,9 @@ class AEPSOController(Controller):
         for d in (others if p.help_enabled else ()):
             row, col = int(d.y) // p.area_size, int(d.x) // p.area_size
             hm.ask_survivor(t, d.id, row, col, d.x, d.y, d.survivor_type,
-                            self._elimination_at(obs, row, col), out)
+                            max(0, d.elimination_step - t), out)
         if beh == EXPLOIT and p.help_enabled and not self.area_help_asked:
-            left = obs.window_elimination[12]
+            left = self.known.left(obs.area_row, obs.area_col, t)
             if left > 0:
                 unseen = p.area_size * p.area_size - self.cov.area_seen
                 if left < unseen / self._sweep_rate:
@@ -237,9 +242,16 @@ class AEPSOController(Controller):
         return self._command(obs, vx, vy, beh, tr, tc, choice)
 
     # ================================================================= inbox
-    def _read_inbox(self, obs, inbox):
+    def _read_inbox(self, obs, inbox, busy):
+        """busy: this step the robot detects a survivor of its own type (it is rescuing it)."""
         t = obs.step
-        available = self._behaviour != EXPLOIT
+        if self.params.help_ack_on_evidence:
+            # [C] SPEC 4.2 e: acknowledge on what the robot knows (not busy with a survivor of its
+            # own, the target reachable by the deadline), never on the area credit the illusion
+            # inflates (the ablation help_ack_on_evidence=false: only when not exploiting)
+            available, reach = not busy, (obs.x, obs.y, self.params.vmax)
+        else:
+            available, reach = self._behaviour != EXPLOIT, None
         for msg in inbox:
             if isinstance(msg, KnowledgeShare):
                 if self._share_ok(msg, t):
@@ -247,15 +259,9 @@ class AEPSOController(Controller):
                     self._merge(msg, t)
             elif isinstance(msg, Help):
                 if self._help_ok(msg, t):
-                    self.help.receive(msg, t, obs.robot_type, available, self.outbox)
+                    self.help.receive(msg, t, obs.robot_type, available, self.outbox, reach)
             else:
                 self.rejected += 1
-
-    def _elimination_at(self, obs, row, col):
-        dr, dc = row - obs.area_row, col - obs.area_col
-        if -2 <= dr <= 2 and -2 <= dc <= 2:
-            return obs.window_elimination[(dr + 2) * 5 + dc + 2]
-        return 0
 
     # ================================================================= decision
     def _decide(self, obs, obst, surv):
@@ -292,7 +298,7 @@ class AEPSOController(Controller):
             return self._explore(obs, obst)          # CAEPSO: the hook applied the leave force
         if self.suspend >= p.t_suspend:
             self.credit.punish(p.punish_suspend)
-            return self._start_relocation(obs, obst)
+            return self._start_relocation(obs, obst, suspend=True)
         if not p.boundary_free_only and env.near_border(x, y, p.size, p.boundary_margin):
             return self._start_relocation(obs, obst)
         return self._exploit(obs, obst, surv)
@@ -321,14 +327,20 @@ class AEPSOController(Controller):
         vx, vy = avoid(x, y, vx, vy, obst, self._clear2)
         return vx, vy, EXPLORE, -1, -1, None
 
-    def _start_relocation(self, obs, obst):
+    def _start_relocation(self, obs, obst, suspend=False):
+        """Boundary condition (near the border) or suspend factor (no find for t_suspend steps):
+        both use the boundary heuristic's heading towards the middle (paper, Algorithm 2), unless
+        suspend_relocation_random gives a suspend relocation a uniformly random heading [C]."""
         p = self.params
         self.suspend = 0
         self.target = None
         self.heading = None
         self.relocations += 1
-        self.reloc_heading = env.relocation_heading(obs.x, obs.y, p.size, p.boundary_angle_deg,
-                                                    self.uniform())
+        u = self.uniform()     # one draw either way: the ablation keeps the random stream aligned
+        if suspend and p.suspend_relocation_random:
+            self.reloc_heading = env.random_heading(u)
+        else:
+            self.reloc_heading = env.relocation_heading(obs.x, obs.y, p.size, p.boundary_angle_deg, u)
         self.reloc_left = p.boundary_steps
         return self._relocate_step(obs, obst)
 

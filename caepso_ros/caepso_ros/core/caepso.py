@@ -22,7 +22,7 @@ Additions to AEPSO (aepso.py), in the order of a step:
   - area choice (SPEC 4.3 f, 4.4.2) when the current mask value is 0 or exploration is forced:
     near direction d scores mask(d) * (1 + beta (c_d + 1)/(b_d + 2)) with past knowledge
     (knowledge.direction_score), mask(d) without; the best positive score wins (ties: earliest
-    perceived elimination time, then lowest direction); else the far layer by mask value; else the
+    known elimination time, eliminations.KnownSurvivors, then lowest direction); else the far layer by mask value; else the
     area with the highest mask value of the whole map other than the current one (nearest first,
     then lowest index); else a random heading as AEPSO. A travel is abandoned when the target's mask
     value falls to 0 (a peer observed it) [C];
@@ -223,15 +223,15 @@ class CAEPSOController(AEPSOController):
                 scores.append(direction_score(v, d, past, beta) if v > 0.0 else 0.0)
             else:
                 scores.append(-1.0)
-        we = obs.window_elimination
-        d = env.best_of(scores, [we[i] for i in env.NEAR_WINDOW_INDEX], tol, self._draw)
+        t, known = obs.step, self.known
+        d = env.best_of(scores, known.window(r, c, t, env.NEAR_WINDOW_INDEX), tol, self._draw)
         if d:
             return 'near', d, env.near_target(r, c, d)
         scores = []
         for dr, dc in env.FAR_OFFSETS:
             rr, cc = r + dr, c + dc
             scores.append(values[rr * g + cc] if 0 <= rr < g and 0 <= cc < g else -1.0)
-        f = env.best_of(scores, [we[i] for i in env.FAR_WINDOW_INDEX], tol, self._draw)
+        f = env.best_of(scores, known.window(r, c, t, env.FAR_WINDOW_INDEX), tol, self._draw)
         if f:
             return 'far', f, env.far_target(r, c, f)
         here = r * g + c

@@ -4,8 +4,9 @@ Environment reduction: the map is 25 x 25 areas; a robot exploits (searches insi
 positive credit, or explores (leaves for another area). The next area is chosen from the 5 x 5
 perception window:
   1. the near neighbour (1..8) with the highest positive credit; ties (credits within
-     tie_tolerance) go to the earliest elimination time (smallest positive window_elimination;
-     0 = no survivor counts as never), then to the lowest direction number (SPEC 4.2 b), or,
+     tie_tolerance) go to the earliest KNOWN elimination time (eliminations.KnownSurvivors: only
+     survivors the robot has detected; none known counts as never), then to the lowest direction
+     number (SPEC 4.2 b), or,
      with the parameter choice_ties_random, to a random one of the tied directions [C];
   2. none positive: the far neighbour (1..16) by the same rule;
   3. none: exploration with no target (AEPSO: a random heading kept until the robot enters a new
@@ -59,13 +60,14 @@ def best_of(scores, eliminations, tol, draw=None):
     return tied[min(int(draw() * len(tied)), len(tied) - 1)]
 
 
-def window_choice(window_credit, window_elimination, tol, draw=None):
-    """('near', d) / ('far', f) / (None, 0) from the perceived window (AEPSO's rule)."""
-    elim = [window_elimination[i] for i in NEAR_WINDOW_INDEX]
+def window_choice(window_credit, known, row, col, step, tol, draw=None):
+    """('near', d) / ('far', f) / (None, 0) from the perceived window (AEPSO's rule); ties by the
+    elimination times `known` (an eliminations.KnownSurvivors) holds for the window's areas."""
+    elim = known.window(row, col, step, NEAR_WINDOW_INDEX)
     d = best_of([window_credit[i] for i in NEAR_WINDOW_INDEX], elim, tol, draw)
     if d:
         return 'near', d
-    elim = [window_elimination[i] for i in FAR_WINDOW_INDEX]
+    elim = known.window(row, col, step, FAR_WINDOW_INDEX)
     f = best_of([window_credit[i] for i in FAR_WINDOW_INDEX], elim, tol, draw)
     if f:
         return 'far', f
@@ -89,6 +91,11 @@ def area_center(row, col, area_size):
 def near_border(x, y, size, margin):
     """Closer than `margin` to the border (strictly)."""
     return x < margin or y < margin or size - x < margin or size - y < margin
+
+
+def random_heading(u):
+    """A uniformly random heading (radians); u ~ U(0, 1). The suspend relocation's ablation."""
+    return 2.0 * math.pi * u
 
 
 def relocation_heading(x, y, size, angle_deg, u):

@@ -8,10 +8,13 @@ broadcast Help REQUEST (origin, request_seq, area, target, survivor type, deadli
 re-sent with the same request_seq every help_resend steps until an ACK reaches the origin or the
 deadline passes (receivers drop duplicates, so a re-send only reaches robots new in range).
 
-A receiver that can rescue that type and is neither exploiting a positive area nor already
-helping ACKs (broadcast) and heads to the target (behaviour HELP) until it is within the detection
-radius of it or the deadline has passed. Otherwise it forwards the request with hops + 1 while the
-received hops < help_max_hops. Requests are dropped as duplicates by (origin, request_seq), and
+A receiver that can rescue that type, is available and is not already helping ACKs (broadcast)
+and heads to the target (behaviour HELP) until it is within the detection radius of it or the
+deadline has passed. Otherwise it forwards the request with hops + 1 while the received hops <
+help_max_hops. Available [C], by help_ack_on_evidence: on what the robot knows (default): it is not
+rescuing a survivor of its own that it detects, and it can reach the target at vmax by the
+deadline; or (the ablation, the first version's rule) it is not exploiting an area, which under
+illusion noise nearly every robot is, since nearly every area looks positive. Requests are dropped as duplicates by (origin, request_seq), and
 when past their deadline. A robot that forwarded a request forwards the first ACK of it once, so
 the ACK travels the chain back; the origin stops re-sending at the first ACK.
 
@@ -97,8 +100,9 @@ class HelpManager:
         self.requests = keep
 
     # -- receiving ---------------------------------------------------------------------------
-    def receive(self, msg, step, own_type, available, out):
-        """Handle one Help message (already checked). available: not exploiting a positive area."""
+    def receive(self, msg, step, own_type, available, out, reach=None):
+        """Handle one Help message (already checked). available: the robot may leave what it
+        does; reach: (x, y, vmax) to acknowledge only a target reachable by its deadline."""
         me = self.robot_id
         key = (msg.origin_id, msg.request_seq)
         if msg.kind == HELP_REQUEST:
@@ -108,6 +112,10 @@ class HelpManager:
             if msg.deadline_step < step:
                 return
             can = msg.survivor_type < 0 or msg.survivor_type == own_type
+            if can and reach is not None:
+                x, y, vmax = reach
+                dist = ((msg.target_x - x) ** 2 + (msg.target_y - y) ** 2) ** 0.5
+                can = dist <= vmax * (msg.deadline_step - step)
             if can and available and self.helping is None:
                 out.help(HELP_ACK, msg.origin_id, msg.request_seq, me, msg.area_row, msg.area_col,
                          msg.target_x, msg.target_y, msg.survivor_type, msg.deadline_step, 0)

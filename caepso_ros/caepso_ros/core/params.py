@@ -20,6 +20,10 @@ class ControllerParams:
     detection_radius: float = 5.0       # [P] px
     swarm_size: int = 5                 # [P] robots, ids 0..swarm_size-1 (linear strips, id checks)
     # -- PSO, Eq. 1 and 2 (as printed: w rises from w1 to w2) ----------------------------------
+    random_initial_velocity: bool = True  # [C] basic PSO starts with V(0) ~ U(-vmax, vmax) per
+                                        #     axis, seeded per robot (the standard PSO start); False
+                                        #     (ablation): V(0) = 0, with which p = g = x keep every
+                                        #     term of Eq. 1 at 0 and the swarm never moves (SPEC 4.1)
     w1: float = 0.2                     # [P] initial inertia weight
     w2: float = 1.0                     # [P] final inertia weight
     c1: float = 0.5                     # [P] cognitive coefficient
@@ -41,6 +45,11 @@ class ControllerParams:
     boundary_margin: float = 10.0       # [C] a robot closer than this to the border (px) relocates
     boundary_steps: int = 25            # [C] steps a relocation keeps its heading at vmax
     boundary_angle_deg: float = 45.0    # [C] max angle between that heading and the map centre
+    suspend_relocation_random: bool = False  # [C] False (paper, Algorithm 2: a suspend "uses the
+                                        #     boundary condition", whose relocation heads for the
+                                        #     middle): the suspend relocation heads within
+                                        #     boundary_angle_deg of the centre; True: a uniformly
+                                        #     random heading (ablation, SPEC 4.2 g)
     boundary_free_only: bool = True     # [C] the boundary condition applies to free-heading motion
                                         #     only (random exploration, PSO drift), not to a robot
                                         #     that exploits an edge area or travels to a chosen one
@@ -60,7 +69,12 @@ class ControllerParams:
     help_max_hops: int = 3              # [C] a request is forwarded while hops < this
     help_resend: int = 50               # [C] steps between re-sends of an unanswered request
     help_deadline: int = 1000           # [C] a request expires this many steps after it is made
-                                        #     (sooner if the area's elimination time is shorter)
+                                        #     (sooner if the survivor's known elimination is sooner)
+    help_ack_on_evidence: bool = True   # [C] a capable receiver acknowledges unless it detects a
+                                        #     survivor of its own to rescue or cannot reach the
+                                        #     target by the deadline; False (the first version's
+                                        #     rule, an ablation): unless it is exploiting an area
+                                        #     (SPEC 4.2 e)
     # -- motion details ---------------------------------------------------------------------------
     obstacle_clearance: float = 0.5     # [C] a move passing closer than this to an obstacle is
                                         #     blocked (mirrors the world's obstacle_clearance)

@@ -1,6 +1,7 @@
 """Basic PSO (SPEC 4.1; paper Eq. 1-5): the baseline that stagnates.
 
-V = w V + c1 r1 (p - x) + c2 r2 (g - x) with w by Eq. 2, r1, r2 ~ U(0, 1) per dimension, clamped
+V(0) ~ U(-vmax, vmax) per axis (random_initial_velocity; with V(0) = 0 and p = g = x at the start
+every term stays 0 and the swarm never moves). V = w V + c1 r1 (p - x) + c2 r2 (g - x) with w by Eq. 2, r1, r2 ~ U(0, 1) per dimension, clamped
 to vmax [C]; x(t + 1) = x(t) + V (the world moves and clamps). The fitness is the credit-assignment
 reward of the step (SPEC 4.2 c); p is the position of the best reward so far (Eq. 3), g the best p
 among itself and the personal bests heard from peers within the last share_period steps (Eq. 4).
@@ -21,6 +22,7 @@ class PSOController(Controller):
     def __init__(self, robot_id, params, seed, knowledge=None):
         super().__init__(robot_id, params, seed, knowledge)
         self.best = PersonalBest(params.share_period)
+        self._started = False
 
     def step(self, obs, inbox):
         if obs.done:
@@ -46,8 +48,16 @@ class PSOController(Controller):
         b.update(obs.x, obs.y, reward)
         gx, gy = b.social(t)
         w = inertia_weight(t, p.w1, p.w2, p.max_steps)
+        v0x, v0y = obs.vx, obs.vy
+        if not self._started:
+            self._started = True
+            if p.random_initial_velocity:
+                # V(0) ~ U(-vmax, vmax)^2 from the robot's own stream, drawn before Eq. 1's
+                # r1, r2 of the first step (SPEC 4.1)
+                u = self.uniform4()
+                v0x, v0y = (2.0 * u[0] - 1.0) * p.vmax, (2.0 * u[1] - 1.0) * p.vmax
         r1x, r1y, r2x, r2y = self.uniform4()
-        vx, vy = pso_velocity(obs.vx, obs.vy, obs.x, obs.y, b.x, b.y, gx, gy, w, p.c1, p.c2,
+        vx, vy = pso_velocity(v0x, v0y, obs.x, obs.y, b.x, b.y, gx, gy, w, p.c1, p.c2,
                               r1x, r1y, r2x, r2y, p.vmax)
         if t % p.share_period == 0:
             self.outbox.share(self.expertness, b.x, b.y, b.fitness)

@@ -1,0 +1,129 @@
+"""The information boundary (docs/SPEC.md 2.6): nothing of the world's ground truth reaches a robot.
+
+A robot may know the noisy credits of its window, what it detects within the detection radius,
+what peers tell it, its own pose and history, the public static map (obstacles) and its knowledge
+file. These tests would have caught the first version's leak (a noise-free per-area elimination
+time in every observation, with which a controller following it rescued every survivor):
+
+1. Two worlds whose survivors differ only in what no robot can perceive (their elimination steps,
+   away from every robot's detection radius) give every robot the same observations.
+2. A "leak probe" that steers by any window field other than the credit (every such field the
+   Observation has, found by introspection, so a field added later is probed too) rescues no more
+   survivors than the credit-blind random walk on the same seeds.
+"""
+import math
+from dataclasses import fields
+
+import pytest
+
+from caepso_ros.core import registry
+from caepso_ros.core.baselines import RandomController, _obstacles
+from caepso_ros.core.motion import avoid, steer
+from launch_scripts.engine_inprocess import run_inprocess
+from launch_scripts.swarm import SwarmSpec
+from world_sim import grid, protocol
+from world_sim.config import WorldConfig
+from world_sim.protocol import EXPLORE, SURVIVOR
+from world_sim.world import World
+
+# Window fields of the Observation other than the noisy credit: what a probe may try to exploit.
+PROBED = [f.name for f in fields(protocol.Observation)
+          if f.name.startswith('window_') and f.name != 'window_credit']
+
+
+def hidden_difference_worlds(seed):
+    """Two worlds of one seed: the same placement and credits, other elimination steps."""
+    a = World(WorldConfig(seed=seed, elimination_min=5000, elimination_max=20000))
+    b = World(WorldConfig(seed=seed, elimination_min=15000, elimination_max=19000))
+    return a, b
+
+
+def test_the_two_worlds_differ_only_in_what_no_robot_perceives():
+    a, b = hidden_difference_worlds(3)
+    assert [(s.x, s.y, s.type) for s in a.survivors] == [(s.x, s.y, s.type) for s in b.survivors]
+    assert [s.elimination_step for s in a.survivors] != [s.elimination_step for s in b.survivors]
+    assert (a.noisy_credit == b.noisy_credit).all()
+    assert (a.elimination_left() != b.elimination_left()).any()   # the ground truth differs
+
+
+@pytest.mark.parametrize('seed', [3, 11])
+def test_survivors_differing_outside_detection_give_identical_observations(seed):
+    a, b = hidden_difference_worlds(seed)
+    r = a.config.detection_radius
+    for step in range(60):
+        for rid in a.robot_ids:
+            oa, ob = a.observe(rid), b.observe(rid)
+            near = [s for s in a.survivors
+                    if s.state == 0 and math.hypot(s.x - oa.x, s.y - oa.y) <= r]
+            if near:     # a detected survivor's elimination step is perceived: it may differ
+                continue
+            assert oa == ob, f'robot {rid} at step {step} perceives something it cannot detect'
+        # the same moves in both worlds (a fixed pattern, no controller): they stay in step
+        moves = {rid: protocol.Command(step, rid, 0.7 * math.cos(rid + step / 9.0),
+                                       0.7 * math.sin(rid + step / 9.0), EXPLORE)
+                 for rid in a.robot_ids}
+        a.apply(moves)
+        b.apply(moves)
+
+
+def test_a_detected_survivor_carries_its_elimination_step():
+    w = World(WorldConfig(seed=5))
+    s = w.survivors[0]
+    w.set_pose(0, s.x + 2.0 if s.x < 490 else s.x - 2.0, s.y)
+    dets = [d for d in w.observe(0).detections if d.kind == SURVIVOR]
+    assert [(d.id, d.elimination_step) for d in dets if d.id == s.id] == [(s.id, s.elimination_step)]
+
+
+class LeakProbe(RandomController):
+    """Steers to the window area where one non-credit field is highest, every 20 steps, and to any
+    survivor it detects; otherwise the random walk. If that field carried survivor information it
+    would rescue more than the random walk (the first version's window_elimination: all of them)."""
+    name = 'leakprobe'
+    field = None
+
+    def step(self, obs, inbox):
+        if obs.done:
+            return self._hold(obs)
+        self._book(obs)
+        p = self.params
+        obst = _obstacles(obs)
+        surv = [(d.x, d.y) for d in obs.detections
+                if d.kind == SURVIVOR and d.survivor_type == obs.robot_type]
+        if surv:
+            vx, vy = steer(obs.x, obs.y, surv[0][0], surv[0][1], p.vmax, obst, 0.25)
+            return self._command(obs, vx, vy, EXPLORE)
+        if obs.step % 20 == 0 or getattr(self, '_goal', None) is None:
+            values = getattr(obs, self.field)
+            top = max(values)
+            best = [k for k, v in enumerate(values) if v == top and k != grid.WINDOW_CENTER]
+            if top > 0 and best:
+                dr, dc = grid.WINDOW_OFFSETS[best[int(self.uniform() * len(best)) % len(best)]]
+                a = p.area_size
+                self._goal = ((obs.area_col + dc + 0.5) * a, (obs.area_row + dr + 0.5) * a)
+            else:
+                self._goal = None
+        if self._goal is not None:
+            vx, vy = steer(obs.x, obs.y, self._goal[0], self._goal[1], p.vmax, obst, 0.25)
+            if abs(vx) + abs(vy) > 0:
+                return self._command(obs, vx, vy, EXPLORE)
+        return super().step(obs, inbox)
+
+
+def rescued(controller, seeds, steps):
+    total = 0
+    for seed in seeds:
+        spec = SwarmSpec(controller=controller).with_world(seed=seed, max_steps=steps)
+        total += run_inprocess(spec)[0]['rescued']
+    return total
+
+
+@pytest.mark.parametrize('field', PROBED)
+def test_a_probe_of_every_non_credit_window_field_rescues_no_more_than_the_random_walk(field, monkeypatch):
+    probe = type(f'LeakProbe_{field}', (LeakProbe,), {'field': field, 'name': 'leakprobe'})
+    monkeypatch.setitem(registry.CONTROLLERS, 'leakprobe', probe)
+    seeds, steps = (2001, 2002, 2003, 2004), 6000
+    base = rescued('random', seeds, steps)
+    found = rescued('leakprobe', seeds, steps)
+    # 60 survivors in all: a field that located them would rescue most (the leak gave all 60);
+    # the margin is the spread between two credit-blind walks, not a tuned number
+    assert found <= base + 6, f'{field}: probe rescued {found} of 60, random walk {base}'
