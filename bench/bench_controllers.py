@@ -105,7 +105,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--steps', type=int, default=20000)
     ap.add_argument('--seed', type=int, default=1)
-    ap.add_argument('--noise', default='illusion')
+    ap.add_argument('--noise', default='illusion-sourced')
     ap.add_argument('--controllers', default=','.join(CONTROLLERS))
     ap.add_argument('--synthetic', action='store_true', help='ignore world_sim.world')
     args = ap.parse_args()

@@ -45,9 +45,17 @@ VARIANTS = {
     'caepso+pk-help': ('caepso', True, (('help_enabled', False),)),
     'aepso-randomties': ('aepso', False, (('choice_ties_random', True),)),
     'aepso-randomties-areasuspend': ('aepso', False, (('choice_ties_random', True), ('suspend_per_area', True))),
+    # the first version's readings of three [C] choices (issue 9.2), kept as ablations
+    'aepso-suspendrandom': ('aepso', False, (('suspend_relocation_random', True),)),
+    'pso-zerov': ('pso', False, (('random_initial_velocity', False),)),
+    'aepso-ackexploit': ('aepso', False, (('help_ack_on_evidence', False),)),
+    'caepso+pk-ackexploit': ('caepso', True, (('help_ack_on_evidence', False),)),
 }
 ABLATIONS = ('caepso+pk', 'caepso+pk-leave', 'caepso+pk-speculation', 'caepso+pk-sharing', 'caepso+pk-help',
-             'caepso', 'aepso', 'aepso-randomties', 'aepso-randomties-areasuspend')
+             'caepso', 'aepso', 'aepso-randomties', 'aepso-randomties-areasuspend', 'aepso-suspendrandom',
+             'pso', 'pso-zerov')
+# the help rule matters where types differ: heterogeneous ablations
+HELP_ABLATIONS = ('caepso+pk', 'caepso+pk-help', 'caepso+pk-ackexploit', 'aepso', 'aepso-ackexploit')
 SOFTWARE = 'caepso-ros2 0.1.0'
 SEED_MAX = 2 ** 63 - 1   # a seed is a ROS int64 parameter for the ros engine: one rule for both
 

@@ -1,14 +1,16 @@
 """The paper's protocol (SPEC 5) end to end, and its report (results.md, figures).
 
-Training: AEPSO under illusion noise, per scenario, on the training seeds. Testing: four sets,
-{homogeneous, heterogeneous} x {same placements as training, new placements}, each with every
-method of METHODS; and the homogeneous/new set again under `illusion-recomputed`.
+Training: AEPSO under the default noise (SPEC 2.3), per scenario, on the training seeds. Testing:
+four sets, {homogeneous, heterogeneous} x {same placements as training, new placements}, each with
+every method of METHODS; the homogeneous/new set again under the other readings of Eq. 7 (the
+literal recurrence `illusion`, `illusion-recomputed`); and the ablations.
 """
 import json
 import math
 import os
 from statistics import mean, stdev
 
+from world_sim.config import WorldConfig
 from world_sim.recorder import write_atomic
 
 from caepso_ros.core.knowledge import as_table, load_knowledge
@@ -26,7 +28,12 @@ METHOD_LABEL = {'random': 'Random walk', 'linear': 'Linear sweep', 'pso': 'Basic
                 'caepso+pk-sharing': 'CAEPSO + pk, without knowledge sharing',
                 'caepso+pk-help': 'CAEPSO + pk, without help requests',
                 'aepso-randomties': 'AEPSO, random area-choice ties',
-                'aepso-randomties-areasuspend': 'AEPSO, random ties + per-area suspend'}
+                'aepso-randomties-areasuspend': 'AEPSO, random ties + per-area suspend',
+                'aepso-suspendrandom': 'AEPSO, suspend relocation at a random heading',
+                'pso-zerov': 'Basic PSO, V(0) = 0 (first version)',
+                'aepso-ackexploit': 'AEPSO, help acked only when not exploiting (first version)',
+                'caepso+pk-ackexploit': 'CAEPSO + pk, help acked only when not exploiting (first version)'}
+DEFAULT_NOISE = WorldConfig().noise
 # two-sided 95 % Student t quantiles by degrees of freedom
 _T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262,
         10: 2.228, 11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120, 17: 2.110,
@@ -51,18 +58,33 @@ def protocol(runs=20, train_seeds=None, new_seeds=None, max_steps=20000):
     new_seeds = new_seeds or list(range(1001, 1001 + runs))
     sets = {}
     for scen in ('homogeneous', 'heterogeneous'):
-        base = SwarmSpec().with_world(scenario=scen, noise='illusion', max_steps=max_steps)
+        base = SwarmSpec().with_world(scenario=scen, noise=DEFAULT_NOISE, max_steps=max_steps)
         sets[f'{scen}-same'] = (base, train_seeds, ex.METHODS, scen)
         sets[f'{scen}-new'] = (base, new_seeds, ex.METHODS, scen)
-    base = SwarmSpec().with_world(scenario='homogeneous', noise='illusion-recomputed', max_steps=max_steps)
-    sets['homogeneous-new-recomputed'] = (base, new_seeds, ex.METHODS, 'homogeneous')
-    # ablations (issue 4.4): CAEPSO + past knowledge minus one heuristic at a time, and AEPSO under
-    # the alternative readings of its tie and suspend rules, on the homogeneous/new set
-    base = SwarmSpec().with_world(scenario='homogeneous', noise='illusion', max_steps=max_steps)
+    # the other readings of Eq. 7 (SPEC 2.3), with the knowledge trained under the default; under
+    # the literal recurrence speculation can never fire, which its ablation shows
+    for noise in ('illusion', 'illusion-recomputed'):
+        if noise != DEFAULT_NOISE:
+            base = SwarmSpec().with_world(scenario='homogeneous', noise=noise, max_steps=max_steps)
+            extra = ('caepso+pk-speculation',) if noise == 'illusion' else ()
+            sets[f'homogeneous-new-{noise}'] = (base, new_seeds, ex.METHODS + extra, 'homogeneous')
+    # ablations: CAEPSO + past knowledge minus one heuristic at a time, and the alternative [C]
+    # readings (SPEC 4.1, 4.2 b, e, g), on the new placements
+    base = SwarmSpec().with_world(scenario='homogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
     sets['ablations-homogeneous-new'] = (base, new_seeds, ex.ABLATIONS, 'homogeneous')
-    base = SwarmSpec().with_world(scenario='heterogeneous', noise='illusion', max_steps=max_steps)
-    sets['ablations-heterogeneous-new'] = (base, new_seeds, ('caepso+pk', 'caepso+pk-help'), 'heterogeneous')
+    base = SwarmSpec().with_world(scenario='heterogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
+    sets['ablations-heterogeneous-new'] = (base, new_seeds, ex.HELP_ABLATIONS, 'heterogeneous')
     return train_seeds, sets
+
+
+def time_to_rescue(summary, max_steps):
+    """Mean step at which the run's survivors were rescued, an unrescued one counted as max_steps:
+    it separates methods that rescue everything at very different speeds."""
+    steps = list(summary.get('rescue_steps', ()))
+    n = summary['survivors']
+    if n == 0:
+        return 0.0
+    return (sum(steps) + (n - len(steps)) * max_steps) / n
 
 
 def knowledge_path(out, scenario, engine):
@@ -74,7 +96,7 @@ def run_paper(out, runs=20, jobs=1, max_steps=20000, quiet=False, engine='inproc
     train_seeds, sets = protocol(runs, max_steps=max_steps)
     knowledge = {}
     for scen in ('homogeneous', 'heterogeneous'):
-        base = SwarmSpec().with_world(scenario=scen, noise='illusion', max_steps=max_steps)
+        base = SwarmSpec().with_world(scenario=scen, noise=DEFAULT_NOISE, max_steps=max_steps)
         path = knowledge_path(out, scen, engine)
         # a knowledge file of another training (steps, runs, engine, parameters) is trained again
         if not ex.trained_knowledge_matches(path, base, train_seeds, engine):
@@ -114,26 +136,30 @@ def write_report(out):
              f'Protocol of SPEC 5: {proto["runs"]} runs per method and set, {max_steps} steps at most, '
              f'{engine} engine, '
              f'training seeds {proto["train_seeds"][0]}-{proto["train_seeds"][-1]}. Rescued: % of the 15 '
-             'survivors of a run, mean over runs with the 95 % confidence interval of the mean. '
+             'survivors of a run, mean over runs with the 95 % confidence interval of the mean. Time to '
+             'rescue: the step at which a survivor was rescued, averaged over all survivors of a run '
+             f'with an unrescued one counted as {max_steps} (max_steps), then over runs. '
              'Generated by `caepso paper`; redraw with `caepso report DIR`.', '']
     for name, s in proto['sets'].items():
         base = ex.SwarmSpec().with_world(scenario=s['scenario'], noise=s['noise'], max_steps=max_steps)
         lines += [f'## {name} ({s["scenario"]}, noise {s["noise"]}, seeds {s["seeds"][0]}-{s["seeds"][-1]})', '',
-                  '| method | rescued % (95 % CI) | paper | eliminated | mapped % | collisions | steps | '
-                  'knowledge msgs | help requests / acks |', '|---|---|---|---|---|---|---|---|---|']
+                  '| method | rescued % (95 % CI) | paper | time to rescue (95 % CI) | eliminated | mapped % | '
+                  'collisions | steps | knowledge msgs | help requests / acks |',
+                  '|---|---|---|---|---|---|---|---|---|---|']
         curves = {}
         for m in s['methods']:
             sums = _load_done(out, [ex.make_task(m, base, seed, s['knowledge'], engine) for seed in s['seeds']])
             paper = PAPER.get((s['scenario'], m), '')
             if not sums:
-                lines.append(f'| {METHOD_LABEL[m]} | not run yet | {paper} | | | | | | |')
+                lines.append(f'| {METHOD_LABEL[m]} | not run yet | {paper} | | | | | | | |')
                 continue
             label = METHOD_LABEL[m] + ('' if len(sums) == len(s['seeds']) else f' ({len(sums)} of {len(s["seeds"])} runs)')
             resc = [100.0 * x['rescued'] / x['survivors'] for x in sums]
             mu, hw = ci95(resc)
+            tmu, thw = ci95([time_to_rescue(x, max_steps) for x in sums])
             ev = [x.get('event_counts', {}) for x in sums]
             lines.append(
-                f'| {label} | {mu:.1f} ± {hw:.1f} | {paper} | '
+                f'| {label} | {mu:.1f} ± {hw:.1f} | {paper} | {tmu:.0f} ± {thw:.0f} | '
                 f'{mean(x["eliminated"] for x in sums):.1f} | {100 * mean(x["mapped_fraction"] for x in sums):.1f} | '
                 f'{mean(x["collisions"] for x in sums):.0f} | {mean(x["steps_run"] for x in sums):.0f} | '
                 f'{mean(e.get("knowledge_share", 0) for e in ev):.0f} | '

@@ -27,7 +27,7 @@ class WorldConfig:
     detection_radius: float = 5.0       # [P] px
     obstacle_clearance: float = 0.5     # [C] a move passing closer than this to an obstacle is blocked
     vmax: float = 1.0                   # [C] px/step
-    noise: str = 'illusion'             # [P] default mode, SPEC 2.3
+    noise: str = 'illusion-sourced'     # [C] default mode, SPEC 2.3 (Eq. 7 with its sources tracked)
     noise_a: float = 0.125              # [P] Eq. 7
     noise_b: float = 0.125              # [P] Eq. 7
     illusion_warmup: int = 100          # [C] noise steps before step 0
