@@ -127,3 +127,25 @@ def test_a_probe_of_every_non_credit_window_field_rescues_no_more_than_the_rando
     # 60 survivors in all: a field that located them would rescue most (the leak gave all 60);
     # the margin is the spread between two credit-blind walks, not a tuned number
     assert found <= base + 6, f'{field}: probe rescued {found} of 60, random walk {base}'
+
+
+def test_the_probe_finds_a_leak_when_there_is_one(monkeypatch):
+    """The probe test's power: give a window field the true credits (a deliberate leak, as the
+    first version's window_elimination was) and the same probe rescues far more than the walk."""
+    orig = World.observe
+
+    def leaky(self, robot_id, inbox_count=0):
+        o = orig(self, robot_id, inbox_count)
+        g = self.grid
+        truth = tuple(float(self.true_credit[o.area_row + dr, o.area_col + dc])
+                      if 0 <= o.area_row + dr < g and 0 <= o.area_col + dc < g else -1.0
+                      for dr, dc in grid.WINDOW_OFFSETS)
+        return protocol.Observation(o.step, o.robot_id, o.robot_type, o.x, o.y, o.vx, o.vy,
+                                    o.area_row, o.area_col, o.window_credit, truth, o.detections,
+                                    o.collided, o.rescued_ids, o.inbox_count, o.initial_map, o.done)
+
+    monkeypatch.setattr(World, 'observe', leaky)
+    probe = type('LeakProbe_leak', (LeakProbe,), {'field': 'window_obstacle_share', 'name': 'leakprobe'})
+    monkeypatch.setitem(registry.CONTROLLERS, 'leakprobe', probe)
+    seeds, steps = (2001, 2002, 2003, 2004), 6000
+    assert rescued('leakprobe', seeds, steps) > rescued('random', seeds, steps) + 6
