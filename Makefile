@@ -4,7 +4,9 @@
 #   make test-quick  the same without the long tests (about 5 minutes); make test-long: those only
 #   make run         setup, then $(CAEPSO_RUN)
 #   make bench       setup, then every bench/*.py
-#   make setup       Python environment (.venv) + colcon build; make build: colcon build only
+#   make setup       Python environment (.venv) + colcon build + the upstream ros2 tools (ros2
+#                    launch/run/topic/node/param, from ../shared/ros2-upstream when it exists);
+#                    make build: colcon build only; make tools: the ros2 tools only
 #   make freeze      rewrite constraints.txt from .venv;  make clean / distclean
 # See scripts/setup.sh for the two modes (PyPI wheels, or a sourced ROS 2 Jazzy).
 
@@ -18,6 +20,10 @@ VENV := $(ROOT)/.venv
 # hashes itself (a touched file with the same content does not reinstall or rebuild).
 DEPS_STAMP := $(VENV)/.caepso/deps.stamp
 BUILD_STAMP := $(ROOT)/build/.caepso-build.stamp
+# The ros2 tools (scripts/setup.sh tools): remade when .venv is, or when their sources change.
+TOOLS_STAMP := $(VENV)/.caepso/ros2-upstream.stamp
+UPSTREAM := $(or $(CAEPSO_ROS2_UPSTREAM),$(abspath $(ROOT)/../shared/ros2-upstream))
+TOOLS_INPUTS := scripts/setup.sh $(wildcard $(UPSTREAM)/install.sh $(UPSTREAM)/README.md)
 
 # In system mode (ROS_DISTRO=jazzy) the pip inputs are requirements-system.txt.
 DEPS_INPUTS := requirements.txt constraints.txt requirements-system.txt scripts/setup.sh
@@ -35,9 +41,16 @@ PYTEST := $(IN_ENV) python -m pytest
 PYTEST_ARGS ?=
 CAEPSO_RUN ?= caepso run --engine ros --controller caepso
 
-.PHONY: setup deps build test test-quick test-long run bench freeze clean distclean
+.PHONY: setup deps build tools test test-quick test-long run bench freeze clean distclean
 
-setup: $(BUILD_STAMP)
+setup: $(BUILD_STAMP) $(TOOLS_STAMP)
+
+tools: $(TOOLS_STAMP)
+
+# setup.sh makes the stamp only once the tools are there: without their sources this runs (and
+# says so in one line) every time, and installs them once they appear.
+$(TOOLS_STAMP): $(DEPS_STAMP) $(TOOLS_INPUTS)
+	@scripts/setup.sh tools
 
 deps: $(DEPS_STAMP)
 
@@ -90,4 +103,4 @@ clean:
 	find . -name __pycache__ -type d -not -path './.venv/*' -prune -exec rm -rf {} +
 
 distclean: clean
-	rm -rf .venv
+	rm -rf .venv build-ros2-upstream

@@ -24,7 +24,6 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/WorldEvent.msg"
   "msg/WorldEvents.msg"
   "msg/WorldStatus.msg"
-  "srv/ResetWorld.srv"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

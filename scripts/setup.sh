@@ -5,6 +5,9 @@
 #   scripts/setup.sh deps     only the Python environment (.venv)
 #   scripts/setup.sh build    only colcon build (skipped when the package manifests did not change)
 #   scripts/setup.sh build --force   colcon build even if nothing changed (`make build`)
+#   scripts/setup.sh tools    the upstream ROS 2 command-line and launch tools (ros2 launch/run/topic/
+#                             node/param/...) into .venv, from ../shared/ros2-upstream when it exists
+#                             (wheels mode: PyPI has none of them; system mode: the system's are used)
 #   scripts/setup.sh freeze   rewrite constraints.txt from .venv (after changing requirements.txt)
 #
 # Two modes, chosen when the script runs:
@@ -28,6 +31,10 @@ cd "$ROOT"
 VENV=$ROOT/.venv
 STATE=$VENV/.caepso
 BUILD_SHA=$ROOT/install/.caepso-build.sha
+# Upstream ros2cli/launch sources with their installer (shared/ros2-upstream/README.md); in CI a
+# read-only copy beside the clone. CAEPSO_ROS2_UPSTREAM names another copy.
+UPSTREAM=${CAEPSO_ROS2_UPSTREAM:-$ROOT/../shared/ros2-upstream}
+TOOLS_DIR=$ROOT/build-ros2-upstream
 # Paths baked into the PyPI ROS wheels' exported CMake targets (see shared/ROS2_JAZZY_ON_PIP.md).
 WHEEL_PY_INCLUDE=/opt/python/cp311-cp311/include/python3.11
 WHEEL_NUMPY_INCLUDE=/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include
@@ -209,6 +216,27 @@ do_build() {
   log "colcon build done in $((SECONDS - t0)) s"
 }
 
+# The ros2 tools for a wheels-mode .venv (install.sh is idempotent: a second call takes a second).
+# Without the sources, one line says what is missing; the tests through the tools then say it
+# again (and fail under CI=true, where the sources are expected).
+do_tools() {
+  [[ -f $STATE/deps.sha ]] || die "no Python environment: run scripts/setup.sh deps first"
+  if [[ $(cat "$STATE/mode") == system ]]; then
+    if command -v ros2 >/dev/null; then touch "$STATE/ros2-upstream.stamp"; else
+      log "warning: no ros2 command in the system ROS 2 (apt install ros-jazzy-ros2cli ros-jazzy-ros2launch)"; fi
+    return 0
+  fi
+  if [[ ! -x $UPSTREAM/install.sh ]]; then
+    log "no ros2 command-line/launch tools: $UPSTREAM/install.sh is missing (set CAEPSO_ROS2_UPSTREAM to a copy of shared/ros2-upstream); the tests through them will say so"
+    return 0
+  fi
+  local t0=$SECONDS
+  "$UPSTREAM/install.sh" "$VENV" "$TOOLS_DIR" 2> >(grep -v "is ignored: it is neither a file nor a directory" >&2) \
+    | sed 's/^/[setup] /' >&2
+  ((SECONDS - t0 < 2)) || log "ros2 tools installed in $((SECONDS - t0)) s"
+  touch "$STATE/ros2-upstream.stamp"   # the Makefile's TOOLS_STAMP
+}
+
 do_freeze() {
   [[ -x $VENV/bin/python && "$(cat "$STATE/mode" 2>/dev/null)" == wheels ]] || die "freeze needs a wheels-mode .venv"
   {
@@ -224,6 +252,8 @@ for dist in md.distributions():
     name = dist.metadata['Name']
     if path.endswith('.egg-info') or name.lower() == 'pip':
         continue
+    if dist.read_text('direct_url.json'):   # installed from a folder (the ros2 tools): not on PyPI
+        continue
     seen[name.lower()] = f'{name}=={dist.version}'
 for key in sorted(seen):
     print(seen[key])
@@ -234,9 +264,10 @@ EOF
 }
 
 case "${1:-all}" in
-  all) do_deps; do_build ;;
+  all) do_deps; do_build; do_tools ;;
   deps) do_deps ;;
   build) shift; do_build "${1:-}" ;;
+  tools) do_tools ;;
   freeze) do_freeze ;;
-  *) die "usage: $0 [all|deps|build [--force]|freeze]" ;;
+  *) die "usage: $0 [all|deps|build [--force]|tools|freeze]" ;;
 esac

@@ -20,6 +20,7 @@ from launch_scripts.cli import bundled_knowledge
 from launch_scripts.launch_args import ARGS, spec_from_arguments
 from launch_scripts.processes import command_line
 from launch_scripts.swarm import SwarmSpec, process_list, swarm_topics
+from world_sim.config import WorldConfig
 
 LAUNCH = ROOT / 'launch_scripts' / 'launch' / 'swarm.launch.py'
 INSTALLED = ROOT / 'install' / 'launch_scripts' / 'share' / 'launch_scripts' / 'launch' / 'swarm.launch.py'
@@ -49,14 +50,14 @@ def test_launch_file_compiles_and_is_installed(tmp_path):
 def test_launch_file_uses_the_launchers_process_list_and_topics():
     tree = _tree()
     calls = _called_names(tree)
-    for name in ('process_list', 'swarm_topics', 'spec_from_arguments', 'LaunchDescription', 'GroupAction',
-                 'PushROSNamespace', 'SetParameter', 'Node', 'DeclareLaunchArgument', 'OpaqueFunction'):
+    for name in ('process_list', 'swarm_topics', 'spec_from_arguments', 'node_sections', 'LaunchDescription',
+                 'Node', 'DeclareLaunchArgument', 'OpaqueFunction'):
         assert name in calls, f'the launch file does not call {name}'
     imported = {(n.module, a.name) for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names}
     assert ('launch_scripts.swarm', 'process_list') in imported
     assert ('launch_scripts.swarm', 'swarm_topics') in imported
     assert ('launch_scripts.launch_args', 'spec_from_arguments') in imported
-    assert ('launch_ros.actions', 'PushROSNamespace') in imported
+    assert ('launch_scripts.launch_args', 'node_sections') in imported
     funcs = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
     assert 'generate_launch_description' in funcs
     # no sys.argv parsing inside the launch file (STYLE.md)
@@ -73,11 +74,11 @@ def test_launch_arguments_are_declared_with_defaults():
         LAUNCH.read_text()
 
 
-def _launcher_spec(robots=5, controller='caepso', scenario='homogeneous', seed=1, noise='illusion',
+def _launcher_spec(robots=5, controller='caepso', scenario='homogeneous', seed=1, noise=None,
                    mode='lockstep', knowledge=''):
     """The spec `caepso run --engine ros` builds for the same options (cli.cmd_run)."""
     return SwarmSpec(controller=controller, knowledge_file=knowledge, mode=mode).with_world(
-        seed=seed, scenario=scenario, noise=noise, robots=robots)
+        seed=seed, scenario=scenario, noise=noise or WorldConfig().noise, robots=robots)
 
 
 def _param_values(cmd):
@@ -118,7 +119,7 @@ def test_process_list_is_the_launchers(args):
     knowledge = '' if knowledge == 'none' or controller != 'caepso' else knowledge
     launcher = _launcher_spec(robots=int(args.get('robots', 5)), controller=controller,
                               scenario=args.get('scenario', 'homogeneous'), seed=int(args.get('seed', 1)),
-                              noise=args.get('noise', 'illusion'), mode=args.get('mode', 'lockstep'),
+                              noise=args.get('noise', WorldConfig().noise), mode=args.get('mode', 'lockstep'),
                               knowledge=knowledge)
     assert spec == launcher
     procs = process_list(spec, output_dir=output_dir)
@@ -159,7 +160,7 @@ def test_params_file_is_read_into_the_spec(tmp_path):
     assert process_list(spec) == process_list(_launcher_spec(knowledge=bundled_knowledge()))
     custom = tmp_path / 'swarm.yaml'
     custom.write_text('/world:\n  ros__parameters:\n    comm_range: 50.0\n    seed: 99\n'
-                      '/robot_*/robot:\n  ros__parameters:\n    c1: 0.7\n    swarm_size: 99\n')
+                      '/**/robot:\n  ros__parameters:\n    c1: 0.7\n    swarm_size: 99\n')
     spec, _ = spec_from_arguments({'params_file': str(custom), 'robots': '3'})
     assert spec.world.comm_range == 50.0
     assert spec.world.seed == 99           # no seed argument: the file's
@@ -176,10 +177,55 @@ def test_params_file_is_read_into_the_spec(tmp_path):
     assert spec.world.seed == 4 and spec.world.robots == 5
     # every argument the file can set, from the file when not given
     custom.write_text('/world:\n  ros__parameters:\n    robots: 4\n    scenario: heterogeneous\n    noise: none\n'
-                      '    mode: realtime\n/robot_*/robot:\n  ros__parameters:\n    controller: aepso\n')
+                      '    mode: realtime\n/**/robot:\n  ros__parameters:\n    controller: aepso\n')
     spec, _ = spec_from_arguments({'params_file': str(custom)})
     assert (spec.world.robots, spec.world.scenario, spec.world.noise, spec.mode, spec.controller,
             spec.knowledge_file) == (4, 'heterogeneous', 'none', 'realtime', 'aepso', '')
+
+
+def test_params_file_keys_follow_rcl(tmp_path):
+    # rcl's node keys: names separated by '/', a wildcard is a whole name (* one, ** any number);
+    # `/robot_*/robot` makes rcl refuse the whole file, so the launch refuses it too (one line)
+    from launch_scripts.launch_args import _section_matches
+    for key, node, want in (('/**', '/world', True), ('/**', '/robot_0/robot', True), ('/world', '/world', True),
+                            ('world', '/world', True), ('/**/robot', '/robot_0/robot', True),
+                            ('/*/robot', '/robot_0/robot', True), ('/*/robot', '/robot', False),
+                            ('/**/robot', '/robot', True), ('/robot_1/robot', '/robot_0/robot', False),
+                            ('/*', '/robot_0/robot', False), ('/world', '/robot_0/world', False)):
+        assert _section_matches(key, node) == want, (key, node)
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/robot_*/robot:\n  ros__parameters:\n    c1: 0.7\n')
+    with pytest.raises(ValueError, match='not a name'):
+        spec_from_arguments({'params_file': str(bad)})
+
+
+def test_node_sections_name_every_node_of_the_process():
+    # the launch's own values go into sections named after the nodes (rcl applies them after a
+    # params file's /** and /world sections: tests/test_ros2_tools.py checks that through ros2 launch)
+    from dataclasses import replace
+    from launch_scripts.launch_args import node_sections
+    spec = _launcher_spec(robots=3)
+    procs = process_list(spec, output_dir='/tmp/x')
+    world = node_sections(procs[0])
+    assert list(world) == ['/world'] and world['/world']['ros__parameters']['output_dir'] == '/tmp/x'
+    assert world['/world']['ros__parameters']['robots'] == 3
+    robot = node_sections(procs[2], {'use_sim_time': True})
+    assert list(robot) == ['/robot_1/robot']
+    assert robot['/robot_1/robot']['ros__parameters']['robot_id'] == 1
+    assert robot['/robot_1/robot']['ros__parameters']['use_sim_time'] is True
+    grouped = process_list(replace(spec, robots_per_process=2))
+    assert list(node_sections(grouped[1])) == ['/robot_0/robot', '/robot_1/robot']
+    assert list(node_sections(grouped[2])) == ['/robot_2/robot']
+    # yaml can write them (tuples as lists)
+    assert yaml.safe_load(yaml.safe_dump(node_sections(grouped[1])))
+
+
+def test_world_waits_for_the_recorder_on_the_recorders_topics():
+    from world_sim.world_node import SWARM_TOPICS
+    from launch_scripts.swarm import RECORDER_NODE
+    assert SWARM_TOPICS.pattern == swarm_topics()
+    assert "super().__init__('" + RECORDER_NODE.strip('/') + "')" in (
+        ROOT / 'launch_scripts' / 'launch_scripts' / 'bag.py').read_text()
 
 
 def _declared(path):
@@ -194,7 +240,7 @@ def test_swarm_yaml_lists_every_parameter_with_the_nodes_defaults():
     config = ROOT / 'launch_scripts' / 'config' / 'swarm.yaml'
     text = config.read_text()
     doc = yaml.safe_load(text)
-    world, robot = doc['/world']['ros__parameters'], doc['/robot_*/robot']['ros__parameters']
+    world, robot = doc['/world']['ros__parameters'], doc['/**/robot']['ros__parameters']
     world_names = {f.name for f in fields(WorldConfig)} | _declared(ROOT / 'world_sim' / 'world_sim' / 'world_node.py')
     robot_names = ({f.name for f in fields(ControllerParams)}
                    | _declared(ROOT / 'caepso_ros' / 'caepso_ros' / 'robot_node.py')) - {'robot_id'}

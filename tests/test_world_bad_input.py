@@ -17,7 +17,11 @@ BAD = [
     ('noise:=foo', 'noise'),
     ('robots:=abc', 'robots'),              # type mismatch: string for an integer
     ('robots:=1.5', 'robots'),              # type mismatch: double for an integer
-    ('robot_start:=[1,2,3,4,5,6,7,8,9,10]', 'robot_start'),   # integers for a double array
+    # a list parameter takes any list (dynamic typing, so that `ros2 param dump` lists it when
+    # empty): integers are positions too, but not strings, nor a bare number
+    ('robot_start:=[a,b,c,d,e,f,g,h,i,j]', 'robot_start'),
+    ('robot_types:=3', 'robot_types'),
+    ('robot_start:=[1,2,3]', 'robot_start'),   # not one (x, y) per robot
     ('mode:=bogus', 'mode'),
     ('comm_range:=.nan', 'comm_range'),
     ('step_duration:=.inf', 'step_duration'),

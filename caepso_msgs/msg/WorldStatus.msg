@@ -6,8 +6,10 @@ uint8 FINISHED=2
 
 std_msgs/Header header
 uint32 step
-# WAITING (for robots to join), RUNNING or FINISHED.
+# 0 WAITING (for robots to join, or for the recorder: wait_for_recorder), 1 RUNNING, 2 FINISHED
+# (the constants above; `ros2 topic echo` shows the number).
 uint8 state
+# Robots that joined so far, also while WAITING (each join is published at once).
 uint32 robots_joined
 uint32 robots_expected
 uint32 survivors

@@ -3,7 +3,8 @@
 # value the launch uses. These are the nodes' defaults except `seed`, which is 1 here as
 # `caepso run` uses (the nodes' default is 0). Change what you need; `ros2 param describe /world
 # <name>` (or /robot_0/robot) explains each. [P] = stated by the paper, [C] = our interpretation
-# (docs/SPEC.md). All are read-only once a node runs.
+# (docs/SPEC.md). All are read-only once a node runs. With ros2 launch, the arguments given
+# (robots:=3, seed:=2, output_dir:=..., ...) win over this file.
 /**:
   ros__parameters:
     use_sim_time: false       # the protocol runs on steady time; stamps are sim time of the step
@@ -25,7 +26,7 @@
     detection_radius: 5.0     # [P] px, detection and rescue
     obstacle_clearance: 0.5   # [C] a move passing closer to an obstacle is blocked
     vmax: 1.0                 # [C] px/step
-    noise: illusion           # [P] illusion | illusion-recomputed | relational | random | none
+    noise: illusion-sourced   # [C] illusion-sourced | illusion | illusion-recomputed | relational | random | none
     noise_a: 0.125            # [P] Eq. 7
     noise_b: 0.125            # [P] Eq. 7
     illusion_warmup: 100      # [C] noise steps before step 0
@@ -45,8 +46,10 @@
     status_period: 100        # steps between /world/status
     executor: events          # events | single
     output_dir: ''            # summary.json, events.jsonl, trajectories.npz ('' = none)
+    robot_config_key: ''      # key every robot must join with ('' = not checked; the launchers set it)
+    wait_for_recorder: ''     # recorder node to wait for before step 0 (record:=true sets /caepso_recorder)
 
-/robot_*/robot:
+/**/robot:        # every robot node (/robot_<id>/robot); rcl wildcards are whole names: * one, ** any
   ros__parameters:
     controller: caepso        # random | linear | pso | aepso | caepso
     robot_type: -1            # -1: the world assigns it from the scenario
@@ -66,6 +69,7 @@
     w2: 1.0                   # [P]
     c1: 0.5                   # [P]
     c2: 2.5                   # [P]
+    random_initial_velocity: true  # Basic PSO starts with V(0) ~ U(-vmax, vmax) per axis (false: V(0) = 0, which never moves) [C true].
     reward_rescue: 10.0       # Reward per survivor rescued [C 10].
     reward_positive: 1.0      # Reward per step inside a positive-credit area [C 1].
     punish_idle: 1.0          # Punishment per step once idle for t_idle steps [C 1].
@@ -77,6 +81,7 @@
     boundary_margin: 10.0     # Distance to the border (px) that triggers the boundary condition [C 10].
     boundary_steps: 25        # Steps a boundary relocation keeps its heading [C 25].
     boundary_angle_deg: 45.0  # Max angle (deg) between the relocation heading and the centre [C 45].
+    suspend_relocation_random: false  # A suspend relocation takes a uniformly random heading (false: towards the middle, as the boundary condition) [C false].
     boundary_free_only: true  # Boundary condition only for free-heading motion, not for exploiting or travelling [C true].
     observe_fraction: 0.95    # Share of an area's free pixels seen to count it observed [C 0.95].
     coverage_radius: 4.25     # Pixels within this radius (px) of the robot count as seen [C 4.25].
@@ -89,9 +94,10 @@
     help_max_hops: 3          # A help request is forwarded while hops < this [C 3].
     help_resend: 50           # Steps between re-sends of an unanswered help request [C 50].
     help_deadline: 1000       # A help request expires this many steps after it is made [C 1000].
+    help_ack_on_evidence: true  # Acknowledge help unless rescuing a detected survivor or unable to reach the target by the deadline (false: unless exploiting) [C true].
     stagnation_speed: 0.001   # An Eq. 6 velocity below this (px/step) is a stall [C 0.001].
     tie_tolerance: 1.0e-09    # Credits closer than this are ties [C 1e-9].
-    choice_ties_random: false # Area-choice ties left after the elimination time go to a random direction (else the lowest number) [C false].
+    choice_ties_random: false # Area-choice ties left after the known elimination time go to a random direction (else the lowest number) [C false].
     leave_force: true         # Ablation switch: CAEPSO leave force on (SPEC 4.3 d).
     speculation: true         # Ablation switch: CAEPSO speculation on (SPEC 4.3 c).
     help_enabled: true        # Ablation switch: the robot makes help requests (SPEC 4.2 e).

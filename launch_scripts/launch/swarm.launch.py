@@ -10,38 +10,54 @@ launch_scripts.launch_args turns the arguments (and params_file) into the SwarmS
 is a `robot` node in its own group with namespace /robot_<id>. `ros2 launch -s` lists the
 arguments.
 """
+import os
+import shutil
+import tempfile
+from dataclasses import replace
+
+import yaml
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, ExecuteProcess, GroupAction, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction, RegisterEventHandler
+from launch.event_handlers import OnShutdown
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node, PushROSNamespace, SetParameter
+from launch_ros.actions import Node
+from ament_index_python.packages import get_package_prefix
 
-from launch_scripts.launch_args import ARGS, spec_from_arguments
-from launch_scripts.swarm import process_list, swarm_topics
+from launch_scripts.launch_args import ARGS, node_sections, spec_from_arguments
+from launch_scripts.swarm import RECORDER_NODE, process_list, swarm_topics
 
 
 def _nodes(context):
     values = {k: LaunchConfiguration(k).perform(context) for k in ARGS}
     spec, output_dir = spec_from_arguments(values)
-    params_file = [values['params_file']] if values['params_file'] else []
+    params_file = [os.path.abspath(values['params_file'])] if values['params_file'] else []
+    use_sim_time = values['use_sim_time'].strip().lower() in ('true', '1', 'yes')
+    if values['record'].strip().lower() in ('true', '1', 'yes'):
+        spec = replace(spec, world_extra=spec.world_extra + (('wait_for_recorder', RECORDER_NODE),))
+    # the launch's own values go into a section named after each node, in a file passed after
+    # params_file: rcl then applies them last, so the arguments win over the file (node_sections)
+    folder = tempfile.mkdtemp(prefix='caepso_launch_')
     actions = []
     for proc in process_list(spec, output_dir=output_dir):
+        extra = {} if proc.executable == 'world' else {'use_sim_time': use_sim_time}
+        own = os.path.join(folder, f'{proc.name}.yaml')
+        with open(own, 'w') as f:
+            yaml.safe_dump(node_sections(proc, extra), f, sort_keys=False)
         # no node name: the world process also holds the radio node, and a name would rename both
-        node = Node(package=proc.package, executable=proc.executable,
-                    parameters=params_file + [dict(proc.parameters)], output='screen')
-        if proc.namespace:
-            actions.append(GroupAction([
-                PushROSNamespace(proc.namespace),
-                SetParameter('use_sim_time', LaunchConfiguration('use_sim_time')),
-                node]))
-        else:
-            actions.append(node)
+        actions.append(Node(package=proc.package, executable=proc.executable, namespace=proc.namespace or None,
+                            parameters=params_file + [own], output='screen'))
+    actions.append(RegisterEventHandler(OnShutdown(on_shutdown=lambda event, ctx: shutil.rmtree(folder, True))))
     return actions
 
 
 def generate_launch_description():
     args = [DeclareLaunchArgument(k, default_value=d, description=h) for k, (d, h) in ARGS.items()]
+    # `caepso record` (launch_scripts.bag): what `ros2 bag record -e` does, also where rosbag2 is not
+    # installed (PyPI); with record:=true the world waits until it has subscribed every swarm topic
+    # before step 0 (wait_for_recorder, set in _nodes), so the bag holds the whole mission
     record = ExecuteProcess(
-        cmd=['ros2', 'bag', 'record', '-s', 'mcap', '-o', LaunchConfiguration('bag'), '-e', swarm_topics()],
+        cmd=[os.path.join(get_package_prefix('launch_scripts'), 'lib', 'launch_scripts', 'caepso'), 'record',
+             '-o', LaunchConfiguration('bag'), '--topics', swarm_topics()],
         condition=IfCondition(LaunchConfiguration('record')), output='screen')
     return LaunchDescription(args + [record, OpaqueFunction(function=_nodes)])

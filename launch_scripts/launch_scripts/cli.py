@@ -6,6 +6,7 @@
   caepso paper  the whole protocol of SPEC 5 -> results.md and figures
   caepso report redraw figures and tables of saved runs; summary, events and figure of a bag
   caepso record record a swarm into a rosbag2 bag
+  caepso play   publish a recorded bag again (as ros2 bag play does)
 
 Every wrong argument or unreadable file gives one line on stderr and exit status 2.
 """
@@ -15,7 +16,7 @@ import os
 import sys
 import time
 
-from world_sim.config import NOISE_MODES, SCENARIOS
+from world_sim.config import NOISE_MODES, SCENARIOS, WorldConfig
 
 from caepso_ros.core.knowledge import KnowledgeError
 from caepso_ros.core.registry import CONTROLLERS
@@ -94,6 +95,33 @@ def probability(text):
     return v
 
 
+def domain_arg(text):
+    """A ROS_DOMAIN_ID (0..232, what rclpy accepts with the default port mapping), or 'auto'."""
+    if text == 'auto':
+        return text
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a domain id (0-232) nor "auto"')
+    if not 0 <= v <= 232:
+        raise argparse.ArgumentTypeError(f'{v} must be in 0-232')
+    return v
+
+
+def run_domain(option, environ=os.environ):
+    """(domain id or 'auto', where it comes from) of `caepso run --engine ros`: --domain, else
+    $ROS_DOMAIN_ID (as every ROS tool reads it), else 0 (ROS's default)."""
+    if option is not None:
+        return option, '--domain'
+    text = environ.get('ROS_DOMAIN_ID', '').strip()
+    if text:
+        try:
+            return domain_arg(text), 'ROS_DOMAIN_ID'
+        except argparse.ArgumentTypeError as e:
+            raise UsageError(f'caepso run: ROS_DOMAIN_ID={text}: {e}')
+    return 0, 'the default: ROS_DOMAIN_ID is not set'
+
+
 def readable_file(text):
     if not os.path.isfile(text):
         raise argparse.ArgumentTypeError(f'{text}: no such file')
@@ -103,7 +131,7 @@ def readable_file(text):
 def add_world_args(p, steps=True):
     p.add_argument('--scenario', choices=SCENARIOS, default='homogeneous',
                    help='homogeneous: any robot rescues any survivor; heterogeneous: 2 robot types (SPEC 5.1)')
-    p.add_argument('--noise', choices=NOISE_MODES, default='illusion', help='noise on the area credits (SPEC 2)')
+    p.add_argument('--noise', choices=NOISE_MODES, default=WorldConfig().noise, help='noise on the area credits (SPEC 2.3; default %(default)s)')
     p.add_argument('--robots', type=positive_int, default=5, help='swarm size (default 5)')
     if steps:
         p.add_argument('--steps', type=positive_int, default=20000, help='maximum steps (default 20000)')
@@ -128,6 +156,12 @@ def build_parser():
     r.add_argument('--out', type=path_arg, default=None, help='output directory (default runs/<controller>-seed<N>)')
     r.add_argument('--force', action='store_true',
                    help='replace the run in --out even if it was made with another configuration')
+    r.add_argument('--domain', type=domain_arg, default=None,
+                   help='ros engine: ROS_DOMAIN_ID of the run, 0-232, or "auto" for a free private one '
+                        '(default: $ROS_DOMAIN_ID, else 0, as every ROS tool)')
+    r.add_argument('--record', default=None, metavar='BAG',
+                   help='ros engine: also record the swarm into the new bag directory BAG (caepso record); '
+                        'the world waits for the recorder before step 0, so the bag holds the whole run')
 
     t = sub.add_parser('train', help='AEPSO training phase -> knowledge file',
                        description='Run AEPSO on the training seeds and count its area choices (SPEC 4.4.1).')
@@ -173,9 +207,43 @@ def build_parser():
                                     'does), until Ctrl-C, --duration, or the run is FINISHED.')
     rc.add_argument('-o', '--output', required=True, help='bag directory to create')
     rc.add_argument('--topics', default=None, help='regular expression of topics (default: every swarm topic)')
-    rc.add_argument('--duration', type=float, default=None, help='stop after this many seconds')
-    rc.add_argument('--drain', type=float, default=1.0, help='seconds to keep recording after FINISHED')
+    rc.add_argument('--duration', type=seconds(positive=True), default=None, help='stop after this many seconds')
+    rc.add_argument('--drain', type=seconds(), default=1.0,
+                    help='seconds to keep recording after the run is FINISHED (default 1)')
+
+    pl = sub.add_parser('play', help='publish a recorded bag again (what `ros2 bag play` does)',
+                        description='Publish every message of a rosbag2 (MCAP) bag on its topic, with the QoS '
+                                    'it was recorded with, at the recorded pace. Options as `ros2 bag play`.')
+    pl.add_argument('bag', help='bag directory (metadata.yaml and its .mcap)')
+    pl.add_argument('-r', '--rate', type=seconds(positive=True, what='a rate'), default=1.0,
+                    help='rate at which to play back messages (> 0, default 1)')
+    pl.add_argument('--topics', nargs='+', default=[], metavar='topic', help='topics to play (default: all)')
+    pl.add_argument('-e', '--regex', default='', help='play only topics matching this regular expression')
+    pl.add_argument('-x', '--exclude-regex', default='', help='do not play topics matching this regular expression')
+    pl.add_argument('--clock', type=seconds(positive=True, what='a frequency'), nargs='?', const=40.0, default=0.0,
+                    help='publish /clock at this frequency in Hz (default 40 when given) from the recording\'s '
+                         'times; the /clock recorded in the bag is then not played')
+    pl.add_argument('-l', '--loop', action='store_true', help='start again at the end, until Ctrl-C')
+    pl.add_argument('-m', '--remap', nargs='+', default=[], metavar='FROM:=TO', help='topics to remap')
+    pl.add_argument('--start-offset', type=seconds(), default=0.0,
+                    help='start this many seconds into the bag (default 0)')
+    pl.add_argument('-d', '--delay', type=seconds(), default=0.0,
+                    help='sleep this many seconds before playing (each loop), e.g. for discovery')
     return ap
+
+
+def seconds(positive=False, what='a number of seconds'):
+    """An argparse type: a finite number >= 0 (> 0 if positive); nan, inf and negatives are one line."""
+    def parse(text):
+        import math
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'{text!r} is not {what}')
+        if not math.isfinite(v) or v < 0 or (positive and v == 0):
+            raise argparse.ArgumentTypeError(f'{text!r} must be finite and {"> 0" if positive else ">= 0"}')
+        return v
+    return parse
 
 
 def _print_summary(s, out):
@@ -196,6 +264,10 @@ def cmd_run(a):
         seed=a.seed, scenario=a.scenario, noise=a.noise, robots=a.robots, max_steps=a.steps,
         radio_loss=a.radio_loss)
     spec.validate()
+    if a.engine != 'ros' and (a.record or a.domain is not None):
+        raise UsageError(f'caepso run: {"--record" if a.record else "--domain"} needs --engine ros')
+    if a.record and os.path.exists(a.record):
+        raise UsageError(f'caepso run: --record {a.record}: exists already (a bag is written into a new directory)')
     from world_sim import capacity
     capacity.check(a.robots, a.engine, a.steps, spec.robots_per_process, who='caepso run')
     from .experiment import run_config_key
@@ -226,13 +298,20 @@ def cmd_run(a):
         from .engine_ros import run_ros
 
         def progress(elapsed, status):
-            if status is None:
-                line = f'waiting for the robots to join ({elapsed:.0f} s)'
+            if status is None or status.get('state', 0) == 0:   # WAITING
+                line = f'waiting for the robots to join{" and the recorder" if a.record else ""} ({elapsed:.0f} s)'
             else:
                 line = (f'step {status["step"]}/{status["max_steps"]}: rescued {status["rescued"]}, '
                         f'eliminated {status["eliminated"]}, {status["steps_per_s"]:.0f} steps/s ({elapsed:.0f} s)')
             print(f'\r{line}   ', end='', file=sys.stderr, flush=True)
-        summary = run_ros(spec, out, progress=progress)
+        domain, source = run_domain(a.domain)
+
+        def announce(domain_id):
+            where = source if domain != 'auto' else 'a free private domain (--domain auto)'
+            print(f'caepso run: ROS_DOMAIN_ID {domain_id} ({where}): `ros2 topic echo /world/status` '
+                  f'there shows it{"; recording into " + a.record if a.record else ""}', flush=True)
+        summary = run_ros(spec, out, domain_id=None if domain == 'auto' else domain,
+                          exact_domain=domain != 'auto', progress=progress, record=a.record, announce=announce)
         print(file=sys.stderr)
     # what made this run, in its summary: a later run into this directory is refused unless it is
     # the same run (or --force)
@@ -368,8 +447,13 @@ def cmd_record(a):
     return record_command(a)
 
 
+def cmd_play(a):
+    from .play import play_command
+    return play_command(a)
+
+
 COMMANDS = {'run': cmd_run, 'train': cmd_train, 'test': cmd_test, 'paper': cmd_paper, 'report': cmd_report,
-            'record': cmd_record}
+            'record': cmd_record, 'play': cmd_play}
 
 
 def main(argv=None):

@@ -5,17 +5,19 @@ then, like the `caepso run --engine ros` launcher, it starts swarm.process_list(
 this part out of the launch file lets the tests check it where `launch` is not installed.
 
 params_file (a ROS parameters YAML such as config/swarm.yaml) is read into the spec: its world
-section ('/world', '/**', ...) gives the WorldConfig values, its robot section ('/robot_*/robot',
-'/**', ...) the controller parameters. The arguments robots, controller, scenario, seed, noise,
-mode and knowledge_file are empty by default: given, they win over the file; empty, the file's
-value is used, else the default of `caepso run` (5 caepso robots, homogeneous, seed 1, illusion,
-lockstep, the bundled knowledge file; knowledge_file:=none for CAEPSO without it). The file is
-also passed to every node, so parameters that are not part of the spec (lockstep_timeout,
-publish_period, inbox_timeout, mask_period, ...) reach the nodes too; the process list's own
-values come after it (every world field, and every robot value the spec sets or derives from the
-world), so the two never disagree.
+section ('/world', '/**', ...) gives the WorldConfig values, its robot section ('/**/robot',
+'/*/robot', '/robot_0/robot', '/**', ...) the controller parameters; keys follow rcl's rules
+(a wildcard is a whole name), and a key rcl would refuse is refused here too. The arguments
+robots, controller, scenario, seed, noise, mode and knowledge_file are empty by default: given,
+they win over the file; empty, the file's value is used, else the default of `caepso run`
+(5 caepso robots, homogeneous, seed 1, illusion, lockstep, the bundled knowledge file;
+knowledge_file:=none for CAEPSO without it). The file is also passed to every node, so parameters
+that are not part of the spec (lockstep_timeout, publish_period, inbox_timeout, mask_period, ...)
+reach the nodes too; the process list's own values come after it in a section named after the
+node itself (node_sections), which rcl applies after the file's sections, so the two never
+disagree.
 """
-import fnmatch
+import re
 from dataclasses import fields
 
 import yaml
@@ -34,7 +36,7 @@ ARGS = {
     'knowledge_file': ('', 'past-knowledge YAML for caepso (empty: params_file, else the bundled file; '
                            'none: no past knowledge)'),
     'seed': ('', 'run seed (empty: params_file, else 1)'),
-    'noise': ('', 'illusion, illusion-recomputed, relational, random or none (empty: params_file, else illusion)'),
+    'noise': ('', 'illusion, illusion-sourced, illusion-recomputed, relational, random or none (empty: params_file, else illusion-sourced)'),
     'mode': ('', 'lockstep or realtime (empty: params_file, else lockstep)'),
     'params_file': ('', 'ROS parameters YAML (e.g. config/swarm.yaml): the rest of the world and robot '
                         'parameters; the arguments above, when given, win over it'),
@@ -44,7 +46,7 @@ ARGS = {
     'output_dir': ('', 'where the world writes summary.json, events.jsonl, trajectories.npz'),
 }
 # what an empty argument means when params_file does not set it either (those of `caepso run`)
-DEFAULTS = {'robots': 5, 'controller': 'caepso', 'scenario': 'homogeneous', 'seed': 1, 'noise': 'illusion',
+DEFAULTS = {'robots': 5, 'controller': 'caepso', 'scenario': 'homogeneous', 'seed': 1, 'noise': 'illusion-sourced',
             'mode': 'lockstep'}
 
 WORLD_NODE, ROBOT_NODE = '/world', '/robot_0/robot'
@@ -52,9 +54,20 @@ WORLD_NODE, ROBOT_NODE = '/world', '/robot_0/robot'
 _FROM_WORLD = set(WORLD_DERIVED)
 
 
+_TOKEN = re.compile(r'^([A-Za-z0-9_]+|\*|\*\*)$')
+
+
 def _section_matches(key, node):
-    pattern = key if key.startswith('/') else '/' + key
-    return fnmatch.fnmatchcase(node, pattern.replace('**', '*'))
+    """Whether a node section key of a ROS parameters file applies to the node `node`, as rcl reads
+    it: names separated by '/', where a wildcard is a whole name (`*` one name, `**` any number).
+    A key rcl refuses (`/robot_*/robot`) raises ValueError: every node would exit on that file."""
+    tokens = [t for t in key.strip('/').split('/')]
+    bad = [t for t in tokens if not _TOKEN.match(t)]
+    if bad:
+        raise ValueError(f'node section {key!r}: {bad[0]!r} is not a name (letters, digits, _) nor a whole '
+                         f'wildcard (* or **); rcl refuses the file (e.g. /**/robot, /*/robot)')
+    rx = ''.join('(/[^/]+)*' if t == '**' else '/[^/]+' if t == '*' else '/' + re.escape(t) for t in tokens)
+    return re.fullmatch(rx, node) is not None
 
 
 def params_file_values(path):
@@ -98,3 +111,28 @@ def spec_from_arguments(values):
     spec = SwarmSpec(controller=controller, knowledge_file=knowledge, mode=pick('mode', world),
                      robot_overrides=overrides).with_world(**changes)
     return spec.validate(), v['output_dir']
+
+
+def node_names(proc):
+    """Fully qualified names of the nodes a swarm.ProcessSpec starts (the world process also holds
+    /radio, which declares no parameters)."""
+    if proc.executable == 'world':
+        return ['/world']
+    ids = dict(proc.parameters).get('robot_ids')
+    if ids is not None:
+        return [f'/robot_{i}/robot' for i in ids]
+    return [f'{proc.namespace}/robot']
+
+
+def node_sections(proc, extra=None):
+    """A ROS parameters document of the process's own values, in sections named after its nodes.
+
+    Why not a plain dict for launch_ros: it writes those into a `/**` section, and rcl merges
+    sections of the same name and applies sections in the order it first saw their names, so a
+    params file's `/**` (first) and then `/world` would be applied after the launch's values and
+    win over the arguments. A section named after the node comes after every section of the file
+    that is not that name, and merged into the file's own section of that name it is the later one.
+    """
+    values = {k: (list(v) if isinstance(v, tuple) else v) for k, v in proc.parameters}
+    values.update(extra or {})
+    return {name: {'ros__parameters': dict(values)} for name in node_names(proc)}

@@ -160,3 +160,8 @@ def process_list(spec, output_dir=''):
 def swarm_topics():
     """Regular expression of every topic of a swarm (for `ros2 bag record -e` and `caepso record`)."""
     return r'^/(clock|world/.*|radio/.*|robot_[0-9]+/.*)$'
+
+
+# The node name of `caepso record` (launch_scripts.bag); `ros2 bag record` is /rosbag2_recorder. A
+# world with wait_for_recorder set to it starts step 0 only once that node subscribes every topic.
+RECORDER_NODE = '/caepso_recorder'

@@ -8,7 +8,6 @@ from dataclasses import MISSING, fields
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.parameter import Parameter
 
 _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
@@ -31,16 +30,33 @@ def declare_dataclass(node, cls, descriptions, prefix='', skip=()):
         if f.name in skip:
             continue
         default = f.default if f.default is not MISSING else f.default_factory()
-        desc = ParameterDescriptor(description=descriptions.get(f.name, f.name),
-                                   type=_ros_type(f, default), read_only=True)
         name = prefix + f.name
         if isinstance(default, tuple) and not default:
-            node.declare_parameter(name, Parameter.Type.DOUBLE_ARRAY if _is_float_tuple(f)
-                                   else Parameter.Type.INTEGER_ARRAY, desc)
+            # An empty list has no ROS type, and a parameter declared by type only has no value:
+            # `ros2 param dump` leaves it out, `ros2 param get` says "not set". Declared with the
+            # value [] and dynamic typing it is listed, and a given list of numbers is read back
+            # (read_dataclass checks the element type).
+            kind = 'doubles' if _is_float_tuple(f) else 'integers'
+            node.declare_parameter(name, [], ParameterDescriptor(
+                description=descriptions.get(f.name, f.name) + f' (a list of {kind}; [] when not given)',
+                dynamic_typing=True, read_only=True))
         else:
-            node.declare_parameter(name, default, desc)
+            node.declare_parameter(name, default, ParameterDescriptor(
+                description=descriptions.get(f.name, f.name), type=_ros_type(f, default), read_only=True))
         names.append(f.name)
     return names
+
+
+def _array(name, value, floats):
+    """A tuple parameter's value (dynamically typed: any list) as a tuple of float or int."""
+    if value is None:
+        return ()
+    items = list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'typecode') else None
+    if items is None or not all((isinstance(v, int) and not isinstance(v, bool)) or (floats and isinstance(v, float))
+                                for v in items):
+        raise ValueError(f'invalid parameter {name}={value!r}: must be a list of '
+                         f'{"numbers" if floats else "integers"}')
+    return tuple(float(v) if floats else int(v) for v in items)
 
 
 def read_dataclass(node, cls, names, prefix='', **overrides):
@@ -54,7 +70,7 @@ def read_dataclass(node, cls, names, prefix='', **overrides):
         f = next(f for f in fields(cls) if f.name == name)
         default = f.default
         if isinstance(default, tuple):
-            value = tuple(float(v) if _is_float_tuple(f) else v for v in value) if value is not None else ()
+            value = _array(prefix + name, value, _is_float_tuple(f))
         elif isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         values[name] = value

@@ -14,6 +14,7 @@ the radio's /robot_<i>/inbox/{knowledge,help} and /radio/stats. It listens to /r
 import math
 import json
 import os
+import re
 import signal
 import time
 from dataclasses import replace
@@ -58,7 +59,7 @@ PEER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 # publishes a step's messages only after its readers took the previous step's, so its history
 # needs one or two steps of traffic, not 1000. Bounded writer histories keep a long run's memory
 # flat: with 1000 the world's grew by some 80 MB over 20,000 steps as the shares grew (bench_scale).
-# Depth is not part of QoS matching: readers (PEER_QOS, 1000) match these writers unchanged.
+# History is not part of QoS matching: the readers (PEER_READER_QOS, KEEP_ALL) match these writers.
 PEER_WRITER_DEPTH = 64
 
 
@@ -69,9 +70,33 @@ def peer_writer_qos(robots=0):
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+# What the lockstep and peer *readers* keep: everything (KEEP_ALL). Anyone on the domain can write
+# on /robot_<i>/command, observation, outbox/* and inbox/*, and a topic has one history for all its
+# writers: with KEEP_LAST(n) a burst of n spoofed messages between two takes pushed the honest one
+# out before the node took it, so the world waited the full lockstep_timeout for a command that had
+# arrived (issue 16: seen in tests/test_hostile.py, the robot's command taken by the reader and never
+# by the world while 2,000 spoofed ones were). A KEEP_ALL reader evicts nothing: once its resource
+# limits are reached (Fast DDS: 5000 samples, 400 per instance, so for these keyless topics 400 in
+# all) it refuses new samples without acknowledging them, reliable delivery makes their writers send
+# them again later, and a KEEP_LAST writer (flood or honest) only ever drops its *own* oldest samples.
+# An honest message is then delayed by a flood, never lost to it (docs/SECURITY.md section 3).
+# History is not part of QoS matching: these readers match the KEEP_LAST writers above unchanged.
+LOCKSTEP_READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                                 reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+PEER_READER_QOS = LOCKSTEP_READER_QOS
+
+
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Every topic of a swarm: what wait_for_recorder waits for (launch_scripts.swarm.swarm_topics, the
+# recorders' default; a test keeps the two equal).
+SWARM_TOPICS = re.compile(r'^/(clock|world/.*|radio/.*|robot_[0-9]+/.*)$')
+# s between the recorder subscribing every topic and the joins it must hear (discovery reaches the
+# robots' writers a moment after the world)
+RECORDER_MARGIN = 0.5
+
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
@@ -96,11 +121,29 @@ WORLD_PARAM_DOC = {
     'random_noise_s': 'Amplitude s of the random noise mode [C 0.25].',
     'scenario': 'Robot/survivor types: ' + ', '.join(SCENARIOS) + ' [C].',
     'robot_types': 'Explicit robot types by id (empty: from the scenario).',
+    'robot_start': 'Explicit start poses [x0, y0, x1, y1, ...] in px (empty: random from the seed).',
     'comm_range': 'Radio range R_c in px [C 100]: messages reach robots within it.',
     'radio_loss': 'Probability that the radio loses one delivered copy, 0..1.',
     'radio_delay': 'Extra steps before a message is delivered (0: next step).',
     'end_when_done': 'End the run early when no survivor is left to rescue [C].',
 }
+
+
+def _pid_bits_alive(low16):
+    """Whether a live (not zombie) process exists whose pid has these low 16 bits."""
+    try:
+        pid_max = int(open('/proc/sys/kernel/pid_max').read())
+    except (OSError, ValueError):
+        return True
+    for pid in range(low16, pid_max + 1, 0x10000):
+        try:
+            with open(f'/proc/{pid}/stat') as f:
+                state = f.read().rsplit(')', 1)[1].split()[0]
+        except (OSError, IndexError):
+            continue
+        if state not in ('Z', 'X'):
+            return True
+    return False
 
 
 class WorldNode(Node):
@@ -120,6 +163,9 @@ class WorldNode(Node):
             description='Seconds (wall) a step waits for a robot before holding it still (> 0).', **ro))
         self.declare_parameter('lost_after', 10, ParameterDescriptor(
             description='Late steps in a row after which a robot is declared lost (>= 1).', **ro))
+        self.declare_parameter('gone_check_after', 1.0, ParameterDescriptor(
+            description='Seconds a robot is waited for before the world checks whether its process is '
+                        'gone (a robot on this host whose process died is lost at once; 0: never check).', **ro))
         self.declare_parameter('join_timeout', 0.0, ParameterDescriptor(
             description='Seconds to wait for all robots to join before giving up (0: forever).', **ro))
         self.declare_parameter('step_duration', 0.1, ParameterDescriptor(
@@ -138,12 +184,17 @@ class WorldNode(Node):
             description='sha256 config key every robot must join with (world_sim.joinkey: its controller, '
                         'parameters and knowledge content; the launchers set it): a robot with another is '
                         'refused. "": not checked (the seed and map parameters a robot sends still are).', **ro))
+        self.declare_parameter('wait_for_recorder', '', ParameterDescriptor(
+            description='Node name of a recorder (/caepso_recorder: caepso record; /rosbag2_recorder: ros2 bag '
+                        'record) that must subscribe every swarm topic before step 0, so that a bag holds the '
+                        'whole run, joins included ("": start without waiting).', **ro))
 
         self.config = read_dataclass(self, WorldConfig, self._names)
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
         self.mode = gp('mode')
         self.lockstep_timeout = float(gp('lockstep_timeout'))
         self.lost_after = int(gp('lost_after'))
+        self.gone_check_after = float(gp('gone_check_after'))
         self.join_timeout = float(gp('join_timeout'))
         step_duration = float(gp('step_duration'))
         # non-finite: 0, so that the check below names the parameter (int(inf) would not)
@@ -152,10 +203,18 @@ class WorldNode(Node):
         self.publish_period = int(gp('publish_period'))
         self.status_period = int(gp('status_period'))
         self.output_dir = gp('output_dir')
+        self.wait_for_recorder = gp('wait_for_recorder')
+        if self.wait_for_recorder and not self.wait_for_recorder.startswith('/'):
+            self.wait_for_recorder = '/' + self.wait_for_recorder
+        self._recorder_seen = None      # when the recorder had subscribed every swarm topic
+        self._joined_after_recorder = set()
+        self._recorder_logged = 0.0
         for ok, name in ((self.mode in ('lockstep', 'realtime'), 'mode'),
                          (gp('executor') in ('events', 'single'), 'executor'),
                          (self.lockstep_timeout > 0, 'lockstep_timeout'),
                          (self.lost_after >= 1, 'lost_after'), (self.join_timeout >= 0, 'join_timeout'),
+                         (math.isfinite(self.gone_check_after) and self.gone_check_after >= 0,
+                          'gone_check_after'),
                          (self.step_ns > 0, 'step_duration'),
                          (math.isfinite(self.realtime_rate) and self.realtime_rate > 0, 'realtime_rate'),
                          (self.publish_period >= 1, 'publish_period'),
@@ -192,6 +251,9 @@ class WorldNode(Node):
         self._step_status = 0
         self._t_start = None
         self._step_deadline = None
+        self._step_published = None   # when the step under way was published (monotonic)
+        self._gone_checked = 0.0      # when the processes of missing robots were last checked
+        self._host_id = None          # this host's id in Fast DDS GUIDs, learnt from an own writer
 
         self.pub_clock = self.create_publisher(Clock, '/clock', STREAM_QOS)
         self.pub_description = self.create_publisher(m.WorldDescription, '/world/description', LATCHED_QOS)
@@ -212,7 +274,7 @@ class WorldNode(Node):
             ns = f'/robot_{i}'
             self.pub_obs[i] = self.create_publisher(m.Observation, f'{ns}/observation', LOCKSTEP_QOS)
             self.sub_cmd[i] = self.create_subscription(
-                m.RobotCommand, f'{ns}/command', lambda msg, i=i: self._on_command(i, msg), LOCKSTEP_QOS)
+                m.RobotCommand, f'{ns}/command', lambda msg, i=i: self._on_command(i, msg), LOCKSTEP_READER_QOS)
             self.sub_join[i] = self.create_subscription(
                 m.Join, f'{ns}/join', lambda msg, i=i: self._on_join(i, msg), STREAM_QOS)
         self.radio_node = RadioNode(self, **kwargs)
@@ -264,6 +326,10 @@ class WorldNode(Node):
         if robot_id not in self.joined:
             self.joined[robot_id] = msg.controller
             self.get_logger().info(f'robot {robot_id} joined ({msg.controller})')
+            if not self.started:
+                self._publish_status(m.WorldStatus.WAITING)   # robots_joined: whoever debugs a hang reads it
+        if self._recorder_seen is not None and time.monotonic() - self._recorder_seen > RECORDER_MARGIN:
+            self._joined_after_recorder.add(robot_id)   # a join the recorder has subscribed for
         if (self.started and not self.finished and robot_id in self.barrier.lost
                 and robot_id not in self._rejoining):
             # waited for from the next step on (the step under way has already been routed), at
@@ -281,11 +347,41 @@ class WorldNode(Node):
                 and r.sub_out_k[i].get_publisher_count() > 0
                 and r.sub_out_h[i].get_publisher_count() > 0)
 
+    def _recorder_missing(self):
+        """Swarm topics (with a publisher) that the wait_for_recorder node has not subscribed yet."""
+        missing = []
+        for topic, _ in self.get_topic_names_and_types():
+            if not SWARM_TOPICS.match(topic) or not self.get_publishers_info_by_topic(topic):
+                continue
+            subs = self.get_subscriptions_info_by_topic(topic)
+            if not any(f'{s.node_namespace.rstrip("/")}/{s.node_name}' == self.wait_for_recorder for s in subs):
+                missing.append(topic)
+        return missing
+
+    def _recorder_ready(self):
+        """True without wait_for_recorder. With it: once the recorder has subscribed every swarm topic
+        and every robot has joined again since (RECORDER_MARGIN later, so that the robot's writer has
+        matched the recorder too): the bag then holds a join of every robot and the whole run."""
+        if not self.wait_for_recorder:
+            return True
+        now = time.monotonic()
+        if self._recorder_seen is None:
+            missing = self._recorder_missing()
+            if missing:
+                if now - self._recorder_logged > 5.0:
+                    self._recorder_logged = now
+                    self.get_logger().info(f'all robots joined; waiting for the recorder {self.wait_for_recorder} '
+                                           f'to subscribe {len(missing)} topics ({missing[0]}, ...)')
+                return False
+            self._recorder_seen = now
+            self.get_logger().info(f'the recorder {self.wait_for_recorder} subscribes every swarm topic')
+        return self._joined_after_recorder >= set(self.world.robot_ids)
+
     def _tick(self):
         if self.finished:
             return
         if not self.started:
-            if all(self._robot_ready(i) for i in self.world.robot_ids):
+            if all(self._robot_ready(i) for i in self.world.robot_ids) and self._recorder_ready():
                 self._start()
             elif self.join_timeout and time.monotonic() - self._t_created > self.join_timeout:
                 missing = [i for i in self.world.robot_ids if not self._robot_ready(i)]
@@ -294,6 +390,8 @@ class WorldNode(Node):
             return
         if self.mode == 'realtime':
             return
+        if self.gone_check_after and self._step_published is not None:
+            self._check_gone()
         if self._step_deadline is not None and time.monotonic() > self._step_deadline:
             self._late_now = self.barrier.missing()
             self.get_logger().warning(f'step {self.world.step}: robots {self._late_now} late, held still')
@@ -362,9 +460,68 @@ class WorldNode(Node):
         else:
             self.ignored['outbox_duplicate'] += 1   # a seq already in, or a robot not waited for
 
+    # ---- dead robots (issue 14) --------------------------------------------------------------
+    # A SIGKILLed robot and a SIGSTOPped one look the same to DDS: neither sends anything, and both
+    # keep their participant, writers and matches until the participant's lease expires (Fast DDS:
+    # 20 s, measured; a liveliness lease of 2 s on the command topic goes "not alive" after 2 s for
+    # both). What tells them apart is the operating system: a stopped process still exists. Fast DDS
+    # writes the creating process's id into every GUID (prefix bytes 2-3: host id, 4-5: the low 16
+    # bits of the pid), so the world learns from discovery which local process holds robot i's
+    # command writer, and a robot whose every such process is gone (no such pid, or a zombie) is
+    # dead: lost at once. Anything uncertain (a robot on another host, another vendor's GUIDs, a
+    # live process with those pid bits, a writer already forgotten) counts as alive: the robot is
+    # then only late, and lost after lost_after deadlines as before. A spoofing peer can at worst
+    # keep a dead robot "alive" (by naming a node 'robot' in its namespace), never make a live one dead.
+    def _gid_host_pid(self, gid):
+        g = bytes(gid)
+        if len(g) < 6 or g[0:2] != b'\x01\x0f':          # eProsima's vendor id: the layout above
+            return None
+        return g[2:4], int.from_bytes(g[4:6], 'little')
+
+    def _local_host_id(self):
+        if self._host_id is None:
+            me = os.getpid() & 0xFFFF
+            for info in self.get_publishers_info_by_topic('/world/status'):
+                hp = self._gid_host_pid(info.endpoint_gid)
+                if hp and hp[1] == me and info.node_name == 'world':
+                    self._host_id = hp[0]
+        return self._host_id
+
+    def robot_process_gone(self, i):
+        """True only if robot i's command writers are all held by local processes that are gone."""
+        host = self._local_host_id()
+        if host is None:
+            return False
+        infos = [x for x in self.get_publishers_info_by_topic(f'/robot_{i}/command')
+                 if x.node_name == 'robot' and x.node_namespace == f'/robot_{i}']
+        if not infos:
+            return False         # never seen, or forgotten after the lease: no evidence either way
+        for info in infos:
+            hp = self._gid_host_pid(info.endpoint_gid)
+            if hp is None or hp[0] != host or _pid_bits_alive(hp[1]):
+                return False
+        return True
+
+    def _check_gone(self):
+        now = time.monotonic()
+        if now - self._gone_checked < 0.25:
+            return
+        waited = now - self._step_published
+        candidates = [i for i in self.barrier.missing() if i not in self.barrier.gone
+                      and (waited >= self.gone_check_after or self.barrier.late_streak[i] > 0)]
+        if not candidates:
+            return
+        self._gone_checked = now
+        for i in candidates:
+            if self.robot_process_gone(i) and self.barrier.give_up(i):
+                self.get_logger().warning(f'step {self.world.step}: the process of robot {i} is gone: '
+                                          f'lost now, not after {self.lost_after} late steps')
+        if self.barrier.gone:
+            self._maybe_advance()
+
     def _maybe_advance(self):
         if self.barrier.ready():
-            self._late_now = []
+            self._late_now = sorted(self.barrier.gone)
             self._advance()
 
     # ---- stepping ----------------------------------------------------------------------------
@@ -419,6 +576,9 @@ class WorldNode(Node):
 
     def _publish_step(self):
         step = self.world.step
+        if os.environ.get('CAEPSO_TRACE_CMD') and step % 10 == 0:  # TEMP-TRACE
+            with open(os.environ['CAEPSO_TRACE_CMD'], 'a') as f:
+                f.write(f'{time.monotonic():.3f} step {step} late {self._late_now}\n')
         self.pub_clock.publish(Clock(clock=conv.sim_time(step, self.step_ns)))
         if self.world.truth_version != self._truth_version:
             self._publish_truth()
@@ -431,7 +591,8 @@ class WorldNode(Node):
         self.radio_node.publish_inboxes(deliveries)
         for i in sorted(self.barrier.active):
             self._publish_observation(i, len(deliveries.get(i, ())))
-        self._step_deadline = time.monotonic() + self.lockstep_timeout
+        self._step_published = time.monotonic()
+        self._step_deadline = self._step_published + self.lockstep_timeout
 
     def _publish_observation(self, i, inbox_count=None, done=False):
         if inbox_count is None:
@@ -580,9 +741,9 @@ class RadioNode(Node):
             self.pub_inbox_h[i] = self.create_publisher(m.Help, f'{ns}/inbox/help', inbox_qos)
             self.sub_out_k[i] = self.create_subscription(
                 m.KnowledgeShare, f'{ns}/outbox/knowledge',
-                lambda msg, i=i: self._on_outbox(i, msg, conv.knowledge_from_msg), PEER_QOS)
+                lambda msg, i=i: self._on_outbox(i, msg, conv.knowledge_from_msg), PEER_READER_QOS)
             self.sub_out_h[i] = self.create_subscription(
-                m.Help, f'{ns}/outbox/help', lambda msg, i=i: self._on_outbox(i, msg, conv.help_from_msg), PEER_QOS)
+                m.Help, f'{ns}/outbox/help', lambda msg, i=i: self._on_outbox(i, msg, conv.help_from_msg), PEER_READER_QOS)
         self.robots = robots
         c = world_node.config
         self.map_limits = (c.size, c.grid)   # what validation checks positions against
