@@ -1,14 +1,22 @@
-"""`caepso record` and `caepso report BAG` on a real distributed run.
+"""`caepso record` and `caepso report BAG` on a real distributed run, and on damaged bags.
 
 One mission (world + 5 CAEPSO robot processes over DDS, `run_ros`) is recorded by a `caepso record`
-process on the same ROS_DOMAIN_ID; the bag is then read offline. The report must give the run's
-own rescued/eliminated counts, the same event log, and the positions the run wrote; the bag's
-metadata.yaml must list every swarm topic with its type and the QoS its publishers offered.
+process on the same ROS_DOMAIN_ID while a hostile process (tests/nodes/fake_status.py) publishes
+fake FINISHED statuses on /world/status mid-run; the bag is then read offline. The recorder must
+not stop at the fake, the report must give the run's own rescued/eliminated counts, the same event
+log, and the positions the run wrote; the bag's metadata.yaml must list every swarm topic with its
+type and the QoS its publishers offered, and the MCAP file must carry what rosbag2 Jazzy writes
+(checked with the independent `mcap` / `mcap-ros2-support` readers, from the bag's own schemas).
+Damaged and foreign bags (small ones written here, and the recorded one cut or corrupted) must be
+one line and exit 2; a bag cut at the end reports what it holds and says so (exit 1).
 `ros2 bag info/play` on this bag can only be tried on a machine with ROS 2 Jazzy from apt.
 """
 import json
+import shutil
 import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -96,25 +104,57 @@ def monitor_cmd(output):
     return [exe('launch_scripts', 'monitor'), '--ros-args', '-p', f'output:={output}']
 
 
+FAKE_STATUS = Path(__file__).resolve().parent / 'nodes' / 'fake_status.py'
+FAKE_AFTER = 300   # the hostile's fake FINISHED comes once the world is at this step
+
+
 @pytest.fixture(scope='session')
 def recorded(tmp_path_factory):
-    """One real run watched by `caepso record` and a `monitor` (test_monitor.py uses it too)."""
+    """One real run watched by `caepso record` and a `monitor`, with a hostile publishing fake
+    FINISHED statuses mid-run (test_monitor.py and test_play.py use it too)."""
     base = tmp_path_factory.mktemp('bags')
     domain = free_domain()
     bag = base / 'bag'
     env = {'ROS_DOMAIN_ID': domain}
     rec = spawn(caepso('record', '-o', str(bag)), env=env, name='caepso-record')
     mon = spawn(monitor_cmd(base / 'live.json'), env=env, name='monitor-live')
+    fake = spawn([sys.executable, str(FAKE_STATUS), '--after', str(FAKE_AFTER)], env=env, name='fake-status')
     wait_for_output(rec, 'recording topics matching', timeout=30)
     wait_for_output(mon, 'monitoring', timeout=30)
+    wait_for_output(fake, 'fake status: listening', timeout=30)
     summary = run_swarm(base / 'run', [rec, mon], domain)
+    fake_output = fake.output()
+    stop(fake)
+    assert 'fake FINISHED published at step' in fake_output, fake_output   # the attack did happen
     assert 'the run is FINISHED' in rec.output()
     report = base / 'report'
     done = subprocess.run(caepso('report', str(bag), '--out', str(report)), capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
     return dict(base=base, bag=bag, run=base / 'run', summary=summary, report=report, report_stdout=done.stdout,
-                monitor_output=mon.output(), monitor_file=base / 'live.json')
+                monitor_output=mon.output(), monitor_file=base / 'live.json', domain=domain,
+                record_output=rec.output(), fake_output=fake_output)
+
+
+def test_a_fake_finished_status_does_not_end_the_recording(recorded):
+    """Issue 14 item 4: the hostile's FINISHED (mid-run, and 'everything rescued at max_steps') is
+    not the end: the recorder went on to the world's own end, said why it ignored the fake, and
+    the bag's report is the run's, exit 0."""
+    fake_step = int(recorded['fake_output'].split('fake FINISHED published at step')[1].split()[0])
+    assert fake_step < recorded['summary']['steps_run']
+    out = recorded['record_output']
+    assert f'a FINISHED status of step {fake_step} is not believed' in out, out
+    assert f'the run is FINISHED at step {recorded["summary"]["steps_run"]}' in out, out
+    with open(recorded['report'] / 'summary.json') as f:
+        got = json.load(f)
+    assert got['steps_run'] == recorded['summary']['steps_run']
+    assert 'partial' not in recorded['report_stdout']
+    # the fakes are in the bag (the report did read them, and did not take them)
+    from launch_scripts.bag import open_bag
+    with open_bag(recorded['bag']) as b:
+        finished = [b.deserialize(raw, t) for _, t, _, raw in b.messages(['/world/status'])]
+    finished = [s.step for s in finished if s.state == 2]
+    assert fake_step in finished and len(finished) >= 2, finished
 
 
 def test_report_gives_the_runs_counts(recorded):
@@ -181,8 +221,8 @@ def test_metadata_lists_every_swarm_topic_with_type_and_qos(recorded):
 
 def test_report_of_a_bag_defaults_to_bag_report_and_refuses_non_bags(recorded, tmp_path):
     from launch_scripts.bag import report
-    summary, out = report(str(recorded['bag']))
-    assert out == str(recorded['bag'] / 'report')
+    summary, out, problems = report(str(recorded['bag']))
+    assert out == str(recorded['bag'] / 'report') and problems == []
     assert (recorded['bag'] / 'report' / 'summary.json').exists()
     assert summary['steps_run'] == recorded['summary']['steps_run']
     done = subprocess.run(caepso('report', str(tmp_path)), capture_output=True, text=True, timeout=60)
@@ -260,3 +300,258 @@ def test_credit_grid_scaling():
     assert data[0, 1] == 100 and data[24, 0] == 25 and data.sum() == 125   # row-major, row 0 = y 0..20
     assert grid.header.stamp.nanosec == 300_000_000 and grid.info.origin.orientation.w == 1.0
     assert set(credit_grid(np.zeros((25, 25)), 20, sim_time(0, 1)).data) == {0}
+
+
+# ---- damaged, foreign and cut bags (issue 14 item 3): one line, exit 2; cut at the end: partial ----
+
+def cli(capsys, *args):
+    """`caepso ARGS` in this process (fast: no interpreter start); (exit code, stdout, stderr)."""
+    import signal
+    from launch_scripts.cli import main
+    before = signal.getsignal(signal.SIGTERM)
+    try:
+        code = main(list(args))
+    finally:
+        signal.signal(signal.SIGTERM, before)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def small_bag(path, messages=3000, period_ns=10_000_000, depth=1, topic='/chatter'):
+    """A bag of std_msgs/String written as caepso record writes (no ROS needed): chunks of 1 MB,
+    message i ('i xxx...') at period_ns * i, offered reliable and transient local with `depth`."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+    from rosbags.typesys import Stores, get_typestore
+    from launch_scripts.bag import bag_writer
+    store = get_typestore(Stores.ROS2_JAZZY)
+    zero = QosTime(0, 0)
+    qos = Qos(history=QosHistory.KEEP_LAST, depth=depth, reliability=QosReliability.RELIABLE,
+              durability=QosDurability.TRANSIENT_LOCAL, deadline=zero, lifespan=zero,
+              liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=zero,
+              avoid_ros_namespace_conventions=False)
+    w = bag_writer(path)
+    w.open()
+    conn = w.add_connection(topic, 'std_msgs/msg/String', typestore=store, offered_qos_profiles=[qos])
+    cls = store.types['std_msgs/msg/String']
+    t0 = 1_700_000_000_000_000_000
+    for i in range(messages):
+        w.write(conn, t0 + i * period_ns, store.serialize_cdr(cls(data=f'{i} ' + 'x' * 500), 'std_msgs/msg/String'))
+    w.close()
+    return Path(path)
+
+
+def _mcap(bag):
+    return next(Path(bag).glob('*.mcap'))
+
+
+def _edit_metadata(bag, edit):
+    meta = Path(bag) / 'metadata.yaml'
+    meta.write_text(edit(meta.read_text()))
+
+
+def _cut(bag, size):
+    with open(_mcap(bag), 'r+b') as f:
+        f.truncate(size)
+
+
+def _corrupt_middle(bag):
+    path = _mcap(bag)
+    with open(path, 'r+b') as f:
+        f.seek(path.stat().st_size // 2)
+        f.write(b'\xa5' * 64)
+
+
+DAMAGES = {
+    # name: (how, what the one line must say)
+    'mcap-100-bytes': (lambda b: _cut(b, 100), 'truncated to 100 bytes'),
+    'mcap-corrupted-mid-file': (_corrupt_middle, 'damaged'),
+    'mcap-missing': (lambda b: _mcap(b).unlink(), 'which is missing'),
+    'mcap-not-mcap': (lambda b: _mcap(b).write_bytes(b'hello' * 100), 'not an MCAP file'),
+    'metadata-truncated': (lambda b: _edit_metadata(b, lambda t: t[:len(t) // 3]), 'metadata.yaml'),
+    'metadata-empty': (lambda b: _edit_metadata(b, lambda t: ''), 'metadata.yaml is empty'),
+    'metadata-unparseable': (lambda b: _edit_metadata(b, lambda t: t.replace('version: 9', 'version: [9')),
+                             'not valid YAML'),
+    'metadata-version-99': (lambda b: _edit_metadata(b, lambda t: t.replace('version: 9', 'version: 99')),
+                            'version 99'),
+    'metadata-other-storage': (lambda b: _edit_metadata(b, lambda t: t.replace('storage_identifier: mcap',
+                                                                               'storage_identifier: sqlite3')),
+                               "stored as 'sqlite3'"),
+    'metadata-names-a-missing-file': (lambda b: _edit_metadata(b, lambda t: t.replace(_mcap(b).name, 'other.mcap')),
+                                      'other.mcap, which is missing'),
+    'metadata-names-a-file-outside': (lambda b: _edit_metadata(b, lambda t: t.replace(_mcap(b).name,
+                                                                                     '../elsewhere.mcap')),
+                                      'not a file inside the bag'),
+}
+
+
+def _damaged_copy(recorded, tmp_path, name):
+    bag = tmp_path / name
+    shutil.copytree(recorded['bag'], bag, ignore=shutil.ignore_patterns('report'))
+    DAMAGES[name][0](bag)
+    return bag
+
+
+@pytest.mark.parametrize('name', sorted(DAMAGES))
+def test_a_damaged_bag_is_one_line_and_exit_2(recorded, tmp_path, capsys, name):
+    bag = _damaged_copy(recorded, tmp_path, name)
+    for command in ('report', 'play'):
+        code, out, err = cli(capsys, command, str(bag))
+        lines = err.strip().splitlines()
+        assert code == 2, (command, code, out, err)
+        assert len(lines) == 1 and DAMAGES[name][1] in lines[0], (command, err)
+        assert str(bag) in lines[0] and 'Traceback' not in err
+    assert not (bag / 'report').exists()   # nothing written from a bag that cannot be read
+
+
+def test_a_file_of_another_bag_is_refused(recorded, tmp_path, capsys):
+    bag = tmp_path / 'mixed'
+    shutil.copytree(recorded['bag'], bag, ignore=shutil.ignore_patterns('report'))
+    other = small_bag(tmp_path / 'other')
+    shutil.copy(_mcap(other), _mcap(bag))   # the right name, another recording's contents
+    code, _, err = cli(capsys, 'report', str(bag))
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "is not this bag's" in err, err
+
+
+def test_a_missing_bag_is_one_line(tmp_path, capsys):
+    code, _, err = cli(capsys, 'play', str(tmp_path / 'nothing'))
+    assert code == 2 and err.strip().splitlines() == [f'caepso: {tmp_path / "nothing"}: no such bag '
+                                                      f'(a bag is a directory with metadata.yaml)']
+    code, _, err = cli(capsys, 'report', str(tmp_path / 'nothing'))
+    assert code == 2 and len(err.strip().splitlines()) == 1
+
+
+def test_a_damaged_bag_through_the_real_command(recorded, tmp_path):
+    """The same, as a user runs it: a separate process, no traceback."""
+    bag = _damaged_copy(recorded, tmp_path, 'mcap-corrupted-mid-file')
+    done = subprocess.run(caepso('report', str(bag)), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert 'damaged' in done.stderr and 'Traceback' not in done.stderr
+
+
+def test_a_bag_cut_in_half_reports_what_it_holds_and_says_so(recorded, tmp_path, capsys):
+    bag = tmp_path / 'half'
+    shutil.copytree(recorded['bag'], bag, ignore=shutil.ignore_patterns('report'))
+    size = _mcap(bag).stat().st_size
+    _cut(bag, size // 2)
+    code, out, err = cli(capsys, 'report', str(bag), '--out', str(tmp_path / 'half-report'))
+    assert code == 1, (out, err)   # what it holds, but no result: the run does not finish in it
+    assert out.startswith('partial: rescued ')
+    assert f'is truncated at byte' in err and f'of {size // 2}' in err and 'does not finish in this bag' in err
+    with open(tmp_path / 'half-report' / 'summary.json') as f:
+        got = json.load(f)
+    want = recorded['summary']
+    # a prefix of the run: some steps, never more than the run's, the same seed and swarm
+    assert 0 < got['steps_run'] < want['steps_run']
+    assert got['rescued'] <= want['rescued'] and got['eliminated'] <= want['eliminated']
+    assert (got['seed'], got['robots'], got['scenario']) == (want['seed'], want['robots'], want['scenario'])
+    events = read_events(tmp_path / 'half-report' / 'events.jsonl')
+    assert events == read_events(recorded['run'] / 'events.jsonl')[:len(events)] and events
+
+
+def test_a_small_bag_cut_at_any_point_is_partial_or_one_line(tmp_path):
+    """Every cut of a bag opens as truncated (with the whole records before the cut) or fails in
+    one BagError; never another exception."""
+    from launch_scripts.bag import BagError, open_bag
+    whole = small_bag(tmp_path / 'whole', messages=4000)
+    size = _mcap(whole).stat().st_size
+    with open_bag(whole) as b:
+        assert not b.truncated and sum(1 for _ in b.messages()) == 4000
+    seen = []
+    for k, cut in enumerate(list(range(0, 200, 7)) + [size // 3, size // 2, size - 40, size - 8, size - 1]):
+        bag = tmp_path / f'cut{k}'
+        shutil.copytree(whole, bag)
+        _cut(bag, cut)
+        try:
+            with open_bag(bag) as b:
+                msgs = [b.deserialize(raw, t).data for _, t, _, raw in b.messages()]
+            assert b.truncated and f'truncated at byte' in b.truncated
+            assert msgs == [f'{i} ' + 'x' * 500 for i in range(len(msgs))]   # whole messages, in order
+            seen.append(len(msgs))
+        except BagError as e:
+            assert str(e).count('\n') == 0 and str(bag) in str(e)
+    assert seen and max(seen) == 4000 and min(seen) < 4000   # a cut in the index loses nothing
+
+
+def test_record_refuses_durations_that_are_not_finite_and_positive(tmp_path, capsys):
+    for args in (['--duration', 'nan'], ['--duration', '-5'], ['--duration', 'inf'], ['--duration', '0'],
+                 ['--drain', '-1'], ['--drain', 'nan'], ['--duration', 'soon']):
+        code, _, err = cli(capsys, 'record', '-o', str(tmp_path / 'b'), *args)
+        lines = err.strip().splitlines()
+        assert code == 2 and len(lines) == 1 and args[0] in lines[0], (args, err)
+        assert not (tmp_path / 'b').exists()
+    from launch_scripts.bag import record
+    with pytest.raises(ValueError, match='--duration'):
+        record(str(tmp_path / 'b'), duration=float('nan'))
+    with pytest.raises(ValueError, match='--drain'):
+        record(str(tmp_path / 'b'), drain=-1)
+
+
+# ---- what rosbag2 Jazzy writes, read with an independent MCAP reader (issue 13 item 8) -----------
+
+def test_the_bag_is_what_rosbag2_jazzy_writes(recorded):
+    """metadata.yaml says ros_distro jazzy; every MCAP channel carries offered_qos_profiles and the
+    RIHS01 topic_type_hash (rosbag2_storage_mcap's channel metadata), the same hash as
+    metadata.yaml and as the publishers advertised; the `mcap` reader (CRCs checked) decodes every
+    message with mcap-ros2-support from the schemas in the file only."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(recorded['bag'] / 'metadata.yaml') as f:
+        info = yaml.safe_load(f)['rosbag2_bagfile_information']
+    assert info['ros_distro'] == 'jazzy'
+    meta = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
+    with open(recorded['bag'] / info['relative_file_paths'][0], 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert reader.get_header().profile == 'ros2'
+        channels = {c.topic: c for c in summary.channels.values()}
+        assert set(channels) == set(meta)
+        for topic, c in channels.items():
+            assert set(c.metadata) == {'offered_qos_profiles', 'topic_type_hash'}, topic
+            assert c.metadata['topic_type_hash'] == meta[topic]['topic_metadata']['type_description_hash']
+            assert c.metadata['topic_type_hash'].startswith('RIHS01_') and len(c.metadata['topic_type_hash']) == 71
+            offered = yaml.safe_load(c.metadata['offered_qos_profiles'])
+            assert offered == meta[topic]['topic_metadata']['offered_qos_profiles'], topic
+            assert summary.schemas[c.schema_id].name == meta[topic]['topic_metadata']['type']
+            assert summary.schemas[c.schema_id].encoding == 'ros2msg'
+        rosbag2 = [m for m in reader.iter_metadata() if m.name == 'rosbag2']
+        assert len(rosbag2) == 1
+        assert yaml.safe_load(rosbag2[0].metadata['serialized_metadata'])['ros_distro'] == 'jazzy'
+        counts, last = {}, {}
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            last[channel.topic] = decoded
+    assert counts == {t: m['message_count'] for t, m in meta.items() if m['message_count']}
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+    with open(recorded['bag'] / info['relative_file_paths'][0], 'rb') as f:
+        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+    assert chunks and all(c.uncompressed_crc != 0 for c in chunks)   # corruption is detectable
+    status = last['/world/status']
+    assert (status.state, status.step, status.rescued) == (2, recorded['summary']['steps_run'],
+                                                           recorded['summary']['rescued'])
+    assert len(last['/world/description'].robot_ids) == ROBOTS
+
+
+def test_the_recorded_type_hash_is_the_one_rclpy_advertises(recorded):
+    """The hash in the bag is the type's RIHS01 as a publisher advertises it on the graph."""
+    import rclpy
+    from caepso_msgs import msg as m
+    from world_sim.world_node import LATCHED_QOS
+    with open(recorded['bag'] / 'metadata.yaml') as f:
+        info = yaml.safe_load(f)['rosbag2_bagfile_information']
+    want = {t['topic_metadata']['type']: t['topic_metadata']['type_description_hash']
+            for t in info['topics_with_message_count']}
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        node = rclpy.create_node('hash_probe', context=ctx)
+        node.create_publisher(m.WorldStatus, '/hash_probe/status', LATCHED_QOS)
+        deadline = time.monotonic() + 20
+        infos = []
+        while not infos and time.monotonic() < deadline:
+            infos = node.get_publishers_info_by_topic('/hash_probe/status')
+            time.sleep(0.05)
+        assert infos and str(infos[0].topic_type_hash) == want['caepso_msgs/msg/WorldStatus']
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

@@ -1,14 +1,13 @@
-"""The `monitor` node, live on a real distributed run and on that run's bag played back.
+"""The `monitor` node, live on a real distributed run, and the pure summariser it shares.
 
-The run is test_bags.py's (one session fixture: a monitor and `caepso record` watch it). The
-monitor subscribes only the swarm's public topics; its final summary (-p output:=FILE) must
-equal the world's own summary.json on every key those topics carry. The bag recorded alongside is
-then published again, message by message, by an rclpy player in this process (what
-`ros2 bag play` does; rosbag2 is not installable here) into a fresh monitor: same summary.
+The run is test_bags.py's (one session fixture: a monitor and `caepso record` watch it while a
+hostile process publishes fake FINISHED statuses). The monitor subscribes only the swarm's public
+topics; its final summary (-p output:=FILE) must equal the world's own summary.json on every key
+those topics carry, whatever the fakes said. The monitor on that run's bag played back with
+`caepso play` is tests/test_play.py.
 """
 import json
 import time
-from pathlib import Path
 
 import pytest
 
@@ -18,9 +17,6 @@ from launch_scripts import summary_from_messages as sfm
 from launch_scripts.summary_from_messages import SUMMARY_KEYS, UNKNOWN_KEYS, RunSummary
 
 from test_bags import monitor_cmd, recorded  # noqa: F401  (recorded: the session's recorded run)
-
-PUBLIC_TOPICS = ('/world/description', '/world/ground_truth', '/world/events', '/world/status', '/radio/stats')
-
 
 def derivable(world_summary, monitor_summary):
     """The world's values of the keys the monitor reports (radio: the counters it reports)."""
@@ -44,66 +40,11 @@ def test_live_monitor_summary_equals_the_worlds(watched):
     out = watched['monitor_output']
     assert f'step {got["steps_run"]} FINISHED: rescued {got["rescued"]}/{got["survivors"]}' in out
     assert 'summary written to' in out
-
-
-def _play(bag, topics):
-    """Publish a bag's messages on `topics` as they were recorded, raw, with the world's QoS."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rosbags.highlevel import AnyReader
-    from world_sim.world_node import LATCHED_QOS, PEER_QOS
-    from launch_scripts.bag import message_class
-
-    rclpy.init()
-    node = rclpy.create_node('test_player')
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    pubs = {}
-    try:
-        with AnyReader([Path(bag)]) as reader:
-            conns = [c for c in reader.connections if c.topic in topics]
-            assert {c.topic for c in conns} == set(topics)
-            for c in conns:
-                pubs[c.topic] = node.create_publisher(message_class(c.msgtype), c.topic,
-                                                      PEER_QOS if c.topic == '/world/events' else LATCHED_QOS)
-            deadline = time.monotonic() + 20
-            while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pubs.values()):
-                executor.spin_once(timeout_sec=0.05)
-            n = 0
-            for conn, _, raw in reader.messages(connections=conns):
-                pubs[conn.topic].publish(raw)    # bytes: published as serialized
-                n += 1
-                if n % 20 == 0:
-                    executor.spin_once(timeout_sec=0.001)
-        return node, executor, n
-    except BaseException:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-        raise
-
-
-def test_monitor_on_the_replayed_bag_gives_the_same_summary(watched, tmp_path):
-    import rclpy
-    out = tmp_path / 'replay.json'
-    mon = spawn(monitor_cmd(out), name='monitor-replay')   # this pytest run's own domain
-    wait_for_output(mon, 'monitoring', timeout=30)
-    node, executor, n = _play(watched['bag'], PUBLIC_TOPICS)
-    try:
-        assert n > 10
-        deadline = time.monotonic() + 30   # the publishers stay until the monitor has all it needs
-        while mon.poll() is None and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    assert stop(mon) == 0, mon.output()
-    with open(out) as f:
-        replayed = json.load(f)
-    with open(watched['monitor_file']) as f:
-        live = json.load(f)
-    assert replayed == live
+    # the hostile's fakes (test_bags.FAKE_AFTER) were seen, named, and not taken for the end
+    fake_step = int(watched['fake_output'].split('fake FINISHED published at step')[1].split()[0])
+    assert f'a FINISHED status of step {fake_step} is not believed' in out, out
+    assert 'another process publishes as the world' in out
+    assert out.count('FINISHED: rescued') == 1
 
 
 def test_monitor_ctrl_c_prints_and_writes_what_it_saw(tmp_path):
@@ -178,7 +119,7 @@ def test_run_summary_from_dicts():
     run = RunSummary()
     run.add_description({'seed': 4, 'noise': 'none', 'scenario': 'homogeneous', 'robot_ids': [0, 1],
                          'robot_types': [0, 0], 'obstacles': [], 'size': 500, 'area_size': 20,
-                         'max_steps': 50, 'robot_start': []})
+                         'max_steps': 12, 'robot_start': [], 'end_when_done': True})
     run.add_events({'step': 7, 'events': [_event(7, 'collision'), _event(7, 'rescued', 1, 2)]})
     run.add_events({'step': 3, 'events': [_event(3, 'collision', 1)]})          # late: still in step order
     run.add_events({'step': 7, 'events': [_event(7, 'collision'), _event(7, 'rescued', 1, 2)]})  # replayed
@@ -189,9 +130,10 @@ def test_run_summary_from_dicts():
     run.add_radio({'step': 12, 'delivered': 5, 'out_of_range': 1, 'lost': 0, 'rejected_spoofed': 0,
                    'rejected_malformed': 0, 'rejected_stale': 2})
     run.add_status(_status(12, sfm.FINISHED, 1, 1, 1))
-    assert run.finished and not run.settled()   # the truth of step 12 is not in yet
+    assert not run.finished and not run.settled()   # a claim until the truth of step 12 is in
+    assert run.claims()[0][1] == 'no ground truth of step 12'
     run.add_ground_truth({'step': 12, 'survivors': [_survivor(0, 0), _survivor(1, 2, 9), _survivor(2, 1, 8)]})
-    assert run.settled()
+    assert run.finished and run.settled() and run.claims() == []
     assert [e['step'] for e in run.events()] == [3, 7, 7]
     assert run.summary() == {'survivors': 3, 'rescued': 1, 'eliminated': 1, 'alive': 1, 'steps_run': 12,
                              'collisions': 2, 'rescue_steps': [8],
@@ -211,3 +153,70 @@ def test_run_summary_without_truth_uses_the_status():
     run.add_status(_status(300, sfm.RUNNING, 2, 0, 1))
     assert run.summary() == {'survivors': 3, 'rescued': 2, 'eliminated': 0, 'alive': 1, 'steps_run': 300,
                              'collisions': 0}
+
+
+# ---- a FINISHED status is a claim until the ground truth confirms it (issue 14 item 4) ----------
+
+def _described(max_steps=100, end_when_done=True):
+    run = RunSummary()
+    run.add_description({'seed': 1, 'noise': 'none', 'scenario': 'homogeneous', 'robot_ids': [0, 1],
+                         'robot_types': [0, 0], 'obstacles': [], 'size': 500, 'area_size': 20,
+                         'max_steps': max_steps, 'robot_start': [], 'end_when_done': end_when_done})
+    run.add_ground_truth({'step': 0, 'survivors': [_survivor(i, 0) for i in range(3)]})
+    return run
+
+
+def test_a_fake_finished_status_is_not_the_end():
+    run = _described()
+    run.add_status(_status(57, sfm.RUNNING, 0, 0, 3))
+    run.add_status(_status(57, sfm.FINISHED, 0, 0, 3))           # the issue's attack: a copy, FINISHED
+    assert not run.finished and run.summary()['steps_run'] == 57
+    assert run.claims()[0][1] == 'no ground truth of step 57'
+    assert 'FINISHED' not in run.status_line()
+    run.add_status(_status(100, sfm.FINISHED, 3, 0, 0))          # "all rescued at max_steps"
+    assert not run.finished
+    run.add_ground_truth({'step': 57, 'survivors': [_survivor(i, 0) for i in range(3)]})
+    assert dict((c['step'], w) for c, w in run.claims())[57].startswith('the world does not end at step 57')
+    run.add_status(_status(10**6, sfm.FINISHED, 3, 0, 0))        # beyond the run: refused outright
+    assert run.refused == 1 and run.summary()['steps_run'] == 57
+    # the world's honest end: truth of step 100 with the status's counts
+    run.add_ground_truth({'step': 100, 'survivors': [_survivor(0, 1, 80), _survivor(1, 2, 90), _survivor(2, 0)]})
+    run.add_status(_status(100, sfm.FINISHED, 1, 1, 1))
+    assert run.finished and run.finish()['rescued'] == 1 and run.summary()['steps_run'] == 100
+    assert run.summary()['rescued'] == 1 and run.status_line().startswith('step 100 FINISHED: rescued 1/3')
+    assert [c['rescued'] for c, _ in run.claims()] == [0, 3]     # the fakes stay claims
+
+
+def test_an_early_end_needs_no_survivor_alive_and_end_when_done():
+    truth = {'step': 40, 'survivors': [_survivor(0, 1, 30), _survivor(1, 2, 35), _survivor(2, 1, 40)]}
+    run = _described()
+    run.add_ground_truth(truth)
+    run.add_status(_status(40, sfm.FINISHED, 2, 1, 0))
+    assert run.finished and run.summary()['steps_run'] == 40
+    run = _described(end_when_done=False)   # this world goes on to max_steps
+    run.add_ground_truth(truth)
+    run.add_status(_status(40, sfm.FINISHED, 2, 1, 0))
+    assert not run.finished
+
+
+def test_a_finish_contradicted_by_later_messages_is_taken_back():
+    run = _described()
+    truth = {'step': 40, 'survivors': [_survivor(0, 1, 30), _survivor(1, 2, 35), _survivor(2, 1, 40)]}
+    run.add_ground_truth(truth)
+    run.add_status(_status(40, sfm.FINISHED, 2, 1, 0))   # forged together with a truth of its step
+    assert run.finished
+    run.add_status(_status(41, sfm.RUNNING, 2, 1, 0))    # ... but the world goes on
+    assert not run.finished and 'messages of step 41 came after it' in run.claims()[0][1]
+    # a claim at max_steps does not count as a later step: it cannot refute an honest early end
+    run = _described()
+    run.add_status(_status(100, sfm.FINISHED, 3, 0, 0))
+    run.add_ground_truth(truth)
+    run.add_status(_status(40, sfm.FINISHED, 2, 1, 0))
+    assert run.finished and run.finish()['step'] == 40
+
+
+def test_description_dict_reads_end_when_done():
+    from caepso_msgs import msg as m
+    d = m.WorldDescription(max_steps=9, parameters=['seed=1', 'end_when_done=False'])
+    assert sfm.description_dict(d)['end_when_done'] is False
+    assert sfm.description_dict(m.WorldDescription(parameters=['seed=1']))['end_when_done'] is True

@@ -10,7 +10,13 @@ batches). It prints one line whenever the world's status changes, and at the end
 status, or Ctrl-C) the summary: the keys of the run's own summary.json that those topics carry
 (launch_scripts.summary_from_messages says which, and which it cannot know), written to `output`
 as JSON when that parameter is set. Only message contents count, never arrival times, so it works
-the same on a bag replayed with `ros2 bag play --clock BAG`.
+the same on a bag replayed with `ros2 bag play --clock BAG` or `caepso play BAG`.
+
+A FINISHED status is not taken on its word (anyone on the domain can publish one): it ends the
+watch only once the ground truth confirms it (summary_from_messages: same step, same counts, the
+world's end rule) and nothing of a later step arrives within `drain` seconds; a claim that is not
+confirmed is reported in one line and ignored. It also says when /world/status has more than one
+publisher (another process speaking as the world). docs/SECURITY.md says what this does not stop.
 """
 import json
 import os
@@ -50,7 +56,10 @@ class MonitorNode(Node):
         self.dropped = 0          # messages it could not read (anyone on the domain may publish)
         self.run = sfm.RunSummary()
         self._last_line = None
-        self.finished_at = None   # monotonic time the FINISHED status arrived (only to bound the drain)
+        self.finished_at = None   # monotonic time the FINISHED was believed (only to bound the drain)
+        self._claims_told = set()  # FINISHED claims already reported as not believed
+        self._claim_seen = {}      # claim step -> monotonic time it arrived
+        self._publishers_told = 0
         for msg_type, topic, handler, qos in (
                 (m.WorldDescription, '/world/description',
                  lambda msg: self.run.add_description(sfm.description_dict(msg)), LATCHED_QOS),
@@ -71,19 +80,50 @@ class MonitorNode(Node):
                 self.dropped += 1
                 self.get_logger().warning(f'message on {topic} dropped: {type(e).__name__}: {e}',
                                           throttle_duration_sec=5.0)
+            self._check_finish()
         return on_message
 
     def _on_status(self, msg):
-        self.run.add_status(sfm.status_dict(msg))
+        d = sfm.status_dict(msg)
+        if not self.run.add_status(d):
+            raise ValueError(f'status of step {d["step"]}, state {d["state"]} refused (beyond the run or unknown)')
+        if d['state'] == sfm.FINISHED:
+            self._claim_seen.setdefault(d['step'], time.monotonic())
+            n = self.count_publishers('/world/status')
+            if n > 1 and n != self._publishers_told:
+                self._publishers_told = n
+                nodes = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                                for i in self.get_publishers_info_by_topic('/world/status')})
+                self.get_logger().warning(f'/world/status has {n} publishers ({", ".join(nodes)}): '
+                                          'another process publishes as the world')
         line = self.run.status_line()
         if line != self._last_line:
             self._last_line = line
             print(line, flush=True)
-        if self.run.finished and self.finished_at is None:
+
+    def _check_finish(self):
+        """Track whether the end is believed now (a later message can take the belief back)."""
+        finished = self.run.finished
+        if finished and self.finished_at is None:
             self.finished_at = time.monotonic()
+            line = self.run.status_line()
+            if line != self._last_line:
+                self._last_line = line
+                print(line, flush=True)
+        elif not finished and self.finished_at is not None:
+            self.finished_at = None
+            self.get_logger().warning('the FINISHED status is contradicted by later messages: still watching')
+        now = time.monotonic()
+        for claim, why in self.run.claims():
+            key = (claim['step'], claim['rescued'], claim['eliminated'], claim['alive'])
+            # a moment's grace: the confirming ground truth may arrive just after the status
+            if key not in self._claims_told and now - self._claim_seen.get(claim['step'], now) >= self.drain:
+                self._claims_told.add(key)
+                self.get_logger().warning(f'a FINISHED status of step {claim["step"]} is not believed: {why}')
 
     def done(self):
         """The run is over and its final messages are in (or did not come within `drain` s)."""
+        self._check_finish()
         if not self.exit_on_finish or self.finished_at is None:
             return False
         waited = time.monotonic() - self.finished_at

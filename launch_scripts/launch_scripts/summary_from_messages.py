@@ -12,7 +12,8 @@ RunSummary.summary() has the keys of the run's own summary.json that the topics 
 same values:
   survivors, rescued, eliminated, alive   the last /world/ground_truth (else /world/status)
   rescue_steps                            sorted end_step of the rescued survivors (ground truth)
-  steps_run                               the last step any message names (FINISHED status)
+  steps_run                               the step of the believed FINISHED status, else the last
+                                          step any other message names
   collisions                              the collision events seen on /world/events
   radio                                   delivered, out_of_range, lost, rejected_* (/radio/stats)
   seed, noise, scenario, robots           /world/description
@@ -21,6 +22,17 @@ mean; the status gives one per status period), ended, rejected, controllers, rad
 radio.expired, and what the launcher adds (controller, engine, domain_id, knowledge,
 launcher_wall_s). collisions and the event log are complete only when every /world/events batch
 was received: a subscriber that joins late gets the last 1000 batches (the topic's depth).
+
+Anyone on the domain can publish on these topics (docs/SECURITY.md), so the end of a run is not
+one message's word: a FINISHED status is believed only when
+  - the description is known and the status's step is within its max_steps,
+  - the ground truth of that very step is in and gives the status's counts,
+  - the world's own end rule holds there (max_steps reached, or no survivor alive with
+    end_when_done), and
+  - no message names a later step (a world that finished publishes nothing beyond its end).
+A FINISHED that fails any of these is a claim, kept apart (claims()) and never the run's status.
+So the world's honest FINISHED of an interrupted run (Ctrl-C, join timeout) is not a finish here
+either: such a run has no result.
 """
 from world_sim.conversions import EVENT_KINDS
 
@@ -75,8 +87,17 @@ def radio_dict(msg):
     return d
 
 
+def _end_when_done(parameters):
+    """end_when_done from WorldDescription.parameters ("name=value" lines); the world's default True."""
+    for line in parameters:
+        name, _, value = str(line).partition('=')
+        if name == 'end_when_done':
+            return value.strip().lower() in ('true', '1')
+    return True
+
+
 def description_dict(msg):
-    return {'seed': int(msg.seed), 'size': int(msg.width), 'area_size': int(msg.area_size),
+    return {'end_when_done': _end_when_done(msg.parameters), 'seed': int(msg.seed), 'size': int(msg.width), 'area_size': int(msg.area_size),
             'noise': str(msg.noise_mode), 'scenario': str(msg.scenario), 'max_steps': int(msg.max_steps),
             'robot_ids': [int(i) for i in msg.robot_ids], 'robot_types': [int(t) for t in msg.robot_types],
             'robot_start': [[float(p.x), float(p.y)] for p in msg.robot_start],
@@ -95,6 +116,13 @@ class RunSummary:
         self.radio = None
         self._batches = {}   # step -> events of that step (one WorldEvents per step; a replay overwrites)
         self._last_step = 0
+        self._claims = []    # FINISHED statuses, believed only once confirmed (module docstring)
+        self.refused = 0     # statuses refused outright (a step beyond max_steps, an unknown state)
+
+    @property
+    def last_step(self):
+        """The latest step a message other than a FINISHED claim has named."""
+        return self._last_step
 
     def _saw_step(self, step):
         self._last_step = max(self._last_step, step)
@@ -102,34 +130,96 @@ class RunSummary:
     def add_description(self, d):
         self.description_msg = d
 
+    def _beyond(self, step):
+        """A step no message of this run can name (beyond max_steps): refused, counted."""
+        if self.description_msg is not None and step > self.description_msg['max_steps']:
+            self.refused += 1
+            return True
+        return False
+
     def add_ground_truth(self, d):
+        if self._beyond(d['step']):
+            return False
         if self.truth is None or d['step'] >= self.truth['step']:
             self.truth = d
         self._saw_step(d['step'])
 
     def add_status(self, d):
+        """Take a status; False if refused (unknown state, or a step beyond the run's max_steps)."""
+        if d['state'] not in (WAITING, RUNNING, FINISHED):
+            self.refused += 1
+            return False
+        if self._beyond(d['step']):
+            return False
+        if d['state'] == FINISHED:
+            # a claim until the truth confirms it (finish()); it never becomes the status by itself,
+            # and its step does not count as seen (a claim at max_steps must not refute an honest
+            # earlier end)
+            if d not in self._claims:
+                self._claims.append(d)
+            return True
         if self.status is None or (d['step'], d['state']) >= (self.status['step'], self.status['state']):
             self.status = d
         self._saw_step(d['step'])
+        return True
 
     def add_radio(self, d):
+        if self._beyond(d['step']):
+            return False
         if self.radio is None or d['step'] >= self.radio['step']:
             self.radio = d
         self._saw_step(d['step'])
 
     def add_events(self, d):
+        if self._beyond(d['step']):
+            return False
         self._batches[d['step']] = list(d['events'])
         self._saw_step(d['step'] + 1)   # the events of step t are produced as the world becomes t + 1
 
+    def _confirms(self, claim):
+        """Why a FINISHED claim is not believed now ('' when it is): the module docstring's rules."""
+        d, t, step = self.description_msg, self.truth, claim['step']
+        if d is None:
+            return 'no world description to check it against'
+        if step > d['max_steps']:
+            return f'step {step} is beyond max_steps {d["max_steps"]}'
+        if t is None or t['step'] != step:
+            return f'no ground truth of step {step}'
+        states = [s['state'] for s in t['survivors']]
+        counts = (len(states), states.count(RESCUED), states.count(ELIMINATED), states.count(ALIVE))
+        if counts != (claim['survivors'], claim['rescued'], claim['eliminated'], claim['alive']):
+            return f'its counts differ from the ground truth of step {step}'
+        if not (step == d['max_steps'] or (d.get('end_when_done', True) and counts[3] == 0)):
+            return f'the world does not end at step {step} (max_steps {d["max_steps"]}, {counts[3]} alive)'
+        if self._last_step > step:
+            return f'messages of step {self._last_step} came after it'
+        return ''
+
+    def finish(self):
+        """The believed FINISHED status (a dict), or None."""
+        for claim in sorted(self._claims, key=lambda c: c['step'], reverse=True):
+            if not self._confirms(claim):
+                return claim
+        return None
+
+    def claims(self):
+        """[(FINISHED status, why it is not believed)] of every claim not believed now."""
+        return [(c, why) for c in self._claims if (why := self._confirms(c))]
+
     @property
     def finished(self):
-        return self.status is not None and self.status['state'] == FINISHED
+        return self.finish() is not None
+
+    def last_status(self):
+        """The status to show: the believed FINISHED, else the latest WAITING/RUNNING status."""
+        return self.finish() or self.status
 
     def settled(self):
-        """True once the final ground truth and radio counters are in (FINISHED status seen)."""
-        if not self.finished:
+        """True once the final ground truth and radio counters are in (FINISHED status believed)."""
+        end = self.finish()
+        if end is None:
             return False
-        step = self.status['step']
+        step = end['step']
         return (self.truth is not None and self.truth['step'] >= step
                 and self.radio is not None and self.radio['step'] >= step)
 
@@ -144,8 +234,8 @@ class RunSummary:
             rescue_steps = sorted(s['end_step'] for s in self.truth['survivors'] if s['state'] == RESCUED)
             return (len(states), states.count(RESCUED), states.count(ELIMINATED), states.count(ALIVE),
                     rescue_steps)
-        if self.status is not None:
-            s = self.status
+        if self.last_status() is not None:
+            s = self.last_status()
             return s['survivors'], s['rescued'], s['eliminated'], s['alive'], None
         return None, None, None, None, None
 
@@ -153,7 +243,7 @@ class RunSummary:
         """The keys of the run's summary.json that the topics carry (see the module docstring)."""
         survivors, rescued, eliminated, alive, rescue_steps = self.counts()
         out = {'survivors': survivors, 'rescued': rescued, 'eliminated': eliminated, 'alive': alive,
-               'steps_run': self._last_step,
+               'steps_run': self.finish()['step'] if self.finished else self._last_step,
                'collisions': sum(1 for e in self.events() if e['kind'] == 'collision')}
         if rescue_steps is not None:
             out['rescue_steps'] = rescue_steps
@@ -166,7 +256,7 @@ class RunSummary:
 
     def status_line(self):
         """One line: step, state, rescued, eliminated, alive, steps/s (of the last status)."""
-        s = self.status
+        s = self.last_status()
         if s is None:
             return 'no status yet'
         state = STATES[s['state']] if 0 <= s['state'] < len(STATES) else str(s['state'])
