@@ -58,8 +58,14 @@ def knowledge_file(tmp_path_factory):
     return str(path)
 
 
+# A distributed run equals the in-process one only if no robot is ever late: a lockstep_timeout
+# beyond RUN_TIMEOUT makes lateness impossible, however loaded the machine (the default 5 s is not:
+# issue 14). A test that wants lateness sets its own.
+NEVER_LATE = (('lockstep_timeout', 1000.0),)
+
+
 def make_spec(controller, seed, world=None, knowledge=''):
-    return SwarmSpec(controller=controller, knowledge_file=knowledge).with_world(
+    return SwarmSpec(controller=controller, knowledge_file=knowledge, world_extra=NEVER_LATE).with_world(
         seed=seed, max_steps=STEPS, **(world or {}))
 
 

@@ -3,6 +3,9 @@
 - A robot process SIGKILLed mid-run is seen late within lockstep_timeout and lost after lost_after
   late steps (event, /world/status, summary); the rest of the swarm finishes the mission; the same
   robot started again rejoins at the pose the world kept and takes part again.
+- With the default timeouts (5 s x 10), a SIGKILLed robot on this host is lost within seconds
+  (its process is gone: gone_check_after), not after 50 s; a robot SIGSTOPped for 20 s is late,
+  never lost, and takes part again after SIGCONT.
 - The world interrupted (SIGINT) tells the robots that the run ended (they exit 0 with "run
   ended") and writes ended=interrupted; a world that vanishes (SIGKILL) leaves its robots waiting,
   and a restarted world with the same parameters runs a new mission with them, equal to the
@@ -40,11 +43,12 @@ pytestmark = pytest.mark.timeout(300)
 CAEPSO = helpers.exe('launch_scripts', 'caepso')
 
 
-def fault_spec(robots=5, max_steps=6000, timeout=0.5, lost_after=4, **world):
+def fault_spec(robots=5, max_steps=6000, timeout=0.5, lost_after=4, gone_check_after=1.0, **world):
     """A CAEPSO swarm whose world gives up on a silent robot quickly and whose robots re-send
     their join after 0.5 s of silence."""
     return SwarmSpec(controller='caepso',
                      world_extra=(('lockstep_timeout', timeout), ('lost_after', lost_after),
+                                  ('gone_check_after', gone_check_after),
                                   ('join_timeout', 60.0), ('status_period', 50)),
                      robot_extra=(('rejoin_after', 0.5),)).with_world(
         seed=1, robots=robots, max_steps=max_steps, end_when_done=False, **world)
@@ -62,7 +66,8 @@ def watcher():
 @pytest.mark.long
 def test_killed_robot_is_lost_then_rejoins_where_it_stopped(spawn, tmp_path, watcher):
     timeout, lost_after, victim, steps = 0.5, 4, 2, 6000
-    spec = fault_spec(max_steps=steps, timeout=timeout, lost_after=lost_after)
+    # the deadline path (what a robot on another host gets): the process check off
+    spec = fault_spec(max_steps=steps, timeout=timeout, lost_after=lost_after, gone_check_after=0.0)
     procs = start_swarm_watched(spawn, spec, tmp_path, watcher)
     w = watcher
     w.spin_until(lambda: w.step >= 150, 90, procs, 'step 150')
@@ -150,6 +155,111 @@ def test_launcher_finishes_the_mission_when_a_robot_process_dies(tmp_path):
     assert [e['robot_id'] for e in kinds(events, 'robot_lost')] == [2]
 
 
+def test_barrier_gives_up_a_gone_robot_in_the_step_under_way():
+    from world_sim.lockstep import StepBarrier
+    from world_sim.protocol import Command
+    b = StepBarrier([0, 1, 2], lost_after=10)
+    b.add_command(Command(step=0, robot_id=0, vx=0.0, vy=0.0), 0)
+    assert not b.ready() and b.missing() == [1, 2]
+    assert b.give_up(1) and not b.give_up(0) and not b.give_up(7)   # answered, unknown: refused
+    assert not b.ready()                                             # robot 2 is still waited for
+    b.add_command(Command(step=0, robot_id=2, vx=0.0, vy=0.0), 0)
+    assert b.ready()
+    commands, _, late, lost = b.close()
+    assert late == [1] and lost == [1] and commands[1] is None and b.active == {0, 2}
+    assert not b.gone and b.rejoin(1) and b.active == {0, 1, 2}
+
+
+def test_gone_check_sees_a_dead_process_and_not_a_stopped_one():
+    from world_sim.world_node import _pid_bits_alive
+    stopped = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])
+    dead = subprocess.Popen([sys.executable, '-c', 'pass'])
+    try:
+        os.kill(stopped.pid, signal.SIGSTOP)
+        while dead.poll() is None and open(f'/proc/{dead.pid}/stat').read().rsplit(')', 1)[1].split()[0] != 'Z':
+            time.sleep(0.01)
+        time.sleep(0.1)
+        assert _pid_bits_alive(stopped.pid & 0xFFFF) and _pid_bits_alive(os.getpid() & 0xFFFF)
+        dead_bits = dead.pid & 0xFFFF
+        if not any(os.path.exists(f'/proc/{p}') and p != dead.pid
+                   for p in range(dead_bits, 1 << 22, 0x10000)):
+            assert not _pid_bits_alive(dead_bits)        # a zombie (not reaped yet) is dead
+            dead.wait()
+            assert not _pid_bits_alive(dead_bits)        # and so is a reaped one
+    finally:
+        os.kill(stopped.pid, signal.SIGCONT)
+        stopped.kill()
+        stopped.wait()
+        dead.wait()
+
+
+def default_timeout_spec(steps):
+    """The defaults a user runs with: a step waits 5 s for a robot, a robot is lost after 10 late steps."""
+    return SwarmSpec(controller='caepso',
+                     world_extra=(('lockstep_timeout', 5.0), ('lost_after', 10), ('join_timeout', 60.0),
+                                  ('status_period', 50)),
+                     robot_extra=(('rejoin_after', 2.0),)).with_world(
+        seed=1, robots=3, max_steps=steps, end_when_done=False)
+
+
+@pytest.mark.long
+def test_killed_robot_is_lost_in_seconds_with_the_default_timeouts(spawn, tmp_path, watcher):
+    victim, steps = 1, 1500
+    spec = default_timeout_spec(steps)
+    procs = start_swarm_watched(spawn, spec, tmp_path, watcher)
+    w = watcher
+    w.spin_until(lambda: w.step >= 100, 120, procs, 'step 100')
+    killed = procs.pop(f'robot_{victim}')
+    os.killpg(killed.pid, signal.SIGKILL)
+    t_kill = time.monotonic()
+    w.spin_until(lambda: w.first('robot_lost', victim), 60, procs, f'robot_lost of robot {victim}')
+    t_lost, lost = w.first('robot_lost', victim)
+    print(f'\ndead robot (SIGKILL) lost {t_lost - t_kill:.2f} s after the kill, step {lost.step} '
+          f'(the deadlines alone: 5 s x 10 = 50 s)')
+    # 50 s before; the check runs 1 s into a step (gone_check_after): 15 s is far beyond any load
+    assert t_lost - t_kill < 15.0
+    late = [e for _, e in w.events if e.kind == 'robot_late' and e.robot_id == victim]
+    assert [e.step for e in late] == [lost.step], 'lost in the step it was first missing'
+    rc = wait_exit(procs, 180, spin=w.spin)
+    assert rc == {n: 0 for n in procs}, {n: (c, procs[n].output()[-2000:]) for n, c in rc.items() if c}
+    killed.wait(5)
+    summary, events, _ = read_run(tmp_path)
+    assert summary['ended'] == 'done' and summary['steps_run'] == steps
+    assert summary['robots_lost'] == [victim]
+    assert f'the process of robot {victim} is gone' in procs['world'].output()
+
+
+@pytest.mark.long
+def test_stopped_robot_is_late_never_lost_and_takes_part_after_sigcont(spawn, tmp_path, watcher):
+    victim, steps, stop = 1, 1500, 20.0
+    spec = default_timeout_spec(steps)
+    procs = start_swarm_watched(spawn, spec, tmp_path, watcher)
+    w = watcher
+    w.spin_until(lambda: w.step >= 100, 120, procs, 'step 100')
+    p = procs[f'robot_{victim}']
+    os.killpg(p.pid, signal.SIGSTOP)
+    t_stop = time.monotonic()
+    try:
+        w.spin(stop)
+        step_stopped = w.step
+    finally:
+        os.killpg(p.pid, signal.SIGCONT)
+    t_cont = time.monotonic()
+    rc = wait_exit(procs, 300, spin=w.spin)
+    assert rc == {n: 0 for n in procs}, {n: (c, procs[n].output()[-2000:]) for n, c in rc.items() if c}
+    summary, events, pos = read_run(tmp_path)
+    assert summary['ended'] == 'done' and summary['steps_run'] == steps
+    late = kinds(events, 'robot_late')
+    print(f'\nstopped robot: {t_cont - t_stop:.1f} s stopped, {len(late)} late steps, '
+          f'{len(kinds(events, "robot_lost"))} lost')
+    assert late and {e['robot_id'] for e in late} == {victim}, late
+    assert not kinds(events, 'robot_lost') and summary['robots_lost'] == []
+    assert 'is gone' not in procs['world'].output()
+    # it moves again after SIGCONT
+    after = pos[step_stopped + 2:, victim]
+    assert np.abs(np.diff(after, axis=0)).sum() > 0, 'the robot never moved again after SIGCONT'
+
+
 # --------------------------------------------------------------------------- 2. the world stopped
 
 def test_interrupted_world_tells_the_robots_and_keeps_its_output(spawn, tmp_path, watcher):
@@ -178,7 +288,8 @@ def test_robots_wait_for_a_restarted_world_and_run_its_mission(spawn, tmp_path, 
     with the same parameters starts a new run with them, from step 0, and it is the same run as
     the in-process one (the robots rebuilt their controllers)."""
     steps = 3000     # long enough that the kill at step >= 100 comes well before the end
-    spec = fault_spec(robots=3, max_steps=steps)
+    # compared with the in-process run: no robot may be late, so a deadline no load can reach
+    spec = fault_spec(robots=3, max_steps=steps, timeout=1000.0)
     first, second = tmp_path / 'first', tmp_path / 'second'
     procs = start_swarm_watched(spawn, spec, first, watcher)
     watcher.spin_until(lambda: watcher.step >= 100, 90, procs, 'step 100')
@@ -243,7 +354,9 @@ def test_lossy_radio_missions_complete_and_rescue():
 
 
 def test_lossy_delayed_radio_is_the_same_in_both_engines(tmp_path):
-    spec = SwarmSpec(controller='caepso').with_world(seed=1, max_steps=1200, radio_loss=0.3, radio_delay=2)
+    # compared with the in-process run: a deadline no load can reach, so no robot is ever late
+    spec = SwarmSpec(controller='caepso', world_extra=(('lockstep_timeout', 1000.0),)).with_world(
+        seed=1, max_steps=1200, radio_loss=0.3, radio_delay=2)
     summary = run_ros(spec, str(tmp_path / 'ros'), timeout=180)
     s_in, rec = run_inprocess(spec)
     _, events, pos = read_run(tmp_path / 'ros')

@@ -441,7 +441,7 @@ def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tm
     start = (100.0, 100.0, 140.0, 100.0)      # in range of each other: honest shares every 10 steps
     world = World(WorldConfig(seed=2, robots=2, robot_start=start))
     top = max(world.observe(0).initial_map)   # robot 0's mask is drawn on this fixed scale
-    spec = SwarmSpec(controller='caepso', world_extra=(('join_timeout', 60.0), ('lockstep_timeout', 60.0)),
+    spec = SwarmSpec(controller='caepso', world_extra=(('join_timeout', 60.0), ('lockstep_timeout', 1000.0)),
                      robot_extra=(('mask_period', 2), ('mask_scale', top))).with_world(
         seed=2, robots=2, robot_start=start, max_steps=steps)
     w = Watcher(clock=False)
@@ -482,14 +482,16 @@ def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tm
 
 def test_outbox_attack_is_refused_and_the_mission_is_the_in_process_one(spawn, tmp_path):
     steps, robots = 400, 3
-    # a long lockstep timeout: on a loaded machine a robot may be slower than the default 5 s
-    # for a step, and a late robot changes the run; this test is about the hostile messages
-    spec = SwarmSpec(controller='caepso', world_extra=(('join_timeout', 60.0), ('lockstep_timeout', 60.0))).with_world(
+    # a lockstep timeout beyond the test's own (180 s): a late robot changes the run, and under the
+    # flood on a loaded machine a step can wait tens of seconds; this test is about the hostile
+    # messages, so lateness must be impossible, not merely unlikely (issue 14)
+    spec = SwarmSpec(controller='caepso', world_extra=(('join_timeout', 60.0), ('lockstep_timeout', 1000.0))).with_world(
         seed=1, robots=robots, max_steps=steps)
     procs = start_swarm(spawn, spec, tmp_path, only=('world',))
-    # 20 bursts a second (360 messages/s): a flood that fills the world's reader history (KEEP_LAST
-    # 1000) faster than it reads would push honest messages out, a denial of service
-    # docs/SECURITY.md describes; this test is about what gets through
+    # 20 bursts a second (360 messages/s) and one per step: more than the world's command readers
+    # keep (KEEP_LAST 10) between two takes, so honest commands are pushed out of the history
+    # (issue 16); the world asks a robot again for a missing answer (docs/SECURITY.md), so the run
+    # must still be the in-process one
     flood = spawn(flood_cmd('outbox', robots, period=0.05), name='flood')
     # the robots only once the flood reaches the world and the radio (the world steps only when
     # they have joined): a short run could otherwise end before discovery lets the flood in

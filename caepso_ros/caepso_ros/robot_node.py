@@ -81,7 +81,10 @@ ROBOT_PARAM_DOC = {
     'leave_force': 'Ablation switch: CAEPSO leave force on (SPEC 4.3 d).',
     'speculation': 'Ablation switch: CAEPSO speculation on (SPEC 4.3 c).',
     'help_enabled': 'Ablation switch: the robot makes help requests (SPEC 4.2 e).',
-    'choice_ties_random': 'Area-choice ties left after the elimination time go to a random direction (else the lowest number) [C false].',
+    'choice_ties_random': 'Area-choice ties left after the known elimination time go to a random direction (else the lowest number) [C false].',
+    'random_initial_velocity': 'Basic PSO starts with V(0) ~ U(-vmax, vmax) per axis (false: V(0) = 0, which never moves) [C true].',
+    'suspend_relocation_random': 'A suspend relocation takes a uniformly random heading (false: towards the middle, as the boundary condition) [C false].',
+    'help_ack_on_evidence': 'Acknowledge help unless rescuing a detected survivor or unable to reach the target by the deadline (false: unless exploiting) [C true].',
 }
 
 
@@ -205,6 +208,8 @@ class RobotNode(Node):
         self.dropped = dict.fromkeys(DROP_REASONS, 0)
         self.runs = 1
         self.decided = 0
+        self._answer = None     # (step, [(publisher, message)]) of the last decision
+        self.resent = 0         # answers sent again because the world asked again
         self.finished = False
         self.joined = False
         self._last_obs = time.monotonic()   # last new observation (or start): silence measure
@@ -276,6 +281,7 @@ class RobotNode(Node):
         self.path = []
         self.runs += 1
         self.next_step = 0
+        self._answer = None
 
     def _on_observation(self, msg):
         try:
@@ -292,6 +298,18 @@ class RobotNode(Node):
             self.done_step = obs.step
             return
         now = time.monotonic()
+        if self.joined and self.pending is not None and obs.step == self.pending.step:
+            self._last_obs = now      # asked again while deciding: the same observation
+            return
+        if (self.joined and self.pending is None and self._answer is not None
+                and obs.step == self._answer[0] == self.next_step - 1):
+            # the world asks again for the step just answered (its copy of the answer was lost,
+            # e.g. pushed out of its reader by a flood): the same answer again, never a new decision
+            self._last_obs = now
+            self.resent += 1
+            for pub, msg in self._answer[1]:
+                pub.publish(msg)
+            return
         if self.joined and obs.step < self.next_step:
             silent = now - self._last_obs
             # a restarted world starts again at step 0; any other lower step is a replay of a step
@@ -359,13 +377,17 @@ class RobotNode(Node):
             cmd = None
         if cmd is None:
             cmd = Command(step=obs.step, robot_id=self.robot_id, vx=0.0, vy=0.0)
+        answer = []
         for message in cmd.outbox:
             msg = conv.peer_to_msg(message, self.step_ns)
-            (self.pub_out_k if isinstance(msg, m.KnowledgeShare) else self.pub_out_h).publish(msg)
+            answer.append((self.pub_out_k if isinstance(msg, m.KnowledgeShare) else self.pub_out_h, msg))
         self.sent += len(cmd.outbox)
         cmd_msg = conv.command_to_msg(cmd, self.step_ns, len(cmd.outbox))
         cmd_msg.failure = self.failure or ''
-        self.pub_cmd.publish(cmd_msg)
+        answer.append((self.pub_cmd, cmd_msg))
+        for pub, msg in answer:
+            pub.publish(msg)
+        self._answer = (obs.step, answer)    # sent again if the world asks again for this step
         self.next_step = obs.step + 1
         self.decided += 1
         self._publish_watch(obs, cmd)
@@ -373,7 +395,8 @@ class RobotNode(Node):
     def stats_line(self):
         dropped = ', '.join(f'{k} {n}' for k, n in self.dropped.items() if n) or 'none'
         return (f'robot {self.robot_id}: {self.decided} steps decided in {self.runs} run(s), sent {self.sent}, '
-                f'received {self.received}, dropped: {dropped}')
+                f'received {self.received}, ' + (f'answers sent again {self.resent}, ' if self.resent else '')
+                + f'dropped: {dropped}')
 
     # ---- what a person watches ---------------------------------------------------------------
     def _publish_watch(self, obs, cmd):

@@ -39,6 +39,7 @@
     mode: lockstep            # lockstep | realtime
     lockstep_timeout: 5.0     # s a step waits for a robot before holding it still
     lost_after: 10            # late steps in a row before a robot is declared lost
+    gone_check_after: 1.0     # s a robot is waited for before the world checks its process is gone (0: never)
     join_timeout: 0.0         # s to wait for all robots (0: forever)
     step_duration: 0.1        # sim seconds per step on /clock
     realtime_rate: 50.0       # steps/s in realtime mode

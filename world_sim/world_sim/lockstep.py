@@ -4,7 +4,9 @@ A step may advance when every active robot has answered it: its command has arri
 all the outbox messages the command announced. The node feeds arrivals in whatever order DDS
 delivers them; the barrier sorts them, so the step's result never depends on that order. A robot
 that misses the deadline is held still for the step ("late"); after `lost_after` late steps in a
-row it is declared lost and no longer waited for.
+row it is declared lost and no longer waited for. A robot known to be gone (its process died:
+world_node.WorldNode._check_gone) is given up at once: not waited for, late and lost in the step
+under way, without the lost_after deadlines.
 """
 
 
@@ -21,6 +23,7 @@ class StepBarrier:
         self.commands = {}
         self.announced = {}
         self.outbox = {}          # robot id -> {seq: message}
+        self.gone = set()         # given up in this step: late and lost when it closes
 
     def add_command(self, command, outbox_count):
         """Returns False for a command of another step or of a robot not waited for."""
@@ -41,12 +44,20 @@ class StepBarrier:
         box[message.seq] = message
         return True
 
+    def give_up(self, robot_id):
+        """A robot whose process is gone: the step no longer waits for it, and closes with it late
+        and lost. Returns False for a robot not waited for or that has already answered."""
+        if robot_id not in self.active or self.answered(robot_id):
+            return False
+        self.gone.add(robot_id)
+        return True
+
     def answered(self, robot_id):
         return (robot_id in self.commands
                 and len(self.outbox.get(robot_id, ())) >= self.announced[robot_id])
 
     def ready(self):
-        return all(self.answered(i) for i in self.active)
+        return all(self.answered(i) or i in self.gone for i in self.active)
 
     def missing(self):
         return sorted(i for i in self.active if not self.answered(i))
@@ -68,7 +79,7 @@ class StepBarrier:
         newly_lost = []
         for i in sorted(self.active):
             self.late_streak[i] = self.late_streak[i] + 1 if i in late else 0
-            if self.late_streak[i] >= self.lost_after:
+            if self.late_streak[i] >= self.lost_after or i in self.gone:
                 newly_lost.append(i)
         for i in newly_lost:
             self.active.discard(i)

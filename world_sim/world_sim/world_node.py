@@ -59,7 +59,7 @@ PEER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 # publishes a step's messages only after its readers took the previous step's, so its history
 # needs one or two steps of traffic, not 1000. Bounded writer histories keep a long run's memory
 # flat: with 1000 the world's grew by some 80 MB over 20,000 steps as the shares grew (bench_scale).
-# History is not part of QoS matching: the readers (PEER_READER_QOS, KEEP_ALL) match these writers.
+# Depth is not part of QoS matching: readers (PEER_QOS, 1000) match these writers unchanged.
 PEER_WRITER_DEPTH = 64
 
 
@@ -70,21 +70,17 @@ def peer_writer_qos(robots=0):
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-# What the lockstep and peer *readers* keep: everything (KEEP_ALL). Anyone on the domain can write
-# on /robot_<i>/command, observation, outbox/* and inbox/*, and a topic has one history for all its
-# writers: with KEEP_LAST(n) a burst of n spoofed messages between two takes pushed the honest one
-# out before the node took it, so the world waited the full lockstep_timeout for a command that had
-# arrived (issue 16: seen in tests/test_hostile.py, the robot's command taken by the reader and never
-# by the world while 2,000 spoofed ones were). A KEEP_ALL reader evicts nothing: once its resource
-# limits are reached (Fast DDS: 5000 samples, 400 per instance, so for these keyless topics 400 in
-# all) it refuses new samples without acknowledging them, reliable delivery makes their writers send
-# them again later, and a KEEP_LAST writer (flood or honest) only ever drops its *own* oldest samples.
-# An honest message is then delayed by a flood, never lost to it (docs/SECURITY.md section 3).
-# History is not part of QoS matching: these readers match the KEEP_LAST writers above unchanged.
-LOCKSTEP_READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
-                                 reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
-PEER_READER_QOS = LOCKSTEP_READER_QOS
+# The world asks a robot again (its observation of the step under way, re-published unchanged)
+# when the step has waited this long for its answer, and again at this period. A reader keeps one
+# history for all the writers of its topic, and anyone on the domain can write on
+# /robot_<i>/command: a burst of spoofed commands larger than the reader's depth, arriving before
+# the world takes the honest one, pushes it out of the history (issue 16: measured, the world's
+# reader took 1,000-2,400 spoofed commands on that topic in the 60 s wait and never the robot's,
+# which the robot had published). A robot asked again for a step it has answered sends its answer
+# again, so the step completes as soon as one copy gets through: a flood costs time, not the run.
+# (KEEP_ALL readers were tried and do not do it: the honest sample is then queued behind up to 400
+# spoofed ones per topic, and a loaded world slower than the flood stalled for minutes.)
+REASK_PERIOD = 0.5
 
 
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
@@ -127,6 +123,19 @@ WORLD_PARAM_DOC = {
     'radio_delay': 'Extra steps before a message is delivered (0: next step).',
     'end_when_done': 'End the run early when no survivor is left to rescue [C].',
 }
+
+
+def warn_limited(node, text, period=2.0):
+    """A warning for a refused message, each distinct text at most once per period: under a flood
+    a log line per message costs the world more than the check itself (issue 16), and what a
+    flood repeats is the same few lines."""
+    seen = node.__dict__.setdefault('_warned', {})
+    now = time.monotonic()
+    if now - seen.get(text, -period) >= period:
+        if len(seen) > 10000:
+            seen.clear()
+        seen[text] = now
+        node.get_logger().warning(text)
 
 
 def _pid_bits_alive(low16):
@@ -253,6 +262,9 @@ class WorldNode(Node):
         self._step_deadline = None
         self._step_published = None   # when the step under way was published (monotonic)
         self._gone_checked = 0.0      # when the processes of missing robots were last checked
+        self._reasked = 0.0           # when missing robots were last asked again
+        self.reasks = 0               # observations re-published to robots that had not answered
+        self._obs_msgs = {}           # robot id -> the observation message of the step under way
         self._host_id = None          # this host's id in Fast DDS GUIDs, learnt from an own writer
 
         self.pub_clock = self.create_publisher(Clock, '/clock', STREAM_QOS)
@@ -274,7 +286,7 @@ class WorldNode(Node):
             ns = f'/robot_{i}'
             self.pub_obs[i] = self.create_publisher(m.Observation, f'{ns}/observation', LOCKSTEP_QOS)
             self.sub_cmd[i] = self.create_subscription(
-                m.RobotCommand, f'{ns}/command', lambda msg, i=i: self._on_command(i, msg), LOCKSTEP_READER_QOS)
+                m.RobotCommand, f'{ns}/command', lambda msg, i=i: self._on_command(i, msg), LOCKSTEP_QOS)
             self.sub_join[i] = self.create_subscription(
                 m.Join, f'{ns}/join', lambda msg, i=i: self._on_join(i, msg), STREAM_QOS)
         self.radio_node = RadioNode(self, **kwargs)
@@ -305,9 +317,11 @@ class WorldNode(Node):
             return
         known = self.instances.get(robot_id)
         if (msg.instance and known and msg.instance != known and not self.finished
-                and robot_id not in self.barrier.lost):
+                and robot_id not in self.barrier.lost
+                and (self.started or self.sub_join[robot_id].get_publisher_count() > 1)):
             # a second robot with the id of a live one: the two answer the same observations on the
-            # same topics and cannot be told apart, so no result can come from this run
+            # same topics and cannot be told apart, so no result can come from this run (before
+            # the start, a new instance alone on the topic is that robot restarted: nothing ran yet)
             self.rejected['join'] += 1
             self.fail(f'two robots joined as robot {robot_id} (instances {known} and {msg.instance[:80]}): '
                       f'the second is refused, and the run cannot tell their commands apart')
@@ -392,6 +406,8 @@ class WorldNode(Node):
             return
         if self.gone_check_after and self._step_published is not None:
             self._check_gone()
+        if self._step_published is not None and not self.finished:
+            self._reask()
         if self._step_deadline is not None and time.monotonic() > self._step_deadline:
             self._late_now = self.barrier.missing()
             self.get_logger().warning(f'step {self.world.step}: robots {self._late_now} late, held still')
@@ -425,7 +441,7 @@ class WorldNode(Node):
             why = f'unreadable ({e})'
         if why:
             self.rejected['command'] += 1
-            self.get_logger().warning(f'command on /robot_{robot_id}/command dropped: {why}')
+            warn_limited(self, f'command on /robot_{robot_id}/command dropped: {why}')
             return
         if self.mode == 'realtime':
             self.barrier.commands[robot_id] = cmd
@@ -519,6 +535,18 @@ class WorldNode(Node):
         if self.barrier.gone:
             self._maybe_advance()
 
+    def _reask(self):
+        now = time.monotonic()
+        if now - self._step_published < REASK_PERIOD or now - self._reasked < REASK_PERIOD:
+            return
+        self._reasked = now
+        for i in self.barrier.missing():
+            if i in self.barrier.gone or i not in self._obs_msgs:
+                continue
+            # the message already sent, not a new observe(): observing again could draw noise
+            self.pub_obs[i].publish(self._obs_msgs[i])
+            self.reasks += 1
+
     def _maybe_advance(self):
         if self.barrier.ready():
             self._late_now = sorted(self.barrier.gone)
@@ -576,9 +604,6 @@ class WorldNode(Node):
 
     def _publish_step(self):
         step = self.world.step
-        if os.environ.get('CAEPSO_TRACE_CMD') and step % 10 == 0:  # TEMP-TRACE
-            with open(os.environ['CAEPSO_TRACE_CMD'], 'a') as f:
-                f.write(f'{time.monotonic():.3f} step {step} late {self._late_now}\n')
         self.pub_clock.publish(Clock(clock=conv.sim_time(step, self.step_ns)))
         if self.world.truth_version != self._truth_version:
             self._publish_truth()
@@ -591,7 +616,7 @@ class WorldNode(Node):
         self.radio_node.publish_inboxes(deliveries)
         for i in sorted(self.barrier.active):
             self._publish_observation(i, len(deliveries.get(i, ())))
-        self._step_published = time.monotonic()
+        self._step_published = self._reasked = time.monotonic()
         self._step_deadline = self._step_published + self.lockstep_timeout
 
     def _publish_observation(self, i, inbox_count=None, done=False):
@@ -600,6 +625,7 @@ class WorldNode(Node):
         obs = self.world.observe(i, inbox_count)
         msg = conv.observation_to_msg(obs, self.step_ns)
         msg.done = done
+        self._obs_msgs[i] = msg
         self.pub_obs[i].publish(msg)
 
     def fail(self, why):
@@ -633,7 +659,7 @@ class WorldNode(Node):
                      wall_s=round(wall, 3),
                      steps_per_s=round(self.world.step / wall, 1) if wall > 0 else 0.0,
                      radio=dict(self.radio.counters), rejected=dict(self.rejected),
-                     ignored=dict(self.ignored), radio_pending=self.radio.pending(),
+                     ignored=dict(self.ignored), reasks=self.reasks, radio_pending=self.radio.pending(),
                      robots_lost=sorted(self.barrier.lost),
                      **({'failure': self.failure} if self.failure else {}),
                      controllers={str(k): v for k, v in sorted(self.joined.items())})
@@ -741,9 +767,9 @@ class RadioNode(Node):
             self.pub_inbox_h[i] = self.create_publisher(m.Help, f'{ns}/inbox/help', inbox_qos)
             self.sub_out_k[i] = self.create_subscription(
                 m.KnowledgeShare, f'{ns}/outbox/knowledge',
-                lambda msg, i=i: self._on_outbox(i, msg, conv.knowledge_from_msg), PEER_READER_QOS)
+                lambda msg, i=i: self._on_outbox(i, msg, conv.knowledge_from_msg), PEER_QOS)
             self.sub_out_h[i] = self.create_subscription(
-                m.Help, f'{ns}/outbox/help', lambda msg, i=i: self._on_outbox(i, msg, conv.help_from_msg), PEER_READER_QOS)
+                m.Help, f'{ns}/outbox/help', lambda msg, i=i: self._on_outbox(i, msg, conv.help_from_msg), PEER_QOS)
         self.robots = robots
         c = world_node.config
         self.map_limits = (c.size, c.grid)   # what validation checks positions against
@@ -757,12 +783,11 @@ class RadioNode(Node):
             why, message = f'unreadable ({e})', None
         if why:
             self.radio.reject('malformed')
-            self.get_logger().warning(f'message on /robot_{robot_id}/outbox dropped: {why}')
+            warn_limited(self, f'message on /robot_{robot_id}/outbox dropped: {why}')
             return
         if message.sender_id != robot_id:
             self.radio.reject('spoofed')
-            self.get_logger().warning(
-                f'message on /robot_{robot_id}/outbox claims sender {message.sender_id}: rejected')
+            warn_limited(self, f'message on /robot_{robot_id}/outbox claims sender {message.sender_id}: rejected')
             return
         self.world_node.on_outbox(robot_id, message)
 
