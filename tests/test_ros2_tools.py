@@ -91,7 +91,12 @@ def start(procs, cmd, domain, name=None, **env):
 
 
 def ros2(domain, *args, timeout=30.0, env=None):
-    """Run `ros2 ARGS` to its end (at most timeout s: then its group is stopped); (exit code, output)."""
+    """Run `ros2 ARGS` to its end (at most timeout s: then its group is stopped); (exit code, output).
+    Without the daemon a tool spins a moment for discovery: 3 s (default 0.5 s, too short for a
+    swarm of 7 participants on a busy machine)."""
+    if '--no-daemon' in args and args[0] != 'topic' or args[:2] == ('topic', 'info'):
+        k = args.index('--no-daemon')
+        args = args[:k + 1] + ('--spin-time', '3') + args[k + 1:]
     p = spawn(['ros2', *args], env={**_env(domain), **(env or {})}, name='ros2-' + '-'.join(args[:2]))
     end = time.monotonic() + timeout
     while p.poll() is None and time.monotonic() < end:
@@ -107,7 +112,7 @@ def until(domain, args, pattern='', timeout=90.0, each=40.0, want=None):
     end = time.monotonic() + timeout
     out = ''
     while time.monotonic() < end:
-        _, out = ros2(domain, *args, timeout=min(each, max(1.0, end - time.monotonic())))
+        _, out = ros2(domain, *tuple(args), timeout=min(each, max(1.0, end - time.monotonic())))
         found = re.search(pattern, out, re.M) if want is None else (re.fullmatch(r'(?s).*', out) if want(out) else None)
         if found:
             return found
@@ -248,7 +253,10 @@ def _readme_block(title):
     return section[section.index('```bash') + 7:section.index('```', section.index('```bash') + 7)]
 
 
-@pytest.mark.timeout(240)
+STEPS = 4000   # the README run, shortened: long enough for the topic tools to see it running
+
+
+@pytest.mark.timeout(300)
 def test_ros2_run_by_the_readme_commands_and_topic_tools(domain, procs, tmp_path):
     """README "Start a swarm", by hand: the world and every robot by its `ros2 run` command
     (max_steps added so the mission ends soon); then `ros2 topic hz/info/echo` and `ros2 node list`
@@ -257,26 +265,31 @@ def test_ros2_run_by_the_readme_commands_and_topic_tools(domain, procs, tmp_path
     world_cmd = next(line for line in block.splitlines() if line.startswith('ros2 run world_sim world'))
     robot_lines = block[block.index('ros2 run caepso_ros robot'):].replace('\\\n', ' ').splitlines()[0]
     world_args = world_cmd.split('#')[0].split()
-    world_args = [a.replace('/tmp/run1', str(tmp_path)) for a in world_args] + ['-p', 'max_steps:=300']
+    world_args = [a.replace('/tmp/run1', str(tmp_path)) for a in world_args] + ['-p', f'max_steps:={STEPS}']
     knowledge = share('knowledge', 'aepso-illusion-homogeneous.yaml')
     world = start(procs, world_args, domain, name='world')
     robots = []
     for i in range(5):
         cmd = robot_lines.split('#')[0].replace('$K', knowledge).replace('robot_0', f'robot_{i}')
-        cmd = cmd.replace('robot_id:=0', f'robot_id:={i}')
+        cmd = cmd.replace('robot_id:=0', f'robot_id:={i}') + f' -p max_steps:={STEPS}'   # the world's (README note)
         robots.append(start(procs, cmd, domain, name=f'robot_{i}'))
     wait_for_output(world, 'all 5 robots joined', timeout=120)
-    rc, hz = ros2(domain, 'topic', 'hz', '/robot_0/observation', '--window', '20', timeout=6)
-    rates = [float(r) for r in re.findall(r'average rate: ([0-9.]+)', hz)]
-    if world.poll() is None:   # still stepping: hz heard it
-        assert rates and rates[-1] > 1.0, hz
-    _, info = ros2(domain, 'topic', 'info', '-v', '--no-daemon', '/robot_0/command', timeout=20)
-    assert 'caepso_msgs/msg/RobotCommand' in info and 'Publisher count: 1' in info, info
-    assert 'Node name: robot' in info and 'Node namespace: /robot_0' in info and 'RELIABLE' in info, info
-    world.wait(timeout=120)
+    hz = start(procs, ['ros2', 'topic', 'hz', '/robot_0/observation', '--window', '50'], domain, name='hz')
+    # one publisher (robot 0) and one subscriber (the world), reliable and transient local as the
+    # README's topic table says (without the daemon the tool may not know the node names yet)
+    want = ('Type: caepso_msgs/msg/RobotCommand', 'Publisher count: 1', 'Subscription count: 1',
+            'Reliability: RELIABLE', 'Durability: TRANSIENT_LOCAL')
+    until(domain, ['topic', 'info', '-v', '--no-daemon', '/robot_0/command'], want=lambda out: all(w in out for w in want))
+    nodes = {'/world', '/radio'} | {f'/robot_{i}/robot' for i in range(5)}
+    until(domain, ['node', 'list', '--no-daemon'], want=lambda out: nodes <= set(out.split()))
+    wait_for_output(hz, r'average rate: [0-9.]+', regex=True, timeout=90)
+    rates = [float(r) for r in re.findall(r'average rate: ([0-9.]+)', hz.output())]
+    assert rates[-1] > 1.0, hz.output()   # steps per second of the lockstep: far above 1 even on a busy machine
+    stop(hz)
+    world.wait(timeout=200)
     assert world.returncode == 0, world.output()[-3000:]
     s = summary_of(tmp_path)
-    assert (s['steps_run'], s['ended'], s['robots']) == (300, 'done', 5) or s['ended'] == 'done', s
+    assert s['ended'] == 'done' and s['robots'] == 5 and s['steps_run'] <= STEPS, s
     assert s['controllers'] == {str(i): 'caepso' for i in range(5)}
     for r in robots:
         r.wait(timeout=30)
@@ -315,11 +328,15 @@ def test_caepso_run_ros_honours_ros_domain_id_and_records_the_whole_run(domain, 
     in another terminal of that domain see the swarm; with --record BAG the bag holds every join and
     the observation of step 0."""
     bag, out = tmp_path / 'bag', tmp_path / 'out'
+    # another terminal of the same domain, listening before the run starts (latched, so it gets
+    # the description whenever it matches)
+    echo = start(procs, ['ros2', 'topic', 'echo', '--once', '--no-daemon', '--qos-durability', 'transient_local',
+                         '--qos-reliability', 'reliable', '/world/description', 'caepso_msgs/msg/WorldDescription'],
+                 domain, name='echo')
     run = start(procs, ['caepso', 'run', '--engine', 'ros', '--robots', '2', '--steps', '400', '--controller',
                         'random', '--seed', '5', '--out', str(out), '--record', str(bag)], domain, name='caepso-run')
     wait_for_output(run, f'ROS_DOMAIN_ID {domain} (ROS_DOMAIN_ID)', timeout=30)
-    echo = until(domain, ['topic', 'echo', '--once', '--no-daemon', '/world/description'], r'seed: 5', timeout=60)
-    assert echo
+    wait_for_output(echo, 'seed: 5', timeout=90)
     run.wait(timeout=150)
     assert run.returncode == 0, run.output()[-3000:]
     s = json.loads((out / 'summary.json').read_text())
