@@ -20,16 +20,17 @@ from test_bags import caepso, cli, free_domain, monitor_cmd, recorded, small_bag
 
 pytestmark = pytest.mark.timeout(300)
 
-INSTALL_HINT = ('the upstream ros2 CLI is not on PATH: install it into the venv with '
-                '`/work/shared/ros2-upstream/install.sh .venv` (make setup does), or use ROS 2 Jazzy from apt')
-
-
 def ros2():
-    """The `ros2` executable; a test that needs it fails (one line) where it is missing."""
-    path = shutil.which('ros2')
-    if path is None:
-        pytest.fail(INSTALL_HINT, pytrace=False)
-    return path
+    """The `ros2` executable. Where the upstream tools are missing: the one line of
+    tests/test_ros2_tools.py (what is missing, how to get it), a failure under CI=true."""
+    import os
+    from test_ros2_tools import _missing_tools
+    missing = _missing_tools()
+    if missing:
+        if os.environ.get('CI') == 'true':
+            pytest.fail(f'CI: {missing}', pytrace=False)
+        pytest.skip(missing)
+    return shutil.which('ros2')
 
 
 def wait_exit(proc, timeout):
@@ -52,15 +53,16 @@ def fresh_domain(recorded):
 
 
 def test_the_played_mission_gives_the_live_summary_and_ros2_sees_it(recorded, tmp_path, fresh_domain):
+    ros2_cmd = ros2()
     domain = fresh_domain
     env = {'ROS_DOMAIN_ID': domain}
     out = tmp_path / 'replay.json'
     mon = spawn(monitor_cmd(out), env=env, name='monitor-replay')
     # latched topics: an echo that subscribes transient local gets them whenever it starts
     latched = ['--qos-durability', 'transient_local', '--qos-reliability', 'reliable']
-    echo_desc = spawn([ros2(), 'topic', 'echo', '--once', *latched, '/world/description',
+    echo_desc = spawn([ros2_cmd, 'topic', 'echo', '--once', *latched, '/world/description',
                        'caepso_msgs/msg/WorldDescription'], env=env, name='echo-description')
-    echo_obs = spawn([ros2(), 'topic', 'echo', '--once', *latched, '/robot_0/observation',
+    echo_obs = spawn([ros2_cmd, 'topic', 'echo', '--once', *latched, '/robot_0/observation',
                       'caepso_msgs/msg/Observation'], env=env, name='echo-observation')
     wait_for_output(mon, 'monitoring', timeout=60)
     # the echoes' own start (ros2cli imports) can take seconds on a loaded machine; --delay lets

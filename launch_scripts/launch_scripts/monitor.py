@@ -69,7 +69,6 @@ class MonitorNode(Node):
                 (m.RadioStats, '/radio/stats', lambda msg: self.run.add_radio(sfm.radio_dict(msg)), LATCHED_QOS),
                 (m.WorldStatus, '/world/status', self._on_status, LATCHED_QOS)):
             self.create_subscription(msg_type, topic, self._guarded(topic, handler), qos)
-        self.get_logger().info('monitoring /world/* and /radio/stats')
 
     def _guarded(self, topic, handler):
         """handler, but a message it cannot read is dropped, counted and reported, never fatal."""
@@ -157,6 +156,9 @@ def main(args=None):
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
+        # said once built and inside the try: a Ctrl-C after this line ends the watch (summary
+        # printed), never the set-up
+        node.get_logger().info('monitoring /world/* and /radio/stats')
         # spin_once in a loop (not spin()) so that SIGINT/SIGTERM end it (ROS2_JAZZY_ON_PIP.md)
         while rclpy.ok() and not node.done():
             executor.spin_once(timeout_sec=0.1)
