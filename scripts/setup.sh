@@ -230,6 +230,14 @@ do_tools() {
     log "no ros2 command-line/launch tools: $UPSTREAM/install.sh is missing (set CAEPSO_ROS2_UPSTREAM to a copy of shared/ros2-upstream); the tests through them will say so"
     return 0
   fi
+  # install.sh's own "already installed" check imports launch_ros without composition_interfaces
+  # on the path, so it never passes: check here, with the built interfaces sourced
+  if [[ -f $TOOLS_DIR/install/local_setup.bash ]] && (set +u; . "$TOOLS_DIR/install/local_setup.bash" \
+       && "$VENV/bin/python" -c 'import ros2cli, ros2topic, ros2param, ros2launch, launch, launch_ros, rosidl_runtime_py' \
+       && [[ -x $VENV/bin/ros2 ]]) 2>/dev/null; then
+    touch "$STATE/ros2-upstream.stamp"
+    return 0
+  fi
   local t0=$SECONDS
   "$UPSTREAM/install.sh" "$VENV" "$TOOLS_DIR" 2> >(grep -v "is ignored: it is neither a file nor a directory" >&2) \
     | sed 's/^/[setup] /' >&2
