@@ -220,6 +220,37 @@ def test_activate_from_a_bare_shell():
     assert 'install/launch_scripts/lib/launch_scripts/caepso' in done.stdout
 
 
+def test_activate_gives_the_ros2_tools():
+    """From a bare shell, `. ./activate` gives the ros2 tools (make setup: scripts/setup.sh tools, or
+    the system's): they find the workspace's packages, interfaces and launch file; the interface
+    package holds messages only (no service that no node serves)."""
+    from test_ros2_tools import _missing_tools
+    script = textwrap.dedent('''
+        set -e
+        . ./activate
+        command -v ros2 >/dev/null || { echo "no ros2 command"; exit 3; }
+        python -c "import launch_ros, ros2cli" || exit 3
+        ros2 pkg prefix launch_scripts
+        ros2 interface list | grep caepso_msgs/ || true
+        ros2 interface show caepso_msgs/msg/WorldStatus
+        ros2 launch launch_scripts swarm.launch.py -s
+    ''')
+    env = {'PATH': '/usr/local/bin:/usr/bin:/bin', 'HOME': os.environ.get('HOME', '/tmp'),
+           'ROS_LOG_DIR': os.environ['ROS_LOG_DIR'], 'ROS_DOMAIN_ID': os.environ['ROS_DOMAIN_ID']}
+    done = subprocess.run(['bash', '-c', script], cwd=ROOT, env=env, capture_output=True, text=True, timeout=180)
+    if done.returncode == 3:
+        missing = _missing_tools() or done.stdout + done.stderr
+        if os.environ.get('CI') == 'true':
+            pytest.fail(f'CI: {missing}', pytrace=False)
+        pytest.skip(missing)
+    assert done.returncode == 0, done.stdout + done.stderr
+    out = done.stdout
+    assert str(helpers.INSTALL / 'launch_scripts') in out
+    assert 'caepso_msgs/msg/WorldStatus' in out and 'caepso_msgs/srv/' not in out
+    assert '1 RUNNING' in out and 'robots_joined' in out          # the state's comment, shown by the tool
+    assert "'params_file':" in out and "'record':" in out          # the launch file's arguments
+
+
 # --------------------------------------------------------------------------- DDS, two processes
 
 PUBLISHER = textwrap.dedent('''
