@@ -7,8 +7,10 @@
 The processes come from launch_scripts.swarm.process_list, the same list the `caepso run
 --engine ros` launcher starts, so both start exactly the same nodes with the same parameters;
 launch_scripts.launch_args turns the arguments (and params_file) into the SwarmSpec. Every robot
-is a `robot` node in its own group with namespace /robot_<id>. `ros2 launch -s` lists the
-arguments.
+is a `robot` node with namespace /robot_<id>. Each node gets params_file (when given), then its
+own values in a section named after it (launch_args.node_sections), so the arguments win over the
+file. record:=true starts `caepso record` and sets the world's wait_for_recorder. `ros2 launch -s`
+lists the arguments.
 """
 import os
 import shutil
