@@ -40,7 +40,8 @@ ARGS = {
     'mode': ('', 'lockstep or realtime (empty: params_file, else lockstep)'),
     'params_file': ('', 'ROS parameters YAML (e.g. config/swarm.yaml): the rest of the world and robot '
                         'parameters; the arguments above, when given, win over it'),
-    'record': ('false', 'also record the swarm topics with ros2 bag record'),
+    'record': ('false', 'also record the swarm topics into bag with caepso record; the world waits for it '
+                        'before step 0, so the bag holds the whole run'),
     'bag': ('swarm_bag', 'bag directory when record:=true'),
     'use_sim_time': ('false', 'robots follow /clock (the world publishes it and always runs on steady time)'),
     'output_dir': ('', 'where the world writes summary.json, events.jsonl, trajectories.npz'),
