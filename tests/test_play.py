@@ -82,6 +82,7 @@ def test_the_played_mission_gives_the_live_summary_and_ros2_sees_it(recorded, tm
     assert 'is not believed' in mon.output() and mon.output().count('FINISHED: rescued') == 1
     for echo in (echo_desc, echo_obs):
         assert wait_exit(echo, 60) == 0, echo.output()
+        stop(echo)   # its process group: the ros2 daemon the first ros2 command starts
     desc = echo_desc.output()
     assert f'seed: {recorded["summary"]["seed"]}' in desc and 'robot_ids:' in desc, desc
     assert 'robot_id: 0' in echo_obs.output(), echo_obs.output()
