@@ -81,6 +81,16 @@ def test_a_second_robot_with_a_live_robots_id_fails_the_run(spawn, tmp_path):
     assert 0 < s['steps_run'] < 100000
 
 
+def test_two_robots_started_with_one_id_fail_the_run(spawn, tmp_path):
+    spec = spec_of(max_steps=100000)
+    procs = start_swarm(spawn, spec, tmp_path)
+    procs['robot_1_twin'] = spawn(command(process_spec(spec, 'robot_1')), name='robot_1_twin')
+    wait_exit({'world': procs['world']}, 60)
+    s = summary_of(tmp_path)
+    assert s['ended'] == 'failed', s            # before: one run, with two robot 1
+    assert s['failure'].startswith('two robots joined as robot 1'), s['failure']
+
+
 def test_a_robot_whose_controller_raises_fails_the_distributed_run(spawn, tmp_path):
     spec = spec_of()
     procs = start_swarm(spawn, spec, tmp_path, only=('world', 'robot_0', 'robot_1'))

@@ -236,6 +236,7 @@ class RobotNode(Node):
                                 config_key=joinkey.config_key(parameters, joinkey.file_sha256(gp('knowledge_file'))))
         self.failure = None          # why the controller failed (the run is then failed), else None
         self._t_created = time.monotonic()
+        self._joins_matched = 0      # joins sent while the join topic had a reader
         self.create_timer(0.5, self._tick, clock=self.wall)
         self._tick()
         self.get_logger().info(f'robot {self.robot_id} ({self.controller_name}) joining'
@@ -252,10 +253,11 @@ class RobotNode(Node):
 
     def _tick(self):
         silent = time.monotonic() - self._last_obs
-        # the first seconds too: a join sent before discovery matched it is lost, and a robot that
-        # gets the (transient local) observation at once would never be heard joining
+        # and until a few joins went out matched (and 3 s at least): a join sent before discovery
+        # matched it is lost, and a robot that gets the (transient local) observation at once
+        # would never be heard joining (the world could not see a second robot with a live id)
         if (not self.joined or (self.pending is None and silent >= self.rejoin_after)
-                or time.monotonic() - self._t_created < 3.0):
+                or time.monotonic() - self._t_created < 3.0 or self._joins_matched < 4):
             # before the first observation; or the world went silent: it lost this robot (and
             # rejoins it at its next step on this join), or it is gone (a restarted world with the
             # same parameters starts a new run with this robot)
@@ -263,6 +265,7 @@ class RobotNode(Node):
                 self._waiting_logged = True
                 self.get_logger().info(f'no observation for {silent:.1f} s (expecting step {self.next_step}): '
                                        f'waiting for the world, re-sending join')
+            self._joins_matched += self.pub_join.get_subscription_count() > 0
             self.pub_join.publish(self._join_msg)
         if self.pending is not None and time.monotonic() - self.pending_since > self.inbox_timeout:
             got = self.buffer.count(self.pending.step)
