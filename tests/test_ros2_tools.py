@@ -350,3 +350,32 @@ def test_caepso_run_domain_option_is_checked(domain):
         p = subprocess.run(['caepso', 'run', '--engine', 'ros', '--steps', '1', *args], env={**_env(domain), **env},
                            capture_output=True, text=True, timeout=60)
         assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, (args, env, p.stderr)
+
+
+@pytest.mark.timeout(200)
+def test_world_waits_for_a_recorder_started_late(domain, procs, tmp_path):
+    """wait_for_recorder: a world whose robots have all joined does not start step 0 until the
+    recorder has subscribed every swarm topic (here started only once the world says it waits), and
+    the bag then holds every robot's join and the observation of step 0 (without the wait the run
+    would be over, and its first observations gone from the 10-deep history, before the recorder
+    came)."""
+    world = start(procs, ['ros2', 'run', 'world_sim', 'world', '--ros-args', '-p', 'robots:=2', '-p', 'max_steps:=400',
+                          '-p', 'wait_for_recorder:=/caepso_recorder', '-p', f'output_dir:={tmp_path / "out"}'],
+                  domain, name='world')
+    for i in range(2):
+        start(procs, ['ros2', 'run', 'caepso_ros', 'robot', '--ros-args', '-r', f'__ns:=/robot_{i}',
+                      '-p', f'robot_id:={i}', '-p', 'swarm_size:=2', '-p', 'max_steps:=400', '-p', 'controller:=random'],
+              domain, name=f'robot_{i}')
+    wait_for_output(world, 'waiting for the recorder /caepso_recorder', timeout=90)
+    time.sleep(2.0)
+    status = until(domain, ['topic', 'echo', '--once', '--no-daemon', '/world/status'], r'robots_joined: 2')
+    assert 'state: 0' in status.string and 'step: 0' in status.string   # all joined, still waiting
+    bag = tmp_path / 'bag'
+    recorder = start(procs, ['caepso', 'record', '-o', str(bag)], domain, name='record')
+    wait_for_output(world, 'subscribes every swarm topic', timeout=60)
+    world.wait(timeout=120)
+    assert world.returncode == 0, world.output()[-3000:]
+    recorder.wait(timeout=30)   # it stops by itself shortly after FINISHED
+    assert recorder.returncode == 0, recorder.output()[-2000:]
+    assert summary_of(tmp_path / 'out')['ended'] == 'done'
+    _assert_bag_has_joins_and_step0(bag, 2)
