@@ -379,3 +379,24 @@ def test_world_waits_for_a_recorder_started_late(domain, procs, tmp_path):
     assert recorder.returncode == 0, recorder.output()[-2000:]
     assert summary_of(tmp_path / 'out')['ended'] == 'done'
     _assert_bag_has_joins_and_step0(bag, 2)
+
+
+def test_caepso_run_domain_comes_from_the_option_then_the_environment():
+    from launch_scripts.cli import run_domain
+    assert run_domain(None, {})[0] == 0                       # ROS's default, as every ROS tool
+    assert run_domain(None, {'ROS_DOMAIN_ID': ' 7 '}) == (7, 'ROS_DOMAIN_ID')
+    assert run_domain(12, {'ROS_DOMAIN_ID': '7'}) == (12, '--domain')
+    assert run_domain('auto', {'ROS_DOMAIN_ID': '7'}) == ('auto', '--domain')
+
+
+@pytest.mark.timeout(150)
+def test_caepso_run_domain_auto_takes_a_free_private_domain(domain, procs, tmp_path):
+    out = tmp_path / 'out'
+    run = start(procs, ['caepso', 'run', '--engine', 'ros', '--domain', 'auto', '--robots', '1', '--steps', '30',
+                        '--controller', 'random', '--out', str(out)], domain, name='caepso-run')
+    line = wait_for_output(run, r'ROS_DOMAIN_ID (\d+) \(a free private domain', regex=True, timeout=30)
+    private = int(re.search(r'\d+', line).group(0))
+    run.wait(timeout=120)
+    assert run.returncode == 0, run.output()[-3000:]
+    s = json.loads((out / 'summary.json').read_text())
+    assert s['domain_id'] == private != domain and s['ended'] == 'done'
