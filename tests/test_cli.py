@@ -10,6 +10,7 @@ import time
 import pytest
 
 import helpers
+from world_sim.config import WorldConfig
 from caepso_ros.core.knowledge import (PastKnowledge, counts_from_events, dumps_knowledge, load_knowledge,
                                        merge_counts)
 
@@ -95,7 +96,7 @@ def test_run_writes_its_output_directory(tmp_path):
     assert SUMMARY_KEYS <= set(summary), SUMMARY_KEYS - set(summary)
     assert summary['engine'] == 'inprocess' and summary['controller'] == 'caepso'
     assert (summary['scenario'], summary['noise'], summary['seed'], summary['robots']) == \
-        ('homogeneous', 'illusion', 1, 5)
+        ('homogeneous', WorldConfig().noise, 1, 5)
     assert summary['steps_run'] == 300 and summary['survivors'] == 15
     assert summary['knowledge'] is True       # the bundled knowledge file by default
     assert summary['wall_s'] > 0 and summary['steps_per_s'] > 0
