@@ -230,6 +230,10 @@ do_tools() {
     log "no ros2 command-line/launch tools: $UPSTREAM/install.sh is missing (set CAEPSO_ROS2_UPSTREAM to a copy of shared/ros2-upstream); the tests through them will say so"
     return 0
   fi
+  # TOOLS_DIR is inside the workspace: without this marker the workspace's colcon build would
+  # crawl its sources (pysrc/, src/: composition_interfaces twice, launch, ros2cli, ...) and fail
+  # on the duplicate package name
+  mkdir -p "$TOOLS_DIR" && touch "$TOOLS_DIR/COLCON_IGNORE"
   # install.sh's own "already installed" check imports launch_ros without composition_interfaces
   # on the path, so it never passes: check here, with the built interfaces sourced
   if [[ -f $TOOLS_DIR/install/local_setup.bash ]] && (set +u; . "$TOOLS_DIR/install/local_setup.bash" \
