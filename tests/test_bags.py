@@ -472,6 +472,23 @@ def test_a_small_bag_cut_at_any_point_is_partial_or_one_line(tmp_path):
     assert seen and max(seen) == 4000 and min(seen) < 4000   # a cut in the index loses nothing
 
 
+def test_a_flipped_byte_in_the_summary_section_is_one_bag_error(tmp_path):
+    """The summary section (schemas and channels again, after the chunks) has no CRC: a topic name
+    that is no longer UTF-8 is damage, one BagError naming the bag, never a UnicodeDecodeError."""
+    from launch_scripts.bag import BagError, open_bag
+    whole = small_bag(tmp_path / 'whole', messages=50)
+    data = bytearray(_mcap(whole).read_bytes())
+    at = data.rfind(b'/chatter')
+    assert at > len(data) // 2   # the summary section's channel record
+    bag = tmp_path / 'flipped'
+    shutil.copytree(whole, bag)
+    data[at + 1] = 0xff
+    _mcap(bag).write_bytes(bytes(data))
+    with pytest.raises(BagError, match='is damaged: a string is not UTF-8') as e:
+        open_bag(bag)
+    assert str(bag) in str(e.value) and '\n' not in str(e.value)
+
+
 def test_record_refuses_durations_that_are_not_finite_and_positive(tmp_path, capsys):
     for args in (['--duration', 'nan'], ['--duration', '-5'], ['--duration', 'inf'], ['--duration', '0'],
                  ['--drain', '-1'], ['--drain', 'nan'], ['--duration', 'soon']):

@@ -458,7 +458,10 @@ def _string(b, o):
     n = _u32(b, o)
     if o + 4 + n > len(b):
         raise _Damaged('a string runs past its record')
-    return bytes(b[o + 4:o + 4 + n]).decode('utf-8', errors='strict'), o + 4 + n
+    try:
+        return bytes(b[o + 4:o + 4 + n]).decode('utf-8', errors='strict'), o + 4 + n
+    except UnicodeDecodeError:   # the summary section has no CRC: a flipped byte lands here
+        raise _Damaged('a string is not UTF-8') from None
 
 
 def _string_map(b, o):
@@ -563,7 +566,10 @@ class McapScan:
             n = _u32(body, o)
             if o + 4 + n > len(body):
                 raise _Damaged(f'schema record at byte {pos} is inconsistent')
-            self.schemas[sid] = (name, encoding, bytes(body[o + 4:o + 4 + n]).decode())
+            try:
+                self.schemas[sid] = (name, encoding, bytes(body[o + 4:o + 4 + n]).decode())
+            except UnicodeDecodeError:
+                raise _Damaged(f'schema record at byte {pos} is not UTF-8') from None
         elif op == CHANNEL:
             cid, sid = _u16(body, 0), _u16(body, 2)
             topic, o = _string(body, 4)
