@@ -303,12 +303,14 @@ class RobotNode(Node):
         now = time.monotonic()
         if self.joined and self.pending is not None and obs.step == self.pending.step:
             self._last_obs = now      # asked again while deciding: the same observation
+            self._drop('replay')
             return
         if (self.joined and self.pending is None and self._answer is not None
                 and obs.step == self._answer[0] == self.next_step - 1):
             # the world asks again for the step just answered (its copy of the answer was lost,
             # e.g. pushed out of its reader by a flood): the same answer again, never a new decision
             self._last_obs = now
+            self._drop('replay')
             self.resent += 1
             for pub, msg in self._answer[1]:
                 pub.publish(msg)

@@ -56,7 +56,7 @@ class Flood(Node):
                         for i in range(a.robots)}
         flags = (m.MaskCell.SELF_SPECULATION, m.MaskCell.NEIGHBOR_SPECULATION)
         self.cells = [m.MaskCell(index=j, value=HUGE, flag=flags[j % 2]) for j in range(0, 625, 9)]
-        self.create_timer(a.period, self.burst)
+        self.last_burst = 0.0     # main() bursts every --period s (not a timer: see there)
 
     def on_obs(self, msg):
         if msg.done:
@@ -67,6 +67,7 @@ class Flood(Node):
 
     def burst(self):
         t = self.step
+        self.last_burst = time.monotonic()
         if t < 0 or self.done:
             return
         self.n += 1
@@ -122,7 +123,12 @@ def main():
     matched = False
     try:
         while rclpy.ok() and not node.done and time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
+            # the timed bursts from here, not from a timer: a burst can take longer than --period,
+            # and a timer always ready then starved the observation callback (the flood stopped
+            # following the run once the robots took its messages quickly)
+            ex.spin_once(timeout_sec=min(0.05, a.period))
+            if time.monotonic() - node.last_burst >= a.period:
+                node.burst()
             if not matched and all(p.get_subscription_count() > 0 for p in pubs):
                 # the test starts the rest of the swarm only now: a short run could otherwise be
                 # over before discovery (up to ~3 s here) lets a single message through

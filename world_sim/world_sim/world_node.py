@@ -16,6 +16,7 @@ import json
 import os
 import re
 import signal
+import struct
 import time
 from dataclasses import replace
 
@@ -27,6 +28,7 @@ from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rcl_interfaces.msg import ParameterDescriptor
 from rosgraph_msgs.msg import Clock
 from nav_msgs.msg import OccupancyGrid
@@ -136,6 +138,19 @@ def warn_limited(node, text, period=2.0):
             seen.clear()
         seen[text] = now
         node.get_logger().warning(text)
+
+
+def peek_after_header(data, fmt):
+    """The fields right after the std_msgs/Header of a serialized message (CDR, little endian), or
+    None if the bytes are not laid out as expected (then the message takes the full path)."""
+    try:
+        if len(data) < 16 or data[0] != 0 or data[1] != 1:
+            return None
+        (n,) = struct.unpack_from('<I', data, 12)       # frame_id length, after stamp sec, nanosec
+        off = 4 + ((12 + n + 3) & ~3)                    # CDR aligns the next uint32 to 4
+        return struct.unpack_from(fmt, data, off)
+    except struct.error:
+        return None
 
 
 def _pid_bits_alive(low16):
@@ -286,7 +301,8 @@ class WorldNode(Node):
             ns = f'/robot_{i}'
             self.pub_obs[i] = self.create_publisher(m.Observation, f'{ns}/observation', LOCKSTEP_QOS)
             self.sub_cmd[i] = self.create_subscription(
-                m.RobotCommand, f'{ns}/command', lambda msg, i=i: self._on_command(i, msg), LOCKSTEP_QOS)
+                m.RobotCommand, f'{ns}/command', lambda data, i=i: self._on_command_raw(i, data), LOCKSTEP_QOS,
+                raw=True)
             self.sub_join[i] = self.create_subscription(
                 m.Join, f'{ns}/join', lambda msg, i=i: self._on_join(i, msg), STREAM_QOS)
         self.radio_node = RadioNode(self, **kwargs)
@@ -423,6 +439,29 @@ class WorldNode(Node):
         self._publish_step()
 
     # ---- lockstep arrivals -------------------------------------------------------------------
+    def _on_command_raw(self, robot_id, data):
+        """Refuses another robot's id and a past step from the first bytes, before deserializing:
+        a spoofed message then costs microseconds instead of a millisecond, so a flood is taken as
+        fast as it comes and does not push honest messages out of the reader (issue 16)."""
+        if self.started and not self.finished and self.mode == 'lockstep':
+            head = peek_after_header(data, '<Ii')
+            if head is not None:
+                step, claimed = head
+                if 0 <= claimed < self.config.robots and claimed != robot_id:
+                    self.rejected['command'] += 1
+                    warn_limited(self, f'command on /robot_{robot_id}/command dropped: claims robot_id {claimed}')
+                    return
+                if claimed == robot_id and step < self.world.step:
+                    self.ignored['command_stale'] += 1
+                    return
+        try:
+            msg = deserialize_message(data, m.RobotCommand)
+        except Exception as e:  # a malformed message must never take the world down
+            self.rejected['command'] += 1
+            warn_limited(self, f'command on /robot_{robot_id}/command dropped: unreadable ({type(e).__name__})')
+            return
+        self._on_command(robot_id, msg)
+
     def _on_command(self, robot_id, msg):
         if not self.started or self.finished:
             self.ignored['before_start'] += not self.started
@@ -563,8 +602,9 @@ class WorldNode(Node):
                            key=lambda p: (p[0], p[1].step, p[1].seq))
             pairs = [(i, msg) for i, msg in pairs if msg.step <= step]
             self.barrier.outbox = {}
-            late, lost = [], []
+            late, lost, gone = [], [], set()
         else:
+            gone = set(self.barrier.gone)
             commands, pairs, late, lost = self.barrier.close()
         events = []
         for i in late:
@@ -572,7 +612,8 @@ class WorldNode(Node):
         for i in lost:
             self.world.mark_lost(i)
             events.append(Event(step=step, kind='robot_lost', robot_id=i))
-            self.get_logger().warning(f'robot {i} lost after {self.lost_after} late steps')
+            self.get_logger().warning(f'robot {i} lost ' + ('(its process is gone)' if i in gone else
+                                                             f'after {self.lost_after} late steps'))
         rejoined = sorted(i for i in self._rejoining if i in self.barrier.lost) if self._rejoining else []
         positions = self.world.positions()
         if self.mode == 'realtime':
@@ -767,13 +808,36 @@ class RadioNode(Node):
             self.pub_inbox_h[i] = self.create_publisher(m.Help, f'{ns}/inbox/help', inbox_qos)
             self.sub_out_k[i] = self.create_subscription(
                 m.KnowledgeShare, f'{ns}/outbox/knowledge',
-                lambda msg, i=i: self._on_outbox(i, msg, conv.knowledge_from_msg), PEER_QOS)
+                lambda data, i=i: self._on_knowledge_raw(i, data), PEER_QOS, raw=True)
             self.sub_out_h[i] = self.create_subscription(
                 m.Help, f'{ns}/outbox/help', lambda msg, i=i: self._on_outbox(i, msg, conv.help_from_msg), PEER_QOS)
         self.robots = robots
         c = world_node.config
         self.map_limits = (c.size, c.grid)   # what validation checks positions against
         self.pub_stats = self.create_publisher(m.RadioStats, '/radio/stats', LATCHED_QOS)
+
+    def _on_knowledge_raw(self, robot_id, data):
+        """As WorldNode._on_command_raw: another robot's sender id or a past step is refused from
+        the first bytes (a flood's KnowledgeShare of 70 cells takes about 1 ms to deserialize)."""
+        wn = self.world_node
+        if wn.started and not wn.finished and wn.mode == 'lockstep':
+            head = peek_after_header(data, '<IIi')
+            if head is not None:
+                step, _, sender = head
+                if 0 <= sender < self.robots and sender != robot_id:
+                    self.radio.reject('spoofed')
+                    warn_limited(self, f'message on /robot_{robot_id}/outbox claims sender {sender}: rejected')
+                    return
+                if sender == robot_id and step < wn.world.step:
+                    self.radio.reject('stale')
+                    return
+        try:
+            msg = deserialize_message(data, m.KnowledgeShare)
+        except Exception as e:  # never die on a peer's message
+            self.radio.reject('malformed')
+            warn_limited(self, f'message on /robot_{robot_id}/outbox dropped: unreadable ({type(e).__name__})')
+            return
+        self._on_outbox(robot_id, msg, conv.knowledge_from_msg)
 
     def _on_outbox(self, robot_id, msg, convert):
         try:
