@@ -273,6 +273,24 @@ def test_run_refuses_an_out_directory_of_another_run_unless_forced(tmp_path):
     assert 'events.jsonl' in one_line_error(caepso('run', '--steps', 10, '--out', other, cwd=tmp_path))
 
 
+def test_run_again_into_the_directory_of_its_own_interrupted_run(tmp_path):
+    """A run stopped before it returned (Ctrl-C of `--engine ros`: the world writes summary.json,
+    ended interrupted, without config_key, which only a returning run adds) is this configuration's:
+    the same command runs it again; another configuration is still refused."""
+    out = tmp_path / 'mission'
+    ok(caepso('run', '--controller', 'aepso', '--steps', 200, '--out', out, cwd=tmp_path))
+    left = json.loads((out / 'summary.json').read_text())
+    del left['config_key']
+    left['ended'] = 'interrupted'
+    (out / 'summary.json').write_text(json.dumps(left))
+    ok(caepso('run', '--controller', 'aepso', '--steps', 200, '--out', out, cwd=tmp_path))
+    assert json.loads((out / 'summary.json').read_text())['ended'] == 'done'
+    (out / 'summary.json').write_text(json.dumps(left))
+    line = one_line_error(caepso('run', '--controller', 'aepso', '--steps', 200, '--seed', 2, '--out', out,
+                                 cwd=tmp_path))
+    assert 'another configuration' in line and '--force' in line
+
+
 def test_write_atomic_leaves_no_temporary_file_on_a_full_disk(tmp_path):
     """A real failing write: the file size limit (RLIMIT_FSIZE) makes write() fail with EFBIG, as
     a full disk makes it fail with ENOSPC; both for write_atomic and the run's npz."""

@@ -276,6 +276,11 @@ def cmd_run(a):
     if not a.force:
         _refuse_other_run(out, key)
     os.makedirs(out, exist_ok=True)
+    # the directory is this configuration's from now on, whatever the run leaves: a ros run stopped
+    # by Ctrl-C or a failure has the world's summary.json without config_key (written below only
+    # for a run that returns), and the same command must be able to run it again
+    from world_sim.recorder import write_atomic
+    write_atomic(os.path.join(out, RUN_KEY_FILE), key + '\n')
     print(f'caepso run: {a.engine} engine, {a.robots} {a.controller} robots'
           f'{" with past knowledge" if knowledge else ""}, {a.scenario}, noise {a.noise}, seed {a.seed}, '
           f'up to {a.steps} steps', flush=True)
@@ -333,6 +338,7 @@ def cmd_run(a):
 
 
 RUN_FILES = ('summary.json', 'events.jsonl', 'trajectories.npz', 'progress.json', 'protocol.json', 'metadata.yaml')
+RUN_KEY_FILE = '.caepso-config-key'   # config_key of the last `caepso run` started into the directory
 
 
 def _refuse_other_run(out, key):
@@ -344,10 +350,19 @@ def _refuse_other_run(out, key):
     found = [f for f in RUN_FILES if os.path.exists(os.path.join(out, f))]
     if not found:
         return
+    try:
+        with open(os.path.join(out, RUN_KEY_FILE)) as f:
+            started = f.read().strip()
+    except OSError:
+        started = None
+    if started == key:
+        return   # the same configuration started here last (finished, interrupted or failed)
     from .experiment import saved_summary
     summary = saved_summary(out)
     if found[0] == 'summary.json' and summary is not None and summary.get('config_key') == key:
         return   # the same run again (resumed or repeated): its files are this run's
+    if started:
+        summary = {'config_key': started}   # said as another configuration below
     what = ('a run made with another configuration' if summary is not None and 'config_key' in summary
             else f'files of another run or tool ({", ".join(found)})')
     raise UsageError(f'caepso run: {out} holds {what}; choose another --out, or pass --force to replace it')
