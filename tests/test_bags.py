@@ -489,6 +489,18 @@ def test_a_flipped_byte_in_the_summary_section_is_one_bag_error(tmp_path):
     assert str(bag) in str(e.value) and '\n' not in str(e.value)
 
 
+def test_a_bag_without_swarm_topics_yields_nothing_for_them(tmp_path, capsys):
+    """messages(topics) of topics the bag does not hold yields nothing (rosbags takes an empty
+    connection list for every message): `caepso report` of a foreign bag says it is no swarm's."""
+    from launch_scripts.bag import open_bag
+    bag = small_bag(tmp_path / 'chatter', messages=20)
+    with open_bag(bag) as b:
+        assert list(b.messages([])) == [] and list(b.messages(['/world/status'])) == []
+        assert len(list(b.messages(['/chatter']))) == 20 and len(list(b.messages())) == 20
+    code, _, err = cli(capsys, 'report', str(bag))
+    assert code == 2 and len(err.strip().splitlines()) == 1 and 'not a bag of a swarm' in err, err
+
+
 def test_record_refuses_durations_that_are_not_finite_and_positive(tmp_path, capsys):
     for args in (['--duration', 'nan'], ['--duration', '-5'], ['--duration', 'inf'], ['--duration', '0'],
                  ['--drain', '-1'], ['--drain', 'nan'], ['--duration', 'soon']):

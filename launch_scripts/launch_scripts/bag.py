@@ -763,6 +763,8 @@ class Bag:
                     self._reader = AnyReader([Path(self.path)])
                     self._reader.open()
                 conns = [c for c in self._reader.connections if wanted is None or c.topic in wanted]
+                if wanted is not None and not conns:
+                    return   # rosbags reads an empty connection list as "every message"
                 for conn, stamp, raw in self._reader.messages(connections=conns):
                     yield conn.topic, conn.msgtype, stamp, raw
             else:
