@@ -344,12 +344,15 @@ def test_caepso_run_ros_honours_ros_domain_id_and_records_the_whole_run(domain, 
     _assert_bag_has_joins_and_step0(bag, 2)
 
 
-def test_caepso_run_domain_option_is_checked(domain):
-    """--domain: 0-232 or auto, one line and exit 2 otherwise; ROS_DOMAIN_ID is checked alike."""
+def test_caepso_run_domain_option_is_checked(domain, tmp_path):
+    """--domain: 0-232 or auto, one line and exit 2 otherwise; ROS_DOMAIN_ID is checked alike,
+    before anything is created (in a folder of its own: the default --out is runs/... of the cwd)."""
     for args, env in ((['--domain', '300'], {}), (['--domain', 'x'], {}), ([], {'ROS_DOMAIN_ID': 'abc'})):
         p = subprocess.run(['caepso', 'run', '--engine', 'ros', '--steps', '1', *args], env={**_env(domain), **env},
-                           capture_output=True, text=True, timeout=60)
+                           capture_output=True, text=True, timeout=60, cwd=tmp_path)
         assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, (args, env, p.stderr)
+        assert 'ROS_DOMAIN_ID' in p.stderr or '--domain' in p.stderr, p.stderr
+        assert list(tmp_path.iterdir()) == [], (args, env, list(tmp_path.iterdir()))
 
 
 @pytest.mark.timeout(200)

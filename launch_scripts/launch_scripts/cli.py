@@ -268,6 +268,8 @@ def cmd_run(a):
         raise UsageError(f'caepso run: {"--record" if a.record else "--domain"} needs --engine ros')
     if a.record and os.path.exists(a.record):
         raise UsageError(f'caepso run: --record {a.record}: exists already (a bag is written into a new directory)')
+    # checked before anything is created (a bad ROS_DOMAIN_ID left an empty run directory behind)
+    domain, source = run_domain(a.domain) if a.engine == 'ros' else (None, None)
     from world_sim import capacity
     capacity.check(a.robots, a.engine, a.steps, spec.robots_per_process, who='caepso run')
     from .experiment import run_config_key
@@ -309,7 +311,6 @@ def cmd_run(a):
                 line = (f'step {status["step"]}/{status["max_steps"]}: rescued {status["rescued"]}, '
                         f'eliminated {status["eliminated"]}, {status["steps_per_s"]:.0f} steps/s ({elapsed:.0f} s)')
             print(f'\r{line}   ', end='', file=sys.stderr, flush=True)
-        domain, source = run_domain(a.domain)
 
         def announce(domain_id):
             where = source if domain != 'auto' else 'a free private domain (--domain auto)'
