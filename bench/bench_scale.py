@@ -8,8 +8,10 @@ memory over a long run.
    process per robot, then with --per-process robot nodes per `robots` process: the world's
    steps/s, and the peak memory (VmHWM, sampled from /proc every 0.5 s) of all processes summed,
    of the world, and per robot ((sum - world) / robots).
-2. Dead-robot detection: a robot SIGKILLed mid-run; wall time and steps from the kill to the
-   world's robot_lost (lockstep_timeout x lost_after, here 1.0 s x 5).
+2. Dead-robot detection: a robot SIGKILLed mid-run, wall time and steps from the kill to the
+   world's robot_lost: with the default timeouts (5 s x 10) and the process check
+   (gone_check_after 1 s), and by the deadlines alone (1.0 s x 5, check off: a robot on another
+   host); then a robot SIGSTOPped for 20 s with the defaults: late steps, and whether it was lost.
 3. Memory over a long run (--long-steps, 20,000 by default, 5 robots, no early end): VmRSS of the
    world and of robot 0 every 2 s; flat means the last sample is within 10 % of the one taken at
    20 % of the run (samples from the first step to before the final output is written).
@@ -18,6 +20,7 @@ Processes are found by an environment marker, so nothing else on the machine is 
 import argparse
 import json
 import os
+import re
 import signal
 import sys
 import tempfile
@@ -136,8 +139,9 @@ def bench_sizes(sizes, per_process):
                   + (f'   ({len(sampler.peak)} processes seen)' if len(sampler.peak) != procs else ''), flush=True)
 
 
-def bench_detection(robots=5, timeout=1.0, lost_after=5):
+def bench_detection(robots=5, timeout=1.0, lost_after=5, gone_check_after=0.0, stop_for=None):
     spec = replace(spec_for(robots, 100000), world_extra=(('lockstep_timeout', timeout), ('lost_after', lost_after),
+                                                          ('gone_check_after', gone_check_after),
                                                           ('status_period', 10)))
     marker = f'caepso-bench-{uuid.uuid4().hex}'
     out = tempfile.mkdtemp(prefix='bench-detect-')
@@ -155,15 +159,21 @@ def bench_detection(robots=5, timeout=1.0, lost_after=5):
                 pass
             time.sleep(0.05)
         victim = [pid for pid, role in marked(marker).items() if role == 'robot'][-1]
-        os.kill(victim, signal.SIGKILL)
-        result['t_kill'] = time.monotonic()
-        events = os.path.join(out, 'logs', 'world.log')
-        while time.monotonic() < deadline:   # the world logs "robot N lost after ..." at once
-            text = _read(events) or b''
-            if b' lost after ' in text:
-                result['t_lost'] = time.monotonic()
-                break
-            time.sleep(0.01)
+        if stop_for:
+            os.kill(victim, signal.SIGSTOP)
+            time.sleep(stop_for)
+            os.kill(victim, signal.SIGCONT)
+            time.sleep(10.0)                 # it answers again; then end the run
+        else:
+            os.kill(victim, signal.SIGKILL)
+            result['t_kill'] = time.monotonic()
+            events = os.path.join(out, 'logs', 'world.log')
+            while time.monotonic() < deadline:   # the world logs "robot N lost ..." at once
+                text = _read(events) or b''
+                if re.search(rb'robot \d+ lost ', text):
+                    result['t_lost'] = time.monotonic()
+                    break
+                time.sleep(0.01)
         # end the run: SIGINT to the world (it writes its output, ended=interrupted)
         for pid, role in marked(marker).items():
             if role == 'world':
@@ -180,10 +190,16 @@ def bench_detection(robots=5, timeout=1.0, lost_after=5):
         events = [json.loads(line) for line in f]
     late = [e for e in events if e['kind'] == 'robot_late']
     lost = [e for e in events if e['kind'] == 'robot_lost']
+    how = (f'{robots} robots, lockstep_timeout {timeout} s, lost_after {lost_after}, '
+           f'gone_check_after {gone_check_after} s')
+    if stop_for:
+        print(f'stopped robot ({how}): SIGSTOP for {stop_for:.0f} s: {len(late)} late steps, '
+              f'{len(lost)} robot_lost; the run went on to step {len(events) and events[-1]["step"]}', flush=True)
+        return
     if not lost or 't_lost' not in result:
         print('dead-robot detection: no robot_lost event (see ' + out + ')', flush=True)
         return
-    print(f'dead-robot detection ({robots} robots, lockstep_timeout {timeout} s, lost_after {lost_after}): '
+    print(f'dead-robot detection ({how}): '
           f'robot_lost {result["t_lost"] - result["t_kill"]:.2f} s after the SIGKILL, '
           f'{lost[0]["step"] - late[0]["step"] + 1} late steps (steps {late[0]["step"]}..{lost[0]["step"]}); '
           f'the rest of the swarm carried on', flush=True)
@@ -231,7 +247,9 @@ def main():
     if not a.skip_sizes:
         bench_sizes([int(n) for n in a.robots.split(',')], a.per_process)
     if not a.skip_detect:
-        bench_detection()
+        bench_detection(timeout=5.0, lost_after=10, gone_check_after=1.0)      # the defaults
+        bench_detection(timeout=1.0, lost_after=5, gone_check_after=0.0)      # the deadlines alone
+        bench_detection(timeout=5.0, lost_after=10, gone_check_after=1.0, stop_for=20.0)
     if not a.skip_long:
         bench_long(a.long_steps)
 
