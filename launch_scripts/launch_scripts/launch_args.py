@@ -10,7 +10,7 @@ section ('/world', '/**', ...) gives the WorldConfig values, its robot section (
 (a wildcard is a whole name), and a key rcl would refuse is refused here too. The arguments
 robots, controller, scenario, seed, noise, mode and knowledge_file are empty by default: given,
 they win over the file; empty, the file's value is used, else the default of `caepso run`
-(5 caepso robots, homogeneous, seed 1, illusion, lockstep, the bundled knowledge file;
+(5 caepso robots, homogeneous, seed 1, illusion-sourced, lockstep, the bundled knowledge file;
 knowledge_file:=none for CAEPSO without it). The file is also passed to every node, so parameters
 that are not part of the spec (lockstep_timeout, publish_period, inbox_timeout, mask_period, ...)
 reach the nodes too; the process list's own values come after it in a section named after the
