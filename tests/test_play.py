@@ -173,6 +173,19 @@ def test_ctrl_c_stops_a_loop_cleanly(tmp_path):
     assert int(out.rsplit('caepso play: ', 1)[1].split()[0]) > 200   # more than one pass
 
 
+def test_a_loop_with_nothing_to_play_ends_by_itself(tmp_path):
+    """--loop with --start-offset past the end: every pass plays nothing, so it stops (before, it
+    repeated empty passes at full speed until Ctrl-C)."""
+    bag = small_bag(tmp_path / 'short', messages=20, period_ns=10_000_000)   # 0.2 s of recording
+    p = spawn(caepso('play', str(bag), '--loop', '--start-offset', '60'), env={'ROS_DOMAIN_ID': free_domain()},
+              name='caepso-play-empty-loop')
+    code = wait_exit(p, 60)
+    out = p.output()
+    stop(p)
+    assert code == 0, out
+    assert 'caepso play: 0 messages on 1 topics' in out and 'stopped' not in out, out
+
+
 @pytest.mark.parametrize('args, says', [
     (['--rate', '0'], '--rate'), (['--rate', 'nan'], '--rate'), (['--rate', '-1'], '--rate'),
     (['--start-offset', '-1'], '--start-offset'), (['--clock', 'inf'], '--clock'),

@@ -156,6 +156,7 @@ def play(bag, rate=1.0, topics=(), regex='', exclude_regex='', clock=0.0, loop=F
             if delay:
                 _sleep_until(time.monotonic() + delay, rclpy)
             first = None
+            before = result['messages']
             t0 = time.monotonic()
             next_clock = t0
             for topic, _, stamp, raw in b.messages(chosen):
@@ -183,8 +184,8 @@ def play(bag, rate=1.0, topics=(), regex='', exclude_regex='', clock=0.0, loop=F
                 progress.show(f'caepso play: {done_s:.1f}/{duration_ns / 1e9:.1f} s of the bag, '
                               f'{result["messages"]} messages')
             result['loops'] += 1
-            if not loop:
-                break
+            if not loop or result['messages'] == before:
+                break   # a pass that played nothing (--start-offset past the end) would repeat at full speed
         progress.show(f'caepso play: {result["messages"]} messages published', force=True)
     except (KeyboardInterrupt, ExternalShutdownException):
         result['interrupted'] = True
