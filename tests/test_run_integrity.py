@@ -236,17 +236,28 @@ def interrupt_during_setup(cmd, cwd, marker, wait=4.0):
             proc.wait()
 
 
+def big_allowed_swarm(need, most=20000):
+    """A swarm size whose set-up takes a while and that this machine accepts (capacity.check):
+    `most` where memory allows, else 70 % of what capacity allows now (20000 robots need some 15 GB
+    available for the world node, 10 GB in-process: a smaller or busier machine refuses them at once,
+    and the interrupt would come after the end)."""
+    budget = capacity.USABLE * capacity.available_mb()
+    return max(1, min(most, int(0.7 * capacity._largest(lambda n: need(n) <= budget, 10 * most))))
+
+
 def test_ctrl_c_during_a_big_world_set_up_exits_at_once(tmp_path):
-    # 20000 robots: allowed here, and some minutes of set-up (7 endpoints a robot)
+    # 20000 robots where memory allows: some minutes of set-up (7 endpoints a robot)
+    n = big_allowed_swarm(capacity.world_node_mb)
     took, code, out, err = interrupt_during_setup(
-        [helpers.exe('world_sim', 'world'), '--ros-args', '-p', 'robots:=20000'], tmp_path, 'world')
+        [helpers.exe('world_sim', 'world'), '--ros-args', '-p', f'robots:={n}'], tmp_path, 'world')
     assert took < 10 and code == 130, (took, code, err[-2000:])
     assert 'Traceback' not in err and 'world: interrupted during set-up' in err
 
 
 def test_ctrl_c_during_a_big_inprocess_set_up_exits_at_once(tmp_path):
+    n = big_allowed_swarm(lambda k: capacity.inprocess_mb(k, 1))
     took, code, out, err = interrupt_during_setup(
-        [CAEPSO, 'run', '--robots', '20000', '--steps', '1', '--controller', 'aepso', '--out', 'big'], tmp_path,
+        [CAEPSO, 'run', '--robots', str(n), '--steps', '1', '--controller', 'aepso', '--out', 'big'], tmp_path,
         'caepso run')
     assert took < 10 and code == 130, (took, code, err[-2000:])
     assert 'Traceback' not in err and 'interrupted' in err
