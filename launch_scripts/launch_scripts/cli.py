@@ -21,7 +21,7 @@ from world_sim.config import NOISE_MODES, SCENARIOS, WorldConfig
 from caepso_ros.core.knowledge import KnowledgeError
 from caepso_ros.core.registry import CONTROLLERS
 
-from .swarm import SwarmSpec
+from .swarm import SEED_MAX, SwarmSpec
 
 DEFAULT_KNOWLEDGE = 'aepso-illusion-homogeneous.yaml'
 
@@ -68,7 +68,7 @@ def int_at_least(minimum):
 
 positive_int = int_at_least(1)
 nonneg_int = int_at_least(0)
-SEED_MAX = 2 ** 63 - 1   # experiment.SEED_MAX: a ROS int64 parameter, one rule for both engines
+# SEED_MAX (swarm.py): a ROS int64 parameter, one rule for both engines
 
 
 def seed_int(text):

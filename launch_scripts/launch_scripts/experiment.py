@@ -26,7 +26,7 @@ from world_sim.joinkey import file_sha256
 from world_sim.recorder import write_atomic
 
 from .engine_inprocess import run_inprocess
-from .swarm import SwarmSpec
+from .swarm import SEED_MAX, SwarmSpec
 
 METHODS = ('random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk')
 # Every method and variant a batch can run: name -> (controller, uses past knowledge, overrides of
@@ -57,7 +57,6 @@ ABLATIONS = ('caepso+pk', 'caepso+pk-leave', 'caepso+pk-speculation', 'caepso+pk
 # the help rule matters where types differ: heterogeneous ablations
 HELP_ABLATIONS = ('caepso+pk', 'caepso+pk-help', 'caepso+pk-ackexploit', 'aepso', 'aepso-ackexploit')
 SOFTWARE = 'caepso-ros2 0.1.0'
-SEED_MAX = 2 ** 63 - 1   # a seed is a ROS int64 parameter for the ros engine: one rule for both
 
 
 def parse_seeds(text):

@@ -48,7 +48,7 @@ def format_param(value):
     return str(value)
 
 
-SEED_MAX = 2 ** 63 - 1
+SEED_MAX = 2 ** 63 - 1   # a seed is a ROS int64 parameter for the ros engine: one rule for both engines
 
 
 @dataclass(frozen=True)
