@@ -94,7 +94,7 @@ def ros2(domain, *args, timeout=30.0, env=None):
     """Run `ros2 ARGS` to its end (at most timeout s: then its group is stopped); (exit code, output).
     Without the daemon a tool spins a moment for discovery: 3 s (default 0.5 s, too short for a
     swarm of 7 participants on a busy machine)."""
-    if '--no-daemon' in args and args[0] != 'topic' or args[:2] == ('topic', 'info'):
+    if '--no-daemon' in args and (args[0] != 'topic' or args[:2] == ('topic', 'info')):
         k = args.index('--no-daemon')
         args = args[:k + 1] + ('--spin-time', '3') + args[k + 1:]
     p = spawn(['ros2', *args], env={**_env(domain), **(env or {})}, name='ros2-' + '-'.join(args[:2]))
