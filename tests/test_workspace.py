@@ -347,3 +347,18 @@ def test_stop_on_sigint_is_graceful(ros_env, spawn):
     helpers.wait_for_output(proc, 'up')
     assert helpers.stop(proc, grace=5.0) == 0
     assert 'bye' in proc.output()
+
+
+def test_colcon_finds_only_the_workspace_packages():
+    """`make build` crawls the workspace root: it must find these four packages and nothing of what
+    setup puts inside it (.venv, build-ros2-upstream/ with the ros2 tools' sources: composition_
+    interfaces twice, launch, ros2cli, ... would make colcon fail on a duplicate name). Each of
+    those folders carries a COLCON_IGNORE that scripts/setup.sh itself creates."""
+    done = subprocess.run(
+        [sys.executable, '-c', 'import sys; from colcon_core.command import main; sys.argv[0] = "colcon"; '
+                               'sys.exit(main())', 'list', '--names-only'],
+        cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert sorted(done.stdout.split()) == sorted(BUILD_TYPES), done.stdout
+    setup = (ROOT / 'scripts' / 'setup.sh').read_text()
+    assert 'touch "$TOOLS_DIR/COLCON_IGNORE"' in setup and 'touch "$VENV/COLCON_IGNORE"' in setup
