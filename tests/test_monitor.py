@@ -220,3 +220,16 @@ def test_description_dict_reads_end_when_done():
     d = m.WorldDescription(max_steps=9, parameters=['seed=1', 'end_when_done=False'])
     assert sfm.description_dict(d)['end_when_done'] is False
     assert sfm.description_dict(m.WorldDescription(parameters=['seed=1']))['end_when_done'] is True
+
+
+def test_a_flood_of_distinct_fake_finished_statuses_costs_nothing_later():
+    """Every claim kept is looked at on every message (claims(), finish()): a peer publishing
+    thousands of distinct fakes must not make each later message slower (the oldest claims go,
+    RunSummary.MAX_CLAIMS), and the honest end after the flood is still believed."""
+    run = _described()
+    for i in range(5000):
+        run.add_status(_status(1 + i % 99, sfm.FINISHED, i % 4, 0, 3))   # steps and counts that vary
+    assert len(run.claims()) <= sfm.MAX_CLAIMS and len(run.claim_steps()) <= sfm.MAX_CLAIMS
+    run.add_ground_truth({'step': 100, 'survivors': [_survivor(0, 1, 80), _survivor(1, 2, 90), _survivor(2, 0)]})
+    run.add_status(_status(100, sfm.FINISHED, 1, 1, 1))
+    assert run.finished and run.finish()['step'] == 100

@@ -326,7 +326,10 @@ def _make_recorder_node(writer, store, pattern, say):
             elif not finished and self.finished_at is not None:
                 self.finished_at = None
                 say('the FINISHED status is contradicted by later messages: recording on')
-            for claim, why in self.run.claims():
+            claims = self.run.claims()
+            # only what the run still keeps (RunSummary.MAX_CLAIMS): a flood of fakes grows nothing here
+            self._told &= {(c['step'], c['rescued'], c['eliminated'], c['alive']) for c, _ in claims}
+            for claim, why in claims:
                 key = (claim['step'], claim['rescued'], claim['eliminated'], claim['alive'])
                 # told once the run has moved past it (or its step's truth is in): not before, as
                 # the confirming truth of an honest end may come just after the status

@@ -113,12 +113,18 @@ class MonitorNode(Node):
             self.finished_at = None
             self.get_logger().warning('the FINISHED status is contradicted by later messages: still watching')
         now = time.monotonic()
-        for claim, why in self.run.claims():
+        claims = self.run.claims()
+        for claim, why in claims:
             key = (claim['step'], claim['rescued'], claim['eliminated'], claim['alive'])
             # a moment's grace: the confirming ground truth may arrive just after the status
             if key not in self._claims_told and now - self._claim_seen.get(claim['step'], now) >= self.drain:
                 self._claims_told.add(key)
                 self.get_logger().warning(f'a FINISHED status of step {claim["step"]} is not believed: {why}')
+        # only what the run still keeps (RunSummary.MAX_CLAIMS): a flood of fakes grows nothing here
+        self._claims_told &= {(c['step'], c['rescued'], c['eliminated'], c['alive']) for c, _ in claims}
+        if len(self._claim_seen) > len(self.run.claim_steps()):
+            steps = self.run.claim_steps()
+            self._claim_seen = {k: t for k, t in self._claim_seen.items() if k in steps}
 
     def done(self):
         """The run is over and its final messages are in (or did not come within `drain` s)."""

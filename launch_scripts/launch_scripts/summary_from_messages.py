@@ -106,6 +106,9 @@ def description_dict(msg):
 
 # ---- the summary --------------------------------------------------------------------------------
 
+MAX_CLAIMS = 64   # FINISHED claims kept (RunSummary.add_status)
+
+
 class RunSummary:
     """Accumulates the public messages of one run; summary() and events() at any time."""
 
@@ -157,6 +160,11 @@ class RunSummary:
             # earlier end)
             if d not in self._claims:
                 self._claims.append(d)
+                # a flood of distinct fakes must not make every later message cost more (claims()
+                # and finish() look at each claim): the oldest go. An honest FINISHED is the run's
+                # last status, and a peer that floods can keep the run from ending anyway
+                # (docs/SECURITY.md)
+                del self._claims[:-MAX_CLAIMS]
             return True
         if self.status is None or (d['step'], d['state']) >= (self.status['step'], self.status['state']):
             self.status = d
@@ -205,6 +213,10 @@ class RunSummary:
     def claims(self):
         """[(FINISHED status, why it is not believed)] of every claim not believed now."""
         return [(c, why) for c in self._claims if (why := self._confirms(c))]
+
+    def claim_steps(self):
+        """The steps of the FINISHED claims kept, believed or not (for what a watcher keeps per claim)."""
+        return {c['step'] for c in self._claims}
 
     @property
     def finished(self):
