@@ -302,6 +302,22 @@ def test_run_again_into_the_directory_of_its_own_interrupted_run(tmp_path):
     assert 'another configuration' in line and '--force' in line
 
 
+def test_report_of_a_run_that_did_not_finish_is_no_result(tmp_path):
+    """`caepso report RUN_DIR` of an interrupted or failed run: its figures marked partial, one line
+    saying how it ended, exit 1 (as `caepso report BAG`); a finished run: exit 0."""
+    out = tmp_path / 'mission'
+    ok(caepso('run', '--controller', 'aepso', '--steps', 200, '--out', out, cwd=tmp_path))
+    done = ok(caepso('report', out, cwd=tmp_path))
+    assert done.stdout.startswith('rescued ')
+    s = json.loads((out / 'summary.json').read_text())
+    for ended, failure in (('interrupted', None), ('failed', 'robot 2 at step 40: controller failed (X: y)')):
+        s.update(ended=ended, **({'failure': failure} if failure else {}))
+        (out / 'summary.json').write_text(json.dumps(s))
+        line = one_line_error(caepso('report', out, cwd=tmp_path), code=1)
+        assert f"ended '{ended}'" in line and 'no result' in line and (failure or '') in line
+        assert caepso('report', out, cwd=tmp_path).stdout.startswith('partial: rescued ')
+
+
 def test_write_atomic_leaves_no_temporary_file_on_a_full_disk(tmp_path):
     """A real failing write: the file size limit (RLIMIT_FSIZE) makes write() fail with EFBIG, as
     a full disk makes it fail with ENOSPC; both for write_atomic and the run's npz."""

@@ -246,8 +246,8 @@ def seconds(positive=False, what='a number of seconds'):
     return parse
 
 
-def _print_summary(s, out):
-    print(f'rescued {s["rescued"]}/{s["survivors"]}, eliminated {s["eliminated"]}, steps {s["steps_run"]}, '
+def _print_summary(s, out, prefix=''):
+    print(f'{prefix}rescued {s["rescued"]}/{s["survivors"]}, eliminated {s["eliminated"]}, steps {s["steps_run"]}, '
           f'mapped {100 * s["mapped_fraction"]:.1f} %, wall {s["wall_s"]:.2f} s, {s["steps_per_s"]:.0f} steps/s')
     print(f'output: {out}/summary.json, events.jsonl, trajectories.png')
 
@@ -443,9 +443,15 @@ def cmd_report(a):
                                   title=f'{s.get("controller", "")}, seed {s.get("seed", "")}')
             except Exception as e:   # a truncated or foreign .npz raises zipfile, numpy, key errors
                 raise ValueError(f'trajectories.npz is unreadable ({type(e).__name__}: {e})') from None
+            if s.get('ended') != 'done':
+                # no result from a run that did not finish (as `caepso report BAG`): what it holds, marked
+                _print_summary(s, d, prefix='partial: ')
+                print(f'caepso report: {d}: the run ended {s.get("ended")!r}'
+                      f'{": " + str(s["failure"]) if s.get("failure") else ""}; this is no result', file=sys.stderr)
+                return 1
             _print_summary(s, d)
-        _saved(d, 'run', redraw)
-        return 0
+            return 0
+        return _saved(d, 'run', redraw)
     raise UsageError(f'caepso report: {d}: not a run or paper directory (no summary.json or protocol.json)')
 
 
