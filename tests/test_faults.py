@@ -430,6 +430,7 @@ def test_signal_to_caepso_run_inprocess_keeps_the_run_so_far(spawn, tmp_path, si
     assert summary['ended'] == 'interrupted' and summary['engine'] == 'inprocess', summary
     assert 2000 <= summary['steps_run'] < 200000 and pos.shape[0] == summary['steps_run'] + 1
     assert (out / 'trajectories.png').exists()
+    assert 'partial: rescued' in proc.output()    # what it reached, never shown as a result
     assert 'caepso: interrupted; finished runs and results written so far are kept' in proc.output()
     assert 'Traceback' not in proc.output()
 

@@ -324,14 +324,19 @@ def cmd_run(a):
     from .experiment import write_summary
     summary['config_key'] = key
     write_summary(out, summary)
-    if summary.get('ended') == 'failed':
+    ended = summary.get('ended')
+    if ended == 'failed':
         # no result from a run in which a robot could not decide (its files stay for a look)
         raise RuntimeError(f'the run failed: {summary.get("failure", "see the logs")}; no result is reported '
+                           f'(files in {out})')
+    if ended not in ('done', 'interrupted'):   # e.g. a world given join_timeout whose robots never came
+        raise RuntimeError(f'the run ended {ended!r} after {summary.get("steps_run")} steps; no result is reported '
                            f'(files in {out})')
     from .plots import save_trajectories
     save_trajectories(os.path.join(out, 'trajectories.npz'), os.path.join(out, 'trajectories.png'),
                       title=f'{a.controller}, {a.scenario}, {a.noise}, seed {a.seed}')
-    _print_summary(summary, out)
+    # an interrupted run's figures are what it reached, not a result: marked (exit 130/143 below)
+    _print_summary(summary, out, prefix='' if ended == 'done' else 'partial: ')
     if a.engine == 'inprocess' and summary.get('ended') == 'interrupted':
         raise stop.signal_as_exception()   # exit 130 or 143, as for the ros engine
     return 0
