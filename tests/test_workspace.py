@@ -356,7 +356,7 @@ def test_colcon_finds_only_the_workspace_packages():
     those folders carries a COLCON_IGNORE that scripts/setup.sh itself creates."""
     done = subprocess.run(
         [sys.executable, '-c', 'import sys; from colcon_core.command import main; sys.argv[0] = "colcon"; '
-                               'sys.exit(main())', 'list', '--names-only'],
+                               'sys.exit(main())', '--log-base', os.devnull, 'list', '--names-only'],
         cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert sorted(done.stdout.split()) == sorted(BUILD_TYPES), done.stdout
