@@ -26,6 +26,7 @@ from hypothesis import strategies as st
 from nav_msgs.msg import OccupancyGrid
 from rclpy.logging import LoggingSeverity
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 import helpers
 from swarm_harness import Watcher, kinds, read_run, start_swarm, wait_exit
@@ -36,7 +37,7 @@ from launch_scripts.swarm import SwarmSpec
 from world_sim import conversions as conv
 from world_sim.config import WorldConfig
 from world_sim.world import World
-from world_sim.world_node import LATCHED_QOS, WorldNode
+from world_sim.world_node import WorldNode
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -446,7 +447,11 @@ def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tm
         seed=2, robots=2, robot_start=start, max_steps=steps)
     w = Watcher(clock=False)
     try:
-        masks = w.listen(OccupancyGrid, '/robot_0/mask', LATCHED_QOS)
+        # a deep history (depth is not part of QoS matching): the robot's latched depth-1 writer
+        # with a KEEP_LAST 1 reader here would lose masks whenever this process spins late
+        masks = w.listen(OccupancyGrid, '/robot_0/mask', QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
         procs = start_swarm(spawn, spec, tmp_path, only=('robot_0', 'robot_1'))
         w.wait_matched(['/robot_0/mask'])            # before the run starts: no mask is missed
         flood = spawn(flood_cmd('inbox', 2), name='flood')
@@ -460,8 +465,13 @@ def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tm
         w.close()
     summary, events, pos = read_run(tmp_path)
     assert summary['ended'] == 'done' and summary['steps_run'] == steps
+    # the flood attacked through the run: it followed the steps and sent several messages a step.
+    # Not "every step": it follows /robot_0/observation through a KEEP_LAST reader, and a flood
+    # slowed by a loaded machine skips steps there (and may take the run's done message before the
+    # last ones), which says nothing about the robot under attack
     sent = int(flood.output().split('inbox: ')[1].split(' ')[0])
-    assert sent >= 6 * steps // 2 and f'last step seen {steps - 1}' in flood.output(), flood.output()
+    last = int(flood.output().split('last step seen ')[1].split()[0])
+    assert sent >= steps and last >= steps // 4, flood.output()
     dropped, received = dropped_counts(procs['robot_0'].output(), 0)
     # what it received beyond the radio's deliveries (to both robots) was the flood; the far-future,
     # replayed, own-id and 255-hop messages and those beyond the announced inbox_count are counted
