@@ -11,14 +11,14 @@
 format: caepso-past-knowledge
 version: 1
 directions:
-  1: {a: 36, b: 9366, c: 0}
-  2: {a: 26, b: 1293, c: 0}
-  3: {a: 49, b: 1392, c: 2}
-  4: {a: 15, b: 803, c: 0}
-  5: {a: 28, b: 821, c: 0}
-  6: {a: 58, b: 687, c: 0}
-  7: {a: 57, b: 1075, c: 0}
-  8: {a: 7, b: 101, c: 0}
+  1: {a: 17, b: 12802, c: 0}
+  2: {a: 23, b: 594, c: 0}
+  3: {a: 59, b: 466, c: 2}
+  4: {a: 14, b: 384, c: 0}
+  5: {a: 15, b: 343, c: 0}
+  6: {a: 13, b: 304, c: 0}
+  7: {a: 29, b: 435, c: 0}
+  8: {a: 16, b: 11, c: 0}
 provenance:
   controller: aepso
   controller_params:
@@ -33,6 +33,7 @@ provenance:
     choice_ties_random: 'False'
     coverage_radius: '4.25'
     detection_radius: '5.0'
+    help_ack_on_evidence: 'True'
     help_deadline: '1000'
     help_enabled: 'True'
     help_max_hops: '3'
@@ -47,6 +48,7 @@ provenance:
     punish_idle: '1.0'
     punish_suspend: '1.0'
     random_heading_period: '50'
+    random_initial_velocity: 'True'
     reward_positive: '1.0'
     reward_rescue: '10.0'
     share_period: '10'
@@ -55,6 +57,7 @@ provenance:
     stagnation_speed: '0.001'
     suspend_on_observation: 'True'
     suspend_per_area: 'False'
+    suspend_relocation_random: 'False'
     swarm_size: '5'
     t_idle: '100'
     t_leave: '100'
@@ -64,7 +67,8 @@ provenance:
     vmax: '1.0'
     w1: '0.2'
     w2: '1.0'
-  noise: illusion
+  engine: inprocess
+  noise: illusion-sourced
   phase: training
   runs: 20
   scenario: heterogeneous
@@ -90,6 +94,7 @@ provenance:
   - 19
   - 20
   software: caepso-ros2 0.1.0
+  training_key: aa99a6ddc74926499a0c619f63dd5c25c5827d8eef7e6fa87347b1269837b79b
   world:
     area_size: '20'
     comm_range: '100.0'
@@ -99,7 +104,7 @@ provenance:
     end_when_done: 'True'
     illusion_warmup: '100'
     max_steps: '20000'
-    noise: illusion
+    noise: illusion-sourced
     noise_a: '0.125'
     noise_b: '0.125'
     obstacle_clearance: '0.5'
