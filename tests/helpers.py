@@ -318,3 +318,16 @@ __all__ = [
     'ROOT', 'INSTALL', 'setup_session', 'session_dir', 'pick_domain', 'ros_env', 'exe', 'spawn',
     'stop', 'stop_all', 'output', 'wait_for_output', 'live_processes', 'end_session',
 ]
+
+
+def caepso(*args, cwd, timeout: float = 120) -> subprocess.CompletedProcess:
+    """The installed `caepso` command with these arguments, run in cwd, output captured."""
+    return subprocess.run([exe('launch_scripts', 'caepso'), *map(str, args)], cwd=cwd, env=ros_env(),
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def ok(r: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
+    """r, after checking it exited 0 without a traceback (the output is in the message if not)."""
+    assert r.returncode == 0, f'exit {r.returncode}\nstdout:\n{r.stdout}\nstderr:\n{r.stderr}'
+    assert 'Traceback' not in r.stderr
+    return r

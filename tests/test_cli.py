@@ -4,34 +4,22 @@ the training and testing phases on small batches, including the reuse of finishe
 """
 import json
 import re
-import subprocess
 import time
 
 import pytest
 
 import helpers
+from helpers import caepso, ok
 from world_sim.config import WorldConfig
 from caepso_ros.core.knowledge import (PastKnowledge, counts_from_events, dumps_knowledge, load_knowledge,
                                        merge_counts)
 
 pytestmark = pytest.mark.timeout(240)
 
-CAEPSO = helpers.exe('launch_scripts', 'caepso')
 SUBCOMMANDS = ('run', 'train', 'test', 'paper', 'report')
 SUMMARY_KEYS = {'engine', 'controller', 'scenario', 'noise', 'seed', 'robots', 'steps_run', 'survivors',
                 'rescued', 'eliminated', 'wall_s', 'steps_per_s'}
 EVENT_KEYS = {'step', 'kind', 'robot_id', 'other_id', 'x', 'y', 'best_direction', 'positive', 'correct'}
-
-
-def caepso(*args, cwd, timeout=120):
-    return subprocess.run([CAEPSO, *map(str, args)], cwd=cwd, env=helpers.ros_env(), capture_output=True,
-                          text=True, timeout=timeout)
-
-
-def ok(r):
-    assert r.returncode == 0, f'exit {r.returncode}\nstdout:\n{r.stdout}\nstderr:\n{r.stderr}'
-    assert 'Traceback' not in r.stderr
-    return r
 
 
 # --------------------------------------------------------------------------- help and usage errors

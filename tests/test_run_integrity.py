@@ -33,14 +33,10 @@ CAEPSO = helpers.exe('launch_scripts', 'caepso')
 
 
 def caepso(*args, cwd, timeout=240):
-    return subprocess.run([CAEPSO, *map(str, args)], cwd=cwd, env=helpers.ros_env(), capture_output=True,
-                          text=True, timeout=timeout)
+    return helpers.caepso(*args, cwd=cwd, timeout=timeout)
 
 
-def ok(r):
-    assert r.returncode == 0, f'exit {r.returncode}\nstdout:\n{r.stdout}\nstderr:\n{r.stderr}'
-    assert 'Traceback' not in r.stderr
-    return r
+ok = helpers.ok
 
 
 def one_line_error(r, code=2):
