@@ -5,9 +5,8 @@ model, same controllers, same radio rule, same validation, same inbox order), wi
 batch of runs is fast and its results equal those of the `ros` engine for the same seed.
 """
 import time
-from dataclasses import replace
 from itertools import compress
-from operator import attrgetter, not_
+from operator import attrgetter, is_not, not_
 
 from world_sim import validation
 from world_sim.protocol import KnowledgeShare, MaskCell
@@ -74,6 +73,9 @@ class PeerGate:
         # id -> object of every plain cell and cells tuple that passed; holding the objects keeps
         # them alive, so no other object can have one of these ids
         self._known = {}
+        # sender id -> the last cells tuple of theirs that passed whole (all plain cells): a
+        # sender's next tuple mostly holds the same cell objects at the same places
+        self._last = {}
 
     def check(self, message):
         if type(message) is not KnowledgeShare or not message.cells:
@@ -82,17 +84,41 @@ class PeerGate:
         known = self._known
         if type(cells) is tuple and len(cells) <= self.limits[1] ** 2:
             if id(cells) in known:          # this very tuple passed before
-                return validation.check_peer(replace(message, cells=()), self.robots, *self.limits)
+                why = validation.check_peer(_with_cells(message, ()), self.robots, *self.limits)
+                if why is None and type(message.sender_id) is int:
+                    self._last[message.sender_id] = cells
+                return why
+            # Same length as the sender's last tuple that passed: only the places holding another
+            # object are checked (one pass at C speed, instead of an id look-up and an index set
+            # of every cell). If each such cell is plain and has the index of the cell it
+            # replaces, the indices are those of the last tuple, hence distinct; the cells kept
+            # passed before; so check_peer of the message with only the replacing cells is the
+            # verdict of the whole.
+            sender = message.sender_id
+            last = self._last.get(sender) if type(sender) is int else None
+            if last is not None and len(last) == len(cells):
+                places = list(compress(range(len(cells)), map(is_not, cells, last)))
+                new = tuple([cells[k] for k in places])
+                if ((not new or _plain_cells(new))
+                        and all(cells[k].index == last[k].index for k in places)
+                        and validation.check_peer(_with_cells(message, new), self.robots, *self.limits) is None):
+                    self._last[sender] = cells
+                    self._remember(cells, new)
+                    return None
             # the cells whose id is not known, filtered at C speed
             new = tuple(compress(cells, map(not_, map(known.__contains__, map(id, cells)))))
             if (len(new) < len(cells) and (not new or _plain_cells(new))
                     and len(set(map(_index, cells))) == len(cells)
-                    and validation.check_peer(replace(message, cells=new), self.robots, *self.limits) is None):
+                    and validation.check_peer(_with_cells(message, new), self.robots, *self.limits) is None):
                 self._remember(cells, new)
+                if type(message.sender_id) is int:
+                    self._last[message.sender_id] = cells
                 return None
         why = validation.check_peer(message, self.robots, *self.limits)
         if why is None and type(cells) is tuple and _plain_cells(cells):
             self._remember(cells, cells)
+            if type(message.sender_id) is int:
+                self._last[message.sender_id] = cells
         return why
 
     def _remember(self, cells, new):
@@ -102,6 +128,13 @@ class PeerGate:
             new = cells
         known[id(cells)] = cells
         known.update(zip(map(id, new), new))
+
+
+def _with_cells(m, cells):
+    """replace(m, cells=cells) for a KnowledgeShare, without dataclasses.replace's field walk (a
+    few microseconds a share)."""
+    return KnowledgeShare(m.step, m.sender_id, m.seq, m.expertness, m.best_x, m.best_y,
+                          m.best_fitness, cells, m.delivery_step)
 
 
 def _plain_cells(cells):
