@@ -62,7 +62,10 @@ class PeerGate:
     again. A share is thus checked as check_peer of the message carrying only its cell objects not
     seen before, plus the count and distinctness of the whole tuple (a tuple that passed as a whole
     needs neither). The fast path only ever says "passes" when all of that holds; anything else
-    gets check_peer of the whole message, so the verdict is always check_peer's.
+    gets check_peer of the whole message, so the verdict is always check_peer's. Cheaper still,
+    and first: a share of the same length as the sender's last one that passed is checked as
+    check_peer of only the cells at places holding another object, each of which must keep the
+    index of the cell it replaces (so the indices stay distinct).
     """
 
     MAX_KNOWN = 50_000      # cells and tuples remembered; past that the memory restarts
