@@ -167,6 +167,16 @@ def kinds(events, kind, robot_id=None):
     return [e for e in events if e['kind'] == kind and (robot_id is None or e['robot_id'] == robot_id)]
 
 
+def assert_same_radio(summary, s_in):
+    """The distributed run's radio counters equal the in-process run's. Only rejected_stale may be
+    higher, and only when the world asked a robot again (a step that waited more than 0.5 s on a
+    loaded machine): the robot then re-sends its outbox of a step the radio has already routed."""
+    ros_radio, in_radio = dict(summary['radio']), dict(s_in['radio'])
+    stale = ros_radio.pop('rejected_stale'), in_radio.pop('rejected_stale')
+    assert ros_radio == in_radio, (ros_radio, in_radio)
+    assert stale[0] == stale[1] or summary.get('reasks', 0) > 0, (stale, summary.get('reasks'))
+
+
 def radio_accounting(summary):
     """(copies routed, copies accounted for): every copy of every message sent to every other robot
     is delivered, lost, out of range, or still queued at the end (due after the last step)."""

@@ -31,7 +31,7 @@ import numpy as np
 import pytest
 
 import helpers
-from swarm_harness import (Watcher, kinds, marked_processes, process_spec, radio_accounting, read_run,
+from swarm_harness import (Watcher, assert_same_radio, kinds, marked_processes, process_spec, radio_accounting, read_run,
                            start_swarm, start_swarm_watched, command, wait_exit, wait_no_marked)
 from caepso_ros.core.knowledge import PastKnowledge, load_knowledge, save_knowledge
 from launch_scripts.engine_inprocess import run_inprocess
@@ -364,7 +364,8 @@ def test_lossy_delayed_radio_is_the_same_in_both_engines(tmp_path):
     assert not kinds(events, 'robot_late')
     assert events == rec.event_dicts()
     assert np.array_equal(pos, np.asarray(rec.positions))
-    assert summary['radio'] == s_in['radio'] and summary['radio']['lost'] > 0
+    assert_same_radio(summary, s_in)
+    assert summary['radio']['lost'] > 0
     routed, accounted = radio_accounting(summary)
     assert routed == accounted, summary
 

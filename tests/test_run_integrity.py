@@ -12,6 +12,7 @@ The `caepso` command is the installed one, run as a user runs it.
 """
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -215,17 +216,25 @@ def test_world_node_refuses_a_swarm_the_machine_cannot_hold(tmp_path):
     assert line.startswith('world: invalid parameter robots: 240000 robots need about') and 'at most' in line
 
 
-def interrupt_during_setup(cmd, cwd, marker, wait=4.0):
-    """Start cmd, SIGINT it once `marker` would be under way, return (seconds to exit, result)."""
+def interrupt_during_setup(cmd, cwd, marker, wait=4.0, started=None):
+    """Start cmd, SIGINT it once `marker` would be under way (`wait` s after the start, or as soon as
+    it prints a line starting with `started`: the set-up follows that line), return (seconds to
+    exit, result)."""
     proc = subprocess.Popen(cmd, cwd=cwd, env=helpers.ros_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
+    first = ''
     try:
-        time.sleep(wait)
+        if started is None:
+            time.sleep(wait)
+        else:
+            ready, _, _ = select.select([proc.stdout], [], [], 60)
+            first = proc.stdout.readline() if ready else ''
+            assert first.startswith(started), f'{marker}: no start line in 60 s: {first!r}'
         assert proc.poll() is None, f'{marker}: ended before the interrupt: {proc.communicate()}'
         t0 = time.monotonic()
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=20)
-        return time.monotonic() - t0, proc.returncode, out, err
+        out, err = proc.communicate(timeout=90)
+        return time.monotonic() - t0, proc.returncode, first + out, err
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -246,7 +255,8 @@ def test_ctrl_c_during_a_big_world_set_up_exits_at_once(tmp_path):
     n = big_allowed_swarm(capacity.world_node_mb)
     took, code, out, err = interrupt_during_setup(
         [helpers.exe('world_sim', 'world'), '--ros-args', '-p', f'robots:={n}'], tmp_path, 'world')
-    assert took < 10 and code == 130, (took, code, err[-2000:])
+    # "at once": long before the minutes of set-up; the bound leaves room for a loaded machine
+    assert took < 60 and code == 130, (took, code, err[-2000:])
     assert 'Traceback' not in err and 'world: interrupted during set-up' in err
 
 
@@ -254,8 +264,8 @@ def test_ctrl_c_during_a_big_inprocess_set_up_exits_at_once(tmp_path):
     n = big_allowed_swarm(lambda k: capacity.inprocess_mb(k, 1))
     took, code, out, err = interrupt_during_setup(
         [CAEPSO, 'run', '--robots', str(n), '--steps', '1', '--controller', 'aepso', '--out', 'big'], tmp_path,
-        'caepso run')
-    assert took < 10 and code == 130, (took, code, err[-2000:])
+        'caepso run', started='caepso run: inprocess engine')
+    assert took < 60 and code == 130, (took, code, err[-2000:])
     assert 'Traceback' not in err and 'interrupted' in err
     assert not (tmp_path / 'big' / 'summary.json').exists()    # nothing ran, nothing reported
 

@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from swarm_harness import kinds, radio_accounting, read_run
+from swarm_harness import assert_same_radio, kinds, radio_accounting, read_run
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.engine_ros import RunFailed, run_ros
 from launch_scripts.swarm import SwarmSpec, process_list
@@ -55,7 +55,7 @@ def assert_nothing_lost(spec, summary, events, pos, s_in, rec):
     assert summary['controllers'] == {str(i): 'caepso' for i in range(spec.world.robots)}
     assert events == rec.event_dicts(), 'the distributed run differs from the in-process run'
     assert np.array_equal(pos, np.asarray(rec.positions))
-    assert summary['radio'] == s_in['radio']
+    assert_same_radio(summary, s_in)
 
 
 def test_six_robots_in_two_processes_are_the_in_process_run(tmp_path):

@@ -372,7 +372,7 @@ def test_initial_map_at_step_0_only():
 
 
 def test_world_noise_warmup_and_increment_cache_follows_rescues():
-    w = World(WorldConfig(seed=4))
+    w = World(WorldConfig(seed=4, noise='illusion'))     # the literal recurrence (SPEC 2.3)
     true0 = w.true_credit.copy()
     inc0 = increment(true0, 0.125, 0.125)
     assert np.allclose(w.noisy_credit, true0 + 100 * inc0, rtol=0, atol=1e-9)   # warm-up
@@ -555,7 +555,7 @@ def test_description_and_ground_truth():
     d = w.description()
     assert d['seed'] == 2 and d['grid'] == 25 and len(d['obstacles']) == 50
     assert d['robot_start'] == [list(p) for p in w.start_positions]
-    assert 'noise=illusion' in d['params']
+    assert f'noise={WorldConfig().noise}' in d['params']
     gt = w.ground_truth()
     assert len(gt['true_credit']) == 625 and sum(gt['true_credit']) == 15
     assert gt['survivors'][0]['elimination_step'] == w.survivors[0].elimination_step

@@ -33,6 +33,8 @@ def make_swarm(spec, knowledge=None, should_stop=None):
     should_stop() is asked after every controller built (a big swarm takes a while)."""
     spec.validate()
     world = World(spec.world)
+    if should_stop is not None and should_stop():
+        raise SetupInterrupted()
     radio = Radio(spec.world)
     if knowledge is None and spec.knowledge_file and spec.controller == 'caepso':
         knowledge = load_knowledge(spec.knowledge_file)
