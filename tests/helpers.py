@@ -34,6 +34,8 @@ import time
 from pathlib import Path
 from typing import Mapping, Optional, Sequence, Union
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 INSTALL = ROOT / 'install'
 
@@ -331,3 +333,35 @@ def ok(r: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
     assert r.returncode == 0, f'exit {r.returncode}\nstdout:\n{r.stdout}\nstderr:\n{r.stderr}'
     assert 'Traceback' not in r.stderr
     return r
+
+
+def missing_ros2_tools():
+    """What is missing of the upstream ros2 command-line/launch tools, in one line (None: there)."""
+    if shutil.which('ros2') is None:
+        what = 'the ros2 command'
+    else:
+        try:
+            import launch_ros  # noqa: F401
+            import ros2cli  # noqa: F401
+            import composition_interfaces  # noqa: F401
+            return None
+        except ImportError as e:
+            what = f'a part of the ros2 tools ({e.name})'
+    return (f'{what} is not installed: `make setup` installs the upstream ros2cli/launch tools from '
+            f'../shared/ros2-upstream (or CAEPSO_ROS2_UPSTREAM=DIR), or use ROS 2 Jazzy from apt '
+            f'(apt install ros-jazzy-ros2cli ros-jazzy-ros2launch), then `. ./activate`')
+
+
+def require_ros2_tools(reason=None):
+    """Skip or fail the calling test when the upstream ros2 tools are missing.
+
+    The one case where a test of this project may skip: a PyPI-wheels machine without
+    ../shared/ros2-upstream cannot have `ros2 launch/topic/param`. The skip says in one line what
+    is missing and how to get it. Under CI=true (.ci/run installs the tools, or fails itself) and
+    wherever they should be, their absence is a failure, never a skip."""
+    missing = missing_ros2_tools() or reason
+    if missing is None:
+        return
+    if os.environ.get('CI') == 'true':
+        pytest.fail(f'CI: {missing}', pytrace=False)
+    pytest.skip(missing)

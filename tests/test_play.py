@@ -14,6 +14,7 @@ import time
 
 import pytest
 
+import helpers
 from helpers import spawn, stop, wait_for_output
 
 from test_bags import caepso, cli, free_domain, monitor_cmd, recorded, small_bag  # noqa: F401
@@ -23,13 +24,7 @@ pytestmark = pytest.mark.timeout(300)
 def ros2():
     """The `ros2` executable. Where the upstream tools are missing: the one line of
     tests/test_ros2_tools.py (what is missing, how to get it), a failure under CI=true."""
-    import os
-    from test_ros2_tools import _missing_tools
-    missing = _missing_tools()
-    if missing:
-        if os.environ.get('CI') == 'true':
-            pytest.fail(f'CI: {missing}', pytrace=False)
-        pytest.skip(missing)
+    helpers.require_ros2_tools()
     return shutil.which('ros2')
 
 

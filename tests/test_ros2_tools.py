@@ -28,30 +28,9 @@ from helpers import exe, spawn, stop, wait_for_output
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _missing_tools():
-    """What is missing for these tests, in one line (None: the tools are there)."""
-    if shutil.which('ros2') is None:
-        what = 'the ros2 command'
-    else:
-        try:
-            import launch_ros  # noqa: F401
-            import ros2cli  # noqa: F401
-            import composition_interfaces  # noqa: F401
-            return None
-        except ImportError as e:
-            what = f'a part of the ros2 tools ({e.name})'
-    return (f'{what} is not installed: `make setup` installs the upstream ros2cli/launch tools from '
-            f'../shared/ros2-upstream (or CAEPSO_ROS2_UPSTREAM=DIR), or use ROS 2 Jazzy from apt '
-            f'(apt install ros-jazzy-ros2cli ros-jazzy-ros2launch), then `. ./activate`')
-
-
 @pytest.fixture(scope='module', autouse=True)
 def tools():
-    missing = _missing_tools()
-    if missing:
-        if os.environ.get('CI') == 'true':
-            pytest.fail(f'CI: {missing}', pytrace=False)
-        pytest.skip(missing)
+    helpers.require_ros2_tools()
 
 
 @pytest.fixture

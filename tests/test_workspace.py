@@ -224,7 +224,6 @@ def test_activate_gives_the_ros2_tools():
     """From a bare shell, `. ./activate` gives the ros2 tools (make setup: scripts/setup.sh tools, or
     the system's): they find the workspace's packages, interfaces and launch file; the interface
     package holds messages only (no service that no node serves)."""
-    from test_ros2_tools import _missing_tools
     script = textwrap.dedent('''
         set -e
         . ./activate
@@ -239,10 +238,7 @@ def test_activate_gives_the_ros2_tools():
            'ROS_LOG_DIR': os.environ['ROS_LOG_DIR'], 'ROS_DOMAIN_ID': os.environ['ROS_DOMAIN_ID']}
     done = subprocess.run(['bash', '-c', script], cwd=ROOT, env=env, capture_output=True, text=True, timeout=180)
     if done.returncode == 3:
-        missing = _missing_tools() or done.stdout + done.stderr
-        if os.environ.get('CI') == 'true':
-            pytest.fail(f'CI: {missing}', pytrace=False)
-        pytest.skip(missing)
+        helpers.require_ros2_tools(reason=done.stdout + done.stderr)
     assert done.returncode == 0, done.stdout + done.stderr
     out = done.stdout
     assert str(helpers.INSTALL / 'launch_scripts') in out
