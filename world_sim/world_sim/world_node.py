@@ -906,7 +906,16 @@ def main(args=None):
         end = time.monotonic() + 1.0
         while rclpy.ok() and time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
-        end = time.monotonic() + 2.0   # at most 2 s in all, whatever the subscribers do
+        # the done observation is what ends a robot: a robot that never gets it waits for a
+        # restarted world for ever. A starved robot process on a loaded machine can take seconds
+        # to acknowledge it (CI saw one miss a 2 s budget), so these get 10 s of their own.
+        end = time.monotonic() + 10.0
+        unacked = [i for i, pub in sorted(node.pub_obs.items())
+                   if not pub.wait_for_all_acked(Duration(seconds=max(0.0, end - time.monotonic())))]
+        if unacked:
+            node.get_logger().warning(f'robots {unacked} did not acknowledge the end of the run in 10 s: '
+                                      f'they keep waiting for a world (stop them by hand)')
+        end = time.monotonic() + 2.0   # at most 2 s more, whatever the other subscribers do
         for n in (node, node.radio_node):
             for pub in n.publishers:
                 left = end - time.monotonic()
