@@ -4,6 +4,7 @@
   caepso train  AEPSO training phase -> past-knowledge YAML (SPEC 4.4.1)
   caepso test   CAEPSO testing phase with a knowledge file
   caepso paper  the whole protocol of SPEC 5 -> results.md and figures
+  caepso sweep  runs over a grid of world/robot parameters -> sweep.md, sweep.csv, figures
   caepso report redraw figures and tables of saved runs; summary, events and figure of a bag
   caepso record record a swarm into a rosbag2 bag
   caepso play   publish a recorded bag again (as ros2 bag play does)
@@ -128,6 +129,26 @@ def readable_file(text):
     return os.path.abspath(text)
 
 
+def scheduler_arg(text):
+    """A Dask scheduler address (tcp://HOST:PORT, as `dask scheduler` prints it), or 'local'."""
+    import re
+    if text == 'local' or re.fullmatch(r'(?:[a-z]+://)?[^\s/:]+:[0-9]{1,5}', text):
+        return text
+    raise argparse.ArgumentTypeError(f'{text!r} is not a Dask scheduler address (tcp://HOST:PORT) nor "local"')
+
+
+def add_scheduler_arg(p):
+    p.add_argument('--scheduler', type=scheduler_arg, default=None, metavar='ADDRESS',
+                   help='run on a dask.distributed cluster: tcp://HOST:8786 of a running `dask scheduler`, or '
+                        '"local" for a LocalCluster of --jobs worker processes (default: --jobs local processes)')
+
+
+def executor(a):
+    """Where the command's batch runs (executor.py): --scheduler's Dask cluster, else --jobs here."""
+    from .executor import make_executor
+    return make_executor(a.jobs, a.scheduler)
+
+
 def add_world_args(p, steps=True):
     p.add_argument('--scenario', choices=SCENARIOS, default='homogeneous',
                    help='homogeneous: any robot rescues any survivor; heterogeneous: 2 robot types (SPEC 5.1)')
@@ -170,6 +191,7 @@ def build_parser():
     add_world_args(t)
     t.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)),
                    help='runs in parallel (default: the CPU count)')
+    add_scheduler_arg(t)
     t.add_argument('--work', type=path_arg, default='runs/train', help='directory for the training runs')
     t.add_argument('--out', type=path_arg, required=True, help='knowledge YAML to write')
 
@@ -182,6 +204,7 @@ def build_parser():
     e.add_argument('--methods', default='caepso+pk', help='comma-separated, of: random,linear,pso,aepso,caepso,caepso+pk')
     e.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)),
                    help='runs in parallel (default: the CPU count)')
+    add_scheduler_arg(e)
     e.add_argument('--out', type=path_arg, default='runs/test', help='directory for the testing runs (default runs/test)')
 
     pp = sub.add_parser('paper', help='the whole protocol of SPEC 5',
@@ -195,9 +218,19 @@ def build_parser():
     pp.add_argument('--steps', type=positive_int, default=20000, help='maximum steps per run (default 20000)')
     pp.add_argument('--out', type=path_arg, required=True,
                     help='protocol directory (runs/, results.md, figures/); a rerun resumes')
+    add_scheduler_arg(pp)
+
+    sw = sub.add_parser('sweep', help='runs over a grid of world/robot parameters x methods x seeds',
+                        description='Run every point of SPEC (YAML: methods, seeds, base, grid or points; '
+                                    'README "Sweeps and clusters"); writes DIR/sweep.md, sweep.csv, figures/.')
+    sw.add_argument('spec', type=readable_file, help='sweep YAML file (examples in launch_scripts/sweeps/)')
+    sw.add_argument('--out', type=path_arg, required=True, help='sweep directory (points/, sweep.md ...); a rerun resumes')
+    sw.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)),
+                    help='runs in parallel (default: the CPU count)')
+    add_scheduler_arg(sw)
 
     rp = sub.add_parser('report', help='redraw figures and tables of saved runs, or analyse a bag',
-                        description='DIR is a `caepso paper` directory, a `caepso run` directory, or a bag '
+                        description='DIR is a `caepso paper` or `caepso sweep` directory, a `caepso run` directory, or a bag '
                                     '(a directory with metadata.yaml: summary, events and figure into --out).')
     rp.add_argument('dir')
     rp.add_argument('--out', default=None, help='for a bag: output directory (default DIR/report)')
@@ -387,7 +420,8 @@ def cmd_train(a):
     base.validate()
     from world_sim import capacity
     capacity.check(a.robots, 'inprocess', a.steps, who='caepso train')
-    k = train(base, seeds, a.out, a.work, a.jobs)
+    with executor(a) as jobs:
+        k = train(base, seeds, a.out, a.work, jobs)
     print(as_table(k))
     print(f'knowledge written to {a.out}')
     return 0
@@ -405,7 +439,8 @@ def cmd_test(a):
     base.validate()
     from world_sim import capacity
     capacity.check(a.robots, 'inprocess', a.steps, who='caepso test')
-    res = test(base, seeds, a.knowledge, a.out, a.jobs, methods)
+    with executor(a) as jobs:
+        res = test(base, seeds, a.knowledge, a.out, jobs, methods)
     for m, sums in res.items():
         mu, hw = ci95([100.0 * s['rescued'] / s['survivors'] for s in sums])
         print(f'{m:10s} rescued {mu:5.1f} % ± {hw:.1f} over {len(sums)} runs')
@@ -415,9 +450,23 @@ def cmd_test(a):
 def cmd_paper(a):
     from .paper import run_paper
     t0 = time.monotonic()
-    text = run_paper(os.path.abspath(a.out), a.runs, a.jobs, a.steps, engine=a.engine)
+    with executor(a) as jobs:
+        text = run_paper(os.path.abspath(a.out), a.runs, jobs, a.steps, engine=a.engine)
     print(text)
     print(f'caepso paper: {time.monotonic() - t0:.0f} s; results in {a.out}/results.md')
+    return 0
+
+
+def cmd_sweep(a):
+    from .sweep import load_sweep, run_sweep
+    sweep = load_sweep(a.spec)   # the whole file checked before anything runs (one line, exit 2)
+    t0 = time.monotonic()
+    with executor(a) as jobs:
+        print(f'caepso sweep: {len(sweep.points)} points x {len(sweep.methods)} methods x {len(sweep.seeds)} seeds '
+              f'on {jobs.describe()}', file=sys.stderr, flush=True)
+        text = run_sweep(sweep, os.path.abspath(a.out), jobs)
+    print(text)
+    print(f'caepso sweep: {time.monotonic() - t0:.0f} s; results in {a.out}/sweep.md, sweep.csv, figures/')
     return 0
 
 
@@ -427,6 +476,10 @@ def cmd_report(a):
     if is_bag(d):
         from .bag import report_command
         return report_command(a)
+    if os.path.exists(os.path.join(d, 'sweep.json')):
+        from .sweep import write_report as write_sweep_report
+        print(_saved(d, 'sweep', lambda: write_sweep_report(d)))
+        return 0
     if os.path.exists(os.path.join(d, 'protocol.json')):
         from .paper import write_report
         print(_saved(d, 'paper', lambda: write_report(d)))
@@ -479,7 +532,8 @@ def cmd_play(a):
     return play_command(a)
 
 
-COMMANDS = {'run': cmd_run, 'train': cmd_train, 'test': cmd_test, 'paper': cmd_paper, 'report': cmd_report,
+COMMANDS = {'run': cmd_run, 'train': cmd_train, 'test': cmd_test, 'paper': cmd_paper, 'sweep': cmd_sweep,
+            'report': cmd_report,
             'record': cmd_record, 'play': cmd_play}
 
 

@@ -12,9 +12,7 @@ the one asked for; any other is run again in its place.
 """
 import hashlib
 import json
-import multiprocessing
 import os
-import signal
 import sys
 import time
 from dataclasses import asdict, dataclass, replace
@@ -177,54 +175,54 @@ def write_summary(out, summary):
     write_atomic(os.path.join(out, 'summary.json'), json.dumps(summary, indent=2, sort_keys=True) + '\n')
 
 
-def _ignore_sigint():
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def run_batch(tasks, root, jobs=1, label='runs', quiet=False):
-    """Run tasks (skipping finished ones); returns {key: summary}. Ctrl-C keeps finished runs."""
+    """Run tasks (skipping finished ones); returns {key: summary}. Ctrl-C keeps finished runs.
+    jobs: runs in parallel on this machine, or an executor (executor.py: a Dask cluster)."""
     os.makedirs(root, exist_ok=True)
     unique = list({t.key: t for t in tasks}.values())
     first = {t.key: t for t in unique}
     clash = next((t for t in tasks if t.config_key != first[t.key].config_key), None)
     if clash is not None:   # two configurations for one directory: never one result for both
         raise ValueError(f'{clash.key}: two different runs of this batch would share this directory')
-    results, t0, done_new = {}, time.monotonic(), 0
+    results, t0, done_new, failed = {}, time.monotonic(), 0, []
     todo = [t for t in unique if finished_summary(os.path.join(root, t.key), t.config_key) is None]
 
     def report(key, summary, cached):
         nonlocal done_new
-        results[key] = summary
+        if key is not None:
+            results[key] = summary
         if cached:
             return
-        done_new += 1
+        done_new += 1   # runs ended in this batch, finished or failed
         if quiet:
             return
         elapsed = time.monotonic() - t0
         left = (len(todo) - done_new) * elapsed / done_new
-        print(f'\r{label}: {len(results)}/{len(unique)} done, {done_new} new in {elapsed:.0f} s, '
-              f'~{left:.0f} s left   ', end='', file=sys.stderr, flush=True)
+        print(f'\r{label}: {len(results)}/{len(unique)} done, {len(failed)} failed, {len(todo) - done_new} '
+              f'remaining, {elapsed:.0f} s, ~{left:.0f} s left   ', end='', file=sys.stderr, flush=True)
 
     for t in unique:
         if t not in todo:
             report(*_run_one((t, root)))
-    if jobs <= 1 or len(todo) <= 1:
-        for t in todo:
-            report(*_run_one((t, root)))
-    else:
-        ctx = multiprocessing.get_context('spawn')
-        pool = ctx.Pool(jobs, initializer=_ignore_sigint)
-        try:
-            for res in pool.imap_unordered(_run_one, [(t, root) for t in todo]):
-                report(*res)
-            pool.close()
-        except BaseException:
-            pool.terminate()
-            raise
-        finally:
-            pool.join()
+    # the runs to do, wherever `jobs` runs them (executor.py: a local pool, or a Dask cluster); a
+    # run that did not end `done` is a failed run, counted and named, while the others go on
+    from contextlib import closing
+    from .executor import as_executor
+    # closing: on Ctrl-C the executor stops its pool or cancels its cluster tasks at once
+    with closing(as_executor(jobs).run(todo, root)) as outcomes:
+        for key, summary, cached, why in outcomes:
+            if why is None:
+                report(key, summary, cached)
+            else:
+                failed.append(why)
+                if not quiet:
+                    print(f'\n{label}: {why}', file=sys.stderr, flush=True)
+                report(None, None, False)
     if todo and not quiet:
         print(file=sys.stderr)
+    if failed:   # never a result from a batch with a run that did not finish: a rerun redoes those
+        raise RunNotFinished(failed[0] if len(failed) == 1 else
+                             f'{len(failed)} of {len(todo)} runs did not finish (each line above); the first: {failed[0]}')
     return results
 
 

@@ -1,0 +1,223 @@
+"""Where the runs of a batch run: a local pool (`--jobs N`) or a dask.distributed cluster (`--scheduler`).
+
+Every batch (train, test, paper, sweep) goes through experiment.run_batch, which hands the runs
+still to do to an executor and takes back, one at a time as they end, either a finished run or a
+failure line. The executor never decides what counts: run_batch counts a run only if it ended
+`done` with the configuration asked for (experiment._run_one), whichever executor ran it.
+
+  LocalExecutor(jobs)       runs in this process (jobs 1) or in a pool of `jobs` spawned processes
+                            (what `--jobs N` always did)
+  DaskExecutor(address)     runs on a dask.distributed cluster: address 'tcp://HOST:8786' (a
+                            scheduler started with `dask scheduler`, workers with `dask worker`
+                            or dask-jobqueue), or 'local' for a LocalCluster of `jobs` worker
+                            processes on this machine
+
+A Dask worker runs a mission in a directory of its own (its dask local directory) and sends the
+run's files back with the result; the client writes them into the batch directory, summary.json
+last. So workers need only the installed workspace (no shared filesystem), and a worker killed
+mid-run leaves nothing half-written in the batch: Dask gives the mission to another worker (up to
+`distributed.scheduler.allowed-failures` times, 3 by default), which runs it again from the start.
+
+dask is imported only here, and only when a DaskExecutor is made: `caepso --help`, `--jobs` batches
+and the nodes never load it.
+"""
+import multiprocessing
+import os
+import shutil
+import signal
+import tempfile
+
+# a run that ended otherwise than `done` (experiment.RunNotFinished) or whose distributed
+# processes failed (engine_ros.RunFailed): a failed run of the batch, not the batch's end
+
+
+def _failures():
+    from .engine_ros import RunFailed
+    from .experiment import RunNotFinished
+    return (RunNotFinished, RunFailed)
+
+
+def attempt(args):
+    """experiment._run_one, with a run's failure returned as a line: (key, summary, cached, None)
+    or (key, None, False, why). Any other exception (a bug, a full disk) ends the batch."""
+    from .experiment import _run_one
+    task, root = args
+    try:
+        return _run_one((task, root)) + (None,)
+    except _failures() as e:
+        return task.key, None, False, str(e)
+
+
+def _ignore_sigint():
+    # pool workers: Ctrl-C reaches the whole foreground group; the parent alone decides (terminate)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class LocalExecutor:
+    """Runs on this machine: in this process (jobs 1) or in a pool of `jobs` spawned processes."""
+
+    def __init__(self, jobs=1):
+        self.jobs = max(1, int(jobs))
+
+    def describe(self):
+        return f'{self.jobs} local job{"s" if self.jobs > 1 else ""}'
+
+    def run(self, tasks, root):
+        """Yields attempt()'s tuple for each task, in the order they end."""
+        if self.jobs <= 1 or len(tasks) <= 1:
+            for t in tasks:
+                yield attempt((t, root))
+            return
+        ctx = multiprocessing.get_context('spawn')
+        pool = ctx.Pool(min(self.jobs, len(tasks)), initializer=_ignore_sigint)
+        try:
+            for res in pool.imap_unordered(attempt, [(t, root) for t in tasks]):
+                yield res
+            pool.close()
+        except BaseException:   # Ctrl-C, or the consumer stopped: the running missions go
+            pool.terminate()
+            raise
+        finally:
+            pool.join()
+
+    def close(self):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _pack(directory):
+    """{relative path: bytes} of every file under directory (symlinks and sockets left out)."""
+    files = {}
+    for dirpath, _, names in os.walk(directory):
+        for n in names:
+            path = os.path.join(dirpath, n)
+            if os.path.isfile(path) and not os.path.islink(path):
+                with open(path, 'rb') as f:
+                    files[os.path.relpath(path, directory)] = f.read()
+    return files
+
+
+def _unpack(files, out):
+    """Write a run's files into out: an older summary.json goes first and the new one is written
+    last, so a client stopped while writing leaves a run that is run again, never half a result."""
+    from world_sim.recorder import write_atomic
+    os.makedirs(out, exist_ok=True)
+    try:
+        os.remove(os.path.join(out, 'summary.json'))
+    except FileNotFoundError:
+        pass
+    for rel in sorted(files, key=lambda r: r == 'summary.json'):
+        path = os.path.normpath(os.path.join(out, rel))
+        if not path.startswith(os.path.join(os.path.normpath(out), '')):
+            raise ValueError(f'a worker sent a file outside its run directory: {rel!r}')
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        if rel == 'summary.json':
+            write_atomic(path, files[rel], mode='wb')
+        else:
+            _write(path, files[rel])
+
+
+def _write(path, data):
+    with open(path, 'wb') as f:
+        f.write(data)
+
+
+def remote_attempt(task):
+    """On a Dask worker: the run in a directory of the worker's own, and its files to send back.
+    Returns (key, summary or None, why or None, files)."""
+    try:
+        from distributed import get_worker
+        base = get_worker().local_directory
+    except (ImportError, ValueError):
+        base = None
+    tmp = tempfile.mkdtemp(prefix='caepso-run-', dir=base)
+    try:
+        key, summary, _, why = attempt((task, tmp))
+        out = os.path.join(tmp, task.key)
+        if why is not None:
+            why = why.replace(out, '{out}')   # the client's directory, filled in there
+        return key, summary, why, _pack(out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+class DaskExecutor:
+    """Runs on a dask.distributed cluster: `address` tcp://HOST:PORT of a running scheduler, or
+    'local' for a LocalCluster of `jobs` worker processes (one thread each: a mission is pure
+    Python, threads would only share one core) on this machine."""
+
+    def __init__(self, address, jobs=1, timeout=30):
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError as e:   # a workspace set up before dask was a requirement
+            raise ValueError(f'--scheduler needs dask.distributed ({e}): run `make setup`') from None
+        self.address, self.cluster = address, None
+        if address == 'local':
+            import logging
+            self.cluster = LocalCluster(n_workers=max(1, int(jobs)), threads_per_worker=1, processes=True,
+                                        dashboard_address=None, silence_logs=logging.ERROR)
+            self.client = Client(self.cluster)
+        else:
+            try:
+                self.client = Client(address, timeout=timeout)
+            except (OSError, TimeoutError) as e:
+                raise ValueError(f'--scheduler {address}: no Dask scheduler answers there ({e})') from None
+
+    def describe(self):
+        workers = len(self.client.scheduler_info().get('workers', {}))
+        where = 'a local Dask cluster' if self.cluster else f'the Dask cluster at {self.address}'
+        return f'{where} ({workers} worker{"s" if workers != 1 else ""} now)'
+
+    def run(self, tasks, root):
+        from distributed import as_completed
+        from distributed.scheduler import KilledWorker
+        futures = {self.client.submit(remote_attempt, t, pure=False, key=f'caepso-run-{t.config_key[:12]}-{i}'): t
+                   for i, t in enumerate(tasks)}
+        try:
+            for fut in as_completed(futures):
+                t = futures[fut]
+                try:
+                    key, summary, why, files = fut.result()
+                except KilledWorker as e:
+                    # the mission's workers died each time it ran (allowed-failures): it never counts
+                    yield t.key, None, False, f'{t.key}: every worker that ran it died ({e})'
+                    continue
+                finally:
+                    fut.release()
+                out = os.path.join(root, t.key)
+                _unpack(files, out)
+                yield key, summary, False, None if why is None else why.replace('{out}', out)
+        finally:
+            # Ctrl-C, or the consumer stopped: what has not started never will; a mission running
+            # on a worker runs to its end there, and its result is dropped
+            pending = [f for f in futures if not f.done()]
+            if pending:
+                self.client.cancel(pending)
+
+    def close(self):
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def make_executor(jobs=1, scheduler=None):
+    """The executor of the CLI options: --scheduler ADDRESS|local (with --jobs workers), else --jobs."""
+    if scheduler:
+        return DaskExecutor(scheduler, jobs)
+    return LocalExecutor(jobs)
+
+
+def as_executor(jobs):
+    """run_batch's `jobs`: an executor, or an int (a LocalExecutor of that many jobs)."""
+    return jobs if hasattr(jobs, 'run') else LocalExecutor(jobs)
