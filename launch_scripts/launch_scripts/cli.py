@@ -194,6 +194,9 @@ def build_parser():
     add_scheduler_arg(t)
     t.add_argument('--work', type=path_arg, default='runs/train', help='directory for the training runs')
     t.add_argument('--out', type=path_arg, required=True, help='knowledge YAML to write')
+    t.add_argument('--learned', action='store_true',
+                   help='fit the learned knowledge (SPEC 4.5: a model of the noise, from the training '
+                        'worlds; no runs) instead of counting AEPSO area choices')
 
     e = sub.add_parser('test', help='CAEPSO testing phase',
                        description='Run CAEPSO with a knowledge file (and, with --methods, the others).')
@@ -201,7 +204,9 @@ def build_parser():
     e.add_argument('--runs', type=positive_int, default=20, help='testing runs per method (default 20)')
     e.add_argument('--seeds', default=None, help='A-B or a,b,c (default 1001-(1000+RUNS))')
     add_world_args(e)
-    e.add_argument('--methods', default='caepso+pk', help='comma-separated, of: random,linear,pso,aepso,caepso,caepso+pk')
+    e.add_argument('--methods', default=None,
+                   help='comma-separated, of: random,linear,pso,aepso,caepso,caepso+pk,caepso+lk '
+                        '(default: caepso+pk, or caepso+lk for a learned knowledge file)')
     e.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)),
                    help='runs in parallel (default: the CPU count)')
     add_scheduler_arg(e)
@@ -225,6 +230,7 @@ def build_parser():
                                     'README "Sweeps and clusters"); writes DIR/sweep.md, sweep.csv, figures/.')
     sw.add_argument('spec', type=readable_file, help='sweep YAML file (examples in launch_scripts/sweeps/)')
     sw.add_argument('--out', type=path_arg, required=True, help='sweep directory (points/, sweep.md ...); a rerun resumes')
+    sw.add_argument('--seeds', default=None, help="A-B or a,b,c: these seeds instead of the file's (a smaller try)")
     sw.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)),
                     help='runs in parallel (default: the CPU count)')
     add_scheduler_arg(sw)
@@ -418,6 +424,16 @@ def cmd_train(a):
     seeds = _seeds(a.seeds, list(range(1, a.runs + 1)))
     base = SwarmSpec().with_world(scenario=a.scenario, noise=a.noise, robots=a.robots, max_steps=a.steps)
     base.validate()
+    if a.learned:
+        from .experiment import SOFTWARE
+        from .learning import train_learned
+        k = train_learned(base.world, seeds, a.out, SOFTWARE)
+        q = k.quality['held_out']
+        print(f'learned knowledge fitted on {len(seeds)} training worlds: on {q["maps"]} held-out worlds '
+              f'top-K precision {q["precision_at_k"]:.3f}, at threshold {k.threshold:.3f} precision '
+              f'{q["precision"]:.3f}, recall {q["recall"]:.3f}')
+        print(f'knowledge written to {a.out}')
+        return 0
     from world_sim import capacity
     capacity.check(a.robots, 'inprocess', a.steps, who='caepso train')
     with executor(a) as jobs:
@@ -430,6 +446,10 @@ def cmd_train(a):
 def cmd_test(a):
     from .experiment import METHODS, test
     from .paper import ci95
+    if a.methods is None:
+        from caepso_ros.core.knowledge import load_knowledge
+        from caepso_ros.core.learned import LearnedKnowledge
+        a.methods = 'caepso+lk' if isinstance(load_knowledge(a.knowledge), LearnedKnowledge) else 'caepso+pk'
     methods = tuple(m.strip() for m in a.methods.split(','))
     bad = [m for m in methods if m not in METHODS]
     if bad:
@@ -459,7 +479,7 @@ def cmd_paper(a):
 
 def cmd_sweep(a):
     from .sweep import load_sweep, run_sweep
-    sweep = load_sweep(a.spec)   # the whole file checked before anything runs (one line, exit 2)
+    sweep = load_sweep(a.spec, a.seeds)   # the whole file checked before anything runs (one line, exit 2)
     t0 = time.monotonic()
     with executor(a) as jobs:
         print(f'caepso sweep: {len(sweep.points)} points x {len(sweep.methods)} methods x {len(sweep.seeds)} seeds '

@@ -26,7 +26,7 @@ from world_sim.recorder import write_atomic
 from .engine_inprocess import run_inprocess
 from .swarm import SEED_MAX, SwarmSpec
 
-METHODS = ('random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk')
+METHODS = ('random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk', 'caepso+lk')
 # Every method and variant a batch can run: name -> (controller, uses past knowledge, overrides of
 # ControllerParams). The variants are the ablations of the report: CAEPSO + past knowledge minus
 # one heuristic at a time, and AEPSO under the alternative [C] readings of SPEC 4.2 b and g.
@@ -48,6 +48,13 @@ VARIANTS = {
     'pso-zerov': ('pso', False, (('random_initial_velocity', False),)),
     'aepso-ackexploit': ('aepso', False, (('help_ack_on_evidence', False),)),
     'caepso+pk-ackexploit': ('caepso', True, (('help_ack_on_evidence', False),)),
+    # CAEPSO with the learned knowledge (SPEC 4.5) instead of the paper's counts; its speculation
+    # (the online re-scoring of the current area) ablated
+    'caepso+lk': ('caepso', 'learned', ()),
+    'caepso+lk-speculation': ('caepso', 'learned', (('speculation', False),)),
+    # the same model with threshold 0 (every area of positive score is worth exploiting): the
+    # ablation of the threshold chosen on held-out worlds, a knowledge file of its own
+    'caepso+lk-threshold0': ('caepso', 'learned-threshold0', ()),
 }
 ABLATIONS = ('caepso+pk', 'caepso+pk-leave', 'caepso+pk-speculation', 'caepso+pk-sharing', 'caepso+pk-help',
              'caepso', 'aepso', 'aepso-randomties', 'aepso-randomties-areasuspend', 'aepso-suspendrandom',
@@ -103,23 +110,34 @@ def run_config_key(spec, engine='inprocess'):
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def run_key(method, spec, engine='inprocess'):
+def run_key(method, spec, engine='inprocess', tag=''):
+    """The run's directory; `tag` names what a set changes beyond scenario, noise and steps (the
+    noise weights of a shift set, a swarm size): runs of two such sets never share a directory."""
     w = spec.world
-    extra = '' if w.max_steps == 20000 else f'-{w.max_steps}steps'
+    extra = (f'-{tag}' if tag else '') + ('' if w.max_steps == 20000 else f'-{w.max_steps}steps')
     # both engines give the same events, but not the same summary (engine, speed): apart
     extra += '' if engine == 'inprocess' else f'-{engine}'
     return os.path.join('runs', f'{w.scenario}-{w.noise}{extra}', method, f'seed_{w.seed:04d}')
 
 
-def make_task(method, base, seed, knowledge_file='', engine='inprocess'):
-    """The run of `method` (a VARIANTS name) on base's world with this seed, by that engine."""
+def make_task(method, base, seed, knowledge_file='', engine='inprocess', learned_file='', tag='', world=()):
+    """The run of `method` (a VARIANTS name) on base's world with this seed, by that engine.
+    knowledge_file: the paper's past knowledge (caepso+pk*); learned_file: the learned knowledge
+    (caepso+lk*); world: WorldConfig changes of this run only (a shift set's noise weights)."""
     if engine not in ('inprocess', 'ros'):
         raise ValueError(f'invalid engine {engine!r}: must be inprocess or ros')
     controller, uses_knowledge, overrides = VARIANTS[method]
-    spec = replace(base.with_world(seed=seed), controller=controller,
-                   knowledge_file=knowledge_file if uses_knowledge else '',
+    if isinstance(uses_knowledge, str):    # a learned kind: learned_file, or {kind: file}
+        kfile = learned_file.get(uses_knowledge, '') if isinstance(learned_file, dict) else (
+            learned_file if uses_knowledge == 'learned' else '')
+        if not kfile:
+            raise ValueError(f'method {method} needs a {uses_knowledge} knowledge file')
+    else:
+        kfile = knowledge_file if uses_knowledge else ''
+    spec = replace(base.with_world(seed=seed, **dict(world)), controller=controller, knowledge_file=kfile,
                    robot_overrides=tuple(base.robot_overrides) + overrides)
-    return RunTask(run_key(method, spec, engine), spec, spec.knowledge_file, engine, run_config_key(spec, engine))
+    return RunTask(run_key(method, spec, engine, tag), spec, spec.knowledge_file, engine,
+                   run_config_key(spec, engine))
 
 
 def saved_summary(out):
@@ -273,7 +291,18 @@ def train(base, seeds, out_file, root, jobs=1, quiet=False, engine='inprocess'):
 
 
 def test(base, seeds, knowledge_file, root, jobs=1, methods=('caepso+pk',), quiet=False, engine='inprocess'):
-    load_knowledge(knowledge_file)  # refuse a bad file before any run starts
-    tasks = {(m, s): make_task(m, base, s, knowledge_file, engine) for m in methods for s in seeds}
+    """The testing phase: methods on seeds with one knowledge file, of the kind the methods use
+    (caepso+pk*: the paper's past knowledge; caepso+lk*: learned knowledge)."""
+    from caepso_ros.core.learned import LearnedKnowledge
+    k = load_knowledge(knowledge_file)  # refuse a bad file before any run starts
+    kind = 'learned' if isinstance(k, LearnedKnowledge) else True
+    wrong = [m for m in methods if VARIANTS[m][1] not in (False, kind)]
+    if wrong:
+        what = 'learned knowledge' if kind == 'learned' else "the paper's past knowledge"
+        raise ValueError(f'{knowledge_file}: holds {what}, which method {wrong[0]} does not use '
+                         f'(caepso+pk: past knowledge from caepso train; caepso+lk: caepso train --learned)')
+    learned = knowledge_file if kind == 'learned' else ''
+    tasks = {(m, s): make_task(m, base, s, knowledge_file, engine, learned_file=learned)
+             for m in methods for s in seeds}
     results = run_batch(list(tasks.values()), root, jobs, label='testing', quiet=quiet)
     return {m: [results[tasks[m, s].key] for s in seeds] for m in methods}

@@ -1,9 +1,12 @@
 """The paper's protocol (SPEC 5) end to end, and its report (results.md, figures).
 
-Training: AEPSO under the default noise (SPEC 2.3), per scenario, on the training seeds. Testing:
-four sets, {homogeneous, heterogeneous} x {same placements as training, new placements}, each with
-every method of METHODS; the homogeneous/new set again under the other readings of Eq. 7 (the
-literal recurrence `illusion`, `illusion-recomputed`); and the ablations.
+Training, per scenario under the default noise (SPEC 2.3), on the training seeds: AEPSO runs whose
+area choices give the paper's past knowledge (SPEC 4.4), and the learned knowledge fitted on the
+same worlds (SPEC 4.5). Testing: four sets, {homogeneous, heterogeneous} x {same placements as
+training, new placements}, each with every method of METHODS; the homogeneous/new set again under
+the other readings of Eq. 7 (the literal recurrence `illusion`, `illusion-recomputed`); the
+ablations; and the shift sets (SPEC 5.6), where testing differs from training in the noise weights,
+the noise, the swarm size or the scenario, with the knowledge of the default training.
 """
 import json
 import math
@@ -32,7 +35,16 @@ METHOD_LABEL = {'random': 'Random walk', 'linear': 'Linear sweep', 'pso': 'Basic
                 'aepso-suspendrandom': 'AEPSO, suspend relocation at a random heading',
                 'pso-zerov': 'Basic PSO, V(0) = 0 (first version)',
                 'aepso-ackexploit': 'AEPSO, help acked only when not exploiting (first version)',
-                'caepso+pk-ackexploit': 'CAEPSO + pk, help acked only when not exploiting (first version)'}
+                'caepso+pk-ackexploit': 'CAEPSO + pk, help acked only when not exploiting (first version)',
+                'caepso+lk': 'CAEPSO + learned knowledge',
+                'caepso+lk-speculation': 'CAEPSO + lk, without speculation (no online re-scoring)',
+                'caepso+lk-threshold0': 'CAEPSO + lk, threshold 0 instead of the held-out F1 one'}
+# the methods of a shift set: the credit-blind reference, the controllers with each kind of knowledge
+SHIFT_METHODS = ('linear', 'aepso', 'caepso', 'caepso+pk', 'caepso+lk')
+# the shift of the noise weights (issue 12): Eq. 7's a and b drawn per run, each from this range
+# (training: a = b = 0.125)
+SHIFT_AB = (0.05, 0.2)
+LEARNED_ABLATIONS = ('caepso+lk', 'caepso+lk-speculation', 'caepso+lk-threshold0')
 DEFAULT_NOISE = WorldConfig().noise
 # two-sided 95 % Student t quantiles by degrees of freedom
 _T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262,
@@ -52,8 +64,18 @@ def ci95(values):
     return mean(values), t * stdev(values) / math.sqrt(n)
 
 
+def shift_weights(seed):
+    """(noise_a, noise_b) of one run of the noise-weight shift set: drawn from its own generator of
+    (seed, PROTOCOL), so every method of the set meets the same weights on a seed."""
+    from world_sim import rng
+    g = rng.make_rng(seed, rng.PROTOCOL, 0)
+    a, b = g.uniform(*SHIFT_AB, size=2)
+    return (('noise_a', float(a)), ('noise_b', float(b)))
+
+
 def protocol(runs=20, train_seeds=None, new_seeds=None, max_steps=20000):
-    """The sets of the protocol: name -> (base spec, seeds, methods, knowledge scenario)."""
+    """The sets of the protocol: name -> (base spec, seeds, methods, knowledge scenario), and for
+    the shift sets two more: (..., tag, per-seed world changes as {seed: ((field, value), ...)})."""
     train_seeds = train_seeds or list(range(1, runs + 1))
     new_seeds = new_seeds or list(range(1001, 1001 + runs))
     sets = {}
@@ -71,10 +93,31 @@ def protocol(runs=20, train_seeds=None, new_seeds=None, max_steps=20000):
     # ablations: CAEPSO + past knowledge minus one heuristic at a time, and the alternative [C]
     # readings (SPEC 4.1, 4.2 b, e, g), on the new placements
     base = SwarmSpec().with_world(scenario='homogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
-    sets['ablations-homogeneous-new'] = (base, new_seeds, ex.ABLATIONS, 'homogeneous')
+    sets['ablations-homogeneous-new'] = (base, new_seeds, ex.ABLATIONS + LEARNED_ABLATIONS, 'homogeneous')
     base = SwarmSpec().with_world(scenario='heterogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
     sets['ablations-heterogeneous-new'] = (base, new_seeds, ex.HELP_ABLATIONS, 'heterogeneous')
+    # shifts (SPEC 5.6): testing unlike training, the knowledge of the homogeneous default training
+    hom = SwarmSpec().with_world(scenario='homogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
+    sets['shift-noise-weights'] = (hom, new_seeds, SHIFT_METHODS, 'homogeneous', 'ab-shift',
+                                   {s: shift_weights(s) for s in new_seeds})
+    for noise in ('illusion-sourced-random', 'relational', 'random'):
+        base = hom.with_world(noise=noise)
+        sets[f'shift-noise-{noise}'] = (base, new_seeds, SHIFT_METHODS, 'homogeneous', '', {})
+    sets['shift-robots-10'] = (hom.with_world(robots=10), new_seeds, SHIFT_METHODS, 'homogeneous', 'robots10', {})
+    het = hom.with_world(scenario='heterogeneous')
+    sets['shift-heterogeneous'] = (het, new_seeds, ('caepso+pk', 'caepso+lk'), 'homogeneous', 'hom-knowledge', {})
     return train_seeds, sets
+
+
+def set_tasks(entry, max_steps, engine):
+    """The runs of one set as protocol.json records it (the same for running and reporting)."""
+    base = SwarmSpec().with_world(scenario=entry['scenario'], noise=entry['noise'], max_steps=max_steps,
+                                  robots=entry.get('robots', WorldConfig().robots))
+    per_seed = entry.get('world_by_seed', {})
+    learned = {'learned': entry.get('learned', ''), 'learned-threshold0': entry.get('learned_threshold0', '')}
+    return [(m, ex.make_task(m, base, seed, entry['knowledge'], engine, learned_file=learned,
+                             tag=entry.get('tag', ''), world=tuple(per_seed.get(str(seed), ()))))
+            for m in entry['methods'] for seed in entry['seeds']]
 
 
 def time_to_rescue(summary, max_steps):
@@ -92,9 +135,16 @@ def knowledge_path(out, scenario, engine):
     return os.path.join(out, f'knowledge-{scenario}{"" if engine == "inprocess" else "-" + engine}.yaml')
 
 
+def learned_path(out, scenario):
+    """The learned knowledge of a protocol directory (fitted on worlds: the same for both engines)."""
+    return os.path.join(out, f'learned-{scenario}.yaml')
+
+
 def run_paper(out, runs=20, jobs=1, max_steps=20000, quiet=False, engine='inprocess'):
     train_seeds, sets = protocol(runs, max_steps=max_steps)
-    knowledge = {}
+    from caepso_ros.core.knowledge import save_learned
+    from .learning import learned_matches, train_learned, with_threshold
+    knowledge, learned = {}, {}
     for scen in ('homogeneous', 'heterogeneous'):
         base = SwarmSpec().with_world(scenario=scen, noise=DEFAULT_NOISE, max_steps=max_steps)
         path = knowledge_path(out, scen, engine)
@@ -102,18 +152,69 @@ def run_paper(out, runs=20, jobs=1, max_steps=20000, quiet=False, engine='inproc
         if not ex.trained_knowledge_matches(path, base, train_seeds, engine):
             ex.train(base, train_seeds, path, out, jobs, quiet=quiet, engine=engine)
         knowledge[scen] = path
-    tasks = []
-    for name, (base, seeds, methods, kscen) in sets.items():
-        tasks += [ex.make_task(m, base, s, knowledge[kscen], engine) for m in methods for s in seeds]
+        lpath = learned_path(out, scen)
+        if not learned_matches(lpath, base.world, train_seeds):
+            train_learned(base.world, train_seeds, lpath, ex.SOFTWARE)
+        learned[scen] = lpath
+        zero = lpath.replace('.yaml', '-threshold0.yaml')
+        if not learned_matches(zero, base.world, train_seeds):
+            save_learned(zero, with_threshold(load_knowledge(lpath), 0.0))
+    entries = {}
+    for name, (base, seeds, methods, kscen, *shift) in sets.items():
+        tag, per_seed = shift if shift else ('', {})
+        entries[name] = {'seeds': seeds, 'methods': list(methods), 'noise': base.world.noise,
+                         'scenario': base.world.scenario, 'robots': base.world.robots,
+                         'knowledge': knowledge[kscen], 'learned': learned[kscen],
+                         'learned_threshold0': learned[kscen].replace('.yaml', '-threshold0.yaml'),
+                         'knowledge_scenario': kscen,
+                         'tag': tag, 'world_by_seed': {str(k): [list(p) for p in v] for k, v in per_seed.items()}}
     # written first, so that an interrupted protocol can still be reported (`caepso report DIR`)
     # (atomically: a Ctrl-C mid-write must not leave a truncated one that `caepso report` refuses)
     write_atomic(os.path.join(out, 'protocol.json'), json.dumps(
         {'runs': runs, 'max_steps': max_steps, 'engine': engine, 'train_seeds': train_seeds,
-         'sets': {n: {'seeds': s[1], 'methods': list(s[2]), 'noise': s[0].world.noise,
-                      'scenario': s[0].world.scenario, 'knowledge': knowledge[s[3]]}
-                  for n, s in sets.items()}}, indent=2))
+         'sets': entries}, indent=2))
+    tasks = [t for e in entries.values() for _, t in set_tasks(e, max_steps, engine)]
     ex.run_batch(tasks, out, jobs, label='testing', quiet=quiet)
     return write_report(out)
+
+
+def describe_set(entry):
+    """What a set's worlds are, for its heading."""
+    parts = [entry['scenario'], f'noise {entry["noise"]}']
+    if entry.get('robots', 5) != 5:
+        parts.append(f'{entry["robots"]} robots')
+    if entry.get('world_by_seed'):
+        parts.append(f'Eq. 7 weights a, b drawn per run from U[{SHIFT_AB[0]}, {SHIFT_AB[1]}]')
+    kscen = entry.get('knowledge_scenario', entry['scenario'])
+    if kscen != entry['scenario']:
+        parts.append(f'knowledge of the {kscen} training')
+    return ', '.join(parts)
+
+
+def learned_section(out, fig_dir):
+    """The learned knowledge of each scenario: its weights as images, its ranking quality."""
+    from caepso_ros.core import learned as lk
+    from . import plots
+    lines = []
+    for scen in ('homogeneous', 'heterogeneous'):
+        path = learned_path(out, scen)
+        if not os.path.exists(path):
+            continue
+        k = load_knowledge(path)
+        fig = f'learned-weights-{scen}.png'
+        plots.save_learned_weights(k.weights, os.path.join(fig_dir, fig),
+                                   title=f'Learned window model, {scen} training')
+        q = k.quality.get('held_out', {})
+        lines += [f'## Learned knowledge, {scen} training (SPEC 4.5)', '',
+                  f'A ridge regression ({lk.FEATURES}) fitted on the step-0 worlds of training seeds '
+                  f'{k.provenance["seeds"][0]}-{k.provenance["seeds"][-1]}; threshold {k.threshold:.3f} '
+                  f'(highest F1 on {q.get("maps")} held-out worlds, seeds {k.provenance["validation_seeds"][0]}-'
+                  f'{k.provenance["validation_seeds"][-1]}). On those held-out worlds: precision of the top K '
+                  f'(K = survivor areas of the map) {q.get("precision_at_k", 0):.3f}; at the threshold, '
+                  f'precision {q.get("precision", 0):.3f} and recall {q.get("recall", 0):.3f}. The raw '
+                  'perceived credit ranks them far worse (docs/results/README.md).', '',
+                  f'![learned weights](figures/{fig})', '']
+    return lines
 
 
 def _load_done(out, tasks):
@@ -141,15 +242,18 @@ def write_report(out):
              f'with an unrescued one counted as {max_steps} (max_steps), then over runs. '
              'Generated by `caepso paper`; redraw with `caepso report DIR`.', '']
     for name, s in proto['sets'].items():
-        base = ex.SwarmSpec().with_world(scenario=s['scenario'], noise=s['noise'], max_steps=max_steps)
-        lines += [f'## {name} ({s["scenario"]}, noise {s["noise"]}, seeds {s["seeds"][0]}-{s["seeds"][-1]})', '',
+        by_method = {}
+        for m, t in set_tasks(s, max_steps, engine):
+            by_method.setdefault(m, []).append(t)
+        what = describe_set(s)
+        lines += [f'## {name} ({what}, seeds {s["seeds"][0]}-{s["seeds"][-1]})', '',
                   '| method | rescued % (95 % CI) | paper | time to rescue (95 % CI) | eliminated | mapped % | '
                   'collisions | steps | knowledge msgs | help requests / acks |',
                   '|---|---|---|---|---|---|---|---|---|---|']
         curves = {}
         for m in s['methods']:
-            sums = _load_done(out, [ex.make_task(m, base, seed, s['knowledge'], engine) for seed in s['seeds']])
-            paper = PAPER.get((s['scenario'], m), '')
+            sums = _load_done(out, by_method[m])
+            paper = '' if name.startswith('shift-') else PAPER.get((s['scenario'], m), '')
             if not sums:
                 lines.append(f'| {METHOD_LABEL[m]} | not run yet | {paper} | | | | | | | |')
                 continue
@@ -185,12 +289,11 @@ def write_report(out):
                 tk = ex.knowledge_from_runs(out, keys, {})
                 lines += [f'## Decisions in testing, {scen}-new (CAEPSO + past knowledge, {len(keys)} runs; '
                           'cf. Table 3)', '', '```', as_table(PastKnowledge(tk.a, tk.b, tk.c)), '```', '']
+    lines += learned_section(out, fig_dir)
     # trajectory figures like Figs. 2, 5 and 6 (first seed of each set)
     items = []
     for name, s in list(proto['sets'].items())[:1]:
-        base = ex.SwarmSpec().with_world(scenario=s['scenario'], noise=s['noise'], max_steps=max_steps)
-        for m in s['methods']:
-            task = ex.make_task(m, base, s['seeds'][0], s['knowledge'], engine)
+        for m, task in set_tasks(dict(s, seeds=s['seeds'][:1]), max_steps, engine):
             key = task.key
             if ex.finished_summary(os.path.join(out, key), task.config_key) is not None:
                 items.append((os.path.join(out, key, 'trajectories.npz'),

@@ -79,3 +79,26 @@ def save_rescue_curves(curves, max_steps, png_path, title='Survivors rescued ove
     fig.tight_layout()
     fig.savefig(png_path)
     plt.close(fig)
+
+
+def save_learned_weights(weights, png_path, title='Learned window model'):
+    """The 51 weights of a learned knowledge file as two 5 x 5 images (the normalised credits of
+    the window around an area, its off-map cells) and the constant: what the model looks for."""
+    w = np.asarray(weights, dtype=float)
+    fig, axes = plt.subplots(1, 2, figsize=(6.4, 3.2), dpi=110)
+    for ax, part, name in ((axes[0], w[:25], 'weight of each window credit / window max'),
+                           (axes[1], w[25:50], 'weight of each off-map cell')):
+        lim = float(np.abs(part).max()) or 1.0
+        im = ax.imshow(part.reshape(5, 5), cmap='RdBu_r', vmin=-lim, vmax=lim)
+        for (r, c), v in np.ndenumerate(part.reshape(5, 5)):
+            ax.text(c, r, f'{v:.2f}', ha='center', va='center', fontsize=6)
+        ax.set_xticks(range(5), [str(d) for d in range(-2, 3)])
+        ax.set_yticks(range(5), [str(d) for d in range(-2, 3)])
+        ax.set_xlabel('column offset')
+        ax.set_ylabel('row offset')
+        ax.set_title(name, fontsize=7)
+        fig.colorbar(im, ax=ax, shrink=0.7)
+    fig.suptitle(f'{title} (constant {w[50]:.3f})', fontsize=8)
+    fig.tight_layout()
+    fig.savefig(png_path)
+    plt.close(fig)

@@ -23,6 +23,11 @@ removes a survivor's whole share when the survivor is rescued or eliminated:
 While no survivor goes it equals the literal recurrence (up to float rounding); after a rescue the
 areas around it darken at once, so speculation (min(mask, perceived)) can fire.
 
+Mode `illusion-sourced-random` is `illusion-sourced` with the additive noise of `random` on top:
+every step each perceived credit gets U(-s, s) * (largest sourced credit of the map), clipped at 0,
+drawn afresh (it does not accumulate). It exists to test knowledge under a noise it was not
+trained on (SPEC 4.5, the protocol's shift sets).
+
 Cost: the increment N + S depends only on the true credits, which change only when a survivor is
 rescued or eliminated (at most once per survivor per run). So it is computed once per change and
 cached; a step without change is one in-place add of 625 floats. The recurrence adds the same
@@ -33,7 +38,8 @@ import numpy as np
 
 from . import grid
 
-MODES = ('illusion', 'illusion-sourced', 'illusion-recomputed', 'relational', 'random', 'none')
+MODES = ('illusion', 'illusion-sourced', 'illusion-recomputed', 'relational', 'random', 'none',
+         'illusion-sourced-random')
 
 
 def near_sum(true_credit):
@@ -87,7 +93,7 @@ class Noise:
                  pack=grid.PACK):
         if mode not in MODES:
             raise ValueError(f'invalid parameter noise={mode!r}: must be one of {", ".join(MODES)}')
-        if mode == 'random' and rng is None:
+        if mode in ('random', 'illusion-sourced-random') and rng is None:
             raise ValueError('noise mode random needs a generator (rng)')
         self.mode = mode
         self.a, self.b = float(a), float(b)
@@ -99,6 +105,7 @@ class Noise:
         self.increment = None   # cached N + S (recurrence and recomputed modes), else None
         self._k = 0             # illusion-sourced: noise steps so far, warm-up included
         self._true = None       # illusion-sourced: the true credits of the last change
+        self._clean = None      # illusion-sourced-random: the sourced credits before the jitter
 
     def _recompute(self, true_credit):
         self.increment = increment(true_credit, self.a, self.b, self.pack,
@@ -125,7 +132,7 @@ class Noise:
         elif self.mode == 'illusion-recomputed':
             self._recompute(t)
             np.add(t, self.increment, out=self.values)
-        elif self.mode == 'illusion-sourced':
+        elif self.mode in ('illusion-sourced', 'illusion-sourced-random'):
             self._recompute(t)
             self._true = t.copy()
             self._k = self.warmup
@@ -135,6 +142,18 @@ class Noise:
         return self.values
 
     def _sourced(self):
+        if self.mode == 'illusion-sourced-random':
+            # the sourced credits in their own buffer, the jitter on top into `values` (a view of
+            # `values` is what the world reads, so it stays the same array)
+            if self._clean is None:
+                self._clean = np.empty_like(self.values)
+            np.multiply(self.increment, float(self._k), out=self._clean)
+            self._clean += self._true
+            u = self._rng.uniform(-self.random_s, self.random_s, size=self._clean.shape)
+            np.multiply(u, float(self._clean.max()), out=u)
+            np.add(u, self._clean, out=u)
+            np.maximum(u, 0.0, out=self.values)
+            return
         np.multiply(self.increment, float(self._k), out=self.values)
         self.values += self._true
 
@@ -150,7 +169,7 @@ class Noise:
             if changed:
                 self._recompute(true_credit)
                 np.add(true_credit, self.increment, out=self.values)
-        elif self.mode == 'illusion-sourced':
+        elif self.mode in ('illusion-sourced', 'illusion-sourced-random'):
             self._k += 1
             if changed:
                 self._true = np.array(true_credit, dtype=np.float64)

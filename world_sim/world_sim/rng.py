@@ -11,6 +11,7 @@ WORLD = 2          # world-side draws during a run (random noise, best-direction
 RADIO = 3          # message loss
 CONTROLLER = 4     # entity = robot id
 KNOWLEDGE = 5
+PROTOCOL = 6       # draws of the experiment protocol itself (a shift set's noise weights per seed)
 
 
 def make_rng(seed, stream, entity=0):

@@ -36,10 +36,11 @@ import math
 import operator
 
 from world_sim.protocol import (NEIGHBOR_OBSERVATION, OBSERVATION_FLAGS, SELF_OBSERVATION,
-                                SPECULATION_FLAGS, MaskCell)
+                                SELF_SPECULATION, SPECULATION_FLAGS, MaskCell)
 
 from .aepso import AEPSOController
 from .knowledge import direction_score
+from .learned import LearnedKnowledge
 from .mask import Mask
 from . import environment as env
 
@@ -54,7 +55,15 @@ class CAEPSOController(AEPSOController):
         super().__init__(robot_id, params, seed, knowledge)
         self._mask = Mask(None, grid=self.grid)
         self._mask_ready = False
-        self._past = knowledge if (self.params.use_knowledge and knowledge is not None) else None
+        use = self.params.use_knowledge and knowledge is not None
+        # two kinds of knowledge (SPEC 4.4, 4.5): the paper's direction counts weigh the area
+        # choice; a learned window model replaces the credits the mask holds by its scores
+        self._learned = knowledge if use and isinstance(knowledge, LearnedKnowledge) else None
+        self._past = knowledge if use and self._learned is None else None
+        if self._learned is not None and self._learned.grid != self.grid:
+            raise ValueError(f'learned knowledge is for a {self._learned.grid} x {self._learned.grid} grid, '
+                             f'this map has {self.grid} x {self.grid} areas')
+        self._scored_window = None     # learned: the last window scored (skipped when unchanged)
         self._peer_e = {}              # sender id -> (step, expertness) of its last share
         self._n_self_obs = 0
         # share cache: the cells Mask.cells_to_share would return, rebuilt only where the mask
@@ -78,7 +87,10 @@ class CAEPSOController(AEPSOController):
     def step(self, obs, inbox):
         if not self._mask_ready:
             self._mask_ready = True
-            if obs.initial_map:
+            if obs.initial_map and self._learned is not None:
+                k = self._learned
+                self._mask = Mask([k.value(v) for v in k.score_map(obs.initial_map)], grid=self.grid)
+            elif obs.initial_map:
                 self._mask = Mask(obs.initial_map, grid=self.grid)
             else:
                 self._mask = Mask([NO_MAP_VALUE] * (self.grid * self.grid), grid=self.grid)
@@ -156,6 +168,9 @@ class CAEPSOController(AEPSOController):
         m = self._mask
         idx = self._index(obs)
         w = obs.window_credit
+        if self._learned is not None:
+            self._perceive_learned(obs, idx, obstacle_ids)
+            return
         # Speculation is min(mask, perceived) and mask values only fall, so after one call the
         # window's cells are <= what was perceived; if nothing perceived has dropped since (same
         # area), another call cannot change anything: skip it (the literal illusion only grows).
@@ -168,6 +183,26 @@ class CAEPSOController(AEPSOController):
                     if 0 <= r < g and 0 <= c < g:
                         self._touch(r * g + c)
         self._spec_area, self._spec_window = idx, w
+        if obstacle_ids:
+            self._record_obstacles(obs)
+        if m.flags[idx] != SELF_OBSERVATION and not self._other_type_here and self._swept_now():
+            self._observe(idx)
+
+    def _perceive_learned(self, obs, idx, obstacle_ids):
+        """With learned knowledge the mask holds scores, not credits: speculation compares the
+        score of the current area, from the window perceived now (its exact feature window), with
+        the mask and keeps the lower (SPEC 4.5). The raw credits are on another scale and are not
+        compared with it. A window equal to the last one scored gives the same score: skipped."""
+        m = self._mask
+        w = obs.window_credit
+        if self.params.speculation and w != self._scored_window:
+            self._scored_window = w
+            v = self._learned.value(self._learned.score(w))
+            f = m.flags[idx]
+            if v < m.values[idx] and f != SELF_OBSERVATION and f != NEIGHBOR_OBSERVATION:
+                m.values[idx] = v
+                m.flags[idx] = SELF_SPECULATION
+                self._touch(idx)
         if obstacle_ids:
             self._record_obstacles(obs)
         if m.flags[idx] != SELF_OBSERVATION and not self._other_type_here and self._swept_now():

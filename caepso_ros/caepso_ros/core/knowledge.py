@@ -270,15 +270,18 @@ def _from_document(path, doc):
     if not isinstance(doc, dict):
         found = 'nothing' if doc is None else type(doc).__name__
         raise _err(path, f'expected a YAML mapping at the top level, found {found}')
+    if 'format' not in doc:
+        raise _err(path, f"missing 'format' (expected {FORMAT!r}): not a past-knowledge file")
+    from . import learned
+    if doc['format'] == learned.FORMAT:     # the second kind of knowledge (SPEC 4.5)
+        return learned.from_document(path, doc, _err)
+    if doc['format'] != FORMAT:
+        raise _err(path, f"format is {doc['format']!r}, expected {FORMAT!r} or {learned.FORMAT!r}: "
+                         f"not a knowledge file")
     unknown = [k for k in doc if k not in _TOP_KEYS]
     if unknown:
         raise _err(path, f'unknown top-level key(s) {", ".join(repr(k) for k in unknown)}; '
                          f'allowed: {", ".join(_TOP_KEYS)}')
-    if 'format' not in doc:
-        raise _err(path, f"missing 'format' (expected {FORMAT!r}): not a past-knowledge file")
-    if doc['format'] != FORMAT:
-        raise _err(path, f"format is {doc['format']!r}, expected {FORMAT!r}: "
-                         f"not a past-knowledge file")
     if 'version' not in doc:
         raise _err(path, f"missing 'version' (this software reads version {VERSION})")
     version = doc['version']
@@ -399,6 +402,11 @@ def save_knowledge(path, knowledge):
         raise _err(path, f'cannot save: internal check failed: {exc}') from None
     if (check.a, check.b, check.c) != (knowledge.a, knowledge.b, knowledge.c):
         raise _err(path, 'cannot save: internal check failed: counts do not round-trip')
+    _write_text_atomic(path, text)
+
+
+def _write_text_atomic(path, text):
+    """text to path atomically (temp file in the same directory, fsync, os.replace); KnowledgeError."""
     directory = os.path.dirname(os.path.abspath(path))
     tmp = None
     try:
@@ -433,6 +441,22 @@ def save_knowledge(path, knowledge):
         pass
 
 
+def save_learned(path, knowledge):
+    """Write a LearnedKnowledge atomically; it must load back as the same weights (KnowledgeError)."""
+    from . import learned
+    path = os.fspath(path)
+    try:
+        body = yaml.safe_dump(_plain(learned.to_document(knowledge)), default_flow_style=None,
+                              sort_keys=False, allow_unicode=True, width=100)
+    except (TypeError, ValueError, yaml.YAMLError) as exc:
+        raise _err(path, f'cannot save: {exc}') from None
+    text = learned.HEADER + body
+    check = _from_document(path, yaml.safe_load(text))
+    if check.weights != knowledge.weights or check.threshold != knowledge.threshold:
+        raise _err(path, 'cannot save: internal check failed: weights do not round-trip')
+    _write_text_atomic(path, text)
+
+
 __all__ = ['FORMAT', 'VERSION', 'KnowledgeError', 'PastKnowledge', 'counts_from_events',
-           'merge_counts', 'load_knowledge', 'save_knowledge', 'dumps_knowledge',
+           'merge_counts', 'load_knowledge', 'save_knowledge', 'save_learned', 'dumps_knowledge',
            'direction_score', 'as_table', 'TABLE_LAYOUT']
