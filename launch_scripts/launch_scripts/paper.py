@@ -39,8 +39,10 @@ METHOD_LABEL = {'random': 'Random walk', 'linear': 'Linear sweep', 'pso': 'Basic
                 'caepso+lk': 'CAEPSO + learned knowledge',
                 'caepso+lk-speculation': 'CAEPSO + lk, without speculation (no online re-scoring)',
                 'caepso+lk-threshold0': 'CAEPSO + lk, threshold 0 instead of the held-out F1 one'}
-# the methods of a shift set: the credit-blind reference, the controllers with each kind of knowledge
-SHIFT_METHODS = ('linear', 'aepso', 'caepso', 'caepso+pk', 'caepso+lk')
+# the methods of a shift set: CAEPSO without knowledge and with each kind. The credit-blind linear
+# sweep only where its runs differ from the homogeneous-new set's (another swarm size): the noise
+# does not change them
+SHIFT_METHODS = ('caepso', 'caepso+pk', 'caepso+lk')
 # the shift of the noise weights (issue 12): Eq. 7's a and b drawn per run, each from this range
 # (training: a = b = 0.125)
 SHIFT_AB = (0.05, 0.2)
@@ -103,7 +105,8 @@ def protocol(runs=20, train_seeds=None, new_seeds=None, max_steps=20000):
     for noise in ('illusion-sourced-random', 'relational', 'random'):
         base = hom.with_world(noise=noise)
         sets[f'shift-noise-{noise}'] = (base, new_seeds, SHIFT_METHODS, 'homogeneous', '', {})
-    sets['shift-robots-10'] = (hom.with_world(robots=10), new_seeds, SHIFT_METHODS, 'homogeneous', 'robots10', {})
+    sets['shift-robots-10'] = (hom.with_world(robots=10), new_seeds, ('linear',) + SHIFT_METHODS, 'homogeneous',
+                               'robots10', {})
     het = hom.with_world(scenario='heterogeneous')
     sets['shift-heterogeneous'] = (het, new_seeds, ('caepso+pk', 'caepso+lk'), 'homogeneous', 'hom-knowledge', {})
     return train_seeds, sets
