@@ -14,6 +14,8 @@ import math
 import signal
 import sys
 import time
+from array import array
+from collections import deque
 from dataclasses import asdict
 
 import numpy as np
@@ -22,6 +24,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rcl_interfaces.msg import ParameterDescriptor
 from geometry_msgs.msg import Pose, PoseStamped
 from nav_msgs.msg import OccupancyGrid, Path
@@ -31,7 +34,7 @@ from world_sim import conversions as conv
 from world_sim import joinkey, validation
 from world_sim.entry import build_or_exit, init_or_exit
 from world_sim.params import declare_dataclass, read_dataclass
-from world_sim.protocol import Command, inbox_key
+from world_sim.protocol import Command, KnowledgeShare, inbox_key
 from world_sim.world_node import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, peer_writer_qos
 
 from .core.knowledge import load_knowledge
@@ -214,7 +217,8 @@ class RobotNode(Node):
         self.joined = False
         self._last_obs = time.monotonic()   # last new observation (or start): silence measure
         self._waiting_logged = False
-        self.path = []
+        self.path = deque(maxlen=self.path_length)
+        self._path_added = 0        # poses added this run (the path is published every 10)
 
         self.pub_join = self.create_publisher(m.Join, 'join', STREAM_QOS)
         self.pub_cmd = self.create_publisher(m.RobotCommand, 'command', LOCKSTEP_QOS)
@@ -224,8 +228,7 @@ class RobotNode(Node):
         self.pub_mask = self.create_publisher(OccupancyGrid, 'mask', LATCHED_QOS)
         self.pub_path = self.create_publisher(Path, 'path', LATCHED_QOS)
         self.create_subscription(m.Observation, 'observation', self._on_observation, LOCKSTEP_QOS)
-        self.create_subscription(m.KnowledgeShare, 'inbox/knowledge',
-                                 lambda msg: self._on_inbox(msg, conv.knowledge_from_msg), PEER_QOS)
+        self.create_subscription(m.KnowledgeShare, 'inbox/knowledge', self._on_knowledge_raw, PEER_QOS, raw=True)
         self.create_subscription(m.Help, 'inbox/help', lambda msg: self._on_inbox(msg, conv.help_from_msg), PEER_QOS)
         # the join says what determines this robot's decisions, so that the world can refuse a robot
         # of another map, seed, swarm, parameters or knowledge, and which node it is (a second robot
@@ -281,7 +284,8 @@ class RobotNode(Node):
         self.controller = make_controller(self.controller_name, self.robot_id, self.params, self.seed,
                                           knowledge=self.knowledge)
         self._drop('stale', self.buffer.clear())
-        self.path = []
+        self.path.clear()
+        self._path_added = 0
         self.runs += 1
         self.next_step = 0
         self._answer = None
@@ -359,6 +363,22 @@ class RobotNode(Node):
         self.received += 1
         self._try_decide()
 
+    def _on_knowledge_raw(self, data):
+        """A share read with numpy (conversions.knowledge_from_cdr), or by rclpy when that does not
+        recognise the bytes: the same message either way, and an unreadable one is dropped."""
+        message = conv.knowledge_from_cdr(data)
+        if message is not None:
+            self._on_inbox(message, _as_is)
+            return
+        try:
+            msg = deserialize_message(data, m.KnowledgeShare)
+        except Exception as e:  # never die on a malformed message
+            self._drop('invalid')
+            self.get_logger().warning(f'inbox message dropped: unreadable ({type(e).__name__})',
+                                      throttle_duration_sec=5.0)
+            return
+        self._on_inbox(msg, conv.knowledge_from_msg)
+
     def _try_decide(self):
         if self.pending is not None and self.buffer.count(self.pending.step) >= self.pending.inbox_count:
             self._decide()
@@ -384,8 +404,11 @@ class RobotNode(Node):
             cmd = Command(step=obs.step, robot_id=self.robot_id, vx=0.0, vy=0.0)
         answer = []
         for message in cmd.outbox:
-            msg = conv.peer_to_msg(message, self.step_ns)
-            answer.append((self.pub_out_k if isinstance(msg, m.KnowledgeShare) else self.pub_out_h, msg))
+            # a share as its CDR bytes (conversions.knowledge_to_cdr: no Python message per cell)
+            if isinstance(message, KnowledgeShare):
+                answer.append((self.pub_out_k, conv.knowledge_to_cdr(message, self.step_ns)))
+            else:
+                answer.append((self.pub_out_h, conv.help_to_msg(message, self.step_ns)))
         self.sent += len(cmd.outbox)
         cmd_msg = conv.command_to_msg(cmd, self.step_ns, len(cmd.outbox))
         cmd_msg.failure = self.failure or ''
@@ -405,9 +428,13 @@ class RobotNode(Node):
 
     # ---- what a person watches ---------------------------------------------------------------
     def _publish_watch(self, obs, cmd):
-        """What a person watches: state, path and mask, each at its own period (off the hot path)."""
+        """What a person watches: state, path and mask, each at its own period (off the hot path),
+        and each built only when someone subscribes: a path of 2,000 poses costs 24 ms to publish,
+        which slowed a 20,000-step mission down by a third towards its end (bench/bench_ros.py's
+        segment rates). The path keeps its poses either way, so a subscriber that comes later
+        gets the whole of it at the next publication."""
         stamp = conv.sim_time(obs.step, self.step_ns)
-        if obs.step % self.state_period == 0:
+        if obs.step % self.state_period == 0 and self.pub_state.get_subscription_count():
             st = m.RobotState(step=obs.step, robot_id=self.robot_id, controller=self.controller_name,
                               behaviour=cmd.behaviour, target_row=cmd.target_row, target_col=cmd.target_col,
                               expertness=float(cmd.expertness), total_reward=float(cmd.total_reward),
@@ -424,16 +451,20 @@ class RobotNode(Node):
             pose.pose = Pose()
             pose.pose.position.x, pose.pose.position.y = obs.x, obs.y
             pose.pose.orientation.w = 1.0
-            self.path.append(pose)
-            del self.path[:-self.path_length]
-            if len(self.path) % 10 == 0:
+            self.path.append(pose)      # a deque of path_length: the oldest pose goes
+            self._path_added += 1
+            if self._path_added % 10 == 0 and self.pub_path.get_subscription_count():
                 path = Path(poses=list(self.path))
                 path.header.stamp, path.header.frame_id = stamp, conv.FRAME
                 self.pub_path.publish(path)
-        if obs.step % self.mask_period == 0:
+        if obs.step % self.mask_period == 0 and self.pub_mask.get_subscription_count():
             mask = self.controller.mask()
             if mask is not None:
                 self.pub_mask.publish(mask_to_grid(mask[0], self.params.area_size, stamp, top=self.mask_scale or None))
+
+
+def _as_is(message):
+    return message
 
 
 def mask_to_grid(values, area_size, stamp, top=None):
@@ -451,7 +482,7 @@ def mask_to_grid(values, area_size, stamp, top=None):
         scaled = np.minimum((values * (100.0 / top)).round(), 100.0).astype('int8')
     else:
         scaled = values.astype('int8') * 0
-    grid.data = scaled.ravel().tolist()
+    grid.data = array('b', scaled.ravel().tobytes())   # int8[]: taken as it is, not value by value
     return grid
 
 

@@ -4,6 +4,10 @@ No rclpy here (only message classes), so the conversions are tested without a ru
 Values are float64 on both sides, so a value survives a round trip exactly and the distributed
 system computes what the in-process engine computes.
 """
+import struct
+from array import array
+
+import numpy as np
 from builtin_interfaces.msg import Time
 from caepso_msgs import msg as m
 from geometry_msgs.msg import Point, Vector3
@@ -33,25 +37,36 @@ def _point(x, y):
 
 # ---- Observation -------------------------------------------------------------------------------
 
-def observation_to_msg(obs, step_ns):
-    msg = m.Observation()
-    _header(msg.header, obs.step, step_ns)
+def observation_to_msg(obs, step_ns, msg=None):
+    """An Observation message of obs; msg: a message to fill in place of a new one (the world
+    keeps one per robot: building a fresh message and its nested header, Point and Vector3 cost
+    more than filling one, and publish serializes it at once, so it can be filled again for the
+    next step). Every field is set, so nothing of the previous content survives. Array fields
+    are given as numpy arrays (fixed size) and array.array (sequences) of the field's type, which
+    rosidl stores and serializes without converting element by element."""
+    if msg is None:
+        msg = m.Observation()
+    msg.header.frame_id = FRAME
+    ns = int(obs.step) * int(step_ns)
+    stamp = msg.header.stamp
+    stamp.sec, stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
     msg.step = obs.step
     msg.robot_id = obs.robot_id
     msg.robot_type = obs.robot_type
-    msg.position = _point(obs.x, obs.y)
-    msg.velocity = Vector3(x=float(obs.vx), y=float(obs.vy), z=0.0)
+    pos, vel = msg.position, msg.velocity
+    pos.x, pos.y, pos.z = float(obs.x), float(obs.y), 0.0
+    vel.x, vel.y, vel.z = float(obs.vx), float(obs.vy), 0.0
     msg.area_row = obs.area_row
     msg.area_col = obs.area_col
-    msg.window_credit = obs.window_credit
-    msg.window_obstacle_share = obs.window_obstacle_share
+    msg.window_credit = np.array(obs.window_credit, dtype=np.float64)
+    msg.window_obstacle_share = np.array(obs.window_obstacle_share, dtype=np.float64)
     msg.detections = [m.Detection(kind=d.kind, id=d.id, position=_point(d.x, d.y),
                                   survivor_type=d.survivor_type, elimination_step=d.elimination_step)
-                      for d in obs.detections]
+                      for d in obs.detections] if obs.detections else []
     msg.collided = obs.collided
-    msg.rescued_ids = list(obs.rescued_ids)
+    msg.rescued_ids = array('i', obs.rescued_ids)
     msg.inbox_count = obs.inbox_count
-    msg.initial_map = list(obs.initial_map)
+    msg.initial_map = array('d', obs.initial_map)
     msg.done = obs.done
     return msg
 
@@ -184,3 +199,104 @@ def events_to_msg(step, events, step_ns):
     msg.step = step
     msg.events = [event_to_msg(e) for e in events]
     return msg
+
+
+# ---- KnowledgeShare as CDR bytes ---------------------------------------------------------------
+# A share carries up to a few hundred MaskCell sub-messages, and rclpy converts every one of them
+# through a Python object on each publish and take (the world took 1.5 ms for a late-mission share,
+# a quarter of its time at step 15,000: py-spy). These two functions write and read the same CDR
+# bytes (XCDR1, little endian, as Fast DDS serializes caepso_msgs/KnowledgeShare) with numpy in
+# one pass; rclpy publishes bytes as they are and a raw subscription hands them over.
+# knowledge_from_cdr returns None for anything it does not recognise exactly, and the caller
+# then takes rclpy's own path (deserialize_message), so a message that path accepts or refuses is
+# accepted or refused the same way. tests/test_conversions.py checks both against rclpy.
+_CDR_LE = b'\x00\x01'
+_CELL = 16       # from the second cell on, a MaskCell is 16 bytes: index at -6, value, flag at +8
+
+
+def _al(off, n):
+    return (off + n - 1) & ~(n - 1)
+
+
+def knowledge_to_cdr(k, step_ns):
+    """The serialized KnowledgeShare of k (what rclpy's serialize_message(knowledge_to_msg(k)) gives)."""
+    ns = int(k.step) * int(step_ns)
+    frame = FRAME.encode() + b'\x00'
+    o = 4 + 8 + 4 + len(frame)                      # CDR offsets count from after the 4-byte header
+    head = struct.pack('<iII', ns // 1_000_000_000, ns % 1_000_000_000, len(frame)) + frame
+    o = _al(o - 4, 4) + 4
+    fixed_at = o
+    o += 16                                         # step, delivery_step, sender_id, seq
+    real_at = _al(o - 4, 8) + 4
+    o = real_at + 40                                # expertness, personal_best x y z, fitness
+    n = len(k.cells)
+    count_at = o
+    o += 4
+    if n:
+        first = _al(o - 4, 2) + 4
+        v0 = _al(first + 2 - 4, 8) + 4
+        end = v0 + _CELL * (n - 1) + 9
+    else:
+        end = o
+    buf = bytearray(end)                            # padding zeroed (Fast CDR leaves it as it was)
+    buf[0:4] = _CDR_LE + b'\x00\x00'
+    buf[4:4 + len(head)] = head
+    struct.pack_into('<IIiI', buf, fixed_at, k.step, k.delivery_step, k.sender_id, k.seq)
+    struct.pack_into('<5d', buf, real_at, float(k.expertness), float(k.best_x), float(k.best_y), 0.0,
+                     float(k.best_fitness))
+    struct.pack_into('<I', buf, count_at, n)
+    if n:
+        cells = k.cells
+        idx = np.fromiter((c.index for c in cells), dtype='<u2', count=n)
+        val = np.fromiter((c.value for c in cells), dtype='<f8', count=n)
+        flg = np.fromiter((c.flag for c in cells), dtype='u1', count=n)
+        struct.pack_into('<H', buf, first, int(idx[0]))
+        np.ndarray((n,), '<f8', buf, v0, (_CELL,))[:] = val
+        np.ndarray((n,), 'u1', buf, v0 + 8, (_CELL,))[:] = flg
+        if n > 1:
+            np.ndarray((n - 1,), '<u2', buf, v0 + _CELL - 6, (_CELL,))[:] = idx[1:]
+    return bytes(buf)
+
+
+def knowledge_from_cdr(data):
+    """The protocol KnowledgeShare in serialized bytes, or None if they are not laid out exactly as
+    knowledge_to_cdr lays them out (another encoding, a truncated or padded message: the caller
+    then deserializes with rclpy)."""
+    try:
+        if len(data) < 16 or data[0:2] != _CDR_LE:
+            return None
+        sec, nanosec, slen = struct.unpack_from('<iII', data, 4)
+        o = 16 + slen
+        if slen < 1 or o > len(data) or data[o - 1] != 0 or 0 in data[16:o - 1]:
+            return None
+        bytes(data[16:o - 1]).decode()    # a frame id rclpy could not read: its path decides
+        fixed_at = _al(o - 4, 4) + 4
+        step, delivery_step, sender_id, seq = struct.unpack_from('<IIiI', data, fixed_at)
+        real_at = _al(fixed_at + 16 - 4, 8) + 4
+        expertness, bx, by, _, fitness = struct.unpack_from('<5d', data, real_at)
+        count_at = real_at + 40
+        (n,) = struct.unpack_from('<I', data, count_at)
+        o = count_at + 4
+        if n:
+            first = _al(o - 4, 2) + 4
+            v0 = _al(first + 2 - 4, 8) + 4
+            end = v0 + _CELL * (n - 1) + 9
+        else:
+            end = o
+        if not end <= len(data) <= _al(end - 4, 4) + 4:   # up to 3 bytes of final padding
+            return None
+        cells = ()
+        if n:
+            buf = memoryview(data)
+            val = np.ndarray((n,), '<f8', buf, v0, (_CELL,)).tolist()
+            flg = np.ndarray((n,), 'u1', buf, v0 + 8, (_CELL,)).tolist()
+            idx = [struct.unpack_from('<H', data, first)[0]]
+            if n > 1:
+                idx += np.ndarray((n - 1,), '<u2', buf, v0 + _CELL - 6, (_CELL,)).tolist()
+            cell = p.MaskCell
+            cells = tuple(cell(index=i, value=v, flag=f) for i, v, f in zip(idx, val, flg))
+        return p.KnowledgeShare(step=step, sender_id=sender_id, seq=seq, expertness=expertness,
+                                best_x=bx, best_y=by, best_fitness=fitness, cells=cells,
+                                delivery_step=delivery_step)
+    except (struct.error, ValueError, TypeError):   # UnicodeDecodeError is a ValueError
+        return None

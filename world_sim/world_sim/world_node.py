@@ -13,6 +13,7 @@ the radio's /robot_<i>/inbox/{knowledge,help} and /radio/stats. It listens to /r
 """
 import math
 import json
+from array import array
 import os
 import re
 import signal
@@ -20,6 +21,7 @@ import struct
 import time
 from dataclasses import replace
 
+import numpy as np
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -43,9 +45,9 @@ from .config import NOISE_MODES, SCENARIOS, WorldConfig
 from .entry import build_or_exit, init_or_exit
 from .lockstep import StepBarrier
 from .params import declare_dataclass, read_dataclass
-from .protocol import Event
+from .protocol import Event, KnowledgeShare
 from .radio import Radio
-from .recorder import RunRecorder, write_atomic
+from .recorder import RunRecorder
 from .world import World
 
 # Per-robot lockstep topics: reliable, and transient local so that a subscriber matched a moment
@@ -151,6 +153,28 @@ def peek_after_header(data, fmt):
         return struct.unpack_from(fmt, data, off)
     except struct.error:
         return None
+
+
+def _as_is(message):
+    return message
+
+
+def write_progress(path, text):
+    """progress.json: written to a temporary name and renamed (a reader never sees half a file),
+    without write_atomic's fsync: it is rewritten every status_period steps, and a sync costs
+    several ms of the step under way (measured 7.8 ms on a loaded machine), while a progress line
+    lost to a crash of the machine loses nothing of the run."""
+    tmp = f'{path}.tmp-{os.getpid()}'
+    try:
+        with open(tmp, 'w') as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except OSError:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
 
 
 def _pid_bits_alive(low16):
@@ -292,6 +316,9 @@ class WorldNode(Node):
         self.pub_markers = self.create_publisher(MarkerArray, '/world/markers', LATCHED_QOS)
         self.pub_true_map = self.create_publisher(OccupancyGrid, '/world/true_credit_map', LATCHED_QOS)
         self.pub_noisy_map = self.create_publisher(OccupancyGrid, '/world/noisy_credit_map', LATCHED_QOS)
+        self._viz_pubs = (self.pub_markers, self.pub_true_map, self.pub_noisy_map)
+        self._stale = set()           # latched watch topics skipped for want of a subscriber
+        self._clock_msg = Clock()
         self._markers = viz.WorldMarkers(self.config.size, self.config.area_size,
                                          self.world.description()['obstacles'])
         self.pub_obs = {}
@@ -418,6 +445,8 @@ class WorldNode(Node):
                 self.get_logger().error(f'robots {missing} did not join within {self.join_timeout} s')
                 self._finish('join timeout')
             return
+        if self._stale:
+            self._publish_stale()
         if self.mode == 'realtime':
             return
         if self.gone_check_after and self._step_published is not None:
@@ -645,12 +674,19 @@ class WorldNode(Node):
 
     def _publish_step(self):
         step = self.world.step
-        self.pub_clock.publish(Clock(clock=conv.sim_time(step, self.step_ns)))
+        if self.pub_clock.get_subscription_count():
+            # volatile: a step nobody hears is lost to nobody (a robot with use_sim_time subscribes)
+            self._clock_msg.clock = conv.sim_time(step, self.step_ns)
+            self.pub_clock.publish(self._clock_msg)
+        # What people and recorders watch (truth, credits, markers, credit maps) is built only
+        # for a subscriber: nobody's step should wait for it. These topics are latched, so one
+        # skipped is marked stale and _tick sends the current one to a subscriber that comes
+        # later (_publish_stale).
         if self.world.truth_version != self._truth_version:
-            self._publish_truth()
+            self._publish_truth(only_watched=True)
         if step % self.publish_period == 0:
-            self._publish_credits()
-            self._publish_visualization()
+            self._publish_credits(only_watched=True)
+            self._publish_visualization(only_watched=True)
         if step % self.status_period == 0:
             self._publish_status(m.WorldStatus.RUNNING)
         deliveries = self.radio.deliveries(step)
@@ -664,7 +700,9 @@ class WorldNode(Node):
         if inbox_count is None:
             inbox_count = self.radio.inbox_count(i, self.world.step)
         obs = self.world.observe(i, inbox_count)
-        msg = conv.observation_to_msg(obs, self.step_ns)
+        # one message per robot, filled again each step (publish has serialized the last one;
+        # _reask re-publishes the message of the step under way, which this one is)
+        msg = conv.observation_to_msg(obs, self.step_ns, self._obs_msgs.get(i))
         msg.done = done
         self._obs_msgs[i] = msg
         self.pub_obs[i].publish(msg)
@@ -733,8 +771,28 @@ class WorldNode(Node):
         msg.parameters = self.config.as_params()
         self.pub_description.publish(msg)
 
-    def _publish_truth(self):
+    def _watched(self, name, pubs, only_watched):
+        """False (and `name` marked stale) if only_watched and none of pubs has a subscriber."""
+        if only_watched and not any(p.get_subscription_count() for p in pubs):
+            self._stale.add(name)
+            return False
+        self._stale.discard(name)
+        return True
+
+    def _publish_stale(self):
+        """The current truth, credits and visualization to a subscriber that came after they were
+        skipped for want of one (latched topics: a late subscriber gets the current state)."""
+        if 'truth' in self._stale and self.pub_truth.get_subscription_count():
+            self._publish_truth()
+        if 'credits' in self._stale and self.pub_credits.get_subscription_count():
+            self._publish_credits()
+        if 'viz' in self._stale and any(p.get_subscription_count() for p in self._viz_pubs):
+            self._publish_visualization()
+
+    def _publish_truth(self, only_watched=False):
         self._truth_version = self.world.truth_version
+        if not self._watched('truth', (self.pub_truth,), only_watched):
+            return
         msg = m.GroundTruth()
         msg.header.stamp = conv.sim_time(self.world.step, self.step_ns)
         msg.header.frame_id = conv.FRAME
@@ -743,21 +801,25 @@ class WorldNode(Node):
                                          elimination_step=s.elimination_step, state=s.state,
                                          rescued_by=s.rescued_by, end_step=s.end_step)
                          for s in self.world.survivors]
-        msg.true_credit = self.world.true_credit.ravel().tolist()
+        msg.true_credit = array('d', self.world.true_credit.ravel().astype(np.float64).tobytes())
         self.pub_truth.publish(msg)
 
-    def _publish_credits(self):
+    def _publish_credits(self, only_watched=False):
+        if not self._watched('credits', (self.pub_credits,), only_watched):
+            return
         msg = m.AreaCredits()
         msg.header.stamp = conv.sim_time(self.world.step, self.step_ns)
         msg.header.frame_id = conv.FRAME
         msg.step = self.world.step
         msg.rows, msg.cols = self.world.noisy_credit.shape
-        msg.credit = self.world.noisy_credit.ravel().tolist()
+        msg.credit = array('d', self.world.noisy_credit.ravel().astype(np.float64).tobytes())
         msg.elimination = [int(v) for v in self.world.elimination_left().ravel()]
         self.pub_credits.publish(msg)
 
-    def _publish_visualization(self):
+    def _publish_visualization(self, only_watched=False):
         """Markers and credit maps of the current step (every publish_period steps and at the end)."""
+        if not self._watched('viz', self._viz_pubs, only_watched):
+            return
         stamp = conv.sim_time(self.world.step, self.step_ns)
         area = self.config.area_size
         self.pub_markers.publish(self._markers.update(self.world.survivors, self.world.positions(), stamp))
@@ -787,7 +849,7 @@ class WorldNode(Node):
         if self.output_dir:
             # the launcher (engine_ros) shows this as its progress line without joining the graph
             os.makedirs(self.output_dir, exist_ok=True)
-            write_atomic(os.path.join(self.output_dir, 'progress.json'), json.dumps(
+            write_progress(os.path.join(self.output_dir, 'progress.json'), json.dumps(
                 {'step': msg.step, 'state': int(state), 'rescued': msg.rescued, 'eliminated': msg.eliminated,
                  'alive': msg.alive, 'max_steps': self.config.max_steps, 'steps_per_s': round(msg.steps_per_s, 1)}))
 
@@ -831,6 +893,12 @@ class RadioNode(Node):
                 if sender == robot_id and step < wn.world.step:
                     self.radio.reject('stale')
                     return
+        # read with numpy (conversions.knowledge_from_cdr: a large share costs a tenth of
+        # rclpy's take); anything it does not recognise takes rclpy's path, as before
+        message = conv.knowledge_from_cdr(data)
+        if message is not None:
+            self._on_outbox(robot_id, message, _as_is)
+            return
         try:
             msg = deserialize_message(data, m.KnowledgeShare)
         except Exception as e:  # never die on a peer's message
@@ -857,10 +925,18 @@ class RadioNode(Node):
 
     def publish_inboxes(self, deliveries):
         ns = self.world_node.step_ns
+        # the radio delivers one copy object to every receiver in range (Radio.route): it is
+        # converted once, not once per receiver; a share goes as the CDR bytes rclpy would make
+        # of it (conversions.knowledge_to_cdr), without a Python message per mask cell
+        built = {}
         for i in sorted(deliveries):
             for message in deliveries[i]:
-                msg = conv.peer_to_msg(message, ns)
-                (self.pub_inbox_k if isinstance(msg, m.KnowledgeShare) else self.pub_inbox_h)[i].publish(msg)
+                share = isinstance(message, KnowledgeShare)
+                msg = built.get(id(message))
+                if msg is None:
+                    msg = built[id(message)] = (conv.knowledge_to_cdr(message, ns) if share
+                                                else conv.help_to_msg(message, ns))
+                (self.pub_inbox_k if share else self.pub_inbox_h)[i].publish(msg)
 
     def publish_stats(self, step):
         c = self.radio.counters
