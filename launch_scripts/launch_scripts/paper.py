@@ -98,17 +98,20 @@ def protocol(runs=20, train_seeds=None, new_seeds=None, max_steps=20000):
     sets['ablations-homogeneous-new'] = (base, new_seeds, ex.ABLATIONS + LEARNED_ABLATIONS, 'homogeneous')
     base = SwarmSpec().with_world(scenario='heterogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
     sets['ablations-heterogeneous-new'] = (base, new_seeds, ex.HELP_ABLATIONS, 'heterogeneous')
-    # shifts (SPEC 5.6): testing unlike training, the knowledge of the homogeneous default training
+    # shifts (SPEC 5.6): testing unlike training, the knowledge of the homogeneous default training.
+    # The noise-weight shift has a target (issue 12) and all the runs; the others half of them (a
+    # full protocol on two cores must stay within an afternoon). The other readings of Eq. 7 are
+    # shifts too: their sets above have every method.
     hom = SwarmSpec().with_world(scenario='homogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
+    half = new_seeds[:max(1, len(new_seeds) // 2)]
     sets['shift-noise-weights'] = (hom, new_seeds, SHIFT_METHODS, 'homogeneous', 'ab-shift',
                                    {s: shift_weights(s) for s in new_seeds})
-    for noise in ('illusion-sourced-random', 'relational', 'random'):
-        base = hom.with_world(noise=noise)
-        sets[f'shift-noise-{noise}'] = (base, new_seeds, SHIFT_METHODS, 'homogeneous', '', {})
-    sets['shift-robots-10'] = (hom.with_world(robots=10), new_seeds, ('linear',) + SHIFT_METHODS, 'homogeneous',
+    sets['shift-noise-illusion-sourced-random'] = (hom.with_world(noise='illusion-sourced-random'), half,
+                                                   SHIFT_METHODS, 'homogeneous', '', {})
+    sets['shift-robots-10'] = (hom.with_world(robots=10), half, ('linear',) + SHIFT_METHODS, 'homogeneous',
                                'robots10', {})
     het = hom.with_world(scenario='heterogeneous')
-    sets['shift-heterogeneous'] = (het, new_seeds, ('caepso+pk', 'caepso+lk'), 'homogeneous', 'hom-knowledge', {})
+    sets['shift-heterogeneous'] = (het, half, ('caepso+pk', 'caepso+lk'), 'homogeneous', 'hom-knowledge', {})
     return train_seeds, sets
 
 
