@@ -33,7 +33,7 @@ PKG_DIRS := $(patsubst %/package.xml,%,$(wildcard */package.xml))
 BUILD_INPUTS := $(wildcard $(foreach d,$(PKG_DIRS),$(d)/package.xml $(d)/setup.py $(d)/setup.cfg \
   $(d)/CMakeLists.txt $(d)/resource $(d)/resource/* $(d)/msg $(d)/msg/* $(d)/srv $(d)/srv/* \
   $(d)/launch $(d)/launch/* $(d)/config $(d)/config/* $(d)/rviz $(d)/rviz/* \
-  $(d)/knowledge $(d)/knowledge/*))
+  $(d)/knowledge $(d)/knowledge/* $(d)/sweeps $(d)/sweeps/*))
 
 # In the activated environment (. ./activate).
 IN_ENV := . $(ROOT)/activate &&

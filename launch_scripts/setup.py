@@ -27,6 +27,7 @@ setup(
         ('share/' + package_name + '/config', files('config/*.yaml')),
         ('share/' + package_name + '/rviz', files('rviz/*.rviz')),
         ('share/' + package_name + '/knowledge', files('knowledge/*.yaml')),
+        ('share/' + package_name + '/sweeps', files('sweeps/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -157,7 +157,7 @@ build_inputs() {
   for pkg in */package.xml; do
     d=${pkg%/package.xml}
     for f in package.xml setup.py setup.cfg CMakeLists.txt; do [[ -f $d/$f ]] && echo "$d/$f"; done
-    for sub in resource msg srv action launch config rviz knowledge; do
+    for sub in resource msg srv action launch config rviz knowledge sweeps; do
       [[ -d $d/$sub ]] && find "$d/$sub" -type f
     done
   done | LC_ALL=C sort

@@ -190,3 +190,57 @@ def test_the_command_line_and_bad_executor_options(tmp_path):
              'assert not [m for m in sys.modules if m.split(".")[0] in ("dask", "distributed")], "dask loaded"')
     r = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_the_shipped_example_sweeps_are_valid():
+    from ament_index_python.packages import get_package_share_directory
+    from launch_scripts.sweep import load_sweep
+    share = os.path.join(get_package_share_directory('launch_scripts'), 'sweeps')
+    sweeps = {n: load_sweep(os.path.join(share, n)) for n in sorted(os.listdir(share))}
+    assert sorted(sweeps) == ['radio-loss.yaml', 'swarm-size-x-comm-range.yaml']
+    size = sweeps['swarm-size-x-comm-range.yaml']
+    assert size.swept == ('robots', 'comm_range') and len(size.points) == 16
+    assert {dict(p)['comm_range'] for p in size.points} == {25.0, 50.0, 100.0, 200.0}
+    # every run of every point is a distinct configuration in a distinct directory
+    for s in sweeps.values():
+        tasks = list(s.tasks().values())
+        assert len({t.key for t in tasks}) == len({t.config_key for t in tasks}) == len(tasks)
+
+
+def test_a_failed_run_is_named_never_counted_and_the_others_go_on(monkeypatch, tmp_path, capsys):
+    """A run whose controller raises ends `failed`: the batch finishes the other runs, names the
+    failed one on its own line, and raises RunNotFinished at the end (exit 1 for the command)."""
+    from launch_scripts import engine_inprocess
+    make = engine_inprocess.make_controller
+
+    def make_failing(name, i, *args, **kwargs):
+        ctrl = make(name, i, *args, **kwargs)
+        if name == 'linear' and i == 1:
+            def failing(obs, inbox):
+                raise ZeroDivisionError('a bug in the controller')
+            ctrl.step = failing
+        return ctrl
+    monkeypatch.setattr(engine_inprocess, 'make_controller', make_failing)
+    base = SwarmSpec().with_world(max_steps=200)
+    tasks = [ex.make_task('linear', base, 1), ex.make_task('random', base, 1), ex.make_task('random', base, 2)]
+    with pytest.raises(ex.RunNotFinished, match="linear/seed_0001: the run ended 'failed'"):
+        ex.run_batch(tasks, str(tmp_path), LocalExecutor(1), label='batch')
+    err = capsys.readouterr().err
+    assert '1 failed' in err and '0 remaining' in err
+    assert ex.finished_summary(str(tmp_path / tasks[0].key)) is None
+    assert all(ex.finished_summary(str(tmp_path / t.key), t.config_key) for t in tasks[1:])
+
+
+def test_a_list_of_points_takes_what_a_point_leaves_out_from_base_or_the_defaults():
+    from launch_scripts.sweep import SweepError, sweep_from_mapping
+    s = sweep_from_mapping({'methods': ['random'], 'seeds': '1-2', 'base': {'max_steps': 100, 'comm_range': 50},
+                            'points': [{'robots': 3}, {'robots': 5, 'comm_range': 80, 'share_period': 20}]}, 'x.yaml')
+    assert s.swept == ('robots', 'comm_range', 'share_period')
+    (n3, s3), (n5, s5) = s.point_specs()
+    assert n3 == 'robots=3,comm_range=50,share_period=10' and n5 == 'robots=5,comm_range=80,share_period=20'
+    assert (s3.world.robots, s3.world.comm_range, s3.world.max_steps) == (3, 50.0, 100)
+    assert s5.controller_params().share_period == 20 and s5.controller_params().swarm_size == 5
+    with pytest.raises(SweepError, match=r"points\[1\]: unknown parameter 'share_perod'"):
+        sweep_from_mapping({'points': [{'robots': 3}, {'share_perod': 5}]}, 'x.yaml')
+    with pytest.raises(SweepError, match='robots is both in base and in grid'):
+        sweep_from_mapping({'grid': {'robots': [3]}, 'base': {'robots': 4}}, 'x.yaml')

@@ -127,9 +127,11 @@ def _write(path, data):
         f.write(data)
 
 
-def remote_attempt(task):
+def remote_attempt(task, knowledge=None):
     """On a Dask worker: the run in a directory of the worker's own, and its files to send back.
-    Returns (key, summary or None, why or None, files)."""
+    knowledge: the content of the task's knowledge file, which the worker's machine may not hold
+    at that path (the run's config key is of the content, not the path). Returns (key, summary or
+    None, why or None, files)."""
     try:
         from distributed import get_worker
         base = get_worker().local_directory
@@ -137,6 +139,11 @@ def remote_attempt(task):
         base = None
     tmp = tempfile.mkdtemp(prefix='caepso-run-', dir=base)
     try:
+        if knowledge is not None:
+            from dataclasses import replace
+            path = os.path.join(tmp, 'knowledge.yaml')   # beside the run's folder, not sent back
+            _write(path, knowledge)
+            task = replace(task, spec=replace(task.spec, knowledge_file=path), knowledge_file=path)
         key, summary, _, why = attempt((task, tmp))
         out = os.path.join(tmp, task.key)
         if why is not None:
@@ -176,7 +183,18 @@ class DaskExecutor:
     def run(self, tasks, root):
         from distributed import as_completed
         from distributed.scheduler import KilledWorker
-        futures = {self.client.submit(remote_attempt, t, pure=False, key=f'caepso-run-{t.config_key[:12]}-{i}'): t
+        contents = {}
+
+        def knowledge(t):
+            path = t.spec.knowledge_file
+            if not path:
+                return None
+            if path not in contents:
+                with open(path, 'rb') as f:
+                    contents[path] = f.read()
+            return contents[path]
+        futures = {self.client.submit(remote_attempt, t, knowledge(t), pure=False,
+                                      key=f'caepso-run-{t.config_key[:12]}-{i}'): t
                    for i, t in enumerate(tasks)}
         try:
             for fut in as_completed(futures):

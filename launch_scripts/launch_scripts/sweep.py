@@ -182,6 +182,16 @@ def _mapping(value, where, what):
     return value
 
 
+def _bundled_past_knowledge():
+    """The paper's past-knowledge file shipped with launch_scripts (`caepso run`'s default may be
+    another kind: cli.PAPER_KNOWLEDGE names this one where it does)."""
+    from . import cli
+    name = getattr(cli, 'PAPER_KNOWLEDGE', cli.DEFAULT_KNOWLEDGE)
+    default = cli.bundled_knowledge()
+    path = os.path.join(os.path.dirname(default), name) if default else ''
+    return path if path and os.path.isfile(path) else ''
+
+
 def sweep_from_mapping(data, where, base_dir='.', check_capacity=True):
     """A Sweep from the YAML (or sweep.json) mapping, every key and value checked, and every
     point's SwarmSpec validated: any problem is one SweepError line naming `where`."""
@@ -203,6 +213,9 @@ def sweep_from_mapping(data, where, base_dir='.', check_capacity=True):
     for m in methods:
         if m not in ex.VARIANTS:
             raise SweepError(f'{where}: unknown method {m!r} (choose from {", ".join(ex.VARIANTS)})')
+        if ex.VARIANTS[m][1] not in (False, True):   # another kind of knowledge file than `knowledge`
+            raise SweepError(f'{where}: method {m!r} needs {ex.VARIANTS[m][1]} knowledge, which caepso sweep '
+                             'does not take yet (methods with the paper\'s past knowledge: caepso+pk...)')
     if len(set(methods)) != len(methods):
         raise SweepError(f'{where}: methods: a method is given twice')
     seeds = _seeds(data.get('seeds', '1001-1010'), where)
@@ -215,14 +228,15 @@ def sweep_from_mapping(data, where, base_dir='.', check_capacity=True):
         if not isinstance(k, str) or not k.strip() or k == 'none':
             raise SweepError(f'{where}: knowledge={k!r}: a +pk method needs a knowledge file (or bundled)')
         if k == 'bundled':
-            from .cli import bundled_knowledge
-            knowledge = bundled_knowledge()
+            knowledge = _bundled_past_knowledge()
             if not knowledge:
-                raise SweepError(f'{where}: knowledge: no bundled knowledge file found (run `make setup`)')
+                raise SweepError(f'{where}: knowledge: no bundled past-knowledge file found (run `make setup`)')
         else:
             knowledge = os.path.realpath(os.path.join(base_dir, k))
-        from caepso_ros.core.knowledge import load_knowledge
-        load_knowledge(knowledge)   # KnowledgeError: one line naming the file
+        from caepso_ros.core.knowledge import PastKnowledge, load_knowledge
+        # KnowledgeError: one line naming the file; the +pk methods take the paper's kind only
+        if not isinstance(load_knowledge(knowledge), PastKnowledge):
+            raise SweepError(f'{where}: knowledge: {knowledge} is not past knowledge of `caepso train` (the +pk methods)')
     base = _mapping(data.get('base', {}) or {}, where, 'base')
     base = {k: _coerce(k, v, f'{where}: base') for k, v in base.items()}
     if 'grid' in data and 'points' in data:
@@ -244,14 +258,18 @@ def sweep_from_mapping(data, where, base_dir='.', check_capacity=True):
         names = []
         for i, p in enumerate(data['points']):
             p = _mapping(p, where, f'points[{i}]')
+            for k, v in p.items():   # every key and value checked before one is filled in elsewhere
+                _coerce(k, v, f'{where}: points[{i}]')
             names += [k for k in p if k not in names]
         for i, p in enumerate(data['points']):
-            # a parameter a point leaves out has the base's (or the default) value there
-            missing = [k for k in names if k not in p and k not in base]
-            if missing:
-                raise SweepError(f'{where}: points[{i}] has no {missing[0]} (give it there or in base)')
-            points.append(tuple((k, _coerce(k, p[k] if k in p else base[k], f'{where}: points[{i}]'))
-                                for k in names))
+            # a parameter a point leaves out has the base's value there, else its default
+            def value(k, p=p, i=i):
+                if k in p:
+                    return _coerce(k, p[k], f'{where}: points[{i}]')
+                if k in base:
+                    return base[k]
+                return (WORLD_FIELDS.get(k) or ROBOT_FIELDS.get(k)).default
+            points.append(tuple((k, value(k)) for k in names))
     else:
         points = [()]
     both = next((k for p in points for k, _ in p if k in base and 'grid' in data), None)
@@ -269,14 +287,15 @@ def sweep_from_mapping(data, where, base_dir='.', check_capacity=True):
             spec.validate()
             if check_capacity:
                 capacity.check(spec.world.robots, engine, spec.world.max_steps, spec.robots_per_process,
-                               who=f'point {name}')
+                               who='caepso sweep')
         except ValueError as e:
             raise SweepError(f'{where}: point {name}: {e}') from None
     return sweep
 
 
-def load_sweep(path):
-    """The Sweep of a YAML file (SweepError, one line, for any problem)."""
+def load_sweep(path, seeds=None):
+    """The Sweep of a YAML file (SweepError, one line, for any problem); seeds (text, `caepso sweep
+    --seeds`) in place of the file's."""
     import yaml
     try:
         with open(path) as f:
@@ -287,6 +306,8 @@ def load_sweep(path):
         mark = getattr(e, 'problem_mark', None)
         at = f' at line {mark.line + 1}' if mark is not None else ''
         raise SweepError(f'{path}: not YAML{at}: {getattr(e, "problem", None) or e}') from None
+    if seeds is not None and isinstance(data, dict):
+        data = {**data, 'seeds': seeds}
     return sweep_from_mapping(data, path, os.path.dirname(os.path.abspath(path)))
 
 
