@@ -1,7 +1,6 @@
 """The fast message building of the ros engine (issue 11) gives the messages rclpy's own path gives.
 
-- observation_to_msg filling a reused message: after any earlier content, the message reads back
-  (through rclpy's serialization) as exactly the observation, like a fresh one.
+- observation_to_cdr (the bytes the world publishes): rclpy reads them as exactly the observation.
 - knowledge_to_cdr / knowledge_from_cdr (a share as CDR bytes, read and written with numpy): the
   bytes rclpy serializes are read as rclpy reads them, the bytes written are read by rclpy as the
   share, with every value bit for bit; bytes that are not a share laid out as expected give None
@@ -24,30 +23,43 @@ from world_sim.world import World
 STEP_NS = 100_000_000
 
 
-def read_back(msg):
-    """The observation rclpy's own deserialization makes of msg's bytes."""
-    return conv.observation_from_msg(deserialize_message(serialize_message(msg), m.Observation))
-
-
-def busy_observation(obs):
-    return replace(obs, detections=(p.Detection(kind=0, id=3, x=1.5, y=2.25, survivor_type=1, elimination_step=9000),
-                                    p.Detection(kind=1, id=7, x=400.0, y=0.125, survivor_type=0,
-                                                elimination_step=0)),
-                   rescued_ids=(3, 11, 2), collided=True, inbox_count=4, done=False)
-
-
-def test_reused_observation_message_reads_back_as_each_observation():
-    world = World(WorldConfig(seed=3))
+def observations(seed=3):
+    world = World(WorldConfig(seed=seed))
     first = [world.observe(i, 0) for i in world.robot_ids]
     assert first[0].initial_map, 'step 0 carries the initial map'
-    later = [replace(o, step=1234, initial_map=(), x=o.x + 0.1, vx=-0.5) for o in first]
-    msg = None
-    for obs in (busy_observation(first[0]), first[1], busy_observation(later[2]), later[3], first[4]):
-        msg = conv.observation_to_msg(obs, STEP_NS, msg)
-        assert read_back(msg) == obs
-        fresh = conv.observation_to_msg(obs, STEP_NS)
-        assert read_back(fresh) == obs
-        assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (obs.step // 10, (obs.step % 10) * STEP_NS)
+    rng = random.Random(seed)
+    out = list(first)
+    for n in range(60):
+        o = first[n % len(first)]
+        out.append(replace(o, step=rng.randrange(1, 20000), initial_map=o.initial_map if n % 7 == 0 else (),
+                           x=o.x + rng.random(), vx=rng.uniform(-1, 1), vy=-0.0, collided=n % 3 == 0,
+                           inbox_count=rng.randrange(12), done=n % 11 == 0,
+                           rescued_ids=tuple(rng.randrange(15) for _ in range(n % 4)),
+                           detections=tuple(p.Detection(kind=rng.randrange(2), id=rng.randrange(60),
+                                                        x=rng.random() * 500, y=rng.random() * 500,
+                                                        survivor_type=rng.randrange(2),
+                                                        elimination_step=rng.randrange(20000))
+                                            for _ in range(n % 3))))
+    return out
+
+
+def test_observation_bytes_read_back_as_the_observation():
+    """observation_to_cdr's bytes (what the world publishes) are the length rclpy serializes and
+    rclpy reads them as the observation, float for float; so does observation_to_msg's message."""
+    for obs in observations():
+        ours = conv.observation_to_cdr(obs, STEP_NS)
+        theirs = serialize_message(conv.observation_to_msg(obs, STEP_NS))
+        assert len(ours) == len(theirs)
+        back = conv.observation_from_msg(deserialize_message(ours, m.Observation))
+        assert back == obs
+        assert [struct.pack('<d', v) for v in (back.x, back.y, back.vx, back.vy) + back.window_credit] == \
+            [struct.pack('<d', v) for v in (obs.x, obs.y, obs.vx, obs.vy) + obs.window_credit]
+        assert conv.observation_from_msg(deserialize_message(theirs, m.Observation)) == obs
+        head = deserialize_message(ours, m.Observation).header
+        assert (head.stamp.sec * 10**9 + head.stamp.nanosec, head.frame_id) == (obs.step * STEP_NS, conv.FRAME)
+        done = conv.observation_from_msg(deserialize_message(conv.observation_to_cdr(obs, STEP_NS, done=True),
+                                                             m.Observation))
+        assert done == replace(obs, done=True)
 
 
 def random_share(rng, n):
@@ -115,3 +127,95 @@ def test_bytes_that_are_not_such_a_share_give_none_or_what_rclpy_reads():
             continue
         theirs = conv.knowledge_from_msg(deserialize_message(bytes(data), m.KnowledgeShare))
         assert bits(ours) == bits(theirs)
+
+
+def random_command(rng):
+    choice = (p.AreaChoice(from_row=rng.randrange(25), from_col=rng.randrange(25), direction=rng.randrange(9),
+                           positive=rng.random() < 0.5) if rng.random() < 0.5 else None)
+    return p.Command(step=rng.randrange(20000), robot_id=rng.randrange(-1, 50), vx=rng.uniform(-1, 1),
+                     vy=rng.choice([0.0, -0.0, rng.uniform(-1, 1)]), behaviour=rng.randrange(5),
+                     target_row=rng.randrange(-1, 25), target_col=rng.randrange(-1, 25), area_choice=choice,
+                     reward=rng.random() * 10, total_reward=rng.random() * 1e4, total_punishment=-rng.random(),
+                     expertness=rng.random() * 100)
+
+
+def rclpy_command(data):
+    msg = deserialize_message(data, m.RobotCommand)
+    return conv.command_from_msg(msg), msg.outbox_count, msg.failure
+
+
+def test_command_bytes_are_read_as_rclpy_reads_them():
+    rng = random.Random(4)
+    for n in range(200):
+        cmd = random_command(rng)
+        msg = conv.command_to_msg(cmd, STEP_NS, rng.randrange(5))
+        msg.failure = rng.choice(['', '', 'robot 3 at step 7: controller failed (ValueError: x)', 'é ü'])
+        if n % 10 == 0:      # more than one choice: the world reads the first, as command_from_msg
+            msg.area_choices = list(msg.area_choices) + [m.AreaChoice(from_row=1, from_col=2, direction=3)]
+        if n % 7 == 0:
+            msg.header.frame_id = 'another_frame'
+        data = serialize_message(msg)
+        ours = conv.command_from_cdr(data)
+        assert ours is not None
+        assert ours == rclpy_command(data)
+        assert struct.pack('<4d', ours[0].vx, ours[0].vy, ours[0].reward, ours[0].expertness) == \
+            struct.pack('<4d', cmd.vx, cmd.vy, cmd.reward, cmd.expertness)
+
+
+def test_command_bytes_not_as_expected_give_none_or_what_rclpy_reads():
+    rng = random.Random(9)
+    msg = conv.command_to_msg(random_command(rng), STEP_NS, 1)
+    msg.failure = 'x'
+    good = serialize_message(msg)
+    assert conv.command_from_cdr(good[:-1]) is None
+    assert conv.command_from_cdr(good + b'\0' * 8) is None
+    assert conv.command_from_cdr(b'\x01\x00' + good[2:]) is None
+    assert conv.command_from_cdr(b'') is None
+    for _ in range(500):
+        data = bytearray(good)
+        for _ in range(rng.randrange(1, 4)):
+            data[rng.randrange(len(data))] = rng.randrange(256)
+        ours = conv.command_from_cdr(bytes(data))
+        if ours is None:
+            continue
+        assert ours == rclpy_command(bytes(data))
+
+
+def test_share_check_of_whole_shares_gives_the_cell_loops_verdicts(monkeypatch):
+    """validation._cells_ok (a whole share at a time) only ever says "nothing wrong" where the cell
+    loop finds nothing wrong: every verdict and reason of check_peer is the loop's."""
+    from world_sim import validation
+    rng = random.Random(21)
+    odd_values = [float('nan'), float('inf'), -1e-300, -0.0, True, 3, 10 ** 400, '1.0', None, 2.5]
+    odd_indices = [-1, 625, 700, 3.0, True, '4', None, 10 ** 30]
+    odd_flags = [0, 5, 1.0, True, '1', None, 255]
+    shares = []
+    for n in range(400):
+        k = random_share(rng, rng.choice([0, 1, 5, 60, 400]))
+        k = replace(k, sender_id=rng.randrange(5), best_x=rng.random() * 500, best_y=rng.random() * 500,
+                    cells=tuple(replace(c, value=abs(c.value), flag=rng.randrange(1, 5)) for c in k.cells))
+        # unique indices, as an honest share has them; then one fault of one kind, or none
+        cells = [replace(c, index=i) for i, c in zip(rng.sample(range(625), len(k.cells)), k.cells)]
+        if cells and n % 5:
+            j = rng.randrange(len(cells))
+            fault = n % 4
+            if fault == 0:
+                cells[j] = p.MaskCell(rng.choice(odd_indices), cells[j].value, cells[j].flag)
+            elif fault == 1:
+                cells[j] = p.MaskCell(cells[j].index, rng.choice(odd_values), cells[j].flag)
+            elif fault == 2:
+                cells[j] = p.MaskCell(cells[j].index, cells[j].value, rng.choice(odd_flags))
+            else:
+                cells[j] = p.MaskCell(cells[rng.randrange(len(cells))].index, cells[j].value, cells[j].flag)
+        shares.append(replace(k, cells=tuple(cells)))
+
+    def verdict(k):
+        try:
+            return validation.check_peer(k, 5, 500, 25)
+        except Exception as e:   # the nodes take a raising check as unreadable: the same must raise
+            return type(e)
+    fast = [verdict(k) for k in shares]
+    monkeypatch.setattr(validation, '_cells_ok', lambda cells, max_cells: False)
+    loop = [verdict(k) for k in shares]
+    assert fast == loop
+    assert sum(v is None for v in loop) > 50 and sum(v is not None for v in loop) > 50

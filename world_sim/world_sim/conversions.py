@@ -37,15 +37,11 @@ def _point(x, y):
 
 # ---- Observation -------------------------------------------------------------------------------
 
-def observation_to_msg(obs, step_ns, msg=None):
-    """An Observation message of obs; msg: a message to fill in place of a new one (the world
-    keeps one per robot: building a fresh message and its nested header, Point and Vector3 cost
-    more than filling one, and publish serializes it at once, so it can be filled again for the
-    next step). Every field is set, so nothing of the previous content survives. Array fields
-    are given as numpy arrays (fixed size) and array.array (sequences) of the field's type, which
-    rosidl stores and serializes without converting element by element."""
-    if msg is None:
-        msg = m.Observation()
+def observation_to_msg(obs, step_ns):
+    """An Observation message of obs. Array fields are given as numpy arrays (fixed size) and
+    array.array (sequences) of the field's type, which rosidl takes without a conversion element
+    by element. (The world node publishes observation_to_cdr's bytes instead.)"""
+    msg = m.Observation()
     msg.header.frame_id = FRAME
     ns = int(obs.step) * int(step_ns)
     stamp = msg.header.stamp
@@ -293,10 +289,141 @@ def knowledge_from_cdr(data):
             idx = [struct.unpack_from('<H', data, first)[0]]
             if n > 1:
                 idx += np.ndarray((n - 1,), '<u2', buf, v0 + _CELL - 6, (_CELL,)).tolist()
-            cell = p.MaskCell
-            cells = tuple(cell(index=i, value=v, flag=f) for i, v, f in zip(idx, val, flg))
+            cells = tuple(map(p.MaskCell, idx, val, flg))     # positional: index, value, flag
         return p.KnowledgeShare(step=step, sender_id=sender_id, seq=seq, expertness=expertness,
                                 best_x=bx, best_y=by, best_fitness=fitness, cells=cells,
                                 delivery_step=delivery_step)
+    except (struct.error, ValueError, TypeError):   # UnicodeDecodeError is a ValueError
+        return None
+
+
+# ---- Observation as CDR bytes ------------------------------------------------------------------
+# rclpy's publish converts a message to C and serializes it: for an Observation that is some 50 µs
+# of the world's step per robot, against 10 µs to publish bytes (measured). observation_to_cdr
+# writes the bytes rclpy would write for observation_to_msg(obs) (XCDR1 little endian; padding
+# zeroed); tests/test_conversions.py checks that rclpy reads them back as the observation.
+
+class _Cdr:
+    """A little-endian CDR payload written field by field, aligned as Fast CDR aligns."""
+    __slots__ = ('buf',)
+
+    def __init__(self, start=b'\x00\x01\x00\x00'):
+        self.buf = bytearray(start)
+
+    def put(self, fmt, align, *values):
+        pad = -(len(self.buf) - 4) % align
+        if pad:
+            self.buf += bytes(pad)
+        self.buf += struct.pack(fmt, *values)
+
+
+# Everything up to the detections in one pack: the 4-byte encapsulation, header (frame "map"),
+# step, robot_id, robot_type, 4 bytes of padding, position, velocity, area, the two windows and
+# the detection count (the offsets _Cdr.put would compute: test_conversions checks them).
+_OBS_HEAD = struct.Struct('<4siII4sIii4x6dii25d25dI')
+_FRAME_CDR = FRAME.encode() + b'\x00'
+assert len(_FRAME_CDR) == 4
+
+
+def observation_to_cdr(obs, step_ns, done=None):
+    """The serialized Observation of obs (done: instead of obs.done)."""
+    ns = int(obs.step) * int(step_ns)
+    w = _Cdr(_OBS_HEAD.pack(b'\x00\x01\x00\x00', ns // 1_000_000_000, ns % 1_000_000_000, 4, _FRAME_CDR,
+                            obs.step, obs.robot_id, obs.robot_type,
+                            float(obs.x), float(obs.y), 0.0, float(obs.vx), float(obs.vy), 0.0,
+                            obs.area_row, obs.area_col, *obs.window_credit, *obs.window_obstacle_share,
+                            len(obs.detections)))
+    for d in obs.detections:
+        w.put('<B', 1, d.kind)
+        w.put('<i', 4, d.id)
+        w.put('<3d', 8, float(d.x), float(d.y), 0.0)
+        w.put('<iI', 4, d.survivor_type, d.elimination_step)
+    w.put('<?', 1, bool(obs.collided))
+    n = len(obs.rescued_ids)
+    w.put(f'<I{n}i', 4, n, *obs.rescued_ids)
+    w.put('<I', 4, obs.inbox_count)
+    n = len(obs.initial_map)
+    w.put('<I', 4, n)
+    done = bool(obs.done if done is None else done)
+    if n:
+        w.put(f'<{n}d', 8, *obs.initial_map)
+        w.put('<?', 1, done)
+        return bytes(w.buf)
+    # an empty float64[]: Fast CDR writes `done` right after the count, but sizes the payload as
+    # if it had aligned to 8 first, so the message ends with that many spare bytes
+    pad = -(len(w.buf) - 4) % 8
+    w.put('<?', 1, done)
+    return bytes(w.buf + bytes(pad))
+
+
+# ---- RobotCommand from CDR bytes ---------------------------------------------------------------
+# The world takes five commands a step; rclpy's deserialization costs it about a tenth of its time
+# (py-spy). command_from_cdr reads the bytes with struct, and returns None for anything it does
+# not recognise exactly (then the world deserializes with rclpy, as before).
+
+class _CdrIn:
+    __slots__ = ('data', 'o')
+
+    def __init__(self, data):
+        self.data, self.o = data, 4
+
+    def get(self, st, align):
+        o = self.o + (-(self.o - 4) % align)
+        values = st.unpack_from(self.data, o)
+        self.o = o + st.size
+        return values
+
+    def string(self):
+        (n,) = self.get(_U32, 4)
+        o = self.o
+        raw = self.data[o:o + n]
+        if n < 1 or len(raw) != n or raw[-1] != 0 or 0 in raw[:-1]:
+            raise ValueError('not a plain CDR string')
+        self.o = o + n
+        return bytes(raw[:-1]).decode()
+
+
+_U32 = struct.Struct('<I')
+_STAMP = struct.Struct('<iI')
+_CMD_IDS = struct.Struct('<Ii')
+_VEC = struct.Struct('<3d')
+_U8 = struct.Struct('<B')
+_CMD_TARGET = struct.Struct('<iiI')
+_CHOICE_AREA = struct.Struct('<ii')
+_CHOICE_DIR = struct.Struct('<B?')
+_CMD_REALS = struct.Struct('<4d')
+
+
+def command_from_cdr(data):
+    """(protocol Command, outbox_count, failure) of a serialized RobotCommand, as
+    command_from_msg(deserialize_message(data)) and its fields give them, or None."""
+    try:
+        if len(data) < 16 or data[0:2] != _CDR_LE:
+            return None
+        r = _CdrIn(data)
+        r.get(_STAMP, 4)
+        r.string()
+        step, robot_id = r.get(_CMD_IDS, 4)
+        vx, vy, _ = r.get(_VEC, 8)
+        (behaviour,) = r.get(_U8, 1)
+        target_row, target_col, n = r.get(_CMD_TARGET, 4)
+        if n > len(data) // 10:
+            return None
+        choice = None
+        for k in range(n):
+            from_row, from_col = r.get(_CHOICE_AREA, 4)
+            direction, positive = r.get(_CHOICE_DIR, 1)
+            if k == 0:
+                choice = p.AreaChoice(from_row=from_row, from_col=from_col, direction=direction,
+                                      positive=positive)
+        reward, total_reward, total_punishment, expertness = r.get(_CMD_REALS, 8)
+        (outbox_count,) = r.get(_U32, 4)
+        failure = r.string()
+        if not r.o <= len(data) <= r.o + 3:
+            return None
+        return (p.Command(step=step, robot_id=robot_id, vx=vx, vy=vy, behaviour=behaviour,
+                          target_row=target_row, target_col=target_col, area_choice=choice, reward=reward,
+                          total_reward=total_reward, total_punishment=total_punishment,
+                          expertness=expertness), outbox_count, failure)
     except (struct.error, ValueError, TypeError):   # UnicodeDecodeError is a ValueError
         return None

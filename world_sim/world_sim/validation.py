@@ -5,6 +5,8 @@ one-line reason. Nodes drop a rejected message, count it and log the reason; the
 """
 import math
 
+import numpy as np
+
 from . import grid
 from .protocol import (HELP_ACK, HELP_REQUEST, OBSERVATION_FLAGS, SPECULATION_FLAGS, Help,
                        KnowledgeShare)
@@ -23,6 +25,32 @@ def check_robot_id(robot_id, robots):
     return None
 
 
+_FLAGS = frozenset(OBSERVATION_FLAGS + SPECULATION_FLAGS)
+_NUMBER = frozenset((int, float))
+
+
+def _cells_ok(cells, max_cells):
+    """True only if the cell loop of check_knowledge would find nothing wrong, checked a whole
+    share at a time (a late-mission share has about 400 cells: 0.1 ms instead of 0.7). False means
+    "not sure": the loop then runs and names the first bad cell, so every verdict and reason is
+    the loop's. Only plain ints for indices and plain numbers for values take this path."""
+    if not cells:
+        return True
+    try:
+        idx = [c.index for c in cells]
+        if set(map(type, idx)) != {int} or len(set(idx)) != len(idx) or min(idx) < 0 or max(idx) >= max_cells:
+            return False
+        if not set(c.flag for c in cells) <= _FLAGS:
+            return False
+        values = [c.value for c in cells]
+        if not set(map(type, values)) <= _NUMBER:
+            return False
+        v = np.fromiter(values, dtype=np.float64, count=len(values))
+        return bool(np.isfinite(v).all() and (v >= 0.0).all())
+    except (TypeError, ValueError, OverflowError, AttributeError):
+        return False
+
+
 def check_knowledge(msg, robots, size=grid.WORLD_SIZE, grid_size=grid.GRID):
     max_cells = grid_size * grid_size
     if not isinstance(msg, KnowledgeShare):
@@ -36,6 +64,8 @@ def check_knowledge(msg, robots, size=grid.WORLD_SIZE, grid_size=grid.GRID):
         return f'personal best ({msg.best_x}, {msg.best_y}) outside the map'
     if len(msg.cells) > max_cells:
         return f'{len(msg.cells)} cells, more than the {max_cells} areas'
+    if _cells_ok(msg.cells, max_cells):
+        return None
     seen = set()
     for cell in msg.cells:
         if not 0 <= cell.index < max_cells:

@@ -159,6 +159,17 @@ def _as_is(message):
     return message
 
 
+class _ReadCommand:
+    """What _on_command reads of a RobotCommand, from conversions.command_from_cdr."""
+    __slots__ = ('cmd', 'outbox_count', 'failure', 'robot_id')
+
+    def __init__(self, cmd, outbox_count, failure):
+        self.cmd, self.outbox_count, self.failure, self.robot_id = cmd, outbox_count, failure, cmd.robot_id
+
+    def command(self):
+        return self.cmd
+
+
 def write_progress(path, text):
     """progress.json: written to a temporary name and renamed (a reader never sees half a file),
     without write_atomic's fsync: it is rewritten every status_period steps, and a sync costs
@@ -303,7 +314,7 @@ class WorldNode(Node):
         self._gone_checked = 0.0      # when the processes of missing robots were last checked
         self._reasked = 0.0           # when missing robots were last asked again
         self.reasks = 0               # observations re-published to robots that had not answered
-        self._obs_msgs = {}           # robot id -> the observation message of the step under way
+        self._obs_msgs = {}           # robot id -> the observation (serialized) of the step under way
         self._host_id = None          # this host's id in Fast DDS GUIDs, learnt from an own writer
 
         self.pub_clock = self.create_publisher(Clock, '/clock', STREAM_QOS)
@@ -483,6 +494,12 @@ class WorldNode(Node):
                 if claimed == robot_id and step < self.world.step:
                     self.ignored['command_stale'] += 1
                     return
+        # read with struct (conversions.command_from_cdr); what it does not recognise exactly
+        # takes rclpy's path, and both give _on_command the same fields
+        fast = conv.command_from_cdr(data)
+        if fast is not None:
+            self._on_command(robot_id, _ReadCommand(*fast), _ReadCommand.command)
+            return
         try:
             msg = deserialize_message(data, m.RobotCommand)
         except Exception as e:  # a malformed message must never take the world down
@@ -491,7 +508,7 @@ class WorldNode(Node):
             return
         self._on_command(robot_id, msg)
 
-    def _on_command(self, robot_id, msg):
+    def _on_command(self, robot_id, msg, convert=conv.command_from_msg):
         if not self.started or self.finished:
             self.ignored['before_start'] += not self.started
             return
@@ -501,7 +518,7 @@ class WorldNode(Node):
             self.fail(' '.join(str(msg.failure).split())[:300])
             return
         try:
-            cmd = conv.command_from_msg(msg)
+            cmd = convert(msg)
             why = validation.check_command(cmd, self.config.robots, self.config.grid)
             if why is None and cmd.robot_id != robot_id:
                 why = f'claims robot_id {cmd.robot_id}'
@@ -700,12 +717,11 @@ class WorldNode(Node):
         if inbox_count is None:
             inbox_count = self.radio.inbox_count(i, self.world.step)
         obs = self.world.observe(i, inbox_count)
-        # one message per robot, filled again each step (publish has serialized the last one;
-        # _reask re-publishes the message of the step under way, which this one is)
-        msg = conv.observation_to_msg(obs, self.step_ns, self._obs_msgs.get(i))
-        msg.done = done
-        self._obs_msgs[i] = msg
-        self.pub_obs[i].publish(msg)
+        # the CDR bytes rclpy would serialize (conversions.observation_to_cdr): publishing a
+        # message object costs its conversion and serialization, about 50 µs, on every step
+        data = conv.observation_to_cdr(obs, self.step_ns, done)
+        self._obs_msgs[i] = data
+        self.pub_obs[i].publish(data)
 
     def fail(self, why):
         """End the run as failed (ended 'failed', `failure` in the summary): no result from it."""
