@@ -6,13 +6,15 @@ a short mission in both engines must produce the same events.jsonl (parsed, line
 trajectories (every step of every robot, bit for bit) and the same summary figures. The seeds are
 ones where something happens in 1200 steps (rescues, knowledge shares, a help request and its ack).
 Two distributed runs at the same time (threads calling run_ros) must not hear each other: each
-takes its own ROS domain, and each equals its in-process twin.
+takes its own ROS domain, and each equals its in-process twin. Those two are the 'pso' and 'aepso'
+cases (one pair of parallel missions serves both checks, instead of two more runs).
 """
 import json
 import os
 import threading
 from collections import Counter
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -21,6 +23,7 @@ from caepso_ros.core.knowledge import PastKnowledge, load_knowledge, save_knowle
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.engine_ros import RunFailed, run_ros
 from launch_scripts.swarm import SwarmSpec
+from swarm_harness import assert_same_radio
 
 # Distributed runs of 1200 steps take 5-10 s each (about 300 steps/s plus start-up): the whole
 # file is about a minute and a half, so it stays in the default suite (`make test`).
@@ -41,6 +44,9 @@ CASES = [
      {'rescued', 'area_choice', 'knowledge_share', 'help_request', 'help_ack'}),
 ]
 IDS = ['random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk', 'caepso-heterogeneous']
+# The cases whose distributed runs run at the same time (test_parallel_distributed_runs_...): two
+# controllers that share knowledge on the same robot topic names, other seeds, no knowledge file.
+PARALLEL = ('pso', 'aepso')
 
 SUMMARY_KEYS = ('survivors', 'rescued', 'eliminated', 'alive', 'steps_run', 'mapped_fraction',
                 'collisions', 'rescue_steps', 'radio', 'scenario', 'noise', 'seed', 'robots',
@@ -80,16 +86,49 @@ def read_run(out_dir):
     return summary, events, traj
 
 
+def failure_text(e, out_dir):
+    """A failed distributed run's error, with the tail of every process log."""
+    logs = []
+    log_dir = Path(out_dir) / 'logs'
+    for log in sorted(log_dir.glob('*.log')):
+        logs.append(f'--- {log.name}\n' + '\n'.join(log.read_text(errors='replace').splitlines()[-15:]))
+    return f'distributed run failed: {e}\n' + '\n'.join(logs)
+
+
 def ros_run(spec, out_dir):
     """run_ros, with the tail of every process log in the failure message."""
     try:
         return run_ros(spec, str(out_dir), timeout=RUN_TIMEOUT)
     except RunFailed as e:
-        logs = []
-        log_dir = Path(out_dir) / 'logs'
-        for log in sorted(log_dir.glob('*.log')):
-            logs.append(f'--- {log.name}\n' + '\n'.join(log.read_text(errors='replace').splitlines()[-15:]))
-        pytest.fail(f'distributed run failed: {e}\n' + '\n'.join(logs))
+        pytest.fail(failure_text(e, out_dir))
+
+
+@pytest.fixture(scope='module')
+def parallel_runs(tmp_path_factory):
+    """The PARALLEL cases' distributed runs, at once (threads calling run_ros): their specs, output
+    folders, summaries, errors, and the threads still alive after the wait."""
+    base = tmp_path_factory.mktemp('parallel')
+    cases = {case: c for case, c in zip(IDS, CASES) if case in PARALLEL}
+    assert not any(c[3] for c in cases.values()), 'the parallel cases take no knowledge file'
+    specs = {case: make_spec(c[0], c[1], c[2]) for case, c in cases.items()}
+    dirs = {case: base / f'ros-{case}' for case in specs}
+    summaries, errors = {}, {}
+
+    def run(case):
+        try:
+            summaries[case] = run_ros(specs[case], str(dirs[case]), timeout=RUN_TIMEOUT)
+        except RunFailed as e:
+            errors[case] = failure_text(e, dirs[case])
+        except BaseException as e:   # noqa: BLE001 - reported by the tests
+            errors[case] = repr(e)
+
+    threads = [threading.Thread(target=run, args=(case,), name=f'run_ros-{case}', daemon=True) for case in specs]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(RUN_TIMEOUT + 30)
+    alive = [t.name for t in threads if t.is_alive()]
+    return SimpleNamespace(base=base, specs=specs, dirs=dirs, summaries=summaries, errors=errors, alive=alive)
 
 
 def assert_same_run(inproc_dir, ros_dir, spec):
@@ -110,19 +149,32 @@ def assert_same_run(inproc_dir, ros_dir, spec):
     for key in tr_in:
         assert np.array_equal(tr_in[key], tr_ros[key]), f'trajectories.npz {key!r} differs'
     for key in SUMMARY_KEYS:
-        assert s_in.get(key) == s_ros.get(key), \
-            f'summary {key}: inprocess {s_in.get(key)!r} != ros {s_ros.get(key)!r}'
+        if key != 'radio':
+            assert s_in.get(key) == s_ros.get(key), \
+                f'summary {key}: inprocess {s_in.get(key)!r} != ros {s_ros.get(key)!r}'
+    # the radio's counters too, but for the stale rejections of a step the world asked again (a
+    # robot slower than 0.5 s on a loaded machine re-sends its outbox: seen in a run of this file)
+    assert_same_radio(s_ros, s_in)
     assert s_ros['controllers'] == {str(i): spec.controller for i in range(spec.world.robots)}
     assert s_ros['rejected'] == {'command': 0, 'join': 0}
     return s_in, ev_in
 
 
 @pytest.mark.parametrize('controller,seed,world,with_knowledge,kinds', CASES, ids=IDS)
-def test_engines_give_the_same_run(tmp_path, knowledge_file, controller, seed, world, with_knowledge, kinds):
+def test_engines_give_the_same_run(request, tmp_path, knowledge_file, controller, seed, world, with_knowledge,
+                                   kinds):
     spec = make_spec(controller, seed, world, knowledge_file if with_knowledge else '')
     summary_in, _ = run_inprocess(spec, out_dir=str(tmp_path / 'inprocess'))
-    summary_ros = ros_run(spec, tmp_path / 'ros')
-    summary, events = assert_same_run(tmp_path / 'inprocess', tmp_path / 'ros', spec)
+    case = request.node.callspec.id
+    if case in PARALLEL:      # run at the same time as the other parallel case (see parallel_runs)
+        runs = request.getfixturevalue('parallel_runs')
+        assert runs.specs[case] == spec
+        if case not in runs.summaries:
+            pytest.fail(runs.errors.get(case) or f'the distributed run {case} did not end')
+        summary_ros, ros_dir = runs.summaries[case], runs.dirs[case]
+    else:
+        summary_ros, ros_dir = ros_run(spec, tmp_path / 'ros'), tmp_path / 'ros'
+    summary, events = assert_same_run(tmp_path / 'inprocess', ros_dir, spec)
     assert summary_in['rescued'] == summary_ros['rescued'] == summary['rescued']
     assert summary_in['eliminated'] == summary_ros['eliminated']
     assert summary_ros['knowledge'] is with_knowledge and summary_in['knowledge'] is with_knowledge
@@ -132,7 +184,7 @@ def test_engines_give_the_same_run(tmp_path, knowledge_file, controller, seed, w
     if 'knowledge_share' in kinds:
         assert sum(e['other_id'] for e in events if e['kind'] == 'knowledge_share') > 0
         assert summary['radio']['delivered'] > 0
-    positions = np.load(tmp_path / 'ros' / 'trajectories.npz')['positions']
+    positions = np.load(ros_dir / 'trajectories.npz')['positions']
     assert np.abs(positions[-1] - positions[0]).sum() > 0, 'no robot moved: a trivial comparison'
 
 
@@ -143,33 +195,23 @@ def test_knowledge_file_changes_the_run(knowledge_file):
     assert with_pk.event_dicts() != without.event_dicts()
 
 
-def test_parallel_distributed_runs_do_not_hear_each_other(tmp_path):
-    """Two distributed runs at once (same robot topic names, different seeds) stay apart."""
-    specs = {seed: make_spec('aepso', seed) for seed in (3, 6)}
-    results, errors = {}, {}
-
-    def run(seed):
-        try:
-            results[seed] = run_ros(specs[seed], str(tmp_path / f'ros-{seed}'), timeout=RUN_TIMEOUT)
-        except BaseException as e:   # noqa: BLE001 - reported by the main thread
-            errors[seed] = e
-
-    threads = [threading.Thread(target=run, args=(seed,), name=f'run_ros-{seed}') for seed in specs]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(RUN_TIMEOUT + 30)
-    assert not any(t.is_alive() for t in threads), 'a distributed run did not end'
-    assert not errors, errors
-    assert results[3]['domain_id'] != results[6]['domain_id']
-    assert os.environ['ROS_DOMAIN_ID'] not in (str(results[3]['domain_id']), str(results[6]['domain_id']))
+def test_parallel_distributed_runs_do_not_hear_each_other(parallel_runs):
+    """Two distributed runs at once (same robot topic names, other controllers and seeds) stay
+    apart: each takes its own domain and equals its in-process twin."""
+    runs = parallel_runs
+    assert not runs.alive, f'a distributed run did not end: {runs.alive}'
+    assert not runs.errors, runs.errors
+    a, b = (runs.summaries[case] for case in PARALLEL)
+    assert a['domain_id'] != b['domain_id']
+    assert os.environ['ROS_DOMAIN_ID'] not in (str(a['domain_id']), str(b['domain_id']))
     first = {}
-    for seed, spec in specs.items():
-        run_inprocess(spec, out_dir=str(tmp_path / f'inprocess-{seed}'))
-        summary, events = assert_same_run(tmp_path / f'inprocess-{seed}', tmp_path / f'ros-{seed}', spec)
-        assert summary['seed'] == seed
-        first[seed] = events
-    assert first[3] != first[6]
+    for case in PARALLEL:
+        spec = runs.specs[case]
+        run_inprocess(spec, out_dir=str(runs.base / f'inprocess-{case}'))
+        summary, events = assert_same_run(runs.base / f'inprocess-{case}', runs.dirs[case], spec)
+        assert summary['seed'] == spec.world.seed
+        first[case] = events
+    assert first[PARALLEL[0]] != first[PARALLEL[1]]
 
 
 def test_domain_lease_takes_the_asked_domain_and_never_a_test_runs():

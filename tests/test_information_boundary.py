@@ -109,6 +109,18 @@ class LeakProbe(RandomController):
         return super().step(obs, inbox)
 
 
+# The credit-blind walk's total, once per session: both probe tests compare with the same walk on
+# the same seeds (it does not depend on the probe or on the leak they patch in).
+_WALK = {}
+
+
+def random_walk_rescued(seeds, steps):
+    key = (tuple(seeds), steps)
+    if key not in _WALK:
+        _WALK[key] = rescued('random', seeds, steps)
+    return _WALK[key]
+
+
 def rescued(controller, seeds, steps):
     total = 0
     for seed in seeds:
@@ -122,7 +134,7 @@ def test_a_probe_of_every_non_credit_window_field_rescues_no_more_than_the_rando
     probe = type(f'LeakProbe_{field}', (LeakProbe,), {'field': field, 'name': 'leakprobe'})
     monkeypatch.setitem(registry.CONTROLLERS, 'leakprobe', probe)
     seeds, steps = (2001, 2002, 2003, 2004), 6000
-    base = rescued('random', seeds, steps)
+    base = random_walk_rescued(seeds, steps)
     found = rescued('leakprobe', seeds, steps)
     # 60 survivors in all: a field that located them would rescue most (the leak gave all 60);
     # the margin is the spread between two credit-blind walks, not a tuned number
@@ -132,6 +144,8 @@ def test_a_probe_of_every_non_credit_window_field_rescues_no_more_than_the_rando
 def test_the_probe_finds_a_leak_when_there_is_one(monkeypatch):
     """The probe test's power: give a window field the true credits (a deliberate leak, as the
     first version's window_elimination was) and the same probe rescues far more than the walk."""
+    seeds, steps = (2001, 2002, 2003, 2004), 6000
+    base = random_walk_rescued(seeds, steps)    # the honest world's walk: before the leak is patched in
     orig = World.observe
 
     def leaky(self, robot_id, inbox_count=0):
@@ -147,5 +161,4 @@ def test_the_probe_finds_a_leak_when_there_is_one(monkeypatch):
     monkeypatch.setattr(World, 'observe', leaky)
     probe = type('LeakProbe_leak', (LeakProbe,), {'field': 'window_obstacle_share', 'name': 'leakprobe'})
     monkeypatch.setitem(registry.CONTROLLERS, 'leakprobe', probe)
-    seeds, steps = (2001, 2002, 2003, 2004), 6000
-    assert rescued('leakprobe', seeds, steps) > rescued('random', seeds, steps) + 6
+    assert rescued('leakprobe', seeds, steps) > base + 6
