@@ -16,6 +16,7 @@ import os
 import re
 import shutil
 import subprocess
+import threading
 import time
 from pathlib import Path
 
@@ -76,12 +77,41 @@ def ros2(domain, *args, timeout=30.0, env=None):
     if '--no-daemon' in args and (args[0] != 'topic' or args[:2] == ('topic', 'info')):
         k = args.index('--no-daemon')
         args = args[:k + 1] + ('--spin-time', '3') + args[k + 1:]
-    p = spawn(['ros2', *args], env={**_env(domain), **(env or {})}, name='ros2-' + '-'.join(args[:2]))
+    with _spawn_lock:    # helpers.spawn numbers the log files: one caller at a time (at_once)
+        p = spawn(['ros2', *args], env={**_env(domain), **(env or {})}, name='ros2-' + '-'.join(args[:2]))
     end = time.monotonic() + timeout
     while p.poll() is None and time.monotonic() < end:
         time.sleep(0.05)
     rc = stop(p, grace=2.0)
     return rc, p.output()
+
+
+_spawn_lock = threading.Lock()
+
+
+def at_once(*calls):
+    """Run the calls (functions of no argument: tool queries such as dump or until) at the same
+    time, in threads; their results in order, or the first call's failure raised here. Each query
+    is an independent read of a running swarm that mostly waits (interpreter start-up, then the
+    3 s discovery spin, retried until the answer is there): one after the other they took most of
+    these tests' time."""
+    results, errors = [None] * len(calls), [None] * len(calls)
+
+    def run(k):
+        try:
+            results[k] = calls[k]()
+        except BaseException as e:   # noqa: BLE001 - pytest.fail too: raised in the test's thread
+            errors[k] = e
+
+    threads = [threading.Thread(target=run, args=(k,), daemon=True) for k in range(len(calls))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for e in errors:
+        if e is not None:
+            raise e
+    return results
 
 
 def until(domain, args, pattern='', timeout=90.0, each=40.0, want=None):
@@ -140,12 +170,12 @@ def test_shipped_params_file_is_read_by_rcl_with_ros2_run(domain, procs, tmp_pat
                           '-p', 'robot_id:=0', '--params-file', config], domain, name='robot_0')
     wait_for_output(world, 'world ready', timeout=40)
     wait_for_output(robot, 'joining', timeout=40)
-    got = dump(domain, '/world')
+    got, got_robot = at_once(lambda: dump(domain, '/world'), lambda: dump(domain, '/robot_0/robot'))
     for name, value in doc['/world']['ros__parameters'].items():
         if name != 'output_dir':
             assert got[name] == value, f'/world {name}: dump {got[name]!r}, file {value!r}'
     assert got['robot_start'] == [] and got['robot_types'] == []
-    got = dump(domain, '/robot_0/robot')
+    got = got_robot
     for name, value in doc['/**/robot']['ros__parameters'].items():
         assert got[name] == value, f'/robot_0/robot {name}: dump {got[name]!r}, file {value!r}'
     assert world.poll() is None and robot.poll() is None
@@ -166,16 +196,16 @@ def test_launch_with_params_file_and_arguments_that_win(domain, procs, tmp_path)
     launch = start(procs, ['ros2', 'launch', 'launch_scripts', 'swarm.launch.py', f'params_file:={params}',
                            'robots:=3', 'seed:=2', 'controller:=aepso', f'output_dir:={out}'], domain, name='launch')
     wait_for_output(launch, 'all 3 robots joined', timeout=90)
-    world = dump(domain, '/world')
+    want = {'/world', '/radio', '/robot_0/robot', '/robot_1/robot', '/robot_2/robot'}
+    world, robot, nodes, status = at_once(
+        lambda: dump(domain, '/world'), lambda: dump(domain, '/robot_2/robot'),
+        lambda: until(domain, ['node', 'list', '--no-daemon'], want=lambda out: want <= set(out.split())).string,
+        lambda: until(domain, ['topic', 'echo', '--once', '--no-daemon', '/world/status'], r'robots_expected: 3'))
     assert (world['robots'], world['seed'], world['output_dir']) == (3, 2, str(out))   # the arguments
     assert world['lockstep_timeout'] == 7.5                                            # the file's
-    robot = dump(domain, '/robot_2/robot')
     assert (robot['controller'], robot['swarm_size'], robot['seed'], robot['mask_period']) == ('aepso', 3, 2, 77)
     assert robot['knowledge_file'] == ''    # aepso: none, whatever the file says
-    want = {'/world', '/radio', '/robot_0/robot', '/robot_1/robot', '/robot_2/robot'}
-    nodes = until(domain, ['node', 'list', '--no-daemon'], want=lambda out: want <= set(out.split())).string
     assert not any(n.startswith('/robot_3') for n in nodes.split()), nodes
-    status = until(domain, ['topic', 'echo', '--once', '--no-daemon', '/world/status'], r'robots_expected: 3')
     assert 'robots_joined: 3' in status.string and 'state: 1' in status.string
     launch.send_signal(2)   # Ctrl-C in the launch's terminal: to the launch, which stops its nodes
     launch.wait(timeout=40)
@@ -194,10 +224,10 @@ def test_launch_default_knowledge_and_record(domain, procs, tmp_path):
     launch = start(procs, ['ros2', 'launch', 'launch_scripts', 'swarm.launch.py', 'robots:=2', 'seed:=3',
                            'record:=true', f'bag:={bag}', f'output_dir:={out}'], domain, name='launch')
     wait_for_output(launch, 'all 2 robots joined', timeout=90)
-    knowledge = param(domain, '/robot_1/robot', 'knowledge_file')
+    knowledge, _ = at_once(lambda: param(domain, '/robot_1/robot', 'knowledge_file'),
+                           lambda: (wait_for_output(launch, 'subscribes every swarm topic', timeout=60),
+                                    wait_for_output(launch, 'running', timeout=30)))
     assert knowledge.endswith('aepso-illusion-homogeneous.yaml') and os.path.isfile(knowledge)
-    wait_for_output(launch, 'subscribes every swarm topic', timeout=60)
-    wait_for_output(launch, 'running', timeout=30)
     time.sleep(2.0)
     launch.send_signal(2)
     launch.wait(timeout=40)
@@ -258,9 +288,10 @@ def test_ros2_run_by_the_readme_commands_and_topic_tools(domain, procs, tmp_path
     # README's topic table says (without the daemon the tool may not know the node names yet)
     want = ('Type: caepso_msgs/msg/RobotCommand', 'Publisher count: 1', 'Subscription count: 1',
             'Reliability: RELIABLE', 'Durability: TRANSIENT_LOCAL')
-    until(domain, ['topic', 'info', '-v', '--no-daemon', '/robot_0/command'], want=lambda out: all(w in out for w in want))
     nodes = {'/world', '/radio'} | {f'/robot_{i}/robot' for i in range(5)}
-    until(domain, ['node', 'list', '--no-daemon'], want=lambda out: nodes <= set(out.split()))
+    at_once(lambda: until(domain, ['topic', 'info', '-v', '--no-daemon', '/robot_0/command'],
+                          want=lambda out: all(w in out for w in want)),
+            lambda: until(domain, ['node', 'list', '--no-daemon'], want=lambda out: nodes <= set(out.split())))
     wait_for_output(hz, r'average rate: [0-9.]+', regex=True, timeout=90)
     rates = [float(r) for r in re.findall(r'average rate: ([0-9.]+)', hz.output())]
     assert rates[-1] > 1.0, hz.output()   # steps per second of the lockstep: far above 1 even on a busy machine
@@ -284,13 +315,15 @@ def test_param_tools_and_status_while_waiting(domain, procs):
     world = start(procs, ['ros2', 'run', 'world_sim', 'world', '--ros-args', '-p', 'robots:=3',
                           '-p', 'robot_types:=[0, 1, 0]', '-p', 'scenario:=heterogeneous'], domain, name='world')
     wait_for_output(world, 'world ready', timeout=40)
-    assert param(domain, '/world', 'robot_types') == '[0, 1, 0]'
-    assert param(domain, '/world', 'robot_start') == '[]'
-    got = dump(domain, '/world')
+    types, start_poses, got, desc, status = at_once(   # nothing joins meanwhile: one world state
+        lambda: param(domain, '/world', 'robot_types'), lambda: param(domain, '/world', 'robot_start'),
+        lambda: dump(domain, '/world'),
+        lambda: until(domain, ['param', 'describe', '--no-daemon', '/world', 'robot_start'], r'Description').string,
+        lambda: until(domain, ['topic', 'echo', '--once', '--no-daemon', '/world/status'], r'robots_expected: 3'))
+    assert types == '[0, 1, 0]'
+    assert start_poses == '[]'
     assert got['robot_types'] == [0, 1, 0] and got['robot_start'] == [] and got['robots'] == 3
-    desc = until(domain, ['param', 'describe', '--no-daemon', '/world', 'robot_start'], r'Description').string
     assert 'Explicit start poses' in desc and 'Read only: true' in desc, desc
-    status = until(domain, ['topic', 'echo', '--once', '--no-daemon', '/world/status'], r'robots_expected: 3')
     assert 'robots_joined: 0' in status.string and 'state: 0' in status.string
     start(procs, ['ros2', 'run', 'caepso_ros', 'robot', '--ros-args', '-r', '__ns:=/robot_1', '-p', 'robot_id:=1',
                   '-p', 'swarm_size:=3', '-p', 'controller:=random'], domain, name='robot_1')
