@@ -30,13 +30,20 @@ def summaries(out):
     return {str(p.relative_to(out)): p.stat().st_mtime_ns for p in out.glob('runs/*/*/seed_*/summary.json')}
 
 
-def run_small_paper(tmp_path, engine, jobs=2):
+# the distributed engine on a few sets only (each run is a world and 5 robot processes): the main
+# pair of each scenario and a shift set with per-run world changes
+ROS_SETS = 'homogeneous-new,heterogeneous-new,shift-noise-weights'
+
+
+def run_small_paper(tmp_path, engine, jobs=2, sets=None):
     out = tmp_path / f'paper-{engine}'
+    extra = ('--sets', sets) if sets else ()
     r = ok(caepso('paper', '--runs', 1, '--steps', STEPS, '--jobs', jobs, '--engine', engine, '--out', out,
-                  cwd=tmp_path, timeout=560))
+                  *extra, cwd=tmp_path, timeout=560))
     return out, r
 
 
+@pytest.mark.timeout(1800)   # three protocol commands of up to 560 s each on a loaded machine
 def test_small_paper_reports_every_set_resumes_and_redraws(tmp_path):
     out, r = run_small_paper(tmp_path, 'inprocess')
     proto = json.loads((out / 'protocol.json').read_text())
@@ -52,22 +59,29 @@ def test_small_paper_reports_every_set_resumes_and_redraws(tmp_path):
     assert (out / 'figures' / 'trajectories.png').stat().st_size > 1000
     for scen in ('homogeneous', 'heterogeneous'):
         assert 'Past knowledge, ' + scen in text and (out / f'knowledge-{scen}.yaml').exists()
+        assert 'Learned knowledge, ' + scen in text and (out / f'learned-{scen}.yaml').exists()
+        assert (out / 'figures' / f'learned-weights-{scen}.png').stat().st_size > 1000
+    # the learned method is in every set of the protocol's main four
+    for name in ('homogeneous-same', 'homogeneous-new', 'heterogeneous-same', 'heterogeneous-new'):
+        assert (name, 'CAEPSO + learned knowledge') in rows
 
     before = summaries(out)
     assert len(before) >= 30
-    r2 = ok(caepso('paper', '--runs', 1, '--steps', STEPS, '--jobs', 2, '--out', out, cwd=tmp_path))
+    # (a rerun redraws every figure of the report: minutes on a loaded machine)
+    r2 = ok(caepso('paper', '--runs', 1, '--steps', STEPS, '--jobs', 2, '--out', out, cwd=tmp_path, timeout=560))
     assert summaries(out) == before, 'a rerun of a finished protocol ran something again'
     assert (out / 'results.md').read_text() == text
     (out / 'results.md').unlink()
-    ok(caepso('report', out, cwd=tmp_path))
+    ok(caepso('report', out, cwd=tmp_path, timeout=560))
     assert (out / 'results.md').read_text() == text
     assert 'caepso paper:' in r2.stdout
 
 
 @pytest.mark.long
 def test_paper_by_the_ros_engine_gives_the_in_process_numbers(tmp_path):
-    ros, _ = run_small_paper(tmp_path, 'ros')
-    inproc, _ = run_small_paper(tmp_path, 'inprocess')
+    ros, _ = run_small_paper(tmp_path, 'ros', sets=ROS_SETS)
+    inproc, _ = run_small_paper(tmp_path, 'inprocess', sets=ROS_SETS)
+    assert set(json.loads((ros / 'protocol.json').read_text())['sets']) == set(ROS_SETS.split(','))
     assert json.loads((ros / 'protocol.json').read_text())['engine'] == 'ros'
     runs = list(ros.glob('runs/*/*/seed_*/summary.json'))
     assert runs and all(re.search(r'-ros/', str(p)) for p in runs)
@@ -81,3 +95,11 @@ def test_paper_by_the_ros_engine_gives_the_in_process_numbers(tmp_path):
         counts = [re.findall(r'^  [1-8]: .*$', (d / name).read_text(), re.M)
                   for d, name in ((ros, f'knowledge-{scen}-ros.yaml'), (inproc, f'knowledge-{scen}.yaml'))]
         assert counts[0] == counts[1] and len(counts[0]) == 8
+
+
+def test_an_unknown_set_is_one_line_and_runs_nothing(tmp_path):
+    r = caepso('paper', '--runs', 1, '--sets', 'homogeneous-new,no-such-set', '--out', tmp_path / 'p', cwd=tmp_path)
+    assert r.returncode == 2, r
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "'no-such-set'" in lines[0] and 'homogeneous-new' in lines[0], r.stderr
+    assert not (tmp_path / 'p').exists()

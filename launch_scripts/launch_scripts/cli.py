@@ -24,7 +24,10 @@ from caepso_ros.core.registry import CONTROLLERS
 
 from .swarm import SEED_MAX, SwarmSpec
 
-DEFAULT_KNOWLEDGE = 'aepso-illusion-homogeneous.yaml'
+# the bundled knowledge of `caepso run` and the launch file: the learned kind (SPEC 4.4b), which
+# changes what CAEPSO does; the paper's direction counts (aepso-illusion-homogeneous.yaml) stay
+# beside it, selectable by --knowledge
+DEFAULT_KNOWLEDGE = 'learned-illusion-sourced-homogeneous.yaml'
 
 
 class UsageError(Exception):
@@ -221,6 +224,9 @@ def build_parser():
                     help='inprocess (default), or ros: every run a distributed mission (same results, '
                          'some 15 times slower; runs of the two engines are kept apart)')
     pp.add_argument('--steps', type=positive_int, default=20000, help='maximum steps per run (default 20000)')
+    pp.add_argument('--sets', default=None, metavar='A,B',
+                    help='only these testing sets (names as in results.md, e.g. homogeneous-new,shift-noise-weights); '
+                         'default: all')
     pp.add_argument('--out', type=path_arg, required=True,
                     help='protocol directory (runs/, results.md, figures/); a rerun resumes')
     add_scheduler_arg(pp)
@@ -468,10 +474,11 @@ def cmd_test(a):
 
 
 def cmd_paper(a):
-    from .paper import run_paper
+    from .paper import protocol, run_paper, select_sets
+    select_sets(protocol(a.runs, max_steps=a.steps)[1], a.sets)   # an unknown set: one line, before anything runs
     t0 = time.monotonic()
     with executor(a) as jobs:
-        text = run_paper(os.path.abspath(a.out), a.runs, jobs, a.steps, engine=a.engine)
+        text = run_paper(os.path.abspath(a.out), a.runs, jobs, a.steps, engine=a.engine, sets=a.sets)
     print(text)
     print(f'caepso paper: {time.monotonic() - t0:.0f} s; results in {a.out}/results.md')
     return 0

@@ -38,7 +38,7 @@ METHOD_LABEL = {'random': 'Random walk', 'linear': 'Linear sweep', 'pso': 'Basic
                 'caepso+pk-ackexploit': 'CAEPSO + pk, help acked only when not exploiting (first version)',
                 'caepso+lk': 'CAEPSO + learned knowledge',
                 'caepso+lk-speculation': 'CAEPSO + lk, without speculation (no online re-scoring)',
-                'caepso+lk-threshold0': 'CAEPSO + lk, threshold 0 instead of the held-out F1 one'}
+                'caepso+lk-threshold0': 'CAEPSO + lk, threshold 0 (not chosen on held-out worlds)'}
 # the methods of a shift set: CAEPSO without knowledge and with each kind. The credit-blind linear
 # sweep only where its runs differ from the homogeneous-new set's (another swarm size): the noise
 # does not change them
@@ -146,8 +146,21 @@ def learned_path(out, scenario):
     return os.path.join(out, f'learned-{scenario}.yaml')
 
 
-def run_paper(out, runs=20, jobs=1, max_steps=20000, quiet=False, engine='inprocess'):
-    train_seeds, sets = protocol(runs, max_steps=max_steps)
+def select_sets(sets, names):
+    """The sets named (comma-separated names, or None for all); an unknown name: ValueError."""
+    if not names:
+        return sets
+    wanted = [n.strip() for n in names.split(',') if n.strip()]
+    unknown = [n for n in wanted if n not in sets]
+    if unknown:
+        raise ValueError(f'unknown set {unknown[0]!r}: the protocol has {", ".join(sets)}')
+    return {n: s for n, s in sets.items() if n in wanted}
+
+
+def run_paper(out, runs=20, jobs=1, max_steps=20000, quiet=False, engine='inprocess', sets=None):
+    """Training, then the testing sets (all, or those named in `sets`), then the report."""
+    train_seeds, all_sets = protocol(runs, max_steps=max_steps)
+    sets = select_sets(all_sets, sets)
     from caepso_ros.core.knowledge import save_learned
     from .learning import learned_matches, train_learned, with_threshold
     knowledge, learned = {}, {}
