@@ -304,7 +304,8 @@ def cmd_run(a):
         if not knowledge:
             raise UsageError('caepso run: no bundled knowledge file found; pass --knowledge FILE or --no-knowledge')
         from caepso_ros.core.knowledge import load_knowledge
-        load_knowledge(knowledge)
+        from caepso_ros.core.learned import LearnedKnowledge
+        kind = 'learned' if isinstance(load_knowledge(knowledge), LearnedKnowledge) else 'past'
     spec = SwarmSpec(controller=a.controller, knowledge_file=knowledge, mode=a.mode).with_world(
         seed=a.seed, scenario=a.scenario, noise=a.noise, robots=a.robots, max_steps=a.steps,
         radio_loss=a.radio_loss)
@@ -329,7 +330,7 @@ def cmd_run(a):
     from world_sim.recorder import write_atomic
     write_atomic(os.path.join(out, RUN_KEY_FILE), key + '\n')
     print(f'caepso run: {a.engine} engine, {a.robots} {a.controller} robots'
-          f'{" with past knowledge" if knowledge else ""}, {a.scenario}, noise {a.noise}, seed {a.seed}, '
+          f'{f" with {kind} knowledge" if knowledge else ""}, {a.scenario}, noise {a.noise}, seed {a.seed}, '
           f'up to {a.steps} steps', flush=True)
     if a.engine == 'inprocess':
         from .engine_inprocess import run_inprocess
