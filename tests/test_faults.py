@@ -203,40 +203,32 @@ def default_timeout_spec(steps):
 
 
 @pytest.mark.long
-def test_killed_robot_is_lost_in_seconds_with_the_default_timeouts(spawn, tmp_path, watcher):
-    victim, steps = 1, 1500
+def test_default_timeouts_lose_a_killed_robot_in_seconds_and_never_a_stopped_one(spawn, tmp_path, watcher):
+    """One mission with the defaults a user runs with (5 s x 10 late steps), two faults in turn
+    (each robot's events checked by its id; one swarm instead of one per fault): robot 1 SIGKILLed
+    is lost within seconds (its process is gone: gone_check_after), not after 50 s; then robot 2
+    SIGSTOPped for 20 s is late, never lost, and takes part again after SIGCONT."""
+    killed_id, stopped_id, steps, stop = 1, 2, 1500, 20.0
     spec = default_timeout_spec(steps)
     procs = start_swarm_watched(spawn, spec, tmp_path, watcher)
     w = watcher
     w.spin_until(lambda: w.step >= 100, 120, procs, 'step 100')
-    killed = procs.pop(f'robot_{victim}')
+
+    # 1. robot 1 killed
+    killed = procs.pop(f'robot_{killed_id}')
     os.killpg(killed.pid, signal.SIGKILL)
     t_kill = time.monotonic()
-    w.spin_until(lambda: w.first('robot_lost', victim), 60, procs, f'robot_lost of robot {victim}')
-    t_lost, lost = w.first('robot_lost', victim)
+    w.spin_until(lambda: w.first('robot_lost', killed_id), 60, procs, f'robot_lost of robot {killed_id}')
+    t_lost, lost = w.first('robot_lost', killed_id)
     print(f'\ndead robot (SIGKILL) lost {t_lost - t_kill:.2f} s after the kill, step {lost.step} '
           f'(the deadlines alone: 5 s x 10 = 50 s)')
     # 50 s before; the check runs 1 s into a step (gone_check_after): 15 s is far beyond any load
     assert t_lost - t_kill < 15.0
-    late = [e for _, e in w.events if e.kind == 'robot_late' and e.robot_id == victim]
+    late = [e for _, e in w.events if e.kind == 'robot_late' and e.robot_id == killed_id]
     assert [e.step for e in late] == [lost.step], 'lost in the step it was first missing'
-    rc = wait_exit(procs, 180, spin=w.spin)
-    assert rc == {n: 0 for n in procs}, {n: (c, procs[n].output()[-2000:]) for n, c in rc.items() if c}
-    killed.wait(5)
-    summary, events, _ = read_run(tmp_path)
-    assert summary['ended'] == 'done' and summary['steps_run'] == steps
-    assert summary['robots_lost'] == [victim]
-    assert f'the process of robot {victim} is gone' in procs['world'].output()
 
-
-@pytest.mark.long
-def test_stopped_robot_is_late_never_lost_and_takes_part_after_sigcont(spawn, tmp_path, watcher):
-    victim, steps, stop = 1, 1500, 20.0
-    spec = default_timeout_spec(steps)
-    procs = start_swarm_watched(spawn, spec, tmp_path, watcher)
-    w = watcher
-    w.spin_until(lambda: w.step >= 100, 120, procs, 'step 100')
-    p = procs[f'robot_{victim}']
+    # 2. robot 2 stopped for 20 s (four or so steps of 5 s: late each time, never lost)
+    p = procs[f'robot_{stopped_id}']
     os.killpg(p.pid, signal.SIGSTOP)
     t_stop = time.monotonic()
     try:
@@ -247,16 +239,23 @@ def test_stopped_robot_is_late_never_lost_and_takes_part_after_sigcont(spawn, tm
     t_cont = time.monotonic()
     rc = wait_exit(procs, 300, spin=w.spin)
     assert rc == {n: 0 for n in procs}, {n: (c, procs[n].output()[-2000:]) for n, c in rc.items() if c}
+    killed.wait(5)
     summary, events, pos = read_run(tmp_path)
     assert summary['ended'] == 'done' and summary['steps_run'] == steps
-    late = kinds(events, 'robot_late')
+    assert summary['robots_lost'] == [killed_id]
+    world_log = procs['world'].output()
+    assert f'the process of robot {killed_id} is gone' in world_log
+
+    late = kinds(events, 'robot_late', stopped_id)
     print(f'\nstopped robot: {t_cont - t_stop:.1f} s stopped, {len(late)} late steps, '
-          f'{len(kinds(events, "robot_lost"))} lost')
-    assert late and {e['robot_id'] for e in late} == {victim}, late
-    assert not kinds(events, 'robot_lost') and summary['robots_lost'] == []
-    assert 'is gone' not in procs['world'].output()
+          f'{len(kinds(events, "robot_lost", stopped_id))} lost')
+    assert late, 'the stopped robot was never late'
+    assert {e['robot_id'] for e in kinds(events, 'robot_late')} == {killed_id, stopped_id}, 'another robot was late'
+    assert [e['step'] for e in kinds(events, 'robot_late', killed_id)] == [lost.step]
+    assert [(e['step'], e['robot_id']) for e in kinds(events, 'robot_lost')] == [(lost.step, killed_id)]
+    assert not [line for line in world_log.splitlines() if 'is gone' in line and f'robot {killed_id} ' not in line]
     # it moves again after SIGCONT
-    after = pos[step_stopped + 2:, victim]
+    after = pos[step_stopped + 2:, stopped_id]
     assert np.abs(np.diff(after, axis=0)).sum() > 0, 'the robot never moved again after SIGCONT'
 
 
@@ -317,34 +316,51 @@ def test_robots_wait_for_a_restarted_world_and_run_its_mission(spawn, tmp_path, 
 
 # --------------------------------------------------------------------------- 3. radio loss and delay
 
+# In-process runs by spec, each run once in the session: three of the whole lossy missions (seed 1
+# and 2 at 30 % loss, seed 1 without loss) are the runs the reproducibility test compares.
+_INPROCESS = {}
+
+
+def inprocess_once(spec):
+    """run_inprocess(spec) as (summary, event dicts), run once per spec."""
+    if spec not in _INPROCESS:
+        summary, rec = run_inprocess(spec)
+        _INPROCESS[spec] = (summary, rec.event_dicts())
+    return _INPROCESS[spec]
+
+
+def lossy_mission(seed, loss):
+    """A whole CAEPSO mission (up to 20,000 steps) with the bundled knowledge, at that radio loss."""
+    from launch_scripts.cli import bundled_knowledge
+    return SwarmSpec(controller='caepso', knowledge_file=bundled_knowledge()).with_world(seed=seed, radio_loss=loss)
+
+
 def test_lossy_radio_is_reproducible():
     """The loss draws are seeded: the same seed gives the same events, another seed others."""
-    spec = SwarmSpec(controller='caepso').with_world(seed=1, radio_loss=0.3, max_steps=3000)
-    s1, r1 = run_inprocess(spec)
-    s2, r2 = run_inprocess(spec)
-    assert r1.event_dicts() == r2.event_dicts()
+    spec = lossy_mission(1, 0.3)
+    s1, e1 = inprocess_once(spec)
+    s2, r2 = run_inprocess(spec)          # the same spec run again (never the run kept above)
+    assert e1 == r2.event_dicts()
     assert s1['radio'] == s2['radio'] and s1['radio']['lost'] > 0
     r = s1['radio']
     # every copy in range is lost with probability 0.3 (hundreds of draws: within 0.2..0.4)
     assert 0.2 < r['lost'] / (r['lost'] + r['delivered']) < 0.4, r
     assert r['sent'] * (s1['robots'] - 1) >= r['delivered'] + r['lost'] + r['out_of_range']
-    _, other = run_inprocess(spec.with_world(seed=2))
-    assert other.event_dicts() != r1.event_dicts()
-    _, lossless = run_inprocess(spec.with_world(radio_loss=0.0))
-    assert lossless.event_dicts() != r1.event_dicts()
+    _, other = inprocess_once(lossy_mission(2, 0.3))
+    assert other != e1
+    _, lossless = inprocess_once(lossy_mission(1, 0.0))
+    assert lossless != e1
 
 
 @pytest.mark.long
 def test_lossy_radio_missions_complete_and_rescue():
     """Whole missions (up to 20,000 steps) with 0, 10 and 30 % loss on three seeds: each ends
     (no deadlock: the lockstep never waits for a lost copy); the rescue rates are printed."""
-    from launch_scripts.cli import bundled_knowledge
-    base = SwarmSpec(controller='caepso', knowledge_file=bundled_knowledge())
     lines = []
     for loss in (0.0, 0.1, 0.3):
         rescued = []
         for seed in (1, 2, 3):
-            s, _ = run_inprocess(base.with_world(seed=seed, radio_loss=loss))
+            s, _ = inprocess_once(lossy_mission(seed, loss))
             assert s['ended'] == 'done' and (s['steps_run'] == 20000 or s['alive'] == 0), s
             assert (s['radio']['lost'] > 0) == (loss > 0)
             rescued.append(s['rescued'] / s['survivors'])
