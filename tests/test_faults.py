@@ -65,7 +65,9 @@ def watcher():
 
 @pytest.mark.long
 def test_killed_robot_is_lost_then_rejoins_where_it_stopped(spawn, tmp_path, watcher):
-    timeout, lost_after, victim, steps = 0.5, 4, 2, 6000
+    # 3000 steps: the restarted robot rejoined at steps 589-889 in runs of 62-215 steps/s (its
+    # start-up slows with the stepping), so the run goes on for twice as long after a late rejoin
+    timeout, lost_after, victim, steps = 0.5, 4, 2, 3000
     # the deadline path (what a robot on another host gets): the process check off
     spec = fault_spec(max_steps=steps, timeout=timeout, lost_after=lost_after, gone_check_after=0.0)
     procs = start_swarm_watched(spawn, spec, tmp_path, watcher)
@@ -127,7 +129,9 @@ def test_launcher_finishes_the_mission_when_a_robot_process_dies(tmp_path):
     import threading
     marker, env = _marked_env()
     out = tmp_path / 'run'
-    spec = fault_spec(max_steps=3000)
+    # 1500 steps: the kill comes at step 200 (progress.json every 50 steps) and the lockstep waits
+    # for the killed robot until it is lost (steps 202-221 in four runs), long before the end
+    spec = fault_spec(max_steps=1500)
     killed = {}
 
     def kill_robot_2():
@@ -149,7 +153,7 @@ def test_launcher_finishes_the_mission_when_a_robot_process_dies(tmp_path):
     summary = run_ros(spec, str(out), timeout=240, extra_env=env)
     th.join()
     assert 'pid' in killed
-    assert summary['ended'] == 'done' and summary['steps_run'] == 3000
+    assert summary['ended'] == 'done' and summary['steps_run'] == 1500
     assert summary['robots_lost'] == [2] and summary['robot_exits'] == {'robot_2': -signal.SIGKILL}
     _, events, _ = read_run(out)
     assert [e['robot_id'] for e in kinds(events, 'robot_lost')] == [2]
