@@ -11,6 +11,8 @@ Fixtures:
     ros_env   dict: the environment for a ROS subprocess (a copy; change it freely)
     spawn     spawn(cmd, env=None, name=None, cwd=None) like helpers.spawn, but every process it
               started is stopped when the test ends
+    recorded  (session) the recorded mission of tests/test_bags.py, shared with test_monitor.py
+              and test_play.py
 """
 
 import os
@@ -68,6 +70,16 @@ def spawn():
     yield _spawn
     for proc in reversed(started):
         helpers.stop(proc)
+
+
+@pytest.fixture(scope='session')
+def recorded(tmp_path_factory):
+    """One real distributed mission recorded by `caepso record` and watched by a `monitor`, with a
+    hostile publishing fake FINISHED statuses (test_bags.record_mission), once per session. Here
+    and not in test_bags.py: a fixture imported into several test modules is one fixture per module
+    there, and the mission ran once for each of test_bags, test_monitor and test_play."""
+    from test_bags import record_mission
+    return record_mission(tmp_path_factory)
 
 
 @pytest.fixture

@@ -108,10 +108,10 @@ FAKE_STATUS = Path(__file__).resolve().parent / 'nodes' / 'fake_status.py'
 FAKE_AFTER = 300   # the hostile's fake FINISHED comes once the world is at this step
 
 
-@pytest.fixture(scope='session')
-def recorded(tmp_path_factory):
+def record_mission(tmp_path_factory):
     """One real run watched by `caepso record` and a `monitor`, with a hostile publishing fake
-    FINISHED statuses mid-run (test_monitor.py and test_play.py use it too)."""
+    FINISHED statuses mid-run: the session fixture `recorded` of tests/conftest.py (test_monitor.py
+    and test_play.py use it too)."""
     base = tmp_path_factory.mktemp('bags')
     domain = free_domain()
     bag = base / 'bag'

@@ -16,7 +16,7 @@ from helpers import spawn, stop, wait_for_output
 from launch_scripts import summary_from_messages as sfm
 from launch_scripts.summary_from_messages import SUMMARY_KEYS, UNKNOWN_KEYS, RunSummary
 
-from test_bags import monitor_cmd, recorded  # noqa: F401  (recorded: the session's recorded run)
+from test_bags import monitor_cmd
 
 def derivable(world_summary, monitor_summary):
     """The world's values of the keys the monitor reports (radio: the counters it reports)."""

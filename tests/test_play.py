@@ -17,7 +17,7 @@ import pytest
 import helpers
 from helpers import spawn, stop, wait_for_output
 
-from test_bags import caepso, cli, free_domain, monitor_cmd, recorded, small_bag  # noqa: F401
+from test_bags import caepso, cli, free_domain, monitor_cmd, small_bag  # noqa: F401
 
 pytestmark = pytest.mark.timeout(300)
 
