@@ -47,10 +47,15 @@ def barrier(robots, seconds):
     # a private domain, as the engine's runs get: another barrier or a test on the machine must
     # not answer this one's steps
     with DomainLease() as lease:
-        r = subprocess.run([sys.executable, os.path.join(HERE, 'barrier.py'), 'world', str(robots), str(seconds)],
-                           capture_output=True, text=True, timeout=seconds + 120,
-                           env=dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id),
-                                    ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'))
+        try:
+            # barrier.py gives its robots 3 s each to join, then runs `seconds`
+            r = subprocess.run([sys.executable, os.path.join(HERE, 'barrier.py'), 'world', str(robots), str(seconds)],
+                               capture_output=True, text=True, timeout=seconds + max(30, 3 * robots) + 60,
+                               env=dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id),
+                                        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'))
+        except subprocess.TimeoutExpired:
+            print(f'barrier {robots}: no figure (timed out)', flush=True)
+            return None
     try:
         return float(r.stdout.strip().splitlines()[-1])
     except (IndexError, ValueError):
