@@ -14,7 +14,7 @@ import tempfile
 from dataclasses import replace
 
 from launch_scripts import experiment as ex
-from launch_scripts.cli import bundled_knowledge
+from launch_scripts.cli import PAST_KNOWLEDGE, bundled_knowledge
 from launch_scripts.experiment import parse_seeds
 from launch_scripts.paper import ci95
 from launch_scripts.swarm import SwarmSpec
@@ -27,7 +27,7 @@ def main():
     ap.add_argument('--jobs', type=int, default=2)
     a = ap.parse_args()
     seeds = parse_seeds(a.seeds)
-    knowledge = bundled_knowledge()
+    knowledge = bundled_knowledge(PAST_KNOWLEDGE)   # caepso+pk: the paper's kind
     root = tempfile.mkdtemp(prefix='bench-loss-')
     for loss in (float(x) for x in a.loss.split(',')):
         base = SwarmSpec().with_world(radio_loss=loss)

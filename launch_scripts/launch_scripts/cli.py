@@ -28,6 +28,7 @@ from .swarm import SEED_MAX, SwarmSpec
 # changes what CAEPSO does; the paper's direction counts (aepso-illusion-homogeneous.yaml) stay
 # beside it, selectable by --knowledge
 DEFAULT_KNOWLEDGE = 'learned-illusion-sourced-homogeneous.yaml'
+PAST_KNOWLEDGE = 'aepso-illusion-homogeneous.yaml'
 
 
 class UsageError(Exception):
@@ -39,14 +40,14 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(f'{self.prog}: {message}')
 
 
-def bundled_knowledge():
-    """The knowledge file shipped with launch_scripts (installed share/ or the source tree)."""
+def bundled_knowledge(name=DEFAULT_KNOWLEDGE):
+    """A knowledge file shipped with launch_scripts (installed share/ or the source tree): the
+    default one, or PAST_KNOWLEDGE for the paper's kind."""
     here = os.path.dirname(os.path.abspath(__file__))
-    candidates = [os.path.join(here, '..', 'knowledge', DEFAULT_KNOWLEDGE)]
+    candidates = [os.path.join(here, '..', 'knowledge', name)]
     try:
         from ament_index_python.packages import get_package_share_directory
-        candidates.insert(0, os.path.join(get_package_share_directory('launch_scripts'), 'knowledge',
-                                          DEFAULT_KNOWLEDGE))
+        candidates.insert(0, os.path.join(get_package_share_directory('launch_scripts'), 'knowledge', name))
     except Exception:
         pass
     for c in candidates:

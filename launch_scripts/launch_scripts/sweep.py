@@ -182,18 +182,11 @@ def _mapping(value, where, what):
     return value
 
 
-PAST_KNOWLEDGE = 'aepso-illusion-homogeneous.yaml'   # the paper's kind, shipped beside caepso run's default
-
-
 def _bundled_past_knowledge():
-    """The paper's past-knowledge file shipped with launch_scripts (knowledge/ of the installed
-    share, else of the source tree), whatever kind `caepso run` takes by default."""
-    from .cli import bundled_knowledge
-    default = bundled_knowledge()
-    here = os.path.dirname(os.path.abspath(__file__))
-    candidates = ([os.path.join(os.path.dirname(default), PAST_KNOWLEDGE)] if default else []) + \
-        [os.path.join(here, '..', 'knowledge', PAST_KNOWLEDGE)]
-    return next((os.path.realpath(c) for c in candidates if os.path.isfile(c)), '')
+    """The paper's past-knowledge file shipped with launch_scripts, whatever kind `caepso run`
+    takes by default."""
+    from .cli import PAST_KNOWLEDGE, bundled_knowledge
+    return bundled_knowledge(PAST_KNOWLEDGE)
 
 
 def sweep_from_mapping(data, where, base_dir='.', check_capacity=True):
