@@ -17,6 +17,7 @@ The load average is printed with every figure: other processes on the machine ch
 import argparse
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -47,19 +48,24 @@ def barrier(robots, seconds):
     # a private domain, as the engine's runs get: another barrier or a test on the machine must
     # not answer this one's steps
     with DomainLease() as lease:
+        # its own session: on a timeout the barrier's robot processes go with it (they stop only
+        # once they see their parent gone, and a loaded machine left some running for minutes)
+        proc = subprocess.Popen([sys.executable, os.path.join(HERE, 'barrier.py'), 'world', str(robots), str(seconds)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                                env=dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id),
+                                         ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'))
         try:
             # barrier.py gives its robots 3 s each to join, then runs `seconds`
-            r = subprocess.run([sys.executable, os.path.join(HERE, 'barrier.py'), 'world', str(robots), str(seconds)],
-                               capture_output=True, text=True, timeout=seconds + max(30, 3 * robots) + 60,
-                               env=dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id),
-                                        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'))
+            out, err = proc.communicate(timeout=seconds + max(30, 3 * robots) + 60)
         except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
             print(f'barrier {robots}: no figure (timed out)', flush=True)
             return None
     try:
-        return float(r.stdout.strip().splitlines()[-1])
+        return float(out.strip().splitlines()[-1])
     except (IndexError, ValueError):
-        print(f'barrier {robots}: failed ({r.stdout.strip()[-200:]} {r.stderr.strip()[-300:]})', flush=True)
+        print(f'barrier {robots}: failed ({out.strip()[-200:]} {err.strip()[-300:]})', flush=True)
         return None
 
 
