@@ -16,7 +16,7 @@ from caepso_ros.core.knowledge import (PastKnowledge, counts_from_events, dumps_
 
 pytestmark = pytest.mark.timeout(240)
 
-SUBCOMMANDS = ('run', 'train', 'test', 'paper', 'report')
+SUBCOMMANDS = ('run', 'train', 'test', 'paper', 'sweep', 'report')
 SUMMARY_KEYS = {'engine', 'controller', 'scenario', 'noise', 'seed', 'robots', 'steps_run', 'survivors',
                 'rescued', 'eliminated', 'wall_s', 'steps_per_s'}
 EVENT_KEYS = {'step', 'kind', 'robot_id', 'other_id', 'x', 'y', 'best_direction', 'positive', 'correct'}
