@@ -44,21 +44,49 @@ def with_params(ps, *params):
     return cmd
 
 
-@pytest.mark.parametrize('param,why', [
-    ('seed:=99', 'seed=99 where the world has 1'),
-    ('size:=400', 'size=400 where the world has 500'),
-    ('max_steps:=999', 'max_steps=999 where the world has 400'),
-    ('w1:=0.3', 'config key'),
-], ids=['seed', 'size', 'max_steps', 'controller-parameter'])
-def test_a_robot_of_another_configuration_is_refused(spawn, tmp_path, param, why):
+MISCONFIGURED = {   # case: robot 1's parameter, the reason the world's refusal gives
+    'seed': ('seed:=99', 'seed=99 where the world has 1'),
+    'size': ('size:=400', 'size=400 where the world has 500'),
+    'max_steps': ('max_steps:=999', 'max_steps=999 where the world has 400'),
+    'controller-parameter': ('w1:=0.3', 'config key'),
+}
+
+
+@pytest.fixture(scope='module')
+def misconfigured_runs(tmp_path_factory):
+    """Each case's swarm (robot 1 with the case's parameter, robots 0 and 2 as the world asks), all
+    at once, each in a ROS domain of its own: the four 15 s join timeouts pass together instead of
+    one after the other. {case: (the world's summary, its log)}."""
+    from launch_scripts.processes import DomainLease
     spec = spec_of()
-    procs = start_swarm(spawn, spec, tmp_path, only=('world', 'robot_0', 'robot_2'))
-    procs['robot_1'] = spawn(with_params(process_spec(spec, 'robot_1'), param), name='robot_1')
-    wait_exit({'world': procs['world']}, 90)
-    s = summary_of(tmp_path)
+    runs, leases, started = {}, [], []
+    try:
+        for case, (param, _) in MISCONFIGURED.items():
+            leases.append(DomainLease())
+            env = {'ROS_DOMAIN_ID': leases[-1].domain_id}
+            out = tmp_path_factory.mktemp(f'misconfigured-{case}')
+            procs = start_swarm(helpers.spawn, spec, out, env=env, only=('world', 'robot_0', 'robot_2'))
+            procs['robot_1'] = helpers.spawn(with_params(process_spec(spec, 'robot_1'), param), env=env,
+                                             name=f'robot_1-{case}')
+            started += procs.values()
+            runs[case] = (out, procs['world'])
+        for out, world in runs.values():
+            wait_exit({'world': world}, 90)
+        return {case: (summary_of(out), world.output()) for case, (out, world) in runs.items()}
+    finally:
+        for p in started:
+            helpers.stop(p)
+        for lease in leases:
+            lease.release()
+
+
+@pytest.mark.parametrize('case', list(MISCONFIGURED))
+def test_a_robot_of_another_configuration_is_refused(misconfigured_runs, case):
+    s, log = misconfigured_runs[case]
+    why = MISCONFIGURED[case][1]
     assert s['ended'] == 'join timeout' and s['steps_run'] == 0, s     # before: it ran with it
     assert s['rejected']['join'] >= 1
-    assert f'robot 1 join refused: {why}' in procs['world'].output()
+    assert f'robot 1 join refused: {why}' in log
 
 
 def test_a_second_robot_with_a_live_robots_id_fails_the_run(spawn, tmp_path):
