@@ -46,10 +46,16 @@ def observations(seed=3):
 def test_observation_bytes_read_back_as_the_observation():
     """observation_to_cdr's bytes (what the world publishes) are the length rclpy serializes and
     rclpy reads them as the observation, float for float; so does observation_to_msg's message."""
+    from launch_scripts.bag import typestore
+    store = typestore()
     for obs in observations():
         ours = conv.observation_to_cdr(obs, STEP_NS)
         theirs = serialize_message(conv.observation_to_msg(obs, STEP_NS))
-        assert len(ours) == len(theirs)
+        # the payload rclpy's publish puts on the wire ends with the last field; serialize_message
+        # may add up to 7 spare bytes (an empty float64[] sized as if aligned to 8)
+        assert len(theirs) - 8 < len(ours) <= len(theirs)
+        # a bag of the world's observations reads back (rosbags refuses 4 or more spare bytes)
+        assert store.deserialize_cdr(ours, 'caepso_msgs/msg/Observation').step == obs.step
         back = conv.observation_from_msg(deserialize_message(ours, m.Observation))
         assert back == obs
         assert [struct.pack('<d', v) for v in (back.x, back.y, back.vx, back.vy) + back.window_credit] == \
@@ -80,12 +86,15 @@ def bits(k):
 
 @pytest.mark.parametrize('n', [0, 1, 2, 3, 8, 70, 625])
 def test_share_cdr_matches_rclpy_both_ways(n):
+    from launch_scripts.bag import typestore
+    store = typestore()
     rng = random.Random(n)
     for _ in range(20):
         k = random_share(rng, n)
         theirs = serialize_message(conv.knowledge_to_msg(k, STEP_NS))
         ours = conv.knowledge_to_cdr(k, STEP_NS)
         assert len(ours) == len(theirs)
+        assert store.deserialize_cdr(ours, 'caepso_msgs/msg/KnowledgeShare').seq == k.seq   # bags read it
         assert bits(conv.knowledge_from_msg(deserialize_message(ours, m.KnowledgeShare))) == bits(k)
         assert bits(conv.knowledge_from_cdr(theirs)) == bits(k)
         assert bits(conv.knowledge_from_cdr(ours)) == bits(k)

@@ -344,16 +344,13 @@ def observation_to_cdr(obs, step_ns, done=None):
     w.put('<I', 4, obs.inbox_count)
     n = len(obs.initial_map)
     w.put('<I', 4, n)
-    done = bool(obs.done if done is None else done)
     if n:
         w.put(f'<{n}d', 8, *obs.initial_map)
-        w.put('<?', 1, done)
-        return bytes(w.buf)
-    # an empty float64[]: Fast CDR writes `done` right after the count, but sizes the payload as
-    # if it had aligned to 8 first, so the message ends with that many spare bytes
-    pad = -(len(w.buf) - 4) % 8
-    w.put('<?', 1, done)
-    return bytes(w.buf + bytes(pad))
+    # the payload ends with `done`, as rclpy's publish puts it on the wire. (serialize_message
+    # sizes an empty float64[] as if it had aligned to 8 first and returns that many spare bytes
+    # more; a bag reader such as rosbags refuses a message with 4 spare bytes: issue 17's bags.)
+    w.put('<?', 1, bool(obs.done if done is None else done))
+    return bytes(w.buf)
 
 
 # ---- RobotCommand from CDR bytes ---------------------------------------------------------------
