@@ -1,4 +1,4 @@
-"""Baselines (SPEC 4.5): random walk with bounces, linear boustrophedon strips."""
+"""Baselines (SPEC 4.6): random walk with bounces, linear boustrophedon strips."""
 import math
 
 import pytest

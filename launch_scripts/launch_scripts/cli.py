@@ -24,7 +24,7 @@ from caepso_ros.core.registry import CONTROLLERS
 
 from .swarm import SEED_MAX, SwarmSpec
 
-# the bundled knowledge of `caepso run` and the launch file: the learned kind (SPEC 4.4b), which
+# the bundled knowledge of `caepso run` and the launch file: the learned kind (SPEC 4.5), which
 # changes what CAEPSO does; the paper's direction counts (aepso-illusion-homogeneous.yaml) stay
 # beside it, selectable by --knowledge
 DEFAULT_KNOWLEDGE = 'learned-illusion-sourced-homogeneous.yaml'

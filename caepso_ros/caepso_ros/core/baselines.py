@@ -1,4 +1,4 @@
-"""Baselines (SPEC 4.5, after the 2010 JIRS abstract): random walk and linear sweep.
+"""Baselines (SPEC 4.6, after the 2010 JIRS abstract): random walk and linear sweep.
 
 Both ignore credits and send no messages; both keep the credit-assignment book only so that R and
 P are reported like every other controller's.

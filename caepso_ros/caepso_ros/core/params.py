@@ -87,7 +87,7 @@ class ControllerParams:
     leave_force: bool = True            # CAEPSO leave force (SPEC 4.3 d)
     speculation: bool = True            # CAEPSO speculation on the perception window (SPEC 4.3 c)
     help_enabled: bool = True           # help requests are made (SPEC 4.2 e); acks and forwards stay
-    # -- baselines (SPEC 4.5) ---------------------------------------------------------------------
+    # -- baselines (SPEC 4.6) ---------------------------------------------------------------------
     random_heading_period: int = 50     # [C] random walk: steps between new headings
     lane_spacing: float = 10.0          # [C] linear sweep: px between lanes
 
