@@ -266,10 +266,14 @@ def test_visualization_topics_in_the_bag(recorded):
     true_credit = np.asarray(truth.true_credit)
     want = np.rint(true_credit * 100.0 / true_credit.max()) if true_credit.max() > 0 else 0 * true_credit
     assert np.array_equal(np.asarray(last['/world/true_credit_map'].data), want)
-    # every publish_period (10) steps while running, once more at the end; not on every step
+    # every publish_period (10) steps while running, once more at the end; not on every step. The
+    # first may be at any step: a watched topic is built only for a subscriber, and one whose
+    # subscription matched after step 0 gets the current state at once (world_node._publish_stale)
     steps_seen = [ns // 100_000_000 for ns in stamps['/world/markers']]
-    assert steps_seen[-1] == steps
-    assert all(k % 10 == 0 for k in steps_seen[:-1]) and len(set(steps_seen)) == len(steps_seen)
+    assert steps_seen[-1] == steps and len(set(steps_seen)) == len(steps_seen), steps_seen
+    assert all(k % 10 == 0 for k in steps_seen[1:-1]), steps_seen
+    regular = [k for k in steps_seen[1:-1]]
+    assert regular == list(range(regular[0], regular[-1] + 1, 10)) if regular else steps < 30, steps_seen
     markers = last['/world/markers'].markers
     by_ns = {}
     for mk in markers:
