@@ -85,9 +85,11 @@ def test_killed_robot_is_lost_then_rejoins_where_it_stopped(spawn, tmp_path, wat
           f'{t_late - t_kill:.2f} s after the kill; robot_lost (step {lost.step}) {t_lost - t_kill:.2f} s '
           f'after the kill, {lost.step - late.step + 1} late steps '
           f'(lockstep_timeout {timeout} s x lost_after {lost_after})')
-    assert t_late - t_kill <= timeout + 1.0
+    # seconds, on the lockstep timeout's scale, not the 20 s DDS lease: wall-clock bounds wide
+    # enough for a loaded machine (CI saw the first late step 1.55 s after the kill, timeout 0.5)
+    assert t_late - t_kill <= timeout + 5.0
     assert lost.step - late.step + 1 == lost_after
-    assert lost_after * timeout - 0.5 <= t_lost - t_kill <= lost_after * timeout + 2.0
+    assert lost_after * timeout - 0.5 <= t_lost - t_kill <= lost_after * timeout + 6.0
 
     # the same robot again: it rejoins, from the next step, where the world kept it
     procs[f'robot_{victim}_again'] = spawn(command(process_spec(spec, f'robot_{victim}')), name='robot_again')
