@@ -459,7 +459,9 @@ def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tm
         procs.update(start_swarm(spawn, spec, tmp_path, only=('world',)))
         rc = wait_exit(procs, 180, spin=w.spin)
         assert rc == {n: 0 for n in procs}, {n: procs[n].output()[-2000:] for n, c in rc.items() if c}
-        assert wait_exit({'flood': flood}, 20) == {'flood': 0}, flood.output()
+        # the flood ends on the run's done observation, read behind its own flood on a loaded
+        # machine (CI saw it still running 20 s after the world)
+        assert wait_exit({'flood': flood}, 60) == {'flood': 0}, flood.output()
         w.spin(0.5)
     finally:
         w.close()
