@@ -214,6 +214,16 @@ def _al(off, n):
     return (off + n - 1) & ~(n - 1)
 
 
+def _cells_layout(o, n):
+    """(offset of the first cell, of its value, end of the payload) of n MaskCells starting at
+    offset o: the one layout both the writer and the reader follow."""
+    if not n:
+        return o, o, o
+    first = _al(o - 4, 2) + 4
+    v0 = _al(first + 2 - 4, 8) + 4
+    return first, v0, v0 + _CELL * (n - 1) + 9
+
+
 def knowledge_to_cdr(k, step_ns):
     """The serialized KnowledgeShare of k (what rclpy's serialize_message(knowledge_to_msg(k)) gives)."""
     ns = int(k.step) * int(step_ns)
@@ -228,12 +238,7 @@ def knowledge_to_cdr(k, step_ns):
     n = len(k.cells)
     count_at = o
     o += 4
-    if n:
-        first = _al(o - 4, 2) + 4
-        v0 = _al(first + 2 - 4, 8) + 4
-        end = v0 + _CELL * (n - 1) + 9
-    else:
-        end = o
+    first, v0, end = _cells_layout(o, n)
     buf = bytearray(end)                            # padding zeroed (Fast CDR leaves it as it was)
     buf[0:4] = _CDR_LE + b'\x00\x00'
     buf[4:4 + len(head)] = head
@@ -273,12 +278,7 @@ def knowledge_from_cdr(data):
         count_at = real_at + 40
         (n,) = struct.unpack_from('<I', data, count_at)
         o = count_at + 4
-        if n:
-            first = _al(o - 4, 2) + 4
-            v0 = _al(first + 2 - 4, 8) + 4
-            end = v0 + _CELL * (n - 1) + 9
-        else:
-            end = o
+        first, v0, end = _cells_layout(o, n)
         if not end <= len(data) <= _al(end - 4, 4) + 4:   # up to 3 bytes of final padding
             return None
         cells = ()
