@@ -26,6 +26,7 @@ import os
 import shutil
 import signal
 import tempfile
+import threading
 
 # a run that ended otherwise than `done` (experiment.RunNotFinished) or whose distributed
 # processes failed (engine_ros.RunFailed): a failed run of the batch, not the batch's end
@@ -48,9 +49,39 @@ def attempt(args):
         return task.key, None, False, str(e)
 
 
+# the signals that stop a batch (Ctrl-C, and SIGTERM: cli turns it into an exception)
+_STOPS = (signal.SIGINT, signal.SIGTERM)
+
+
 def _ignore_sigint():
     # pool workers: Ctrl-C reaches the whole foreground group; the parent alone decides (terminate)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _spawn_pool(ctx, n):
+    """A pool of n started workers; Ctrl-C or SIGTERM meanwhile acts once every worker has started.
+
+    A spawned worker reads its start-up data from a pipe that its parent writes just after creating
+    it. A signal whose handler raised in the parent in between (the user's Ctrl-C, or SIGTERM while
+    a batch's next pool started) left that pipe unwritten, and the worker printed an EOFError
+    traceback under the parent's clean "interrupted" line (CI saw it). So while the pool starts,
+    the handlers only note the signal; then the pool is terminated and the signal raised again for
+    the handler it was meant for. Only the Python handlers change: the signal mask, which the
+    workers would inherit, does not, so terminate() still ends a worker at any point."""
+    if threading.current_thread() is not threading.main_thread():
+        return ctx.Pool(n, initializer=_ignore_sigint)   # signal handlers run in the main thread only
+    held = []
+    previous = {s: signal.signal(s, lambda signum, frame: held.append(signum)) for s in _STOPS}
+    try:
+        pool = ctx.Pool(n, initializer=_ignore_sigint)
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    if held:
+        pool.terminate()
+        pool.join()
+        signal.raise_signal(held[0])
+    return pool
 
 
 class LocalExecutor:
@@ -68,17 +99,19 @@ class LocalExecutor:
             for t in tasks:
                 yield attempt((t, root))
             return
-        ctx = multiprocessing.get_context('spawn')
-        pool = ctx.Pool(min(self.jobs, len(tasks)), initializer=_ignore_sigint)
+        pool = None
         try:
+            pool = _spawn_pool(multiprocessing.get_context('spawn'), min(self.jobs, len(tasks)))
             for res in pool.imap_unordered(attempt, [(t, root) for t in tasks]):
                 yield res
             pool.close()
         except BaseException:   # Ctrl-C, or the consumer stopped: the running missions go
-            pool.terminate()
+            if pool is not None:
+                pool.terminate()
             raise
         finally:
-            pool.join()
+            if pool is not None:
+                pool.join()
 
     def close(self):
         pass
