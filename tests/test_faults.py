@@ -305,7 +305,8 @@ def test_robots_wait_for_a_restarted_world_and_run_its_mission(spawn, tmp_path, 
     time.sleep(3.0)   # silence: the robots must neither crash nor leave
     for name, p in procs.items():
         assert p.poll() is None, f'{name} ended without its world:\n{p.output()[-2000:]}'
-        assert 'waiting for the world, re-sending join' in p.output(), p.output()[-2000:]
+        # said once the silence passed rejoin_after (2 s): a tick or two later on a busy machine
+        helpers.wait_for_output(p, 'waiting for the world, re-sending join', timeout=30)
     procs['world'] = spawn(command(process_spec(spec, 'world', second)), name='world_again')
     rc = wait_exit(procs, 120, spin=watcher.spin)
     assert rc == {n: 0 for n in procs}, {n: procs[n].output()[-2000:] for n, c in rc.items() if c}

@@ -256,15 +256,18 @@ class RobotNode(Node):
 
     def _tick(self):
         silent = time.monotonic() - self._last_obs
+        went_silent = self.joined and self.pending is None and silent >= self.rejoin_after
         # and until a few joins went out matched (and 3 s at least): a join sent before discovery
         # matched it is lost, and a robot that gets the (transient local) observation at once
         # would never be heard joining (the world could not see a second robot with a live id)
-        if (not self.joined or (self.pending is None and silent >= self.rejoin_after)
+        if (not self.joined or went_silent
                 or time.monotonic() - self._t_created < 3.0 or self._joins_matched < 4):
             # before the first observation; or the world went silent: it lost this robot (and
             # rejoins it at its next step on this join), or it is gone (a restarted world with the
-            # same parameters starts a new run with this robot)
-            if self.joined and not self._waiting_logged:
+            # same parameters starts a new run with this robot). Only the silence is logged: the
+            # first seconds' joins of a running robot are not news (they logged "no observation
+            # for 0.0 s" every tick)
+            if went_silent and not self._waiting_logged:
                 self._waiting_logged = True
                 self.get_logger().info(f'no observation for {silent:.1f} s (expecting step {self.next_step}): '
                                        f'waiting for the world, re-sending join')
