@@ -188,7 +188,10 @@ def test_launch_with_params_file_and_arguments_that_win(domain, procs, tmp_path)
     robots get the world's swarm_size; then Ctrl-C stops every process and the world's output is in
     output_dir."""
     doc = yaml.safe_load(Path(share('config', 'swarm.yaml')).read_text())
-    doc['/world']['ros__parameters'].update(robots=4, seed=9, lockstep_timeout=7.5, output_dir='/nowhere')
+    # realtime at 5 steps/s: the swarm is still running while the tools read it, however fast
+    # the mission would end in lockstep
+    doc['/world']['ros__parameters'].update(robots=4, seed=9, lockstep_timeout=7.5, output_dir='/nowhere',
+                                            mode='realtime', realtime_rate=5.0)
     doc['/**/robot']['ros__parameters'].update(controller='pso', swarm_size=4, mask_period=77)
     params = tmp_path / 'my_swarm.yaml'
     params.write_text(yaml.safe_dump(doc))
@@ -202,7 +205,7 @@ def test_launch_with_params_file_and_arguments_that_win(domain, procs, tmp_path)
         lambda: until(domain, ['node', 'list', '--no-daemon'], want=lambda out: want <= set(out.split())).string,
         lambda: until(domain, ['topic', 'echo', '--once', '--no-daemon', '/world/status'], r'robots_expected: 3'))
     assert (world['robots'], world['seed'], world['output_dir']) == (3, 2, str(out))   # the arguments
-    assert world['lockstep_timeout'] == 7.5                                            # the file's
+    assert (world['lockstep_timeout'], world['mode'], world['realtime_rate']) == (7.5, 'realtime', 5.0)  # the file's
     assert (robot['controller'], robot['swarm_size'], robot['seed'], robot['mask_period']) == ('aepso', 3, 2, 77)
     assert robot['knowledge_file'] == ''    # aepso: none, whatever the file says
     assert not any(n.startswith('/robot_3') for n in nodes.split()), nodes
@@ -219,10 +222,14 @@ def test_launch_with_params_file_and_arguments_that_win(domain, procs, tmp_path)
 def test_launch_default_knowledge_and_record(domain, procs, tmp_path):
     """`ros2 launch ... record:=true bag:=B`: `caepso record` runs with the swarm and the world
     waits for it, so the bag holds every robot's join and the observation of step 0; the robots
-    are caepso robots with the bundled knowledge file."""
-    bag, out = tmp_path / 'bag', tmp_path / 'out'
+    are caepso robots with the bundled knowledge file. The world runs in realtime mode at 5 steps/s
+    (a params file without a knowledge_file): in lockstep this mission ended in 4 s, before
+    `ros2 param get` could ask a robot (CI saw "Node not found")."""
+    bag, out, params = tmp_path / 'bag', tmp_path / 'out', tmp_path / 'paced.yaml'
+    params.write_text(yaml.safe_dump({'/world': {'ros__parameters': {'realtime_rate': 5.0}}}))
     launch = start(procs, ['ros2', 'launch', 'launch_scripts', 'swarm.launch.py', 'robots:=2', 'seed:=3',
-                           'record:=true', f'bag:={bag}', f'output_dir:={out}'], domain, name='launch')
+                           'mode:=realtime', f'params_file:={params}', 'record:=true', f'bag:={bag}',
+                           f'output_dir:={out}'], domain, name='launch')
     wait_for_output(launch, 'all 2 robots joined', timeout=90)
     knowledge, _ = at_once(lambda: param(domain, '/robot_1/robot', 'knowledge_file'),
                            lambda: (wait_for_output(launch, 'subscribes every swarm topic', timeout=60),
@@ -262,19 +269,22 @@ def _readme_block(title):
     return section[section.index('```bash') + 7:section.index('```', section.index('```bash') + 7)]
 
 
-STEPS = 4000   # the README run, shortened: long enough for the topic tools to see it running
+# the README run, shortened and paced (realtime, 100 steps/s: 30 s): in lockstep these 5 robots
+# ran 4,000 steps in 9.5 s on the CI machine, which a topic tool starting on a busy machine can miss
+STEPS, RATE = 3000, 100.0
 
 
 @pytest.mark.timeout(300)
 def test_ros2_run_by_the_readme_commands_and_topic_tools(domain, procs, tmp_path):
     """README "Start a swarm", by hand: the world and every robot by its `ros2 run` command
-    (max_steps added so the mission ends soon); then `ros2 topic hz/info/echo` and `ros2 node list`
+    (max_steps and a realtime pace added: STEPS); then `ros2 topic hz/info/echo` and `ros2 node list`
     show what the README says, and the world finishes by itself with its output written."""
     block = _readme_block('### Start a swarm')
     world_cmd = next(line for line in block.splitlines() if line.startswith('ros2 run world_sim world'))
     robot_lines = block[block.index('ros2 run caepso_ros robot'):].replace('\\\n', ' ').splitlines()[0]
     world_args = world_cmd.split('#')[0].split()
-    world_args = [a.replace('/tmp/run1', str(tmp_path)) for a in world_args] + ['-p', f'max_steps:={STEPS}']
+    world_args = [a.replace('/tmp/run1', str(tmp_path)) for a in world_args] + [
+        '-p', f'max_steps:={STEPS}', '-p', 'mode:=realtime', '-p', f'realtime_rate:={RATE}']
     knowledge = share('knowledge', 'aepso-illusion-homogeneous.yaml')
     world = start(procs, world_args, domain, name='world')
     robots = []
@@ -294,7 +304,8 @@ def test_ros2_run_by_the_readme_commands_and_topic_tools(domain, procs, tmp_path
             lambda: until(domain, ['node', 'list', '--no-daemon'], want=lambda out: nodes <= set(out.split())))
     wait_for_output(hz, r'average rate: [0-9.]+', regex=True, timeout=90)
     rates = [float(r) for r in re.findall(r'average rate: ([0-9.]+)', hz.output())]
-    assert rates[-1] > 1.0, hz.output()   # steps per second of the lockstep: far above 1 even on a busy machine
+    # never above the world's pace; below it only as far as a busy machine holds the world back
+    assert 1.0 < rates[-1] < 1.5 * RATE, hz.output()
     stop(hz)
     world.wait(timeout=200)
     assert world.returncode == 0, world.output()[-3000:]
