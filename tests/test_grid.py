@@ -7,7 +7,7 @@ from world_sim import grid
 
 def test_sizes():
     assert (grid.WORLD_SIZE, grid.AREA_SIZE, grid.GRID, grid.N_AREAS) == (500, 20, 25, 625)
-    assert (grid.PACK, grid.N_PACKS) == (5, 5)
+    assert grid.PACK == 5
 
 
 def test_near_layer_numbered_clockwise_from_north_west():
@@ -60,4 +60,3 @@ def test_index_center_on_map_pack():
     assert grid.area_index(2, 3) == 53
     assert grid.area_center(0, 0) == (10.0, 10.0)
     assert grid.on_map(0, 24) and not grid.on_map(-1, 0) and not grid.on_map(0, 25)
-    assert grid.pack_of(4, 5) == (0, 1) and grid.pack_of(24, 24) == (4, 4)

@@ -65,8 +65,6 @@ FINISHED = 2   # WorldStatus.FINISHED
 OBSERVATION = re.compile(r'^/robot_([0-9]+)/observation$')
 PATH = re.compile(r'^/robot_([0-9]+)/path$')
 ROBOT_STEP_NS = 100_000_000   # the robot node stamps its messages with step * 0.1 s (robot_node.step_ns)
-REPORT_TOPICS = ('/world/description', '/world/ground_truth', '/world/events', '/world/status',
-                 '/radio/stats')
 
 
 # ---- types and QoS ------------------------------------------------------------------------------

@@ -10,7 +10,6 @@ AREA_SIZE = 20
 GRID = WORLD_SIZE // AREA_SIZE  # 25
 N_AREAS = GRID * GRID  # 625
 PACK = 5  # a pack is a block of PACK x PACK areas (SPEC 2.2)
-N_PACKS = GRID // PACK  # 5 packs per side
 
 # Near layer, numbered 1..8 clockwise from north-west; offsets are (d_row, d_col).
 NEAR_OFFSETS = ((-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1))
@@ -53,6 +52,3 @@ def area_center(row, col, area_size=AREA_SIZE):
 def on_map(row, col, grid=GRID):
     return 0 <= row < grid and 0 <= col < grid
 
-
-def pack_of(row, col, pack=PACK):
-    return row // pack, col // pack

@@ -19,7 +19,6 @@ from typing import List, Optional, Tuple
 
 # Behaviours (RobotCommand constants).
 EXPLORE, EXPLOIT, BOUNDARY, HELP, SWEEP = 0, 1, 2, 3, 4
-BEHAVIOUR_NAMES = ('explore', 'exploit', 'boundary', 'help', 'sweep')
 
 # Detection kinds.
 SURVIVOR, OBSTACLE = 0, 1
@@ -31,8 +30,6 @@ SPECULATION_FLAGS = (SELF_SPECULATION, NEIGHBOR_SPECULATION)
 
 # Help message kinds.
 HELP_REQUEST, HELP_ACK = 0, 1
-
-BROADCAST = -1
 
 
 def _fast_init(cls):

@@ -10,7 +10,7 @@ PLACEMENT = 1
 WORLD = 2          # world-side draws during a run (random noise, best-direction ties)
 RADIO = 3          # message loss
 CONTROLLER = 4     # entity = robot id
-KNOWLEDGE = 5
+# 5 was KNOWLEDGE, never drawn from: left unassigned
 PROTOCOL = 6       # draws of the experiment protocol itself (a shift set's noise weights per seed)
 
 

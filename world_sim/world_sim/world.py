@@ -33,7 +33,6 @@ from . import rng as rng_mod
 from .noise import make_noise
 
 ALIVE, RESCUED, ELIMINATED = 0, 1, 2           # SurvivorState constants
-STATE_NAMES = ('alive', 'rescued', 'eliminated')
 
 _EPS = 1e-9
 _CELL_INDEX_MAX_ENTRIES = 2_000_000            # above this a near-point index scans all points

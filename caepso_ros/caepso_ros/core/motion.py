@@ -24,7 +24,6 @@ pixels would this move reveal" are a shift, an and and a popcount.
 """
 import math
 
-SQRT_HALF = math.sqrt(0.5)
 _SHRINK = 1.0 - 1e-12      # scaled velocities land strictly inside the vmax disc
 
 
@@ -212,21 +211,10 @@ class Coverage:
         self.cx = self.cy = -1
         self._target = -1
 
-    def forget_area(self):
-        """Forget the current area (AEPSO re-sweeps an area it has fully seen)."""
-        if self.index >= 0:
-            self.areas[self.index] = 0
-            self.unseen = self.area_bits
-        self.cx = self.cy = -1
-        self._target = -1
-
     @property
     def area_seen(self):
         """Seen pixels of the current area."""
         return self.area_size * self.area_size - self.unseen.bit_count()
-
-    def seen_count(self, row, col):
-        return (self.areas[row * self.grid + col] & self.area_bits).bit_count()
 
     # -- marking --------------------------------------------------------------------------------
     def mark(self, x, y):
