@@ -12,7 +12,7 @@ def share(cells, sender=1):
 
 def test_same_length_shares_get_check_peers_verdict():
     base = [MaskCell(i, 1.0, 2) for i in range(5)]
-    gate = PeerGate(5)
+    gate = PeerGate(5, 500, 25)
     assert gate.check(share(base)) is None
     cases = [
         base[:2] + [MaskCell(2, 0.5, 2)] + base[3:],       # a cell replaced at its place: passes
@@ -27,14 +27,14 @@ def test_same_length_shares_get_check_peers_verdict():
     ]
     for cells in cases:
         for prev_ok in (True, False):
-            gate = PeerGate(5)
+            gate = PeerGate(5, 500, 25)
             assert gate.check(share(base)) is None
             if not prev_ok:
                 gate.check(share(cases[1]))                # a rejected share in between
             msg = share(cells)
             assert gate.check(msg) == validation.check_peer(msg, 5, 500, 25), cells
     # another sender's last tuple is not this sender's
-    gate = PeerGate(5)
+    gate = PeerGate(5, 500, 25)
     assert gate.check(share(base, sender=2)) is None
     msg = share(cases[1], sender=3)
     assert gate.check(msg) == validation.check_peer(msg, 5, 500, 25) is not None

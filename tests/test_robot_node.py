@@ -353,7 +353,7 @@ def test_robot_publishes_mask_and_path(spawn, tmp_path, context, step_duration):
         for i in world.robot_ids:
             inbox = deliveries.get(i, [])
             commands[i] = ctrls[i].step(world.observe(i, len(inbox)), inbox)
-            pairs += [(i, m) for m in commands[i].outbox if validation.check_peer(m, 2) is None]
+            pairs += [(i, m) for m in commands[i].outbox if validation.check_peer(m, 2, 500, 25) is None]
             if t in mask_steps:
                 expected[i][t] = mask_to_grid(ctrls[i].mask()[0], 20, sim_time(t, step_ns)).data.tolist()
         radio.route(t, pairs, world.positions())

@@ -21,14 +21,14 @@ def test_knowledge_share_is_judged_on_the_runs_map():
     # a 1000 px map of 20 px areas: 50 x 50 = 2500 cells
     assert check_peer(share(best_x=900.0), 5, 1000, 50) is None
     assert check_peer(share(index=2000), 5, 1000, 50) is None
-    assert 'outside the map' in check_peer(share(best_x=900.0), 5)          # the default map: 500 px
-    assert 'outside 0..624' in check_peer(share(index=2000), 5)
+    assert 'outside the map' in check_peer(share(best_x=900.0), 5, 500, 25)  # the default map: 500 px
+    assert 'outside 0..624' in check_peer(share(index=2000), 5, 500, 25)
     assert 'outside 0..99' in check_peer(share(index=100), 5, 200, 10)     # 200 px: 10 x 10
 
 
 def test_command_area_choice_is_judged_on_the_runs_grid():
     cmd = Command(step=0, robot_id=0, vx=0.0, vy=0.0, area_choice=AreaChoice(12, 3, 1, True))
-    assert check_command(cmd, 5) is None                       # inside 25 x 25
+    assert check_command(cmd, 5, 25) is None                   # inside 25 x 25
     assert 'outside the grid' in check_command(cmd, 5, 10)     # a 200 px map has 10 x 10 areas
     # what the check keeps out: the world model refuses it loudly
     world = World(WorldConfig(seed=1, size=200, robots=5, survivors=3, obstacles=5))

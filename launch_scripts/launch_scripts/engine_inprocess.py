@@ -72,7 +72,7 @@ class PeerGate:
 
     MAX_KNOWN = 50_000      # cells and tuples remembered; past that the memory restarts
 
-    def __init__(self, robots, size=500, grid_size=25):
+    def __init__(self, robots, size, grid_size):
         self.robots = robots
         self.limits = (size, grid_size)     # the map's: positions and cell indices are checked on it
         # id -> object of every plain cell and cells tuple that passed; holding the objects keeps

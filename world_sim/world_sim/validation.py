@@ -7,12 +7,10 @@ import math
 
 import numpy as np
 
-from . import grid
 from .protocol import (HELP_ACK, HELP_REQUEST, OBSERVATION_FLAGS, SPECULATION_FLAGS, Help,
                        KnowledgeShare)
 
 MAX_HOPS = 16          # far above any honest hop count (help_max_hops = 3)
-MAX_CELLS = grid.N_AREAS   # of the default map; a map of other size or area size passes grid_size
 
 
 def _finite(*values):
@@ -51,7 +49,7 @@ def _cells_ok(cells, max_cells):
         return False
 
 
-def check_knowledge(msg, robots, size=grid.WORLD_SIZE, grid_size=grid.GRID):
+def check_knowledge(msg, robots, size, grid_size):
     max_cells = grid_size * grid_size
     if not isinstance(msg, KnowledgeShare):
         return 'not a KnowledgeShare'
@@ -80,7 +78,7 @@ def check_knowledge(msg, robots, size=grid.WORLD_SIZE, grid_size=grid.GRID):
     return None
 
 
-def check_help(msg, robots, size=grid.WORLD_SIZE, grid_size=grid.GRID):
+def check_help(msg, robots, size, grid_size):
     if not isinstance(msg, Help):
         return 'not a Help message'
     for name in ('sender_id', 'origin_id'):
@@ -102,7 +100,7 @@ def check_help(msg, robots, size=grid.WORLD_SIZE, grid_size=grid.GRID):
     return None
 
 
-def check_peer(msg, robots, size=grid.WORLD_SIZE, grid_size=grid.GRID):
+def check_peer(msg, robots, size, grid_size):
     """Check a KnowledgeShare or Help message (of a map of side size px, grid_size areas a side)."""
     if isinstance(msg, KnowledgeShare):
         return check_knowledge(msg, robots, size, grid_size)
@@ -111,7 +109,7 @@ def check_peer(msg, robots, size=grid.WORLD_SIZE, grid_size=grid.GRID):
     return f'unexpected message type {type(msg).__name__}'
 
 
-def check_command(cmd, robots, grid_size=grid.GRID):
+def check_command(cmd, robots, grid_size):
     why = check_robot_id(cmd.robot_id, robots)
     if why:
         return why
