@@ -36,7 +36,7 @@ int32[] rescued_ids
 # robot waits for exactly this many messages stamped with delivery_step == step before it decides,
 # so DDS delivery order never changes a result.
 uint32 inbox_count
-# The full 25 x 25 noisy credit map, row-major; sent only in the step-0 observation (SPEC 2.5),
+# The full noisy credit map (grid x grid areas of WorldDescription: 25 x 25 on the default map), row-major; sent only in the step-0 observation (SPEC 2.5),
 # empty otherwise.
 float64[] initial_map
 # True in the last observation of a run: the robot must not answer and may exit.

@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields, replace
 class ControllerParams:
     # -- geometry, copied from the world (SwarmSpec.controller_params) -------------------------
     size: int = 500                     # [P] map side, px
-    area_size: int = 20                 # [P] area side, px (25 x 25 areas)
+    area_size: int = 20                 # [P] area side, px (25 x 25 areas on the default 500 px map)
     vmax: float = 1.0                   # [C] speed limit, px/step (SPEC 3.1)
     max_steps: int = 20000              # [P] maxiter of Eq. 2
     detection_radius: float = 5.0       # [P] px
