@@ -18,8 +18,8 @@ import math
 import time
 import timeit
 
-from world_sim import grid
-from world_sim.protocol import Observation
+from caepso_common import grid
+from caepso_common.protocol import Observation
 
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import CONTROLLERS, make_controller

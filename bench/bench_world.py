@@ -10,9 +10,9 @@ rescued or eliminated:
 import argparse
 import time
 
-from world_sim import protocol
+from caepso_common import protocol
 from world_sim.config import WorldConfig
-from world_sim.rng import CONTROLLER, make_rng
+from caepso_common.rng import CONTROLLER, make_rng
 from world_sim.world import World
 
 

@@ -10,6 +10,7 @@
 
   <depend>rclpy</depend>
   <depend>caepso_msgs</depend>
+  <depend>caepso_common</depend>
   <depend>world_sim</depend>
   <depend>caepso_ros</depend>
   <exec_depend>launch</exec_depend>

@@ -3,8 +3,8 @@ drive a controller in a tiny kinematic stand-in for the world (no world_sim.worl
 """
 import math
 
-from world_sim import grid
-from world_sim.protocol import (HELP_ACK, HELP_REQUEST, OBSTACLE, SURVIVOR, Detection, Help,
+from caepso_common import grid
+from caepso_common.protocol import (HELP_ACK, HELP_REQUEST, OBSTACLE, SURVIVOR, Detection, Help,
                                 KnowledgeShare, MaskCell, Observation)
 
 from caepso_ros.core.eliminations import KnownSurvivors

@@ -23,8 +23,8 @@ from rosgraph_msgs.msg import Clock
 import helpers
 from caepso_msgs import msg as m
 from launch_scripts.swarm import process_list
-from world_sim.conversions import event_from_msg
-from world_sim.world_node import LATCHED_QOS, PEER_QOS, STREAM_QOS
+from caepso_common.conversions import event_from_msg
+from caepso_common.qos import LATCHED_QOS, PEER_QOS, STREAM_QOS
 
 STEP_NS = 100_000_000
 

@@ -6,7 +6,7 @@ says; these tests drive real controllers against the real world model.
 from dataclasses import replace
 
 from world_sim.config import WorldConfig
-from world_sim.protocol import HELP_REQUEST, Help
+from caepso_common.protocol import HELP_REQUEST, Help
 from world_sim.world import World
 
 from caepso_ros.core.params import ControllerParams

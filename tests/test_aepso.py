@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from world_sim.protocol import EXPLOIT, EXPLORE, KnowledgeShare
+from caepso_common.protocol import EXPLOIT, EXPLORE, KnowledgeShare
 
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import CONTROLLERS, make_controller

@@ -295,7 +295,7 @@ def test_visualization_topics_in_the_bag(recorded):
 
 
 def test_credit_grid_scaling():
-    from world_sim.conversions import sim_time
+    from caepso_common.conversions import sim_time
     from world_sim.visualization import credit_grid
     values = np.zeros((25, 25))
     values[0, 1], values[24, 0] = 4.0, 1.0
@@ -569,7 +569,7 @@ def test_the_recorded_type_hash_is_the_one_rclpy_advertises(recorded):
     """The hash in the bag is the type's RIHS01 as a publisher advertises it on the graph."""
     import rclpy
     from caepso_msgs import msg as m
-    from world_sim.world_node import LATCHED_QOS
+    from caepso_common.qos import LATCHED_QOS
     with open(recorded['bag'] / 'metadata.yaml') as f:
         info = yaml.safe_load(f)['rosbag2_bagfile_information']
     want = {t['topic_metadata']['type']: t['topic_metadata']['type_description_hash']

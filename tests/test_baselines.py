@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from world_sim.protocol import SWEEP
+from caepso_common.protocol import SWEEP
 
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import make_controller

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from world_sim.protocol import (EXPLOIT, EXPLORE, INITIAL, NEIGHBOR_OBSERVATION,
+from caepso_common.protocol import (EXPLOIT, EXPLORE, INITIAL, NEIGHBOR_OBSERVATION,
                                 NEIGHBOR_SPECULATION, OBSERVATION_FLAGS, SELF_OBSERVATION,
                                 SELF_SPECULATION, SPECULATION_FLAGS, KnowledgeShare)
 

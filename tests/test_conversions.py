@@ -15,8 +15,8 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
 from caepso_msgs import msg as m
-from world_sim import conversions as conv
-from world_sim import protocol as p
+from caepso_common import conversions as conv
+from caepso_common import protocol as p
 from world_sim.config import WorldConfig
 from world_sim.world import World
 
@@ -193,7 +193,7 @@ def test_command_bytes_not_as_expected_give_none_or_what_rclpy_reads():
 def test_share_check_of_whole_shares_gives_the_cell_loops_verdicts(monkeypatch):
     """validation._cells_ok (a whole share at a time) only ever says "nothing wrong" where the cell
     loop finds nothing wrong: every verdict and reason of check_peer is the loop's."""
-    from world_sim import validation
+    from caepso_common import validation
     rng = random.Random(21)
     odd_values = [float('nan'), float('inf'), -1e-300, -0.0, True, 3, 10 ** 400, '1.0', None, 2.5]
     odd_indices = [-1, 625, 700, 3.0, True, '4', None, 10 ** 30]

@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from world_sim.protocol import BOUNDARY, EXPLOIT, EXPLORE, AreaChoice
+from caepso_common.protocol import BOUNDARY, EXPLOIT, EXPLORE, AreaChoice
 
 from caepso_ros.core import environment as env
 from caepso_ros.core.params import ControllerParams

@@ -1,8 +1,8 @@
-"""Geometry of the map (world_sim.grid) against SPEC 1.1-1.3, written out by hand."""
+"""Geometry of the map (caepso_common.grid) against SPEC 1.1-1.3, written out by hand."""
 import pytest
 from hypothesis import given, strategies as st
 
-from world_sim import grid
+from caepso_common import grid
 
 
 def test_sizes():

@@ -1,7 +1,7 @@
 """Help protocol (SPEC 4.2 e, DESIGN.md): requests, acks, forwarding, duplicates, resends, helping."""
 import pytest
 
-from world_sim.protocol import EXPLOIT, HELP, HELP_ACK, HELP_REQUEST, Help
+from caepso_common.protocol import EXPLOIT, HELP, HELP_ACK, HELP_REQUEST, Help
 
 from caepso_ros.core.base import Outbox
 from caepso_ros.core.help import HelpManager

@@ -34,7 +34,7 @@ from caepso_msgs import msg as m
 from caepso_ros.robot_node import DROP_REASONS, RobotNode
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
-from world_sim import conversions as conv
+from caepso_common import conversions as conv
 from world_sim.config import WorldConfig
 from world_sim.world import World
 from world_sim.world_node import WorldNode

@@ -21,9 +21,9 @@ from caepso_ros.core.baselines import RandomController, _obstacles
 from caepso_ros.core.motion import avoid, steer
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
-from world_sim import grid, protocol
+from caepso_common import grid, protocol
 from world_sim.config import WorldConfig
-from world_sim.protocol import EXPLORE, SURVIVOR
+from caepso_common.protocol import EXPLORE, SURVIVOR
 from world_sim.world import World
 
 # Window fields of the Observation other than the noisy credit: what a probe may try to exploit.

@@ -18,7 +18,7 @@ import helpers
 from swarm_harness import command, process_spec, read_run, start_swarm, wait_exit
 from caepso_ros.robot_node import RobotNode
 from launch_scripts.swarm import SwarmSpec
-from world_sim import conversions as conv
+from caepso_common import conversions as conv
 from world_sim.config import WorldConfig
 from world_sim.world import World
 

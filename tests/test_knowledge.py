@@ -8,7 +8,7 @@ from caepso_ros.core import knowledge as kn
 from caepso_ros.core.knowledge import (FORMAT, VERSION, KnowledgeError, PastKnowledge, as_table,
                                        counts_from_events, direction_score, load_knowledge,
                                        merge_counts, save_knowledge)
-from world_sim.protocol import Event
+from caepso_common.protocol import Event
 
 K = PastKnowledge((1, 2, 3, 4, 5, 6, 7, 8), (0, 1, 0, 1, 0, 1, 0, 1), (8, 7, 6, 5, 4, 3, 2, 1),
                   {'seeds': [1, 2, 3], 'parameters': {'beta': 1.0, 'noise': 'illusion'},

@@ -7,8 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from caepso_ros.core.mask import Mask, expertness, validate_cell
-from world_sim import grid
-from world_sim.protocol import (INITIAL, NEIGHBOR_OBSERVATION, NEIGHBOR_SPECULATION,
+from caepso_common import grid
+from caepso_common.protocol import (INITIAL, NEIGHBOR_OBSERVATION, NEIGHBOR_SPECULATION,
                                 OBSERVATION_FLAGS, SELF_OBSERVATION, SELF_SPECULATION,
                                 SPECULATION_FLAGS, MaskCell)
 

@@ -59,7 +59,7 @@ def test_monitor_ctrl_c_prints_and_writes_what_it_saw(tmp_path):
 def test_monitor_drops_an_unreadable_event_and_keeps_running(tmp_path):
     import rclpy
     from caepso_msgs import msg as m
-    from world_sim.world_node import PEER_QOS
+    from caepso_common.qos import PEER_QOS
     out = tmp_path / 'seen.json'
     mon = spawn(monitor_cmd(out), name='monitor-hostile')
     wait_for_output(mon, 'monitoring', timeout=30)

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from world_sim import grid
+from caepso_common import grid
 from world_sim.config import WorldConfig
 from world_sim.noise import Noise, make_noise, increment, pack_means
-from world_sim.rng import WORLD, make_rng
+from caepso_common.rng import WORLD, make_rng
 
 NEAR = grid.NEAR_OFFSETS
 PACK_NEIGHBOURS = NEAR     # the packs around a pack use the same 8 offsets, one level up

@@ -1,7 +1,7 @@
 """The in-process engine's PeerGate gives check_peer's verdict on every share, including the
 fast path that checks only the cells a sender's share replaced since its last one that passed."""
-from world_sim import validation
-from world_sim.protocol import KnowledgeShare, MaskCell
+from caepso_common import validation
+from caepso_common.protocol import KnowledgeShare, MaskCell
 
 from launch_scripts.engine_inprocess import PeerGate
 

@@ -3,8 +3,8 @@ import math
 
 import pytest
 
-from world_sim import rng as rng_mod
-from world_sim.protocol import KnowledgeShare
+from caepso_common import rng as rng_mod
+from caepso_common.protocol import KnowledgeShare
 
 from caepso_ros.core.motion import clamp, inertia_weight
 from caepso_ros.core.params import ControllerParams

@@ -5,7 +5,7 @@ from dataclasses import replace
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from world_sim import protocol
+from caepso_common import protocol
 from world_sim.config import WorldConfig
 from world_sim.radio import Radio
 

@@ -30,11 +30,11 @@ from caepso_ros.core.knowledge import PastKnowledge, save_knowledge
 from caepso_ros.robot_node import mask_to_grid
 from launch_scripts.engine_inprocess import make_swarm, run_inprocess
 from launch_scripts.swarm import SwarmSpec, process_list
-from world_sim import validation
+from caepso_common import validation
 from world_sim.config import WorldConfig
-from world_sim.conversions import sim_time
+from caepso_common.conversions import sim_time
 from world_sim.world import World
-from world_sim.world_node import LATCHED_QOS, PEER_QOS
+from caepso_common.qos import LATCHED_QOS, PEER_QOS
 
 pytestmark = pytest.mark.timeout(240)
 

@@ -1,12 +1,12 @@
-"""world_sim.validation on maps other than the default 500 px / 25 x 25: a check must judge
+"""caepso_common.validation on maps other than the default 500 px / 25 x 25: a check must judge
 positions and area indices on the map of the run, or honest messages of a larger map are refused
 (knowledge sharing silently stops) and off-map ones of a smaller map get through (and raise in
 the world model)."""
 import pytest
 
 from world_sim.config import WorldConfig
-from world_sim.protocol import SELF_OBSERVATION, AreaChoice, Command, KnowledgeShare, MaskCell
-from world_sim.validation import check_command, check_peer
+from caepso_common.protocol import SELF_OBSERVATION, AreaChoice, Command, KnowledgeShare, MaskCell
+from caepso_common.validation import check_command, check_peer
 from world_sim.world import World
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec

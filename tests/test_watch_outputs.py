@@ -12,7 +12,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from caepso_msgs import msg as m
-from world_sim.world_node import LATCHED_QOS, WorldNode
+from caepso_common.qos import LATCHED_QOS
+from world_sim.world_node import WorldNode
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -34,6 +34,7 @@ EXECUTABLES = [
 
 BUILD_TYPES = {
     'caepso_msgs': 'ament_cmake',
+    'caepso_common': 'ament_python',
     'world_sim': 'ament_python',
     'caepso_ros': 'ament_python',
     'launch_scripts': 'ament_python',
@@ -44,9 +45,11 @@ COMMON_DEPENDS = {'rclpy', 'caepso_msgs', 'std_msgs', 'geometry_msgs', 'nav_msgs
                   'python3-yaml'}
 REQUIRED_DEPENDS = {
     'caepso_msgs': {'std_msgs', 'geometry_msgs', 'rosidl_default_runtime'},
-    'world_sim': COMMON_DEPENDS,
-    'caepso_ros': COMMON_DEPENDS | {'world_sim'},
-    'launch_scripts': {'rclpy', 'caepso_msgs', 'world_sim', 'caepso_ros', 'launch', 'launch_ros',
+    'caepso_common': {'rclpy', 'caepso_msgs', 'rcl_interfaces', 'geometry_msgs', 'builtin_interfaces',
+                      'python3-numpy'},
+    'world_sim': COMMON_DEPENDS | {'caepso_common'},
+    'caepso_ros': COMMON_DEPENDS | {'caepso_common'},
+    'launch_scripts': {'rclpy', 'caepso_msgs', 'caepso_common', 'world_sim', 'caepso_ros', 'launch', 'launch_ros',
                        'ros2bag', 'python3-numpy', 'python3-yaml', 'python3-matplotlib'},
 }
 
@@ -206,7 +209,7 @@ def test_activate_from_a_bare_shell():
     script = textwrap.dedent('''
         set -e
         . ./activate
-        python -c "import rclpy; from caepso_msgs.msg import Observation; import world_sim, caepso_ros, launch_scripts; print('imports-ok')"
+        python -c "import rclpy; from caepso_msgs.msg import Observation; import caepso_common, world_sim, caepso_ros, launch_scripts; print('imports-ok')"
         command -v caepso
         . ./activate
         python -c "import rclpy; print('twice-ok')"

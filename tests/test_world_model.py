@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from world_sim import grid, protocol
+from caepso_common import grid, protocol
 from world_sim.config import WorldConfig
 from world_sim.noise import increment
-from world_sim.rng import CONTROLLER, make_rng
+from caepso_common.rng import CONTROLLER, make_rng
 from world_sim.world import ALIVE, ELIMINATED, RESCUED, World
 
 

@@ -18,7 +18,7 @@ from rclpy.executors import SingleThreadedExecutor
 
 import helpers
 from caepso_msgs import msg as m
-from world_sim.world_node import LATCHED_QOS
+from caepso_common.qos import LATCHED_QOS
 
 NODES = Path(__file__).resolve().parent / 'nodes'
 STANDIN = NODES / 'standin_robot.py'

@@ -10,6 +10,7 @@
 
   <depend>rclpy</depend>
   <depend>caepso_msgs</depend>
+  <depend>caepso_common</depend>
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>nav_msgs</depend>

@@ -15,7 +15,7 @@ import sys
 from rclpy.node import Node
 from rcl_interfaces.msg import ParameterDescriptor
 
-from world_sim.entry import build_or_exit, init_or_exit
+from caepso_common.entry import build_or_exit, init_or_exit
 
 from .robot_node import RobotNode, spin_robots
 

@@ -30,12 +30,12 @@ from geometry_msgs.msg import Pose, PoseStamped
 from nav_msgs.msg import OccupancyGrid, Path
 from caepso_msgs import msg as m
 
-from world_sim import conversions as conv
-from world_sim import joinkey, validation
-from world_sim.entry import build_or_exit, init_or_exit
-from world_sim.params import declare_dataclass, read_dataclass
-from world_sim.protocol import Command, KnowledgeShare, inbox_key
-from world_sim.world_node import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, peer_writer_qos
+from caepso_common import conversions as conv
+from caepso_common import joinkey, validation
+from caepso_common.entry import build_or_exit, init_or_exit
+from caepso_common.params import declare_dataclass, read_dataclass
+from caepso_common.protocol import Command, KnowledgeShare, inbox_key
+from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, peer_writer_qos
 
 from .core.knowledge import load_knowledge
 from .core.params import ControllerParams

@@ -8,8 +8,8 @@ import time
 from itertools import compress
 from operator import attrgetter, is_not, not_
 
-from world_sim import validation
-from world_sim.protocol import KnowledgeShare, MaskCell
+from caepso_common import validation
+from caepso_common.protocol import KnowledgeShare, MaskCell
 from world_sim.radio import Radio
 from world_sim.recorder import RunRecorder
 from world_sim.world import World

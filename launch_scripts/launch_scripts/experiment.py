@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass, replace
 from caepso_ros.core.knowledge import (PastKnowledge, counts_from_events, load_knowledge,
                                        merge_counts, save_knowledge)
 
-from world_sim.joinkey import file_sha256
+from caepso_common.joinkey import file_sha256
 from world_sim.recorder import write_atomic
 
 from .engine_inprocess import run_inprocess

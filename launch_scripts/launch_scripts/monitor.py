@@ -29,9 +29,9 @@ from rclpy.node import Node
 from rcl_interfaces.msg import ParameterDescriptor
 from caepso_msgs import msg as m
 
-from world_sim.entry import build_or_exit, init_or_exit
+from caepso_common.entry import build_or_exit, init_or_exit
 from world_sim.recorder import write_atomic
-from world_sim.world_node import LATCHED_QOS, PEER_QOS
+from caepso_common.qos import LATCHED_QOS, PEER_QOS
 
 from . import summary_from_messages as sfm
 

@@ -69,7 +69,7 @@ def ci95(values):
 def shift_weights(seed):
     """(noise_a, noise_b) of one run of the noise-weight shift set: drawn from its own generator of
     (seed, PROTOCOL), so every method of the set meets the same weights on a seed."""
-    from world_sim import rng
+    from caepso_common import rng
     g = rng.make_rng(seed, rng.PROTOCOL, 0)
     a, b = g.uniform(*SHIFT_AB, size=2)
     return (('noise_a', float(a)), ('noise_b', float(b)))

@@ -34,7 +34,7 @@ A FINISHED that fails any of these is a claim, kept apart (claims()) and never t
 So the world's honest FINISHED of an interrupted run (Ctrl-C, join timeout) is not a finish here
 either: such a run has no result.
 """
-from world_sim.conversions import EVENT_KINDS
+from caepso_common.conversions import EVENT_KINDS
 
 STATES = ('WAITING', 'RUNNING', 'FINISHED')
 WAITING, RUNNING, FINISHED = 0, 1, 2

@@ -9,7 +9,7 @@ and the project's own launcher (engine_ros.py) both read this list, so they cann
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Dict, Optional, Tuple
 
-from world_sim import joinkey
+from caepso_common import joinkey
 from world_sim.config import WorldConfig
 
 from caepso_ros.core.params import ControllerParams
@@ -98,7 +98,7 @@ def world_parameters(spec, output_dir=''):
     params = [(k, v) for k, v in params if v != ()]  # an empty array parameter has no type in ROS
     params += [('mode', spec.mode)] + list(spec.world_extra)
     # the key every robot must join with: a robot started with other controller parameters or
-    # knowledge than this spec's is refused (world_sim.joinkey; the robot computes the same)
+    # knowledge than this spec's is refused (caepso_common.joinkey; the robot computes the same)
     params.append(('robot_config_key', robot_config_key(spec)))
     if output_dir:
         params.append(('output_dir', output_dir))

@@ -7,7 +7,7 @@ import os
 import sys
 
 from caepso_ros.robot_node import RobotNode, spin_robots
-from world_sim.entry import build_or_exit, init_or_exit
+from caepso_common.entry import build_or_exit, init_or_exit
 
 FAIL_AT = int(os.environ.get('FAIL_AT_STEP', '40'))
 

@@ -18,7 +18,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from caepso_msgs import msg as m
 
-from world_sim.world_node import LATCHED_QOS
+from caepso_common.qos import LATCHED_QOS
 
 
 def main(argv=None):

@@ -26,7 +26,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from caepso_msgs import msg as m
 
-from world_sim.world_node import LOCKSTEP_QOS, PEER_QOS
+from caepso_common.qos import LOCKSTEP_QOS, PEER_QOS
 
 HUGE = 1e300
 

@@ -19,7 +19,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from caepso_msgs import msg as m
 
-from world_sim.world_node import LOCKSTEP_QOS, PEER_QOS, STREAM_QOS
+from caepso_common.qos import LOCKSTEP_QOS, PEER_QOS, STREAM_QOS
 
 
 def command(step, robot_id, vx=1.0, vy=0.0):

@@ -36,7 +36,7 @@ rounding of the addition itself.
 """
 import numpy as np
 
-from . import grid
+from caepso_common import grid
 
 MODES = ('illusion', 'illusion-sourced', 'illusion-recomputed', 'relational', 'random', 'none',
          'illusion-sourced-random')

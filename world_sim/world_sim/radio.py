@@ -16,13 +16,13 @@ Rules:
   receiver would cost a replace() per copy on the hot path for nothing.
 - The radio checks what only it can check: the claimed sender_id must be the robot whose outbox the
   message came in on (else rejected_spoofed) and the message must be stamped with the current step
-  (else rejected_stale). Field validation is world_sim.validation's job; its verdicts are counted
+  (else rejected_stale). Field validation is caepso_common.validation's job; its verdicts are counted
   here through reject().
 """
 from dataclasses import replace
 
-from . import protocol
-from . import rng as rng_mod
+from caepso_common import protocol
+from caepso_common import rng as rng_mod
 
 REJECT_REASONS = ('spoofed', 'malformed', 'stale')
 

@@ -31,7 +31,7 @@ from nav_msgs.msg import OccupancyGrid
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from .conversions import FRAME
+from caepso_common.conversions import FRAME
 
 # SurvivorState.state -> colour (alive, rescued, eliminated)
 SURVIVOR_COLOURS = ((1.0, 0.55, 0.0), (0.1, 0.8, 0.2), (0.5, 0.5, 0.5))

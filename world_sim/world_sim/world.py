@@ -28,8 +28,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from . import grid, protocol
-from . import rng as rng_mod
+from caepso_common import grid, protocol
+from caepso_common import rng as rng_mod
 from .noise import make_noise
 
 ALIVE, RESCUED, ELIMINATED = 0, 1, 2           # SurvivorState constants

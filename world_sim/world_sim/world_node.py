@@ -29,7 +29,6 @@ from rclpy.experimental import EventsExecutor
 from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rcl_interfaces.msg import ParameterDescriptor
 from rosgraph_msgs.msg import Clock
@@ -37,42 +36,20 @@ from nav_msgs.msg import OccupancyGrid
 from visualization_msgs.msg import MarkerArray
 from caepso_msgs import msg as m
 
-from . import capacity, joinkey
-from . import conversions as conv
-from . import validation
+from caepso_common import conversions as conv
+from caepso_common import joinkey, validation
+from caepso_common.entry import build_or_exit, init_or_exit
+from caepso_common.params import declare_dataclass, read_dataclass
+from caepso_common.protocol import Event, KnowledgeShare
+from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, peer_writer_qos
+
+from . import capacity
 from . import visualization as viz
 from .config import NOISE_MODES, SCENARIOS, WorldConfig
-from .entry import build_or_exit, init_or_exit
 from .lockstep import StepBarrier
-from .params import declare_dataclass, read_dataclass
-from .protocol import Event, KnowledgeShare
 from .radio import Radio
 from .recorder import RunRecorder
 from .world import World
-
-# Per-robot lockstep topics: reliable, and transient local so that a subscriber matched a moment
-# after the publish (discovery is not instantaneous) still gets the message of the current step.
-LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# Peer messages: several per step per robot; a deep reliable history so none is dropped.
-PEER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# What a peer-message *writer* keeps (the radio's inboxes, a robot's outbox): in lockstep a writer
-# publishes a step's messages only after its readers took the previous step's, so its history
-# needs one or two steps of traffic, not 1000. Bounded writer histories keep a long run's memory
-# flat: with 1000 the world's grew by some 80 MB over 20,000 steps as the shares grew (bench_scale).
-# Depth is not part of QoS matching: readers (PEER_QOS, 1000) match these writers unchanged.
-PEER_WRITER_DEPTH = 64
-
-
-def peer_writer_qos(robots=0):
-    """PEER_QOS for a writer: PEER_WRITER_DEPTH, or 4 per robot for a radio inbox of a large swarm
-    (an honest robot sends at most 2 messages a step, so one inbox takes at most 2 per peer)."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(PEER_WRITER_DEPTH, 4 * robots),
-                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
 
 # The world asks a robot again (its observation of the step under way, re-published unchanged)
 # when the step has waited this long for its answer, and again at this period. A reader keeps one
@@ -87,19 +64,12 @@ def peer_writer_qos(robots=0):
 REASK_PERIOD = 0.5
 
 
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Every topic of a swarm: what wait_for_recorder waits for (launch_scripts.swarm.swarm_topics, the
 # recorders' default; a test keeps the two equal).
 SWARM_TOPICS = re.compile(r'^/(clock|world/.*|radio/.*|robot_[0-9]+/.*)$')
 # s between the recorder subscribing every topic and the joins it must hear (discovery reaches the
 # robots' writers a moment after the world)
 RECORDER_MARGIN = 0.5
-
-STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
 
 WORLD_PARAM_DOC = {
     'seed': 'Run seed: placement and every world-side random draw derive from it (>= 0).',
@@ -240,7 +210,7 @@ class WorldNode(Node):
         self.declare_parameter('output_dir', '', ParameterDescriptor(
             description='Directory for summary.json, events.jsonl, trajectories.npz ("": none).', **ro))
         self.declare_parameter('robot_config_key', '', ParameterDescriptor(
-            description='sha256 config key every robot must join with (world_sim.joinkey: its controller, '
+            description='sha256 config key every robot must join with (caepso_common.joinkey: its controller, '
                         'parameters and knowledge content; the launchers set it): a robot with another is '
                         'refused. "": not checked (the seed and map parameters a robot sends still are).', **ro))
         self.declare_parameter('wait_for_recorder', '', ParameterDescriptor(

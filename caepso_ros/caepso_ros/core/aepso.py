@@ -49,7 +49,7 @@ obstacle would block is rotated by +-45, +-90, +-135, 180 degrees, first free on
 """
 import math
 
-from world_sim.protocol import (BOUNDARY, EXPLOIT, EXPLORE, HELP, OBSTACLE, AreaChoice, Help,
+from caepso_common.protocol import (BOUNDARY, EXPLOIT, EXPLORE, HELP, OBSTACLE, AreaChoice, Help,
                                 KnowledgeShare)
 
 from . import environment as env

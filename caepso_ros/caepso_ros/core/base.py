@@ -4,15 +4,15 @@ Every controller draws only from make_rng(seed, CONTROLLER, robot_id); draws are
 pre-filled block (same sequence as one draw at a time, far cheaper per step). Nothing iterates a
 dict or a set to decide anything: peers are visited in sender-id order.
 
-Semantic checks of peer messages (the inbox is already checked for shape by world_sim.validation):
+Semantic checks of peer messages (the inbox is already checked for shape by caepso_common.validation):
 a message claiming our own id, or stamped in the future, or carrying non-finite or off-map values,
 is refused and counted in `rejected`. Hostile cells are refused by Mask.merge, which never raises a
 value.
 """
 import math
 
-from world_sim import rng as rng_mod
-from world_sim.protocol import EXPLORE, Command, Help, KnowledgeShare
+from caepso_common import rng as rng_mod
+from caepso_common.protocol import EXPLORE, Command, Help, KnowledgeShare
 
 from .credit import CreditAssignment
 

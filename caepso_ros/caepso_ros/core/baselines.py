@@ -18,7 +18,7 @@ Obstacles [C]: a move a detected obstacle would block is rotated (motion.avoid),
 """
 import math
 
-from world_sim.protocol import EXPLORE, OBSTACLE, SWEEP
+from caepso_common.protocol import EXPLORE, OBSTACLE, SWEEP
 
 from .base import Controller
 from .motion import avoid, blocked, heading, steer

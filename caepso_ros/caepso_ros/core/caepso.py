@@ -35,7 +35,7 @@ Additions to AEPSO (aepso.py), in the order of a step:
 import math
 import operator
 
-from world_sim.protocol import (NEIGHBOR_OBSERVATION, OBSERVATION_FLAGS, SELF_OBSERVATION,
+from caepso_common.protocol import (NEIGHBOR_OBSERVATION, OBSERVATION_FLAGS, SELF_OBSERVATION,
                                 SELF_SPECULATION, SPECULATION_FLAGS, MaskCell)
 
 from .aepso import AEPSOController

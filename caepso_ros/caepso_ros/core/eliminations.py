@@ -9,7 +9,7 @@ A known survivor is forgotten when its elimination step has passed, when this ro
 or when the robot is within detection range of its position and no longer detects it (someone
 else rescued it).
 """
-from world_sim.protocol import SURVIVOR
+from caepso_common.protocol import SURVIVOR
 
 from . import environment as env
 

@@ -21,7 +21,7 @@ relocation.
 """
 import math
 
-from world_sim import grid
+from caepso_common import grid
 
 NEAR_WINDOW_INDEX = grid.NEAR_WINDOW_INDEX
 FAR_WINDOW_INDEX = grid.FAR_WINDOW_INDEX

@@ -21,7 +21,7 @@ the ACK travels the chain back; the origin stops re-sending at the first ACK.
 Deadline [C]: step + help_deadline, or sooner, step + the elimination time left in the survivor's
 area when that is positive and shorter.
 """
-from world_sim.protocol import HELP_ACK, HELP_REQUEST
+from caepso_common.protocol import HELP_ACK, HELP_REQUEST
 
 
 class _Request:

@@ -26,7 +26,7 @@ them and the provenance; load_learned validates all of it (KnowledgeError, one l
 """
 import math
 
-from world_sim import grid as _grid
+from caepso_common import grid as _grid
 
 FORMAT = 'caepso-learned-knowledge'
 VERSION = 1

@@ -14,8 +14,8 @@ It starts as the noisy map the robot receives at step 0 (flags INITIAL) and only
 """
 import math
 
-from world_sim import grid as _grid
-from world_sim.protocol import (INITIAL, NEIGHBOR_OBSERVATION, NEIGHBOR_SPECULATION,
+from caepso_common import grid as _grid
+from caepso_common.protocol import (INITIAL, NEIGHBOR_OBSERVATION, NEIGHBOR_SPECULATION,
                                 OBSERVATION_FLAGS, SELF_OBSERVATION, SELF_SPECULATION,
                                 SPECULATION_FLAGS, MaskCell)
 

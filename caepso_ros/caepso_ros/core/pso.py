@@ -10,7 +10,7 @@ No area logic, no obstacle avoidance, no help: it stagnates, which is the paper'
 Every share_period steps it broadcasts a KnowledgeShare with expertness (R - P)/(R + P + 1), its
 personal best and fitness, and no cells.
 """
-from world_sim.protocol import EXPLOIT, EXPLORE, SURVIVOR, KnowledgeShare
+from caepso_common.protocol import EXPLOIT, EXPLORE, SURVIVOR, KnowledgeShare
 
 from .base import Controller, PersonalBest
 from .motion import inertia_weight, pso_velocity

@@ -2,7 +2,7 @@
 
 These are the core's own types. The world model produces Observation, controllers produce Command
 and peer messages (KnowledgeShare, Help), the radio routes peer messages. ROS nodes convert them
-to and from caepso_msgs one to one (world_sim.conversions), so the in-process engine and the
+to and from caepso_msgs one to one (caepso_common.conversions), so the in-process engine and the
 distributed system run the same code on the same values.
 
 One step t of the protocol (both engines):

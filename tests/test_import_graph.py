@@ -1,0 +1,79 @@
+"""The package graph (issue 10): caepso_ros and world_sim both depend on caepso_common, neither on
+the other, and caepso_common on neither; the pure cores import no rclpy.
+
+Read two ways: every import statement of the sources (ast, so an import inside a function counts
+too), and what a process really loads when it imports a robot (sys.modules), which also catches an
+import made through a third module.
+"""
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from catkin_pkg.package import parse_package
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# package: top-level modules it must never import
+FORBIDDEN = {
+    'caepso_common': {'world_sim', 'caepso_ros', 'launch_scripts'},
+    'caepso_ros': {'world_sim', 'launch_scripts'},
+    'world_sim': {'caepso_ros', 'launch_scripts'},
+}
+# the pure cores: plain Python + numpy, run by the in-process engine and the nodes alike
+PURE = [ROOT / 'caepso_ros' / 'caepso_ros' / 'core', ROOT / 'world_sim' / 'world_sim' / 'world.py',
+        ROOT / 'world_sim' / 'world_sim' / 'noise.py', ROOT / 'world_sim' / 'world_sim' / 'radio.py',
+        ROOT / 'world_sim' / 'world_sim' / 'lockstep.py', ROOT / 'caepso_common' / 'caepso_common' / 'protocol.py',
+        ROOT / 'caepso_common' / 'caepso_common' / 'grid.py', ROOT / 'caepso_common' / 'caepso_common' / 'rng.py',
+        ROOT / 'caepso_common' / 'caepso_common' / 'validation.py']
+
+
+def imported_roots(path):
+    """Top-level names of every module a source file imports (absolute imports; relative ones stay
+    inside the package)."""
+    tree = ast.parse(path.read_text(), str(path))
+    roots = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            roots |= {a.name.split('.')[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            roots.add(node.module.split('.')[0])
+    return roots
+
+
+def sources(path):
+    return [path] if path.is_file() else sorted(path.rglob('*.py'))
+
+
+@pytest.mark.parametrize('package', sorted(FORBIDDEN))
+def test_no_source_imports_a_package_it_must_not(package):
+    bad = {str(f.relative_to(ROOT)): sorted(imported_roots(f) & FORBIDDEN[package])
+           for f in sources(ROOT / package / package)}
+    bad = {f: names for f, names in bad.items() if names}
+    assert not bad, f'{package} imports what it must not: {bad}'
+
+
+@pytest.mark.parametrize('package', sorted(FORBIDDEN))
+def test_package_xml_declares_no_forbidden_dependency(package):
+    pkg = parse_package(str(ROOT / package / 'package.xml'))
+    declared = {d.name for d in pkg.build_depends + pkg.exec_depends + pkg.build_export_depends}
+    assert not declared & FORBIDDEN[package], sorted(declared & FORBIDDEN[package])
+    if package != 'caepso_common':
+        assert 'caepso_common' in declared
+
+
+def test_the_pure_cores_import_no_rclpy():
+    bad = {str(f.relative_to(ROOT)): sorted(imported_roots(f) & {'rclpy', 'caepso_msgs', 'rosidl_runtime_py'})
+           for p in PURE for f in sources(p)}
+    assert not {f: n for f, n in bad.items() if n}, bad
+
+
+def test_a_robot_process_loads_no_simulator_module():
+    """What `ros2 run caepso_ros robot` imports, transitively: no world_sim module at all."""
+    code = ('import sys, caepso_ros.robot_node, caepso_ros.multi_robot_node; '
+            'print(sorted({m.split(".")[0] for m in sys.modules} & {"world_sim", "launch_scripts"}))')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == '[]', out.stdout
