@@ -1,0 +1,92 @@
+"""The linters ROS packages run in their test suites (ament_lint_auto's ament_flake8 and
+ament_pep257), run as the real tools over every package of the workspace, the tests and the
+benchmarks; a failure is the tools' own report.
+
+Configuration, chosen on purpose (README "Quick start" says the same):
+- ament_flake8 with the repository's .flake8: ament's default configuration but lines of 120
+  columns, not 99. The code is written to 120; 99 would rewrap some 650 lines for no reader's gain.
+- ament_pep257 with the checks that every public module, class, method and function has a
+  docstring (D100-D104, D106; D419: not an empty one), not ament's default set: that one ignores
+  exactly those and checks the layout of a docstring instead (D213, D209, D400 ...), which would
+  rewrite every existing docstring for no gain in what it says.
+- Under tests/ a test function's name is its documentation, and pydocstyle counts every `test_*`
+  as a public function, so D103 is not checked there; modules, classes and methods of the tests
+  (helpers, stand-in nodes) are. flake8 checks tests/ like the rest.
+- bench/barrier.py is left out: it is a copy of the project's shared reference barrier
+  (/work/shared/bench/barrier.py), kept line for line so that the two compare with diff.
+"""
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+# the packages' sources (launch/*.launch.py and setup.py included), the tests and the benchmarks
+PATHS = ['caepso_common', 'world_sim', 'caepso_ros', 'launch_scripts', 'tests', 'bench']
+EXCLUDE = ['bench/barrier.py']
+DOCSTRING_CODES = ['D100', 'D101', 'D102', 'D103', 'D104', 'D106', 'D419']
+
+pytestmark = pytest.mark.timeout(120)
+
+
+def tool(name):
+    """The linter's executable: the one next to this Python (the .venv of `make deps`), else on
+    PATH (a sourced ROS 2 Jazzy: apt install ros-jazzy-ament-flake8 ros-jazzy-ament-pep257)."""
+    here = Path(sys.executable).parent / name
+    found = str(here) if here.exists() else shutil.which(name)
+    assert found, (f'{name} not found next to {sys.executable} or on PATH: run `make deps` (it is in '
+                   f'requirements.txt), or apt install ros-jazzy-{name.replace("_", "-")}')
+    return found
+
+
+def run(cmd):
+    """Run a linter from the repository root (its paths are relative to it) and return its output."""
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=100)
+    return proc.returncode, proc.stdout + proc.stderr
+
+
+def sources(*paths):
+    """Every Python file the linters must see under these paths (as they walk them: no folder whose
+    name starts with '.' or '_')."""
+    out = set()
+    for p in paths:
+        for f in (ROOT / p).rglob('*.py'):
+            rel = f.relative_to(ROOT)
+            if not any(part[0] in '._' for part in rel.parts[:-1]) and str(rel) not in EXCLUDE:
+                out.add(str(rel))
+    return out
+
+
+def findings(output):
+    """The tools' report without their lists of checked files (those are asserted on apart)."""
+    return '\n'.join(line for line in output.splitlines()
+                     if not line.startswith(('checking ', '* ')) and line != 'Checked files:')
+
+
+def checked(pattern, output):
+    """The files a linter says it checked (normalised to paths relative to the root)."""
+    return {os.path.normpath(m) for m in re.findall(pattern, output, re.M)}
+
+
+def test_flake8():
+    # the paths before --exclude: its nargs='*' would take them as more exclusions
+    rc, out = run([tool('ament_flake8'), '--config', str(ROOT / '.flake8'), *PATHS, '--exclude', *EXCLUDE])
+    # every source was checked (a mistaken argument list checks something else and finds nothing)
+    assert checked(r'^\* (\S+\.py)$', out) == sources(*PATHS), out
+    assert rc == 0, findings(out)
+
+
+@pytest.mark.parametrize('paths, codes', [
+    ([p for p in PATHS if p != 'tests'], DOCSTRING_CODES),
+    (['tests'], [c for c in DOCSTRING_CODES if c != 'D103']),
+], ids=['packages-and-bench', 'tests'])
+def test_pep257(paths, codes):
+    # --select=...: with a space, its nargs='+' would take the paths as codes
+    rc, out = run([tool('ament_pep257'), '--select=' + ','.join(codes), *paths,
+                   '--exclude', *EXCLUDE])
+    assert checked(r'^checking (\S+\.py)$', out) == sources(*paths), out
+    assert rc == 0, findings(out)
