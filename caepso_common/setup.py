@@ -1,4 +1,7 @@
-"""ament_python package caepso_common: shared by the world, the robots and the tools (protocol, conversions, validation, QoS)."""
+"""ament_python package caepso_common: shared by the world, the robots and the tools.
+
+It holds the protocol, the message conversions, validation and the QoS profiles.
+"""
 from setuptools import setup
 
 package_name = 'caepso_common'

@@ -51,4 +51,3 @@ def area_center(row, col, area_size=AREA_SIZE):
 
 def on_map(row, col, grid=GRID):
     return 0 <= row < grid and 0 <= col < grid
-

@@ -173,8 +173,9 @@ class Command:
 class Event:
     """One world event (WorldEvent); `data` holds kind-specific ints, see WorldEvent.msg."""
     step: int
-    kind: str            # 'rescued', 'eliminated', 'collision', 'help_request', 'help_ack',
-                         # 'area_choice', 'robot_joined', 'robot_lost', 'robot_late', 'knowledge_share'
+    # kind: 'rescued', 'eliminated', 'collision', 'help_request', 'help_ack', 'area_choice',
+    # 'robot_joined', 'robot_lost', 'robot_late', 'knowledge_share'
+    kind: str
     robot_id: int = -1
     other_id: int = -1
     x: float = 0.0
