@@ -24,8 +24,9 @@ One step, in order:
         border;
      g. EXPLOIT: Eq. 6 velocity (motion.py) with the sweep rule below;
   5. help triggers (a detected survivor of another type; an exploited area whose KNOWN elimination
-     time, eliminations.KnownSurvivors, is shorter than the time needed to finish it), re-sends; a KnowledgeShare every share_period
-     steps (expertness (R - P)/(R + P + 1), personal best, no cells).
+     time, eliminations.KnownSurvivors, is shorter than the time needed to finish it), re-sends; a
+     KnowledgeShare every share_period steps (expertness (R - P)/(R + P + 1), personal best, no
+     cells).
 
 Sweep rule [C]: the sweep heading (vmax towards the nearest unseen pixel of the current area)
 replaces the fittest Eq. 6 candidate when that candidate stalls (speed < stagnation_speed), or when
@@ -50,7 +51,7 @@ obstacle would block is rotated by +-45, +-90, +-135, 180 degrees, first free on
 import math
 
 from caepso_common.protocol import (BOUNDARY, EXPLOIT, EXPLORE, HELP, OBSTACLE, AreaChoice, Help,
-                                KnowledgeShare)
+                                    KnowledgeShare)
 
 from . import environment as env
 from .base import Controller, PersonalBest

@@ -19,13 +19,13 @@ Additions to AEPSO (aepso.py), in the order of a step:
     exploration (a new area is chosen although the current value is still positive) [P rule,
     C counter: it starts when the robot enters the area];
   - exploit while the MASK value of the current area is > 0 (not the perceived value);
-  - area choice (SPEC 4.3 f, 4.4.2) when the current mask value is 0 or exploration is forced:
-    near direction d scores mask(d) * (1 + beta (c_d + 1)/(b_d + 2)) with past knowledge
+  - area choice (SPEC 4.3 f, 4.4.2) when the current mask value is 0 or exploration is forced: near
+    direction d scores mask(d) * (1 + beta (c_d + 1)/(b_d + 2)) with past knowledge
     (knowledge.direction_score), mask(d) without; the best positive score wins (ties: earliest
-    known elimination time, eliminations.KnownSurvivors, then lowest direction); else the far layer by mask value; else the
-    area with the highest mask value of the whole map other than the current one (nearest first,
-    then lowest index); else a random heading as AEPSO. A travel is abandoned when the target's mask
-    value falls to 0 (a peer observed it) [C];
+    known elimination time, eliminations.KnownSurvivors, then lowest direction); else the far layer
+    by mask value; else the area with the highest mask value of the whole map other than the
+    current one (nearest first, then lowest index); else a random heading as AEPSO. A travel is
+    abandoned when the target's mask value falls to 0 (a peer observed it) [C];
   - knowledge sharing (DESIGN.md): every share_period steps a KnowledgeShare with expertness
     E = self-observations + (R - P)/(R + P + 1), personal best and mask cells: observations
     always, speculations only when E is strictly greater than that of every peer heard since the
@@ -36,7 +36,7 @@ import math
 import operator
 
 from caepso_common.protocol import (NEIGHBOR_OBSERVATION, OBSERVATION_FLAGS, SELF_OBSERVATION,
-                                SELF_SPECULATION, SPECULATION_FLAGS, MaskCell)
+                                    SELF_SPECULATION, SPECULATION_FLAGS, MaskCell)
 
 from .aepso import AEPSOController
 from .knowledge import direction_score

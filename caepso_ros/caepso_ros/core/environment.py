@@ -1,8 +1,8 @@
 """Environment reduction (SPEC 4.2 b), boundary condition (4.2 f) and suspend relocation (4.2 g).
 
-Environment reduction: the map is grid x grid areas (25 x 25 by default); a robot exploits (searches inside) an area with a
-positive credit, or explores (leaves for another area). The next area is chosen from the 5 x 5
-perception window:
+Environment reduction: the map is grid x grid areas (25 x 25 by default); a robot exploits
+(searches inside) an area with a positive credit, or explores (leaves for another area). The next
+area is chosen from the 5 x 5 perception window:
   1. the near neighbour (1..8) with the highest positive credit; ties (credits within
      tie_tolerance) go to the earliest KNOWN elimination time (eliminations.KnownSurvivors: only
      survivors the robot has detected; none known counts as never), then to the lowest direction

@@ -1,22 +1,24 @@
 """Help requests (SPEC 4.2 e; DESIGN.md "Help protocol"): requests, acks, forwarding, helping.
 
 A robot asks for help when it detects a survivor it cannot rescue (its type differs from the
-robot's), once per survivor id unless it detects the survivor again help_resend or more steps
-after its last request and that request is no longer open (answered or expired) [C]; or when the area it exploits has an elimination time shorter than the
-time it needs to finish the area (survivor type -1: any robot can help) [C]. The request is a
-broadcast Help REQUEST (origin, request_seq, area, target, survivor type, deadline, hops 0),
-re-sent with the same request_seq every help_resend steps until an ACK reaches the origin or the
-deadline passes (receivers drop duplicates, so a re-send only reaches robots new in range).
+robot's), once per survivor id unless it detects the survivor again help_resend or more steps after
+its last request and that request is no longer open (answered or expired) [C]; or when the area it
+exploits has an elimination time shorter than the time it needs to finish the area (survivor type
+-1: any robot can help) [C]. The request is a broadcast Help REQUEST (origin, request_seq, area,
+target, survivor type, deadline, hops 0), re-sent with the same request_seq every help_resend steps
+until an ACK reaches the origin or the deadline passes (receivers drop duplicates, so a re-send
+only reaches robots new in range).
 
-A receiver that can rescue that type, is available and is not already helping ACKs (broadcast)
-and heads to the target (behaviour HELP) until it is within the detection radius of it or the
-deadline has passed. Otherwise it forwards the request with hops + 1 while the received hops <
+A receiver that can rescue that type, is available and is not already helping ACKs (broadcast) and
+heads to the target (behaviour HELP) until it is within the detection radius of it or the deadline
+has passed. Otherwise it forwards the request with hops + 1 while the received hops <
 help_max_hops. Available [C], by help_ack_on_evidence: on what the robot knows (default): it is not
 rescuing a survivor of its own that it detects, and it can reach the target at vmax by the
 deadline; or (the ablation, the first version's rule) it is not exploiting an area, which under
-illusion noise nearly every robot is, since nearly every area looks positive. Requests are dropped as duplicates by (origin, request_seq), and
-when past their deadline. A robot that forwarded a request forwards the first ACK of it once, so
-the ACK travels the chain back; the origin stops re-sending at the first ACK.
+illusion noise nearly every robot is, since nearly every area looks positive. Requests are dropped
+as duplicates by (origin, request_seq), and when past their deadline. A robot that forwarded a
+request forwards the first ACK of it once, so the ACK travels the chain back; the origin stops
+re-sending at the first ACK.
 
 Deadline [C]: step + help_deadline, or sooner, step + the elimination time left in the survivor's
 area when that is positive and shorter.

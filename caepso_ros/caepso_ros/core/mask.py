@@ -16,8 +16,8 @@ import math
 
 from caepso_common import grid as _grid
 from caepso_common.protocol import (INITIAL, NEIGHBOR_OBSERVATION, NEIGHBOR_SPECULATION,
-                                OBSERVATION_FLAGS, SELF_OBSERVATION, SELF_SPECULATION,
-                                SPECULATION_FLAGS, MaskCell)
+                                    OBSERVATION_FLAGS, SELF_OBSERVATION, SELF_SPECULATION,
+                                    SPECULATION_FLAGS, MaskCell)
 
 _KNOWN_SHARED_FLAGS = OBSERVATION_FLAGS + SPECULATION_FLAGS
 

@@ -405,10 +405,10 @@ class Eq6Scorer:
         a = self.area_size
         ax0, ay0 = cov.ax0, cov.ay0
         unseen, disc, w, reach = cov.unseen, cov.disc, cov.w, cov.reach
-        # The reveal count of a candidate is a pure function of its disc shift (rounded position
-        # in the area frame) and of the unseen bits: the 7 candidates often round to the same few pixels, and a robot that saw
-        # nothing new keeps the same unseen bits, so counts are memoised by disc shift (three
-        # operations on a ~1300-bit int each saved).
+        # The reveal count of a candidate is a pure function of its disc shift (rounded position in
+        # the area frame) and of the unseen bits: the 7 candidates often round to the same few
+        # pixels, and a robot that saw nothing new keeps the same unseen bits, so counts are
+        # memoised by disc shift (three operations on a ~1300-bit int each saved).
         memo = self._memo
         if unseen != self._memo_unseen:
             memo.clear()

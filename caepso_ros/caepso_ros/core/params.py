@@ -20,10 +20,10 @@ class ControllerParams:
     detection_radius: float = 5.0       # [P] px
     swarm_size: int = 5                 # [P] robots, ids 0..swarm_size-1 (linear strips, id checks)
     # -- PSO, Eq. 1 and 2 (as printed: w rises from w1 to w2) ----------------------------------
-    random_initial_velocity: bool = True  # [C] basic PSO starts with V(0) ~ U(-vmax, vmax) per
-                                        #     axis, seeded per robot (the standard PSO start); False
-                                        #     (ablation): V(0) = 0, with which p = g = x keep every
-                                        #     term of Eq. 1 at 0 and the swarm never moves (SPEC 4.1)
+    # [C] basic PSO starts with V(0) ~ U(-vmax, vmax) per axis, seeded per robot (the standard PSO
+    # start); False (ablation): V(0) = 0, with which p = g = x keep every term of Eq. 1 at 0 and the
+    # swarm never moves (SPEC 4.1)
+    random_initial_velocity: bool = True
     w1: float = 0.2                     # [P] initial inertia weight
     w2: float = 1.0                     # [P] final inertia weight
     c1: float = 0.5                     # [P] cognitive coefficient
@@ -33,56 +33,58 @@ class ControllerParams:
     reward_positive: float = 1.0        # [C] per step inside a positive-credit area
     punish_idle: float = 1.0            # [C] per step once idle for t_idle steps
     punish_collision: float = 5.0       # [C] per blocked move
-    t_idle: int = 100                   # [C] idle steps before the idle punishment (and, CAEPSO,
-                                        #     exploiting steps without a find = low performance)
+    # [C] idle steps before the idle punishment (and, CAEPSO, exploiting steps without a find = low
+    # performance)
+    t_idle: int = 100
     # -- suspend factor and boundary condition (SPEC 4.2 f, g) ---------------------------------
     t_suspend: int = 100                # [C] steps without a find before a suspend relocation
     punish_suspend: float = 1.0         # [C] one-off punishment of a suspend relocation
-    suspend_per_area: bool = False      # [C] False (SPEC 4.2 c, g): the suspend counter counts the
-                                        #     steps since the last find or relocation; True: only
-                                        #     the steps spent exploiting the current area without
-                                        #     a find (reset on entering an area)
+    # [C] False (SPEC 4.2 c, g): the suspend counter counts the steps since the last find or
+    # relocation; True: only the steps spent exploiting the current area without a find (reset on
+    # entering an area)
+    suspend_per_area: bool = False
     boundary_margin: float = 10.0       # [C] a robot closer than this to the border (px) relocates
     boundary_steps: int = 25            # [C] steps a relocation keeps its heading at vmax
     boundary_angle_deg: float = 45.0    # [C] max angle between that heading and the map centre
-    suspend_relocation_random: bool = False  # [C] False (paper, Algorithm 2: a suspend "uses the
-                                        #     boundary condition", whose relocation heads for the
-                                        #     middle): the suspend relocation heads within
-                                        #     boundary_angle_deg of the centre; True: a uniformly
-                                        #     random heading (ablation, SPEC 4.2 g)
-    boundary_free_only: bool = True     # [C] the boundary condition applies to free-heading motion
-                                        #     only (random exploration, PSO drift), not to a robot
-                                        #     that exploits an edge area or travels to a chosen one
+    # [C] False (paper, Algorithm 2: a suspend "uses the boundary condition", whose relocation heads
+    # for the middle): the suspend relocation heads within boundary_angle_deg of the centre; True: a
+    # uniformly random heading (ablation, SPEC 4.2 g)
+    suspend_relocation_random: bool = False
+    # [C] the boundary condition applies to free-heading motion only (random exploration, PSO
+    # drift), not to a robot that exploits an edge area or travels to a chosen one
+    boundary_free_only: bool = True
     # -- CAEPSO (SPEC 4.3) -----------------------------------------------------------------------
     observe_fraction: float = 0.95      # [C] share of an area's free pixels seen = observed
-    coverage_radius: float = 4.25       # [C] pixels counted as seen: within this radius of the
-                                        #     robot's rounded position; detection_radius - 0.75 so
-                                        #     a pixel counted seen was truly within detection range
+    # [C] pixels counted as seen: within this radius of the robot's rounded position;
+    # detection_radius - 0.75 so a pixel counted seen was truly within detection range
+    coverage_radius: float = 4.25
     t_leave: int = 100                  # [C] exploiting steps between leave-force cuts
     leave_cut: float = 0.10             # [P] leave-force cut of the area's mask value
     beta: float = 1.0                   # [C] weight of past knowledge in the direction score
     use_knowledge: bool = True          # CAEPSO uses past knowledge when a knowledge object is given
-    suspend_on_observation: bool = True  # [C] CAEPSO: a self-observation (an area fully mapped)
-                                        #     counts as progress for the suspend factor
+    # [C] CAEPSO: a self-observation (an area fully mapped) counts as progress for the suspend
+    # factor
+    suspend_on_observation: bool = True
     # -- communication and help (SPEC 4.2 d, e; DESIGN.md protocols) ---------------------------
     share_period: int = 10              # [C] steps between knowledge broadcasts; pbest memory
     help_max_hops: int = 3              # [C] a request is forwarded while hops < this
     help_resend: int = 50               # [C] steps between re-sends of an unanswered request
-    help_deadline: int = 1000           # [C] a request expires this many steps after it is made
-                                        #     (sooner if the survivor's known elimination is sooner)
-    help_ack_on_evidence: bool = True   # [C] a capable receiver acknowledges unless it detects a
-                                        #     survivor of its own to rescue or cannot reach the
-                                        #     target by the deadline; False (the first version's
-                                        #     rule, an ablation): unless it is exploiting an area
-                                        #     (SPEC 4.2 e)
+    # [C] a request expires this many steps after it is made (sooner if the survivor's known
+    # elimination is sooner)
+    help_deadline: int = 1000
+    # [C] a capable receiver acknowledges unless it detects a survivor of its own to rescue or
+    # cannot reach the target by the deadline; False (the first version's rule, an ablation): unless
+    # it is exploiting an area (SPEC 4.2 e)
+    help_ack_on_evidence: bool = True
     # -- motion details ---------------------------------------------------------------------------
-    obstacle_clearance: float = 0.5     # [C] a move passing closer than this to an obstacle is
-                                        #     blocked (mirrors the world's obstacle_clearance)
+    # [C] a move passing closer than this to an obstacle is blocked (mirrors the world's
+    # obstacle_clearance)
+    obstacle_clearance: float = 0.5
     stagnation_speed: float = 1e-3      # [C] an Eq. 6 velocity below this (px/step) is a stall
     tie_tolerance: float = 1e-9         # [C] credits closer than this are ties
-    choice_ties_random: bool = False    # [C] area-choice ties left after the elimination time go
-                                        #     to a random tied direction instead of the lowest
-                                        #     number (SPEC 4.2 b: lowest number)
+    # [C] area-choice ties left after the elimination time go to a random tied direction instead of
+    # the lowest number (SPEC 4.2 b: lowest number)
+    choice_ties_random: bool = False
     # -- ablation switches (the report's "CAEPSO minus one heuristic"; all on = the method) -------
     leave_force: bool = True            # CAEPSO leave force (SPEC 4.3 d)
     speculation: bool = True            # CAEPSO speculation on the perception window (SPEC 4.3 c)

@@ -1,11 +1,12 @@
 """Basic PSO (SPEC 4.1; paper Eq. 1-5): the baseline that stagnates.
 
 V(0) ~ U(-vmax, vmax) per axis (random_initial_velocity; with V(0) = 0 and p = g = x at the start
-every term stays 0 and the swarm never moves). V = w V + c1 r1 (p - x) + c2 r2 (g - x) with w by Eq. 2, r1, r2 ~ U(0, 1) per dimension, clamped
-to vmax [C]; x(t + 1) = x(t) + V (the world moves and clamps). The fitness is the credit-assignment
-reward of the step (SPEC 4.2 c); p is the position of the best reward so far (Eq. 3), g the best p
-among itself and the personal bests heard from peers within the last share_period steps (Eq. 4).
-No area logic, no obstacle avoidance, no help: it stagnates, which is the paper's finding [P].
+every term stays 0 and the swarm never moves). V = w V + c1 r1 (p - x) + c2 r2 (g - x) with w by
+Eq. 2, r1, r2 ~ U(0, 1) per dimension, clamped to vmax [C]; x(t + 1) = x(t) + V (the world moves
+and clamps). The fitness is the credit-assignment reward of the step (SPEC 4.2 c); p is the
+position of the best reward so far (Eq. 3), g the best p among itself and the personal bests heard
+from peers within the last share_period steps (Eq. 4). No area logic, no obstacle avoidance, no
+help: it stagnates, which is the paper's finding [P].
 
 Every share_period steps it broadcasts a KnowledgeShare with expertness (R - P)/(R + P + 1), its
 personal best and fitness, and no cells.
