@@ -34,7 +34,7 @@ class WorldConfig:
     random_noise_s: float = 0.25        # [C] `random` mode amplitude
     scenario: str = 'homogeneous'       # [C] SPEC 5.1
     robot_types: Tuple[int, ...] = ()   # explicit types per robot id; () = from scenario
-    robot_start: Tuple[float, ...] = () # explicit start x0, y0, x1, y1, ...; () = placed at random
+    robot_start: Tuple[float, ...] = ()  # explicit start x0, y0, x1, y1, ...; () = placed at random
     comm_range: float = 100.0           # [C] R_c, px (SPEC 4.2 d)
     radio_loss: float = 0.0             # probability a delivered copy is lost
     radio_delay: int = 0                # extra steps before delivery (0: next step)
