@@ -346,7 +346,8 @@ def check_seconds(name, value, minimum_exclusive=False):
     except (TypeError, ValueError):
         raise ValueError(f'{name} {value!r} is not a number of seconds') from None
     if not math.isfinite(v) or v < 0 or (minimum_exclusive and v == 0):
-        raise ValueError(f'{name} {value!r} must be a finite number of seconds {"> 0" if minimum_exclusive else ">= 0"}')
+        raise ValueError(f'{name} {value!r} must be a finite number of seconds '
+                         f'{"> 0" if minimum_exclusive else ">= 0"}')
     return v
 
 

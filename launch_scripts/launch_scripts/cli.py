@@ -156,7 +156,8 @@ def executor(a):
 def add_world_args(p, steps=True):
     p.add_argument('--scenario', choices=SCENARIOS, default='homogeneous',
                    help='homogeneous: any robot rescues any survivor; heterogeneous: 2 robot types (SPEC 5.1)')
-    p.add_argument('--noise', choices=NOISE_MODES, default=WorldConfig().noise, help='noise on the area credits (SPEC 2.3; default %(default)s)')
+    p.add_argument('--noise', choices=NOISE_MODES, default=WorldConfig().noise,
+                   help='noise on the area credits (SPEC 2.3; default %(default)s)')
     p.add_argument('--robots', type=positive_int, default=5, help='swarm size (default 5)')
     if steps:
         p.add_argument('--steps', type=positive_int, default=20000, help='maximum steps (default 20000)')
@@ -214,13 +215,14 @@ def build_parser():
     e.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)),
                    help='runs in parallel (default: the CPU count)')
     add_scheduler_arg(e)
-    e.add_argument('--out', type=path_arg, default='runs/test', help='directory for the testing runs (default runs/test)')
+    e.add_argument('--out', type=path_arg, default='runs/test',
+                   help='directory for the testing runs (default runs/test)')
 
     pp = sub.add_parser('paper', help='the whole protocol of SPEC 5',
                         description='Training, the four test sets and the recomputed-noise set; writes DIR/results.md.')
     pp.add_argument('--runs', type=positive_int, default=20, help='runs per method and set (default 20)')
     pp.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)),
-                   help='runs in parallel (default: the CPU count)')
+                    help='runs in parallel (default: the CPU count)')
     pp.add_argument('--engine', choices=('inprocess', 'ros'), default='inprocess',
                     help='inprocess (default), or ros: every run a distributed mission (same results, '
                          'some 15 times slower; runs of the two engines are kept apart)')
@@ -236,15 +238,17 @@ def build_parser():
                         description='Run every point of SPEC (YAML: methods, seeds, base, grid or points; '
                                     'README "Sweeps and clusters"); writes DIR/sweep.md, sweep.csv, figures/.')
     sw.add_argument('spec', type=readable_file, help='sweep YAML file (examples in launch_scripts/sweeps/)')
-    sw.add_argument('--out', type=path_arg, required=True, help='sweep directory (points/, sweep.md ...); a rerun resumes')
+    sw.add_argument('--out', type=path_arg, required=True,
+                    help='sweep directory (points/, sweep.md ...); a rerun resumes')
     sw.add_argument('--seeds', default=None, help="A-B or a,b,c: these seeds instead of the file's (a smaller try)")
     sw.add_argument('--jobs', type=positive_int, default=max(1, (os.cpu_count() or 1)),
                     help='runs in parallel (default: the CPU count)')
     add_scheduler_arg(sw)
 
     rp = sub.add_parser('report', help='redraw figures and tables of saved runs, or analyse a bag',
-                        description='DIR is a `caepso paper` or `caepso sweep` directory, a `caepso run` directory, or a bag '
-                                    '(a directory with metadata.yaml: summary, events and figure into --out).')
+                        description='DIR is a `caepso paper` or `caepso sweep` directory, a `caepso run` '
+                                    'directory, or a bag (a directory with metadata.yaml: summary, events '
+                                    'and figure into --out).')
     rp.add_argument('dir')
     rp.add_argument('--out', default=None, help='for a bag: output directory (default DIR/report)')
 
@@ -387,7 +391,6 @@ def cmd_run(a):
     if a.engine == 'inprocess' and summary.get('ended') == 'interrupted':
         raise stop.signal_as_exception()   # exit 130 or 143, as for the ros engine
     return 0
-
 
 
 RUN_FILES = ('summary.json', 'events.jsonl', 'trajectories.npz', 'progress.json', 'protocol.json', 'metadata.yaml')

@@ -240,7 +240,8 @@ def run_batch(tasks, root, jobs=1, label='runs', quiet=False):
         print(file=sys.stderr)
     if failed:   # never a result from a batch with a run that did not finish: a rerun redoes those
         raise RunNotFinished(failed[0] if len(failed) == 1 else
-                             f'{len(failed)} of {len(todo)} runs did not finish (each line above); the first: {failed[0]}')
+                             f'{len(failed)} of {len(todo)} runs did not finish (each line above); '
+                             f'the first: {failed[0]}')
     return results
 
 

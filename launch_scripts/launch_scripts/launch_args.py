@@ -36,7 +36,8 @@ ARGS = {
     'knowledge_file': ('', 'past-knowledge YAML for caepso (empty: params_file, else the bundled file; '
                            'none: no past knowledge)'),
     'seed': ('', 'run seed (empty: params_file, else 1)'),
-    'noise': ('', 'illusion, illusion-sourced, illusion-recomputed, relational, random or none (empty: params_file, else illusion-sourced)'),
+    'noise': ('', 'illusion, illusion-sourced, illusion-recomputed, relational, random or none (empty: '
+                  'params_file, else illusion-sourced)'),
     'mode': ('', 'lockstep or realtime (empty: params_file, else lockstep)'),
     'params_file': ('', 'ROS parameters YAML (e.g. config/swarm.yaml): the rest of the world and robot '
                         'parameters; the arguments above, when given, win over it'),

@@ -276,7 +276,8 @@ def write_report(out):
             if not sums:
                 lines.append(f'| {METHOD_LABEL[m]} | not run yet | {paper} | | | | | | | |')
                 continue
-            label = METHOD_LABEL[m] + ('' if len(sums) == len(s['seeds']) else f' ({len(sums)} of {len(s["seeds"])} runs)')
+            label = METHOD_LABEL[m] + ('' if len(sums) == len(s['seeds'])
+                                       else f' ({len(sums)} of {len(s["seeds"])} runs)')
             resc = [100.0 * x['rescued'] / x['survivors'] for x in sums]
             mu, hw = ci95(resc)
             tmu, thw = ci95([time_to_rescue(x, max_steps) for x in sums])

@@ -97,7 +97,8 @@ def _end_when_done(parameters):
 
 
 def description_dict(msg):
-    return {'end_when_done': _end_when_done(msg.parameters), 'seed': int(msg.seed), 'size': int(msg.width), 'area_size': int(msg.area_size),
+    return {'end_when_done': _end_when_done(msg.parameters), 'seed': int(msg.seed), 'size': int(msg.width),
+            'area_size': int(msg.area_size),
             'noise': str(msg.noise_mode), 'scenario': str(msg.scenario), 'max_steps': int(msg.max_steps),
             'robot_ids': [int(i) for i in msg.robot_ids], 'robot_types': [int(t) for t in msg.robot_types],
             'robot_start': [[float(p.x), float(p.y)] for p in msg.robot_start],

@@ -7,7 +7,7 @@ process). The ROS launch file (launch/swarm.launch.py)
 and the project's own launcher (engine_ros.py) both read this list, so they cannot drift apart.
 """
 from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Dict, Optional, Tuple
+from typing import Tuple
 
 from caepso_common import joinkey
 from world_sim.config import WorldConfig
