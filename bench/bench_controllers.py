@@ -14,7 +14,6 @@ random credit map). A Python speed calibration (a 1000-iteration add loop) is pr
 figures from different machines can be compared.
 """
 import argparse
-import math
 import time
 import timeit
 

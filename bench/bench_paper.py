@@ -38,7 +38,8 @@ def print_methods(acc, title):
     total = sum(v[2] for v in acc.values())
     for m in sorted(acc):
         runs, steps, wall = acc[m]
-        print(f'  {m:30s} {runs:4d} runs {steps / max(runs, 1):8.0f} steps/run {1e6 * wall / max(steps, 1):6.0f} us/step '
+        print(f'  {m:30s} {runs:4d} runs {steps / max(runs, 1):8.0f} steps/run '
+              f'{1e6 * wall / max(steps, 1):6.0f} us/step '
               f'{wall:7.1f} s ({100 * wall / total:4.1f} %)')
     print(f'  sum of run wall times: {total:.0f} s')
 

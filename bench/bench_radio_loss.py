@@ -11,7 +11,6 @@ import argparse
 import os
 import sys
 import tempfile
-from dataclasses import replace
 
 from launch_scripts import experiment as ex
 from launch_scripts.cli import PAST_KNOWLEDGE, bundled_knowledge

@@ -119,7 +119,7 @@ def measured_run(spec, period=0.5, **kw):
 
 def spec_for(robots, steps, per_process=1, seed=1):
     return replace(SwarmSpec(controller='caepso').with_world(seed=seed, robots=robots, max_steps=steps,
-                                                                end_when_done=False),
+                                                             end_when_done=False),
                    robots_per_process=per_process)
 
 
