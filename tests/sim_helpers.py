@@ -5,7 +5,7 @@ import math
 
 from caepso_common import grid
 from caepso_common.protocol import (HELP_ACK, HELP_REQUEST, OBSTACLE, SURVIVOR, Detection, Help,
-                                KnowledgeShare, MaskCell, Observation)
+                                    KnowledgeShare, MaskCell, Observation)
 
 from caepso_ros.core.eliminations import KnownSurvivors
 from caepso_ros.core.params import ControllerParams

@@ -383,7 +383,7 @@ DAMAGES = {
     'metadata-names-a-missing-file': (lambda b: _edit_metadata(b, lambda t: t.replace(_mcap(b).name, 'other.mcap')),
                                       'other.mcap, which is missing'),
     'metadata-names-a-file-outside': (lambda b: _edit_metadata(b, lambda t: t.replace(_mcap(b).name,
-                                                                                     '../elsewhere.mcap')),
+                                                                                      '../elsewhere.mcap')),
                                       'not a file inside the bag'),
 }
 
@@ -440,7 +440,7 @@ def test_a_bag_cut_in_half_reports_what_it_holds_and_says_so(recorded, tmp_path,
     code, out, err = cli(capsys, 'report', str(bag), '--out', str(tmp_path / 'half-report'))
     assert code == 1, (out, err)   # what it holds, but no result: the run does not finish in it
     assert out.startswith('partial: rescued ')
-    assert f'is truncated at byte' in err and f'of {size // 2}' in err and 'does not finish in this bag' in err
+    assert 'is truncated at byte' in err and f'of {size // 2}' in err and 'does not finish in this bag' in err
     with open(tmp_path / 'half-report' / 'summary.json') as f:
         got = json.load(f)
     want = recorded['summary']
@@ -468,7 +468,7 @@ def test_a_small_bag_cut_at_any_point_is_partial_or_one_line(tmp_path):
         try:
             with open_bag(bag) as b:
                 msgs = [b.deserialize(raw, t).data for _, t, _, raw in b.messages()]
-            assert b.truncated and f'truncated at byte' in b.truncated
+            assert b.truncated and 'truncated at byte' in b.truncated
             assert msgs == [f'{i} ' + 'x' * 500 for i in range(len(msgs))]   # whole messages, in order
             seen.append(len(msgs))
         except BagError as e:

@@ -7,8 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from caepso_common.protocol import (EXPLOIT, EXPLORE, INITIAL, NEIGHBOR_OBSERVATION,
-                                NEIGHBOR_SPECULATION, OBSERVATION_FLAGS, SELF_OBSERVATION,
-                                SELF_SPECULATION, SPECULATION_FLAGS, KnowledgeShare)
+                                    NEIGHBOR_SPECULATION, OBSERVATION_FLAGS, SELF_OBSERVATION,
+                                    SELF_SPECULATION, SPECULATION_FLAGS, KnowledgeShare)
 
 from caepso_ros.core.caepso import NO_MAP_VALUE
 from caepso_ros.core.knowledge import PastKnowledge

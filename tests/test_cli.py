@@ -8,7 +8,6 @@ import time
 
 import pytest
 
-import helpers
 from helpers import caepso, ok
 from world_sim.config import WorldConfig
 from caepso_ros.core.knowledge import (PastKnowledge, counts_from_events, dumps_knowledge, load_knowledge,

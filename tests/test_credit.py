@@ -75,8 +75,7 @@ def test_a_survivor_of_another_type_does_not_reset_idle():
     ctrl = make_controller('aepso', 0, P, 3)
     other = survivor(1, 252.0, 250.5, type=1)
     for t in range(P.t_idle):
-        cmd = ctrl.step(obs(t, 250.5, 250.5, robot_type=0, credit=window(1.0),
-                            detections=(other,)), [])
+        ctrl.step(obs(t, 250.5, 250.5, robot_type=0, credit=window(1.0), detections=(other,)), [])
     assert ctrl.credit.idle == P.t_idle
     mine = survivor(2, 252.0, 250.5, type=0)
     ctrl.step(obs(P.t_idle, 250.5, 250.5, robot_type=0, credit=window(1.0), detections=(mine,)), [])

@@ -24,15 +24,13 @@ import subprocess
 import sys
 import time
 import uuid
-from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import helpers
-from swarm_harness import (Watcher, assert_same_radio, kinds, marked_processes, process_spec, radio_accounting, read_run,
-                           start_swarm, start_swarm_watched, command, wait_exit, wait_no_marked)
+from swarm_harness import (Watcher, assert_same_radio, kinds, marked_processes, process_spec, radio_accounting,
+                           read_run, start_swarm_watched, command, wait_exit, wait_no_marked)
 from caepso_ros.core.knowledge import PastKnowledge, load_knowledge, save_knowledge
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.engine_ros import run_ros
@@ -510,7 +508,8 @@ def test_sigterm_on_caepso_paper_keeps_finished_runs(spawn, tmp_path):
     for p in done:     # every kept run is whole
         s = json.loads((p / 'summary.json').read_text())
         assert s['steps_run'] >= 1 and s['ended'] == 'done'
-        assert (p / 'events.jsonl').exists() and np.load(p / 'trajectories.npz')['positions'].shape[0] == s['steps_run'] + 1
+        assert (p / 'events.jsonl').exists()
+        assert np.load(p / 'trajectories.npz')['positions'].shape[0] == s['steps_run'] + 1
 
 
 # --------------------------------------------------------------------------- 5. bad input
@@ -559,7 +558,8 @@ def test_bad_knowledge_files_arguments_and_run_dirs_give_one_line(tmp_path):
     run_dir = tmp_path / 'run'
     run_inprocess(SwarmSpec(controller='random').with_world(seed=1, max_steps=50), out_dir=str(run_dir))
     corrupt = {}
-    for name, damage in (('summary', lambda d: (d / 'summary.json').write_text((run_dir / 'summary.json').read_text()[:40])),
+    for name, damage in (('summary',
+                          lambda d: (d / 'summary.json').write_text((run_dir / 'summary.json').read_text()[:40])),
                          ('npz', lambda d: (d / 'trajectories.npz').write_bytes(b'PK\x03\x04garbage')),
                          ('paper', lambda d: (d / 'protocol.json').write_text('{"runs": 2, "max_st'))):
         d = tmp_path / f'corrupt-{name}'

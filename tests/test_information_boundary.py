@@ -18,7 +18,7 @@ import pytest
 
 from caepso_ros.core import registry
 from caepso_ros.core.baselines import RandomController, _obstacles
-from caepso_ros.core.motion import avoid, steer
+from caepso_ros.core.motion import steer
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
 from caepso_common import grid, protocol

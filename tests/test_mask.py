@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 from caepso_ros.core.mask import Mask, expertness, validate_cell
 from caepso_common import grid
 from caepso_common.protocol import (INITIAL, NEIGHBOR_OBSERVATION, NEIGHBOR_SPECULATION,
-                                OBSERVATION_FLAGS, SELF_OBSERVATION, SELF_SPECULATION,
-                                SPECULATION_FLAGS, MaskCell)
+                                    OBSERVATION_FLAGS, SELF_OBSERVATION, SELF_SPECULATION,
+                                    SPECULATION_FLAGS, MaskCell)
 
 N = 625
 ALL_FLAGS = (INITIAL, SELF_OBSERVATION, SELF_SPECULATION, NEIGHBOR_OBSERVATION, NEIGHBOR_SPECULATION)

@@ -18,6 +18,7 @@ from launch_scripts.summary_from_messages import SUMMARY_KEYS, UNKNOWN_KEYS, Run
 
 from test_bags import monitor_cmd
 
+
 def derivable(world_summary, monitor_summary):
     """The world's values of the keys the monitor reports (radio: the counters it reports)."""
     out = {}

@@ -11,7 +11,6 @@ with a clear message; it is never skipped.
 """
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -19,7 +18,6 @@ import time
 import numpy as np
 import pytest
 
-import helpers
 from swarm_harness import command, kinds, read_run, wait_exit
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec, process_list

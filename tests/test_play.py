@@ -21,6 +21,7 @@ from test_bags import caepso, cli, free_domain, monitor_cmd, small_bag  # noqa: 
 
 pytestmark = pytest.mark.timeout(300)
 
+
 def ros2():
     """The `ros2` executable. Where the upstream tools are missing: the one line of
     tests/test_ros2_tools.py (what is missing, how to get it), a failure under CI=true."""

@@ -88,6 +88,7 @@ def test_loss_one_drops_everything_and_counts():
 
 def test_loss_deterministic_for_a_seed():
     pos = {i: (float(10 * i), 0.0) for i in range(6)}
+
     def trial(seed):
         r = radio(seed=seed, robots=6, radio_loss=0.5)
         out = []

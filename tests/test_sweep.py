@@ -158,7 +158,8 @@ grid: {radio_loss: [0.0, 0.5]}
 
 
 @pytest.mark.parametrize('text, says', [
-    (TINY.replace('robots:', 'robot:'), "unknown parameter 'robot': not a world or robot parameter; did you mean 'robots'?"),
+    (TINY.replace('robots:', 'robot:'),
+     "unknown parameter 'robot': not a world or robot parameter; did you mean 'robots'?"),
     (TINY.replace('grid:', 'gird:'), "unknown key 'gird'; did you mean 'grid'?"),
     (TINY.replace('[3, 5]', '[3, -1]'), 'point robots=-1: invalid parameter robots=-1: must be >= 1'),
     (TINY.replace('[3, 5]', '[3, many]'), "robots='many': must be an integer"),

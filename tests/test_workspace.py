@@ -209,7 +209,8 @@ def test_activate_from_a_bare_shell():
     script = textwrap.dedent('''
         set -e
         . ./activate
-        python -c "import rclpy; from caepso_msgs.msg import Observation; import caepso_common, world_sim, caepso_ros, launch_scripts; print('imports-ok')"
+        python -c "import rclpy; from caepso_msgs.msg import Observation; \
+          import caepso_common, world_sim, caepso_ros, launch_scripts; print('imports-ok')"
         command -v caepso
         . ./activate
         python -c "import rclpy; print('twice-ok')"

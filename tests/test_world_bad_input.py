@@ -76,7 +76,6 @@ def test_bad_parameter_is_one_line_naming_it(results, override, name):
     assert 'world ready' not in stdout + stderr        # it never got as far as running
 
 
-
 def test_malformed_ros_args_exit_without_traceback(results):
     rc, stdout, stderr, _ = results['-p robots']
     assert rc is not None and rc != 0, stderr

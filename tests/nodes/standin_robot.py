@@ -39,7 +39,8 @@ class Standin(Node):
         self.create_subscription(m.Observation, 'observation', self.on_obs, LOCKSTEP_QOS)
         self.create_subscription(m.KnowledgeShare, 'inbox/knowledge', self.on_inbox, PEER_QOS)
         self.create_subscription(m.Help, 'inbox/help', self.on_inbox, PEER_QOS)
-        self.create_timer(0.3, lambda: self.pub_join.publish(m.Join(robot_id=a.id, controller='standin', robot_type=-1)))
+        self.create_timer(0.3, lambda: self.pub_join.publish(
+            m.Join(robot_id=a.id, controller='standin', robot_type=-1)))
         if a.hold_at >= 0:
             self.create_timer(0.05, self.try_answer)   # re-check the gate file
 
