@@ -68,6 +68,8 @@ def observation_to_msg(obs, step_ns):
 
 
 def observation_from_msg(msg):
+    """Observation message -> protocol.Observation: what a robot's controller reads from the
+    world's message."""
     return p.Observation(
         step=msg.step, robot_id=msg.robot_id, robot_type=msg.robot_type,
         x=msg.position.x, y=msg.position.y, vx=msg.velocity.x, vy=msg.velocity.y,
@@ -84,6 +86,9 @@ def observation_from_msg(msg):
 # ---- Command -----------------------------------------------------------------------------------
 
 def command_to_msg(cmd, step_ns, outbox_count):
+    """protocol.Command -> RobotCommand stamped with the step's sim time; outbox_count is how many
+    peer messages the robot published for the step before it: the radio waits for them before it
+    routes, so the step stays deterministic."""
     msg = m.RobotCommand()
     _header(msg.header, cmd.step, step_ns)
     msg.step = cmd.step
@@ -105,6 +110,7 @@ def command_to_msg(cmd, step_ns, outbox_count):
 
 
 def command_from_msg(msg):
+    """RobotCommand -> protocol.Command, the form the world's validation and World.apply take."""
     choice = None
     if msg.area_choices:
         ac = msg.area_choices[0]
@@ -119,6 +125,7 @@ def command_from_msg(msg):
 # ---- Peer messages -----------------------------------------------------------------------------
 
 def knowledge_to_msg(k, step_ns):
+    """protocol.KnowledgeShare -> KnowledgeShare message, stamped with the step's sim time."""
     msg = m.KnowledgeShare()
     _header(msg.header, k.step, step_ns)
     msg.step = k.step
@@ -133,6 +140,8 @@ def knowledge_to_msg(k, step_ns):
 
 
 def knowledge_from_msg(msg):
+    """KnowledgeShare message -> protocol.KnowledgeShare (validation.check_knowledge judges it
+    next)."""
     return p.KnowledgeShare(
         step=msg.step, sender_id=msg.sender_id, seq=msg.seq, expertness=msg.expertness,
         best_x=msg.personal_best.x, best_y=msg.personal_best.y,
@@ -142,6 +151,7 @@ def knowledge_from_msg(msg):
 
 
 def help_to_msg(h, step_ns):
+    """protocol.Help -> Help message, stamped with the step's sim time."""
     msg = m.Help()
     _header(msg.header, h.step, step_ns)
     msg.step = h.step
@@ -162,6 +172,7 @@ def help_to_msg(h, step_ns):
 
 
 def help_from_msg(msg):
+    """Help message -> protocol.Help (validation.check_help judges it next)."""
     return p.Help(step=msg.step, kind=msg.kind, sender_id=msg.sender_id, seq=msg.seq,
                   origin_id=msg.origin_id, request_seq=msg.request_seq, helper_id=msg.helper_id,
                   area_row=msg.area_row, area_col=msg.area_col, target_x=msg.target.x,
@@ -170,6 +181,8 @@ def help_from_msg(msg):
 
 
 def peer_to_msg(message, step_ns):
+    """A peer message of either kind (KnowledgeShare or Help) -> its message, for code that routes
+    both."""
     if isinstance(message, p.KnowledgeShare):
         return knowledge_to_msg(message, step_ns)
     return help_to_msg(message, step_ns)
@@ -178,18 +191,23 @@ def peer_to_msg(message, step_ns):
 # ---- Events ------------------------------------------------------------------------------------
 
 def event_to_msg(e):
+    """protocol.Event -> WorldEvent; the kind name becomes its code (its index in EVENT_KINDS)."""
     return m.WorldEvent(step=e.step, kind=_EVENT_CODE[e.kind], robot_id=e.robot_id,
                         other_id=e.other_id, position=_point(e.x, e.y),
                         best_direction=e.best_direction, positive=e.positive, correct=e.correct)
 
 
 def event_from_msg(msg):
+    """WorldEvent -> protocol.Event, the kind code back to its name: how bag readers and the
+    monitor rebuild the event log."""
     return p.Event(step=msg.step, kind=EVENT_KINDS[msg.kind], robot_id=msg.robot_id,
                    other_id=msg.other_id, x=msg.position.x, y=msg.position.y,
                    best_direction=msg.best_direction, positive=msg.positive, correct=msg.correct)
 
 
 def events_to_msg(step, events, step_ns):
+    """One step's events as a WorldEvents message (one message per step, stamped with its sim
+    time)."""
     msg = m.WorldEvents()
     _header(msg.header, step, step_ns)
     msg.step = step

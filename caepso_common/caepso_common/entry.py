@@ -8,6 +8,8 @@ from rclpy.exceptions import ParameterException
 
 
 def init_or_exit(prog, args=None, **init_kwargs):
+    """rclpy.init, or one line on stderr and exit 2 when it fails: a malformed --ros-args is bad
+    input, not a crash with a traceback."""
     try:
         rclpy.init(args=args, **init_kwargs)
     except Exception as e:  # malformed --ros-args: rclpy's own message names the argument

@@ -41,6 +41,7 @@ def area_of(x, y, size=WORLD_SIZE, area_size=AREA_SIZE):
 
 
 def area_index(row, col, grid=GRID):
+    """Index of area (row, col) in row-major order, as mask cells and credit maps number areas."""
     return row * grid + col
 
 
@@ -50,4 +51,5 @@ def area_center(row, col, area_size=AREA_SIZE):
 
 
 def on_map(row, col, grid=GRID):
+    """Whether (row, col) is an area of a grid x grid map: window cells beyond the border are not."""
     return 0 <= row < grid and 0 <= col < grid

@@ -62,6 +62,8 @@ def _fast_init(cls):
 @_fast_init
 @dataclass(frozen=True, slots=True)
 class Detection:
+    """One thing a robot perceives within its detection radius: a survivor (with its type and the
+    step it is eliminated unless rescued) or an obstacle."""
     kind: int            # SURVIVOR or OBSTACLE
     id: int
     x: float
@@ -96,6 +98,8 @@ class Observation:
 @_fast_init
 @dataclass(frozen=True, slots=True)
 class MaskCell:
+    """One area's value in a robot's mask, as shared in a KnowledgeShare; the flag says how it is
+    known (observed or speculated, by the robot itself or a neighbour)."""
     index: int           # row * 25 + col
     value: float
     flag: int
@@ -104,6 +108,8 @@ class MaskCell:
 @_fast_init
 @dataclass(frozen=True, slots=True)
 class KnowledgeShare:
+    """A robot's periodic broadcast (SPEC 4.2 d): expertness, personal best and mask cells, which
+    its peers use for PSO's global best and their own masks; delivery_step is set by the radio."""
     step: int
     sender_id: int
     seq: int
@@ -118,6 +124,8 @@ class KnowledgeShare:
 @_fast_init
 @dataclass(frozen=True, slots=True)
 class Help:
+    """A help request or its acknowledgement (SPEC 4.2 e), forwarded hop by hop; core/help.py has
+    the protocol."""
     step: int
     kind: int            # HELP_REQUEST or HELP_ACK
     sender_id: int
@@ -144,6 +152,8 @@ def inbox_key(message):
 @_fast_init
 @dataclass(frozen=True, slots=True)
 class AreaChoice:
+    """The area decision a robot reports with its command (from which area, towards which neighbour
+    direction, on a positive credit or not), so the world can score it against ground truth."""
     from_row: int
     from_col: int
     direction: int       # 1..8, 0 = none
@@ -185,6 +195,8 @@ class Event:
     correct: bool = False
 
     def as_dict(self):
+        """The event as a plain dict: one line of events.jsonl, and what past knowledge is counted
+        from."""
         return {'step': self.step, 'kind': self.kind, 'robot_id': self.robot_id,
                 'other_id': self.other_id, 'x': self.x, 'y': self.y,
                 'best_direction': self.best_direction, 'positive': self.positive,

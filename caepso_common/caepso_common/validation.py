@@ -18,6 +18,8 @@ def _finite(*values):
 
 
 def check_robot_id(robot_id, robots):
+    """None for an id of this swarm (0..robots - 1), else the reason: an id outside it would index
+    past every per-robot table."""
     if not isinstance(robot_id, int) or not 0 <= robot_id < robots:
         return f'unknown robot id {robot_id!r} (swarm has ids 0..{robots - 1})'
     return None
@@ -50,6 +52,8 @@ def _cells_ok(cells, max_cells):
 
 
 def check_knowledge(msg, robots, size, grid_size):
+    """None for an acceptable KnowledgeShare from a peer, else the one-line reason (sender id,
+    finite values, a personal best on the map, cells of this grid with known flags)."""
     max_cells = grid_size * grid_size
     if not isinstance(msg, KnowledgeShare):
         return 'not a KnowledgeShare'
@@ -79,6 +83,8 @@ def check_knowledge(msg, robots, size, grid_size):
 
 
 def check_help(msg, robots, size, grid_size):
+    """None for an acceptable Help message, else the one-line reason (ids of this swarm, a known
+    kind, an area on the map, a finite target, a bounded hop count)."""
     if not isinstance(msg, Help):
         return 'not a Help message'
     for name in ('sender_id', 'origin_id'):
@@ -110,6 +116,8 @@ def check_peer(msg, robots, size, grid_size):
 
 
 def check_command(cmd, robots, grid_size):
+    """None for an acceptable robot command, else the one-line reason (robot id, a finite velocity,
+    an area choice of this grid)."""
     why = check_robot_id(cmd.robot_id, robots)
     if why:
         return why
