@@ -38,6 +38,8 @@ def read_robot_ids(context=None):
 
 
 def main(args=None):
+    """Entry point of `robots`: several robot nodes in one process (one executor), for swarms too
+    large for a process per robot."""
     init_or_exit('robots', args)
 
     def build():

@@ -63,6 +63,9 @@ TWO_PI = 2.0 * math.pi
 
 
 class AEPSOController(Controller):
+    """AEPSO (SPEC 4.2): PSO with environment reduction, credit assignment, communication, help and
+    the suspend factor and boundary condition; the steps of one decision are listed in this
+    module's docstring."""
     name = 'aepso'
     remember_coverage = False
 
@@ -164,6 +167,8 @@ class AEPSOController(Controller):
 
     # ================================================================= step
     def step(self, obs, inbox):
+        """One decision: the Command for this observation, and the outbox (shares, help) it sends
+        with it."""
         if obs.done:
             return self._hold(obs)
         p = self.params

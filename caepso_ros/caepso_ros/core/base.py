@@ -30,15 +30,19 @@ class Outbox:
         self.items = []
 
     def reset(self, step):
+        """Empty the outbox for a new step; the messages it then holds are stamped with that step."""
         self.step = step
         self.items = []
 
     def help(self, kind, origin, request_seq, helper, row, col, tx, ty, survivor_type, deadline,
              hops):
+        """Queue a Help message (request or ack) stamped with this step, this robot and the next
+        seq."""
         self.items.append(Help(self.step, kind, self.sender, len(self.items), origin, request_seq,
                                helper, row, col, float(tx), float(ty), survivor_type, deadline, hops))
 
     def share(self, expertness, bx, by, bf, cells=()):
+        """Queue a KnowledgeShare stamped with this step, this robot and the next seq."""
         self.items.append(KnowledgeShare(self.step, self.sender, len(self.items), float(expertness),
                                          float(bx), float(by), float(bf), cells))
 
@@ -92,17 +96,24 @@ class Controller:
 
     # -- API ---------------------------------------------------------------------------------
     def step(self, observation, inbox):
+        """One decision: the Command for this observation given this step's delivered peer messages
+        (inbox)."""
         raise NotImplementedError
 
     def mask(self):
+        """(values, flags) of the robot's area mask, for the displays and the ablation tests; None
+        for a controller without one."""
         return None
 
     @property
     def behaviour(self):
+        """The behaviour (EXPLORE, EXPLOIT, HELP ...) of the last command, as the robot reports it."""
         return self._behaviour
 
     @property
     def expertness(self):
+        """Expertness the robot shares: (R - P)/(R + P + 1) of its credit assignment; CAEPSO adds
+        its self-observations."""
         return self.credit.ratio()
 
     def _command(self, obs, vx, vy, behaviour, target_row=-1, target_col=-1, area_choice=None):
@@ -165,10 +176,14 @@ class PersonalBest:
         self.memory = memory
 
     def update(self, x, y, fitness):
+        """Keep (x, y) as the personal best when its fitness is strictly better (the first one
+        stands on ties, Eq. 3)."""
         if fitness > self.fitness:
             self.x, self.y, self.fitness = x, y, fitness
 
     def hear(self, msg):
+        """Remember a peer's personal best with the step it was sent, for g within share_period
+        steps (Eq. 4)."""
         self.peers[msg.sender_id] = (msg.step, msg.best_fitness, msg.best_x, msg.best_y)
 
     def social(self, step):

@@ -54,6 +54,9 @@ class _Baseline(Controller):
 
 
 class RandomController(_Baseline):
+    """Random-walk baseline (SPEC 4.6): a uniformly random heading at vmax, drawn anew every
+    random_heading_period steps, bouncing off the border and steering round obstacles; no areas,
+    no help."""
     name = 'random'
 
     def __init__(self, robot_id, params, seed, knowledge=None):
@@ -63,6 +66,8 @@ class RandomController(_Baseline):
         self._clear2 = params.obstacle_clearance ** 2
 
     def step(self, obs, inbox):
+        """One decision: the current heading at vmax (redrawn when due), mirrored at the border,
+        kept off obstacles."""
         if obs.done:
             return self._hold(obs)
         self._book(obs)
@@ -90,6 +95,8 @@ class RandomController(_Baseline):
 
 
 class LinearController(_Baseline):
+    """Linear-sweep baseline (SPEC 4.6): each robot sweeps its own vertical strip of the map lane
+    by lane (lanes lane_spacing apart), the coverage a plain lawnmower achieves."""
     name = 'linear'
 
     def __init__(self, robot_id, params, seed, knowledge=None):
@@ -114,6 +121,7 @@ class LinearController(_Baseline):
         self._clear2 = params.obstacle_clearance ** 2
 
     def waypoint(self):
+        """(x, y) of the waypoint the robot heads for: the current end of the current lane."""
         return self.lanes[self.lane], self.ends[self.end]
 
     def _advance(self):
@@ -131,6 +139,7 @@ class LinearController(_Baseline):
         self.along = False
 
     def step(self, obs, inbox):
+        """One decision: vmax towards the waypoint, the next one once it is reached."""
         if obs.done:
             return self._hold(obs)
         self._book(obs)

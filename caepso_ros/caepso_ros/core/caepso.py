@@ -48,6 +48,9 @@ NO_MAP_VALUE = 1.0e6   # [C] mask value of every area when no initial map was re
 
 
 class CAEPSOController(AEPSOController):
+    """CAEPSO (SPEC 4.3): AEPSO deciding by an area mask shared between robots (observation,
+    speculation, leave force) and weighed by past knowledge; the rules are in this module's
+    docstring."""
     name = 'caepso'
     remember_coverage = True
 
@@ -85,6 +88,8 @@ class CAEPSOController(AEPSOController):
 
     # ---------------------------------------------------------------- API
     def step(self, obs, inbox):
+        """One decision as AEPSO's, on mask values; the first call builds the mask from the initial
+        map (scored by learned knowledge when given) or, without one, from NO_MAP_VALUE."""
         if not self._mask_ready:
             self._mask_ready = True
             if obs.initial_map and self._learned is not None:
@@ -141,10 +146,13 @@ class CAEPSOController(AEPSOController):
 
     @property
     def mask_object(self):
+        """The Mask object itself (not a copy as mask() gives)."""
         return self._mask
 
     @property
     def expertness(self):
+        """Expertness E = self-observations + (R - P)/(R + P + 1) (SPEC 4.3 e): a robot that mapped
+        more areas ranks higher when peers decide whose speculations to take."""
         return self._n_self_obs + self.credit.ratio()
 
     # ---------------------------------------------------------------- hooks

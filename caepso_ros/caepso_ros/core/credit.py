@@ -18,6 +18,8 @@ R and P are magnitudes (R, P >= 0): the total reward and the total punishment.
 
 
 class CreditAssignment:
+    """The credit-assignment bookkeeping of one robot (the rules are in this module's docstring):
+    the step's reward, the totals R and P, and the idle counter."""
     __slots__ = ('reward_rescue', 'reward_positive', 'punish_idle', 'punish_collision', 't_idle',
                  'total_reward', 'total_punishment', 'idle', 'last')
 

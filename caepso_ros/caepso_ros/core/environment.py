@@ -75,16 +75,19 @@ def window_choice(window_credit, known, row, col, step, tol, draw=None):
 
 
 def near_target(row, col, direction):
+    """(row, col) of the near neighbour of an area in direction 1..8 (NEAR_OFFSETS order)."""
     dr, dc = NEAR_OFFSETS[direction - 1]
     return row + dr, col + dc
 
 
 def far_target(row, col, number):
+    """(row, col) of the far-layer area number 1..16 of an area (FAR_OFFSETS order)."""
     dr, dc = FAR_OFFSETS[number - 1]
     return row + dr, col + dc
 
 
 def area_center(row, col, area_size):
+    """Centre (x, y) in px of area (row, col), where a robot travelling to an area heads."""
     return (col + 0.5) * area_size, (row + 0.5) * area_size
 
 

@@ -159,4 +159,5 @@ class HelpManager:
         return tx, ty
 
     def open_requests(self):
+        """Request seqs of this robot's requests not yet acknowledged."""
         return tuple(r.seq for r in self.requests if not r.acked)

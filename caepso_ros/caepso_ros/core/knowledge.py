@@ -122,6 +122,8 @@ class PastKnowledge:
 
     @classmethod
     def empty(cls, provenance=None):
+        """Past knowledge with every count 0: what training starts from, and knowledge that changes
+        no score."""
         zeros = (0,) * N_DIRECTIONS
         return cls(zeros, zeros, zeros, dict(provenance or {}))
 

@@ -85,6 +85,7 @@ class LearnedKnowledge:
         self.provenance = dict(provenance or {})
 
     def score(self, window):
+        """The model's score of one perception window (score_window with these weights)."""
         return score_window(self.weights, window)
 
     def score_map(self, values):
@@ -168,6 +169,8 @@ def _mean(xs):
 
 # -- file format ------------------------------------------------------------------------------
 def to_document(k):
+    """The YAML document of learned knowledge (format, version, features, weights, threshold,
+    quality, provenance), what from_document reads back."""
     return {'format': FORMAT, 'version': VERSION, 'features': FEATURES, 'grid': k.grid,
             'weights': list(k.weights), 'threshold': k.threshold, 'quality': dict(k.quality),
             'provenance': dict(k.provenance)}

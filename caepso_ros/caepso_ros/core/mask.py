@@ -122,9 +122,12 @@ class Mask:
         return index
 
     def value(self, index):
+        """Mask value of the area with this index (checked: an index off the grid raises)."""
         return self.values[self._check_index(index)]
 
     def flag(self, index):
+        """Flag of the area with this index: how its value is known (INITIAL, observed,
+        speculated)."""
         return self.flags[self._check_index(index)]
 
     # -- own updates --------------------------------------------------------------------------
@@ -231,9 +234,11 @@ class Mask:
 
     # -- summaries ----------------------------------------------------------------------------
     def self_observations(self):
+        """How many areas this robot observed itself (counted in its expertness)."""
         return self.flags.count(SELF_OBSERVATION)
 
     def observations(self):
+        """How many areas are observed, by this robot or a neighbour: their values are final."""
         return self.flags.count(SELF_OBSERVATION) + self.flags.count(NEIGHBOR_OBSERVATION)
 
     def as_arrays(self):

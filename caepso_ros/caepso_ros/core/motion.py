@@ -128,6 +128,8 @@ def steer(x, y, tx, ty, speed, obstacles=(), clear2=0.25):
 
 
 def heading(theta, speed):
+    """(vx, vy) at speed along angle theta, shrunk by a hair so that rounding cannot take it past
+    vmax."""
     return speed * math.cos(theta) * _SHRINK, speed * math.sin(theta) * _SHRINK
 
 
@@ -391,6 +393,7 @@ class Eq6Scorer:
         return f
 
     def stay(self):
+        """Predicted reward of staying where the robot is: the bar a candidate move has to beat."""
         return self.primary(self.x, self.y)
 
     def best(self, candidates):

@@ -12,6 +12,8 @@ from dataclasses import dataclass, fields, replace
 
 @dataclass(frozen=True)
 class ControllerParams:
+    """Every parameter of a robot's controller, with its default and where it comes from ([P]
+    paper, [C] this project's choice); one object per robot, checked by validate()."""
     # -- geometry, copied from the world (SwarmSpec.controller_params) -------------------------
     size: int = 500                     # [P] map side, px
     area_size: int = 20                 # [P] area side, px (25 x 25 areas on the default 500 px map)
@@ -99,6 +101,8 @@ class ControllerParams:
         return self.size // self.area_size
 
     def validate(self):
+        """Check every value (type, range); returns self, or raises ValueError naming the parameter
+        and the rule it breaks."""
         def need(ok, name, why):
             if not ok:
                 raise ValueError(f'invalid parameter {name}={getattr(self, name)!r}: {why}')
@@ -146,6 +150,7 @@ class ControllerParams:
         return self
 
     def with_(self, **changes):
+        """A copy with these fields changed (dataclasses.replace), for ablations and tests."""
         return replace(self, **changes)
 
     def as_params(self):

@@ -18,6 +18,8 @@ from .motion import inertia_weight, pso_velocity
 
 
 class PSOController(Controller):
+    """Basic PSO (SPEC 4.1), the baseline the paper shows stagnating: Eq. 1-5 with the
+    credit-assignment reward as fitness, no area logic."""
     name = 'pso'
 
     def __init__(self, robot_id, params, seed, knowledge=None):
@@ -26,6 +28,8 @@ class PSOController(Controller):
         self._started = False
 
     def step(self, obs, inbox):
+        """One decision: the Eq. 1 velocity from the personal and the heard global best, clamped to
+        vmax."""
         if obs.done:
             return self._hold(obs)
         p = self.params
