@@ -39,10 +39,14 @@ def available_mb():
 
 
 def world_node_mb(robots):
+    """Estimated memory (MB) of the world node with this many robots (figures in this module's
+    docstring)."""
     return WORLD_BASE_MB + WORLD_ROBOT_MB * robots
 
 
 def inprocess_mb(robots, max_steps):
+    """Estimated peak memory (MB) of an in-process run: the engine's base, plus per robot its
+    controller and its share of the events and trajectory kept for max_steps."""
     return INPROCESS_BASE_MB + robots * (INPROCESS_ROBOT_MB + INPROCESS_ROBOT_STEP_MB * max_steps)
 
 

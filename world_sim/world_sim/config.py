@@ -15,6 +15,8 @@ STEP_MAX = 2**31 - 1     # any step count: messages carry steps as uint32, numpy
 
 @dataclass(frozen=True)
 class WorldConfig:
+    """Every parameter of the world and the radio, with its default and its source ([P] paper, [C]
+    our interpretation); one frozen object per run, checked by validate()."""
     seed: int = 0
     size: int = 500                     # [P] map side, px
     area_size: int = 20                 # [P] area side, px
@@ -46,6 +48,8 @@ class WorldConfig:
         return self.size // self.area_size
 
     def validate(self):
+        """Check every value (finite, in range, consistent with the others); returns self, or
+        raises ValueError with one line naming the parameter."""
         def need(ok, name, why):
             if not ok:
                 raise ValueError(f'invalid parameter {name}={getattr(self, name)!r}: {why}')
@@ -94,6 +98,8 @@ class WorldConfig:
         return (0,) * self.robots
 
     def with_(self, **changes):
+        """A copy with these fields changed (dataclasses.replace): a run of another seed, a sweep
+        point."""
         return replace(self, **changes)
 
     def as_params(self):

@@ -11,6 +11,10 @@ under way, without the lost_after deadlines.
 
 
 class StepBarrier:
+    """One step's barrier over the robots still waited for (rules in this module's docstring):
+    collects commands and announced outbox messages, tells when the step may close, and counts
+    late steps up to lost."""
+
     def __init__(self, robot_ids, lost_after=10):
         self.active = set(robot_ids)
         self.lost = set()
@@ -36,6 +40,8 @@ class StepBarrier:
         return True
 
     def add_outbox(self, robot_id, message):
+        """Take one outbox message of this step; False for another step's, an unwaited robot's or a
+        duplicate seq (the first one stands)."""
         if message.step != self.step or robot_id not in self.active:
             return False
         box = self.outbox.setdefault(robot_id, {})
@@ -53,13 +59,16 @@ class StepBarrier:
         return True
 
     def answered(self, robot_id):
+        """Whether this robot's command and every outbox message it announced have arrived."""
         return (robot_id in self.commands
                 and len(self.outbox.get(robot_id, ())) >= self.announced[robot_id])
 
     def ready(self):
+        """Whether the step may close: every active robot answered or is given up."""
         return all(self.answered(i) or i in self.gone for i in self.active)
 
     def missing(self):
+        """Ids of the active robots that have not answered yet, sorted: who a late step waits for."""
         return sorted(i for i in self.active if not self.answered(i))
 
     def close(self):

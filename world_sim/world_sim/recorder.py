@@ -16,6 +16,8 @@ import numpy as np
 
 
 def write_atomic(path, data, mode='w'):
+    """Write data to path through a temporary file and a rename (fsynced): readers see the old file
+    or the whole new one, never a partial one."""
     tmp = f'{path}.tmp-{os.getpid()}'
     _replace_from_tmp(tmp, path, lambda: _write(tmp, data, mode))
 
@@ -41,6 +43,9 @@ def _replace_from_tmp(tmp, path, write):
 
 
 class RunRecorder:
+    """What a run leaves behind (events, trajectories, summary), fed step by step by whichever
+    engine runs the world; see this module's docstring for the files."""
+
     def __init__(self, world):
         self.world = world
         self.events = []
@@ -51,6 +56,8 @@ class RunRecorder:
         self.record_positions()
 
     def record_positions(self):
+        """Append every robot's current position (robot-id order) as the next row of the
+        trajectory."""
         pos = self.world.positions()
         xy = self._xy
         for i in self.world.robot_ids:
@@ -68,9 +75,12 @@ class RunRecorder:
         self.record_positions()
 
     def event_dicts(self):
+        """The events as plain dicts, the lines of events.jsonl."""
         return [e.as_dict() for e in self.events]
 
     def summary(self, **extra):
+        """The figures of summary.json: the world's summary, the count of every event kind, and the
+        engine's extra fields (wall time, ended ...)."""
         s = dict(self.world.summary())
         counts = {}
         for e in self.events:
@@ -80,6 +90,8 @@ class RunRecorder:
         return s
 
     def write(self, out_dir, **summary_extra):
+        """Write events.jsonl, trajectories.npz and, last, summary.json into out_dir (each
+        atomically), so that a summary.json there means a complete run."""
         os.makedirs(out_dir, exist_ok=True)
         write_atomic(os.path.join(out_dir, 'events.jsonl'),
                      ''.join(json.dumps(d, sort_keys=True) + '\n' for d in self.event_dicts()))

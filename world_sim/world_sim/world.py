@@ -40,6 +40,8 @@ _CELL_INDEX_MAX_ENTRIES = 2_000_000            # above this a near-point index s
 
 @dataclass
 class Survivor:
+    """One survivor of the map: where, which robot type can rescue it, when it is eliminated unless
+    rescued, and how it ended (state, by whom, at which step)."""
     id: int
     x: int
     y: int
@@ -316,10 +318,14 @@ class World:
 
     @property
     def lost(self):
+        """Ids of the robots declared lost (mark_lost): they stay where they are and their commands
+        are ignored for the rest of the run."""
         return frozenset(self._lost)
 
     @property
     def done(self):
+        """Whether the run is over: max_steps reached, or with end_when_done no survivor left
+        alive."""
         return self.step >= self.config.max_steps or (self.config.end_when_done and self.alive == 0)
 
     def positions(self):
@@ -566,6 +572,8 @@ class World:
 
     # ---------------------------------------------------------------- reports
     def summary(self):
+        """The run's figures as a dict (survivors rescued, eliminated and alive, steps, mapped
+        fraction, collisions, rescue steps): the core of summary.json."""
         counts = [0, 0, 0]
         for s in self.survivors:
             counts[s.state] += 1
