@@ -428,6 +428,8 @@ LAST_OPCODE = 0x0F
 
 @dataclass
 class TopicInfo:
+    """One topic of a bag as metadata.yaml lists it: name, type, message count, the QoS its
+    publishers offered and the type hash."""
     name: str
     type: str
     count: int
@@ -721,6 +723,7 @@ class Bag:
 
     @property
     def message_count(self):
+        """Messages in the bag, all topics together, as metadata.yaml counts them."""
         return sum(t.count for t in self.topics.values())
 
     def __enter__(self):
@@ -730,6 +733,7 @@ class Bag:
         self.close()
 
     def close(self):
+        """Close the storage reader if one is open; the Bag can be closed twice."""
         if self._reader is not None:
             self._reader.close()
             self._reader = None
@@ -781,6 +785,8 @@ class Bag:
             raise BagError(f'{self.path}: damaged: {_one_line(e)}') from None
 
     def deserialize(self, raw, msgtype):
+        """One message's CDR bytes decoded as msgtype; a message that does not decode is a BagError
+        (the bag is damaged), not a crash."""
         try:
             if self._reader is not None:
                 return self._reader.deserialize(raw, msgtype)
@@ -824,6 +830,8 @@ def open_bag(bag):
 # ---- report -------------------------------------------------------------------------------------
 
 def is_bag(path):
+    """Whether path is a bag directory (it holds metadata.yaml): what `caepso report` tells from a
+    run directory."""
     return os.path.isfile(os.path.join(path, 'metadata.yaml'))
 
 

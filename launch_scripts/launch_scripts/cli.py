@@ -32,11 +32,15 @@ PAST_KNOWLEDGE = 'aepso-illusion-homogeneous.yaml'
 
 
 class UsageError(Exception):
-    pass
+    """Bad command-line input: main prints it as one line and exits 2."""
 
 
 class Parser(argparse.ArgumentParser):
+    """argparse with errors as UsageError: one line and exit 2 instead of argparse's usage dump."""
+
     def error(self, message):  # one line, exit 2 (argparse prints usage too, which is noise here)
+        """Raise the error as UsageError (one line, exit 2 in main) instead of printing usage and
+        exiting."""
         raise UsageError(f'{self.prog}: {message}')
 
 
@@ -77,6 +81,8 @@ nonneg_int = int_at_least(0)
 
 
 def seed_int(text):
+    """argparse type of --seed: an int from 0 to SEED_MAX (the ros engine passes the seed as an
+    int64 parameter)."""
     v = nonneg_int(text)
     if v > SEED_MAX:
         raise argparse.ArgumentTypeError(f'{v} must be <= {SEED_MAX} (the run seed is a ROS int64 parameter)')
@@ -91,6 +97,7 @@ def path_arg(text):
 
 
 def probability(text):
+    """argparse type of a probability: a number in [0, 1]."""
     try:
         v = float(text)
     except ValueError:
@@ -128,6 +135,8 @@ def run_domain(option, environ=os.environ):
 
 
 def readable_file(text):
+    """argparse type of an input file: it must exist (checked before anything runs); its absolute
+    path."""
     if not os.path.isfile(text):
         raise argparse.ArgumentTypeError(f'{text}: no such file')
     return os.path.abspath(text)
@@ -142,6 +151,7 @@ def scheduler_arg(text):
 
 
 def add_scheduler_arg(p):
+    """Add --scheduler (a Dask cluster, or local processes) to a subcommand that runs batches."""
     p.add_argument('--scheduler', type=scheduler_arg, default=None, metavar='ADDRESS',
                    help='run on a dask.distributed cluster: tcp://HOST:8786 of a running `dask scheduler`, or '
                         '"local" for a LocalCluster of --jobs worker processes (default: --jobs local processes)')
@@ -154,6 +164,8 @@ def executor(a):
 
 
 def add_world_args(p, steps=True):
+    """Add the world options every running subcommand shares (scenario, noise, robots and, with
+    steps, the step limit)."""
     p.add_argument('--scenario', choices=SCENARIOS, default='homogeneous',
                    help='homogeneous: any robot rescues any survivor; heterogeneous: 2 robot types (SPEC 5.1)')
     p.add_argument('--noise', choices=NOISE_MODES, default=WorldConfig().noise,
@@ -164,6 +176,7 @@ def add_world_args(p, steps=True):
 
 
 def build_parser():
+    """The `caepso` argument parser, every subcommand with its options and help."""
     ap = Parser(prog='caepso', description=__doc__.split('\n\n')[0])
     sub = ap.add_subparsers(dest='cmd', required=True, parser_class=Parser)
 
@@ -303,6 +316,7 @@ def _print_summary(s, out, prefix=''):
 
 
 def cmd_run(a):
+    """`caepso run`: one mission by the chosen engine, its output directory and the summary line."""
     knowledge = ''
     if a.controller == 'caepso' and not a.no_knowledge:
         knowledge = a.knowledge or bundled_knowledge()
@@ -430,6 +444,8 @@ def _seeds(text, default):
 
 
 def cmd_train(a):
+    """`caepso train`: the training runs (AEPSO, SPEC 5.2) and the past-knowledge file counted from
+    them, or, with --learned, learned knowledge fitted on training worlds."""
     from .experiment import train
     from caepso_ros.core.knowledge import as_table
     seeds = _seeds(a.seeds, list(range(1, a.runs + 1)))
@@ -455,6 +471,8 @@ def cmd_train(a):
 
 
 def cmd_test(a):
+    """`caepso test`: runs of the chosen methods on a test set, with the mean rescued fraction and
+    its 95 % CI."""
     from .experiment import METHODS, test
     from .paper import ci95
     if a.methods is None:
@@ -479,6 +497,8 @@ def cmd_test(a):
 
 
 def cmd_paper(a):
+    """`caepso paper`: the whole protocol of SPEC 5 (training, test sets), results.md printed and
+    written."""
     from .paper import protocol, run_paper, select_sets
     select_sets(protocol(a.runs, max_steps=a.steps)[1], a.sets)   # an unknown set: one line, before anything runs
     t0 = time.monotonic()
@@ -490,6 +510,8 @@ def cmd_paper(a):
 
 
 def cmd_sweep(a):
+    """`caepso sweep`: every point of a sweep file by every method and seed, then sweep.md,
+    sweep.csv and the figures."""
     from .sweep import load_sweep, run_sweep
     sweep = load_sweep(a.spec, a.seeds)   # the whole file checked before anything runs (one line, exit 2)
     t0 = time.monotonic()
@@ -503,6 +525,8 @@ def cmd_sweep(a):
 
 
 def cmd_report(a):
+    """`caepso report`: redraw the figures and tables of a paper, sweep or run directory, or
+    analyse a bag."""
     d = a.dir
     from .bag import is_bag
     if is_bag(d):
@@ -555,11 +579,13 @@ def _saved(d, what, read):
 
 
 def cmd_record(a):
+    """`caepso record`: record a mission's topics into a bag (launch_scripts.bag)."""
     from .bag import record_command
     return record_command(a)
 
 
 def cmd_play(a):
+    """`caepso play`: replay a bag's messages onto the graph (launch_scripts.play)."""
     from .play import play_command
     return play_command(a)
 
@@ -570,6 +596,8 @@ COMMANDS = {'run': cmd_run, 'train': cmd_train, 'test': cmd_test, 'paper': cmd_p
 
 
 def main(argv=None):
+    """The `caepso` command: parse, run the subcommand, turn a UsageError into one line and exit 2,
+    Ctrl-C or SIGTERM into exit 130 or 143."""
     from .processes import Terminated, install_sigterm_as_interrupt
     install_sigterm_as_interrupt()   # SIGTERM ends a command like Ctrl-C: children stopped, results kept
     try:

@@ -83,6 +83,8 @@ class PeerGate:
         self._last = {}
 
     def check(self, message):
+        """check_peer's verdict on a peer message (None: route it), with the cells already seen
+        passed without a second check (see the class docstring)."""
         if type(message) is not KnowledgeShare or not message.cells:
             return validation.check_peer(message, self.robots, *self.limits)
         cells = message.cells

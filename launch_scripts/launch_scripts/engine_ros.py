@@ -20,7 +20,8 @@ from .swarm import RECORDER_NODE, process_list
 
 
 class RunFailed(RuntimeError):
-    pass
+    """A distributed run that did not produce its result (a process failed, no summary, a timeout);
+    the message names the log to read."""
 
 
 class _UserDomain:

@@ -91,6 +91,7 @@ class LocalExecutor:
         self.jobs = max(1, int(jobs))
 
     def describe(self):
+        """Where the runs go, for the progress line ('2 local jobs')."""
         return f'{self.jobs} local job{"s" if self.jobs > 1 else ""}'
 
     def run(self, tasks, root):
@@ -114,6 +115,8 @@ class LocalExecutor:
                 pool.join()
 
     def close(self):
+        """Nothing to release (the pool ends with each batch); here so that both executors are used
+        alike."""
         pass
 
     def __enter__(self):
@@ -209,11 +212,14 @@ class DaskExecutor:
                 raise ValueError(f'--scheduler {address}: no Dask scheduler answers there ({e})') from None
 
     def describe(self):
+        """Where the runs go, for the progress line (the cluster and its worker count now)."""
         workers = len(self.client.scheduler_info().get('workers', {}))
         where = 'a local Dask cluster' if self.cluster else f'the Dask cluster at {self.address}'
         return f'{where} ({workers} worker{"s" if workers != 1 else ""} now)'
 
     def run(self, tasks, root):
+        """Yields attempt()'s tuple for each task, in the order they end, run on the cluster;
+        knowledge files travel with their tasks."""
         from distributed import as_completed
         from distributed.scheduler import KilledWorker
         contents = {}
@@ -251,6 +257,7 @@ class DaskExecutor:
                 self.client.cancel(pending)
 
     def close(self):
+        """Close the client, and the LocalCluster if this executor started one."""
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()

@@ -85,6 +85,8 @@ def parse_seeds(text):
 
 @dataclass(frozen=True)
 class RunTask:
+    """One run of a batch: its directory key, the swarm to run, the engine and the config key a
+    saved run there must match to be reused."""
     key: str                 # directory of the run, relative to the batch root
     spec: SwarmSpec
     knowledge_file: str = ''  # past knowledge for caepso+pk
@@ -106,6 +108,8 @@ def run_config(spec, engine='inprocess'):
 
 
 def run_config_key(spec, engine='inprocess'):
+    """SHA-256 of everything that decides a run's result (run_config): a saved run is reused only
+    under the same key."""
     text = json.dumps(run_config(spec, engine), sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -164,7 +168,7 @@ def finished_summary(out, config_key=None):
 
 
 class RunNotFinished(RuntimeError):
-    pass
+    """A run, or a batch, that did not finish: no result is reported from it (a rerun redoes it)."""
 
 
 def _run_one(args):
@@ -190,6 +194,7 @@ def _run_one(args):
 
 
 def write_summary(out, summary):
+    """Write summary.json atomically: its presence marks a finished run."""
     write_atomic(os.path.join(out, 'summary.json'), json.dumps(summary, indent=2, sort_keys=True) + '\n')
 
 
@@ -246,11 +251,14 @@ def run_batch(tasks, root, jobs=1, label='runs', quiet=False):
 
 
 def load_events(root, key):
+    """The event log (events.jsonl) of a saved run, as dicts."""
     with open(os.path.join(root, key, 'events.jsonl')) as f:
         return [json.loads(line) for line in f if line.strip()]
 
 
 def knowledge_from_runs(root, keys, provenance):
+    """Past knowledge counted from the area-choice events of these runs (in key order), with its
+    provenance."""
     k = PastKnowledge((0,) * 8, (0,) * 8, (0,) * 8)
     for key in sorted(keys):
         k = merge_counts(k, counts_from_events(load_events(root, key)))
@@ -258,6 +266,7 @@ def knowledge_from_runs(root, keys, provenance):
 
 
 def training_tasks(base, seeds, engine='inprocess'):
+    """The training runs (AEPSO, SPEC 5.2) of these seeds, from which past knowledge is counted."""
     return [make_task('aepso', base, s, engine=engine) for s in seeds]
 
 

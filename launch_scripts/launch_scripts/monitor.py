@@ -157,6 +157,8 @@ class MonitorNode(Node):
 
 
 def main(args=None):
+    """Entry point of `monitor`: watch a mission's public topics until the world finishes or
+    Ctrl-C, then sum the run up (node.finish)."""
     init_or_exit('monitor', args)
     node = build_or_exit('monitor', MonitorNode)   # a bad parameter (type or value): one line, exit 2
     executor = SingleThreadedExecutor()

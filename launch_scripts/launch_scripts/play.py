@@ -83,6 +83,7 @@ class Progress:
         self.stream, self.period, self.last, self.shown = stream, period, 0.0, False
 
     def show(self, text, force=False):
+        """Rewrite the progress line with text, at most once a period unless force."""
         now = time.monotonic()
         if force or now - self.last >= self.period:
             self.last = now
@@ -90,6 +91,8 @@ class Progress:
             print(f'\r{text}   ', end='', file=self.stream, flush=True)
 
     def end(self):
+        """End the progress line (a newline) if one was shown, so later output starts on its own
+        line."""
         if self.shown:
             print(file=self.stream, flush=True)
             self.shown = False

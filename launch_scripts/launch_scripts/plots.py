@@ -12,6 +12,8 @@ ROBOT_COLOURS = plt.get_cmap('tab10').colors
 
 
 def draw_trajectories(ax, traj, title=''):
+    """Draw a run's trajectories (one colour per robot), obstacles and survivors on ax, as the
+    paper's Figs. 2, 5 and 6."""
     pos = traj['positions']
     size = 500
     for k in range(pos.shape[1]):

@@ -35,6 +35,7 @@ def executable_path(package, executable):
 
 
 def command_line(proc):
+    """The command line of one swarm process: its installed executable and its --ros-args."""
     return [executable_path(proc.package, proc.executable)] + proc.ros_args()
 
 
@@ -61,6 +62,7 @@ class DomainLease:
             raise RuntimeError(f'no free ROS domain id in {DOMAIN_MIN}..{DOMAIN_MAX}')
 
     def release(self):
+        """Give the domain back (close the lock file); releasing twice is harmless."""
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
@@ -104,6 +106,7 @@ class StopBetweenSteps:
         self.signum = None
 
     def __call__(self):
+        """Whether a signal asked the run to stop (the in-process engine's should_stop)."""
         return self.signum is not None
 
     def _handler(self, signum, frame):
@@ -112,6 +115,8 @@ class StopBetweenSteps:
         self.signum = signum
 
     def signal_as_exception(self):
+        """The exception the signal received stands for: Terminated for SIGTERM, KeyboardInterrupt
+        for SIGINT (exit 143 or 130)."""
         return Terminated() if self.signum == signal.SIGTERM else KeyboardInterrupt()
 
     def __enter__(self):
@@ -141,6 +146,8 @@ def _die_with_parent():
 
 
 def start(cmd, env, log_path=None):
+    """Start a swarm process in its own session, output to log_path, ended with its parent (never
+    an orphan)."""
     out = open(log_path, 'wb') if log_path else subprocess.DEVNULL
     try:
         return subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT,

@@ -51,6 +51,7 @@ UNKNOWN_KEYS = ('mapped_fraction', 'wall_s', 'steps_per_s', 'ended', 'rejected',
 # ---- messages -> dicts (attribute access only: rclpy and rosbags messages alike) ---------------
 
 def status_dict(msg):
+    """WorldStatus message -> plain dict (what RunSummary keeps)."""
     return {'step': int(msg.step), 'state': int(msg.state), 'survivors': int(msg.survivors),
             'rescued': int(msg.rescued), 'eliminated': int(msg.eliminated), 'alive': int(msg.alive),
             'steps_per_s': float(msg.steps_per_s), 'robots_joined': int(msg.robots_joined),
@@ -70,10 +71,12 @@ def event_dict(e):
 
 
 def events_dict(msg):
+    """WorldEvents message -> {'step', 'events'}: one step's events as dicts."""
     return {'step': int(msg.step), 'events': [event_dict(e) for e in msg.events]}
 
 
 def truth_dict(msg):
+    """GroundTruth message -> plain dict: every survivor's position, type, state and end."""
     return {'step': int(msg.step),
             'survivors': [{'id': int(s.id), 'x': float(s.position.x), 'y': float(s.position.y),
                            'type': int(s.survivor_type), 'elimination_step': int(s.elimination_step),
@@ -82,6 +85,7 @@ def truth_dict(msg):
 
 
 def radio_dict(msg):
+    """RadioStats message -> plain dict of the radio's counters."""
     d = {k: int(getattr(msg, k)) for k in RADIO_KEYS}
     d['step'] = int(msg.step)
     return d
@@ -97,6 +101,7 @@ def _end_when_done(parameters):
 
 
 def description_dict(msg):
+    """WorldDescription message -> plain dict (seed, map, noise, scenario, robots, obstacles ...)."""
     return {'end_when_done': _end_when_done(msg.parameters), 'seed': int(msg.seed), 'size': int(msg.width),
             'area_size': int(msg.area_size),
             'noise': str(msg.noise_mode), 'scenario': str(msg.scenario), 'max_steps': int(msg.max_steps),
@@ -132,6 +137,7 @@ class RunSummary:
         self._last_step = max(self._last_step, step)
 
     def add_description(self, d):
+        """Take the run's description; later messages are checked against its max_steps."""
         self.description_msg = d
 
     def _beyond(self, step):
@@ -142,6 +148,8 @@ class RunSummary:
         return False
 
     def add_ground_truth(self, d):
+        """Take a ground-truth message, the latest one kept; False if refused (a step beyond
+        max_steps)."""
         if self._beyond(d['step']):
             return False
         if self.truth is None or d['step'] >= self.truth['step']:
@@ -173,6 +181,8 @@ class RunSummary:
         return True
 
     def add_radio(self, d):
+        """Take a radio-stats message, the latest one kept; False if refused (a step beyond
+        max_steps)."""
         if self._beyond(d['step']):
             return False
         if self.radio is None or d['step'] >= self.radio['step']:
@@ -180,6 +190,8 @@ class RunSummary:
         self._saw_step(d['step'])
 
     def add_events(self, d):
+        """Take one step's events (a replay of the step overwrites them); False if refused (a step
+        beyond max_steps)."""
         if self._beyond(d['step']):
             return False
         self._batches[d['step']] = list(d['events'])
@@ -221,6 +233,7 @@ class RunSummary:
 
     @property
     def finished(self):
+        """Whether a FINISHED status is believed (confirmed by the ground truth)."""
         return self.finish() is not None
 
     def last_status(self):

@@ -53,6 +53,8 @@ SEED_MAX = 2 ** 63 - 1   # a seed is a ROS int64 parameter for the ros engine: o
 
 @dataclass(frozen=True)
 class SwarmSpec:
+    """A whole swarm to run: the world, the controller and its knowledge, robot overrides, the mode
+    and node-only world parameters; both engines and the launch file start from it."""
     world: WorldConfig = field(default_factory=WorldConfig)
     controller: str = 'caepso'
     knowledge_file: str = ''
@@ -63,6 +65,8 @@ class SwarmSpec:
     robots_per_process: int = 1   # > 1: `robots` processes hosting that many robot nodes each
 
     def validate(self):
+        """Check the world, the controller, the mode and the overrides; returns self, or raises
+        ValueError with one line naming what is wrong."""
         self.world.validate()
         if self.world.seed > SEED_MAX:   # the ros engine passes it as an int64 parameter: one rule for both
             raise ValueError(f'invalid parameter seed={self.world.seed}: must be <= {SEED_MAX} (a ROS int64 parameter)')
@@ -89,10 +93,13 @@ class SwarmSpec:
         return ControllerParams(**base)
 
     def with_world(self, **changes):
+        """A copy with these world fields changed (another seed, a sweep point)."""
         return replace(self, world=replace(self.world, **changes))
 
 
 def world_parameters(spec, output_dir=''):
+    """The world node's (name, value) parameters for this spec, with its robot_config_key and, if
+    given, the output directory."""
     w = spec.world
     params = [(f.name, getattr(w, f.name)) for f in fields(WorldConfig)]
     params = [(k, v) for k, v in params if v != ()]  # an empty array parameter has no type in ROS

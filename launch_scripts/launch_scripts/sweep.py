@@ -54,6 +54,8 @@ class SweepError(ValueError):
 
 @dataclass(frozen=True)
 class Sweep:
+    """A sweep as read from its file and checked: methods, seeds, engine, knowledge, the base
+    values and every point's values."""
     title: str
     methods: tuple
     seeds: tuple
@@ -79,6 +81,8 @@ class Sweep:
         return out
 
     def as_json(self):
+        """The sweep as sweep.json holds it: what a rerun or `caepso report` reads back
+        (read_sweep)."""
         return {'title': self.title, 'methods': list(self.methods), 'seeds': list(self.seeds),
                 'engine': self.engine, 'knowledge': self.knowledge or 'none', 'base': dict(self.base),
                 'points': [dict(p) for p in self.points], 'swept': list(self.swept)}
@@ -324,6 +328,7 @@ def run_sweep(sweep, out, jobs=1, quiet=False):
 
 
 def read_sweep(out):
+    """The Sweep of a sweep directory, from its sweep.json (checked again as a file would be)."""
     with open(os.path.join(out, 'sweep.json')) as f:
         data = json.load(f)
     if isinstance(data, dict) and data.get('knowledge') == 'none':
@@ -366,6 +371,7 @@ def _num(v, digits):
 
 
 def write_csv(rows, sweep, path):
+    """Write the rows (one per point and method) as sweep.csv at path, atomically."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator='\n')
     w.writerow(list(sweep.swept) + ['method', 'runs', 'of', 'rescued_pct', 'rescued_pct_ci95', 'time_to_rescue',
