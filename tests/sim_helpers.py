@@ -134,6 +134,8 @@ class MiniWorld:
         self.trace = []
 
     def observe(self, robot_id=0, inbox_count=0):
+        """The Observation of the robot's current state: its area, credit window, and the survivors
+        and obstacles within the detection radius."""
         row, col = area_of(self.x, self.y)
         dets = [survivor(i, sx, sy, t) for i, sx, sy, t in self.survivors
                 if (sx - self.x) ** 2 + (sy - self.y) ** 2 <= self.r2]
@@ -145,6 +147,8 @@ class MiniWorld:
                    dets, self.collided, self.rescued, inbox_count, init)
 
     def apply(self, cmd):
+        """Move the robot by the command's velocity, clamped to the map and blocked by obstacles
+        (collided then set), and rescue the survivors of its type in range, as the world would."""
         vx, vy = cmd.vx, cmd.vy
         hi = self.size - 1e-9
         nx = min(max(self.x + vx, 0.0), hi)

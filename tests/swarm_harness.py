@@ -85,6 +85,8 @@ class Watcher:
         return got
 
     def wait_matched(self, topics, timeout=30.0):
+        """Spin until every one of these topics has a publisher (discovery takes a few seconds);
+        AssertionError after timeout."""
         deadline = time.monotonic() + timeout
         while any(self.subs[t].get_publisher_count() == 0 for t in topics):
             if time.monotonic() > deadline:
@@ -102,6 +104,7 @@ class Watcher:
         self.step = max(self.step, (msg.clock.sec * 1_000_000_000 + msg.clock.nanosec) // STEP_NS)
 
     def spin(self, seconds=0.05):
+        """Spin the watcher's executor for this many seconds, taking what arrives."""
         end = time.monotonic() + seconds
         while True:
             self.executor.spin_once(timeout_sec=min(0.02, max(0.0, end - time.monotonic())))
@@ -133,6 +136,7 @@ class Watcher:
         return None
 
     def close(self):
+        """Stop the executor, destroy the node and shut the watcher's own context down."""
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)

@@ -82,6 +82,8 @@ class LeakProbe(RandomController):
     field = None
 
     def step(self, obs, inbox):
+        """One decision: head for the window area where `field` is highest every 20 steps, or for a
+        detected survivor; else the random walk."""
         if obs.done:
             return self._hold(obs)
         self._book(obs)

@@ -312,6 +312,7 @@ class Weird:
     """A cell whose attributes raise."""
     @property
     def index(self):
+        """Raises: a merge must survive a hostile cell whose attributes fail."""
         raise RuntimeError('no')
     value = 0.0
     flag = SELF_OBSERVATION

@@ -46,6 +46,8 @@ class Net:
         self.made_ns, self.made_links = [], []
 
     def create(self):
+        """Make the bridge, the three namespaces and their veth links (each recorded as made, so
+        remove() undoes a half-built net)."""
         ip('link', 'add', self.bridge, 'type', 'bridge')
         self.made_links.append(self.bridge)
         ip('link', 'set', self.bridge, 'type', 'bridge', 'mcast_snooping', '0')
@@ -65,6 +67,8 @@ class Net:
             ip('route', 'add', '224.0.0.0/4', 'dev', inside, ns=ns)   # multicast out of that link
 
     def remove(self):
+        """Undo whatever create() made: kill the namespaces' processes, delete namespaces and
+        links."""
         for ns in self.made_ns:
             pids = ip('netns', 'pids', ns, check=False).stdout.split()
             for pid in pids:

@@ -57,6 +57,7 @@ class Observer:
         self.subs = {}
 
     def listen(self, msg_type, topic, qos):
+        """Subscribe to topic and collect every message in self.got[topic]."""
         self.got[topic] = []
         self.subs[topic] = self.node.create_subscription(msg_type, topic, self.got[topic].append, qos)
 
@@ -72,11 +73,13 @@ class Observer:
             self.spin(0.05)
 
     def spin(self, seconds):
+        """Spin this observer's executor for this many seconds."""
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=0.02)
 
     def close(self):
+        """Stop the executor and destroy the node (its Context is the test's)."""
         self.executor.shutdown()
         self.node.destroy_node()
 

@@ -82,6 +82,8 @@ class Run:
         self.t0 = time.monotonic()
 
     def finish(self, spin=None):
+        """Wait for the world and the stand-ins to exit 0, then read the run's summary, events,
+        trajectories and the stand-ins' records."""
         rc = wait_exit(self.world, RUN_TIMEOUT, spin)
         self.wall = time.monotonic() - self.t0
         self.log = self.world.output()
@@ -96,6 +98,7 @@ class Run:
         return self
 
     def events_of(self, kind):
+        """The recorded events of one kind."""
         return [e for e in self.events if e['kind'] == kind]
 
 
@@ -122,15 +125,18 @@ class StatusObserver:
         self.executor.add_node(self.node)
 
     def spin(self):
+        """Spin the observer once (up to 50 ms)."""
         self.executor.spin_once(timeout_sec=0.05)
 
     def spin_until(self, condition, timeout):
+        """Spin until condition() holds or timeout s pass; returns condition()."""
         deadline = time.monotonic() + timeout
         while not condition() and time.monotonic() < deadline:
             self.spin()
         return condition()
 
     def close(self):
+        """Stop the executor, destroy the node and drop its subscriptions."""
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)

@@ -39,6 +39,9 @@ def share(step, delivery, sender, seq, cells, best=(499.9, 0.1)):
 
 
 class Flood(Node):
+    """The flooding node: follows the target robot's observations and publishes a batch of hostile
+    messages per new step (see the module docstring)."""
+
     def __init__(self, a):
         super().__init__('hostile_flood')
         self.a = a
@@ -59,6 +62,7 @@ class Flood(Node):
         self.last_burst = 0.0     # main() bursts every --period s (not a timer: see there)
 
     def on_obs(self, msg):
+        """Follow the run: a new step triggers a burst, the done observation ends the flood."""
         if msg.done:
             self.done = True
         elif msg.step > self.step:
@@ -66,6 +70,8 @@ class Flood(Node):
             self.burst()      # one burst per step seen, whatever the speed of the run, and more by the timer
 
     def burst(self):
+        """Publish one batch of hostile messages for the step under way (nothing before the first
+        observation or after the end)."""
         t = self.step
         self.last_burst = time.monotonic()
         if t < 0 or self.done:

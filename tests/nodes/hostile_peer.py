@@ -65,6 +65,9 @@ def batch(rid, t):
 
 
 class Hostile(Node):
+    """The hostile node, in the namespace of the robot it impersonates: one publisher on each of
+    that robot's topics."""
+
     def __init__(self, rid):
         super().__init__('hostile', namespace=f'/robot_{rid}')
         self.pubs = {
@@ -77,6 +80,8 @@ class Hostile(Node):
         self.create_subscription(m.Observation, 'observation', self.on_obs, LOCKSTEP_QOS)
 
     def on_obs(self, msg):
+        """Remember the latest step observed, so the batch goes out while the world waits on
+        --step."""
         if not msg.done:
             self.seen_step = max(self.seen_step, msg.step)
 

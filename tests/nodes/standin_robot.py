@@ -25,6 +25,9 @@ from caepso_common.qos import LOCKSTEP_QOS, PEER_QOS, STREAM_QOS
 
 
 class Standin(Node):
+    """The stand-in robot node: joins, answers each observation with its scripted command once the
+    inbox it announced has arrived, and records what it saw."""
+
     def __init__(self, a):
         super().__init__('robot', namespace=f'/robot_{a.id}')
         self.a = a
@@ -45,6 +48,7 @@ class Standin(Node):
             self.create_timer(0.05, self.try_answer)   # re-check the gate file
 
     def on_obs(self, msg):
+        """Take a new observation (replays ignored) and answer it when its inbox is complete."""
         if msg.done:
             self.done = True
             return
@@ -54,11 +58,15 @@ class Standin(Node):
         self.try_answer()
 
     def on_inbox(self, msg):
+        """Record a delivered peer message and answer the pending observation if it was the last
+        one awaited."""
         self.inbox.append({'sender': msg.sender_id, 'step': msg.step, 'delivery_step': msg.delivery_step})
         self.got[msg.delivery_step] = self.got.get(msg.delivery_step, 0) + 1
         self.try_answer()
 
     def try_answer(self):
+        """Answer the pending observation once its inbox_count messages arrived (and, at --hold-at,
+        once the gate file exists)."""
         o = self.pending
         if o is None or self.got.get(o.step, 0) < o.inbox_count:
             return
