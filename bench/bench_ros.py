@@ -90,6 +90,7 @@ class ProgressWatch(threading.Thread):
         self.stop = threading.Event()
 
     def run(self):
+        """Poll progress.json until stopped, recording (step, write time) of every new version."""
         last = None
         while not self.stop.is_set():
             try:

@@ -91,6 +91,8 @@ class Sampler(threading.Thread):
             return -1
 
     def run(self):
+        """Sample the marked processes' memory (VmHWM, VmRSS) and the world's step every period
+        until stopped."""
         while not self.stop.is_set():
             sample = {}
             for pid, role in marked(self.marker).items():

@@ -11,7 +11,9 @@ Configuration, chosen on purpose (README "Quick start" says the same):
   rewrite every existing docstring for no gain in what it says.
 - Under tests/ a test function's name is its documentation, and pydocstyle counts every `test_*`
   as a public function, so D103 is not checked there; modules, classes and methods of the tests
-  (helpers, stand-in nodes) are. flake8 checks tests/ like the rest.
+  (helpers, stand-in nodes) are. bench/ likewise: a benchmark is a script whose module docstring
+  says what it measures and how to run it; its functions (main, bench_sizes ...) are the steps of
+  that script, not an interface anyone calls. flake8 checks both like the rest.
 - bench/barrier.py is left out: it is a copy of the project's shared reference barrier
   (/work/shared/bench/barrier.py), kept line for line so that the two compare with diff.
 """
@@ -80,10 +82,13 @@ def test_flake8():
     assert rc == 0, findings(out)
 
 
+SCRIPTS = ['tests', 'bench']   # held to every docstring rule but D103 (see above)
+
+
 @pytest.mark.parametrize('paths, codes', [
-    ([p for p in PATHS if p != 'tests'], DOCSTRING_CODES),
-    (['tests'], [c for c in DOCSTRING_CODES if c != 'D103']),
-], ids=['packages-and-bench', 'tests'])
+    ([p for p in PATHS if p not in SCRIPTS], DOCSTRING_CODES),
+    (SCRIPTS, [c for c in DOCSTRING_CODES if c != 'D103']),
+], ids=['packages', 'tests-and-bench'])
 def test_pep257(paths, codes):
     # --select=...: with a space, its nargs='+' would take the paths as codes
     rc, out = run([tool('ament_pep257'), '--select=' + ','.join(codes), *paths,
