@@ -12,10 +12,8 @@
    the radio rejects every one and the mission is exactly the in-process one.
 See docs/SECURITY.md for what this does not protect against.
 """
-import json
 import math
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +27,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 import helpers
-from swarm_harness import Watcher, kinds, read_run, start_swarm, wait_exit
+from swarm_harness import Watcher, read_run, start_swarm, wait_exit
 from caepso_msgs import msg as m
 from caepso_ros.robot_node import DROP_REASONS, RobotNode
 from launch_scripts.engine_inprocess import run_inprocess
@@ -182,8 +180,8 @@ def command_msgs(draw, robot_id):
                        reward=draw(FLOAT), total_reward=draw(FLOAT), total_punishment=draw(FLOAT),
                        expertness=draw(FLOAT), outbox_count=draw(maybe(st.just(0), U32)))
     c.velocity.x, c.velocity.y = draw(maybe(st.floats(-2.0, 2.0), FLOAT)), draw(maybe(st.floats(-2.0, 2.0), FLOAT))
-    c.area_choices = [m.AreaChoice(from_row=draw(AREA), from_col=draw(AREA), direction=draw(maybe(st.integers(0, 8), U8)),
-                                   positive=draw(st.booleans()))
+    c.area_choices = [m.AreaChoice(from_row=draw(AREA), from_col=draw(AREA),
+                                   direction=draw(maybe(st.integers(0, 8), U8)), positive=draw(st.booleans()))
                       for _ in range(draw(st.integers(0, 2)))]
 
     def build(current):
@@ -497,7 +495,8 @@ def test_outbox_attack_is_refused_and_the_mission_is_the_in_process_one(spawn, t
     # a lockstep timeout beyond the test's own (180 s): a late robot changes the run, and under the
     # flood on a loaded machine a step can wait tens of seconds; this test is about the hostile
     # messages, so lateness must be impossible, not merely unlikely (issue 14)
-    spec = SwarmSpec(controller='caepso', world_extra=(('join_timeout', 60.0), ('lockstep_timeout', 1000.0))).with_world(
+    spec = SwarmSpec(controller='caepso',
+                     world_extra=(('join_timeout', 60.0), ('lockstep_timeout', 1000.0))).with_world(
         seed=1, robots=robots, max_steps=steps)
     procs = start_swarm(spawn, spec, tmp_path, only=('world',))
     # 20 bursts a second (360 messages/s) and one per step: more than the world's command readers
