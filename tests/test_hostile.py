@@ -29,7 +29,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 import helpers
 from swarm_harness import Watcher, read_run, start_swarm, wait_exit
 from caepso_msgs import msg as m
-from caepso_ros.robot_node import DROP_REASONS, RobotNode
+from caepso_ros.robot_node import RobotNode
+from caepso_ros.session import DROP_REASONS
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
 from caepso_common import conversions as conv
@@ -309,35 +310,36 @@ def test_radio_outbox_handler_never_raises_and_counts(world_node, data):
 
 
 def robot_counts(node):
-    return dict(node.dropped), node.received, node.decided, node.pending, node.finished
+    return (dict(node.session.dropped), node.session.received, node.session.decided, node.session.pending,
+            node.finished)
 
 
 @FUZZ
 @given(data=st.data())
 def test_robot_observation_and_inbox_handlers_never_raise_and_count(robot_node, world_model, data):
     node = robot_node
-    node.finished = False
+    node.session.finished = False
     what = data.draw(st.sampled_from(['observation', 'knowledge', 'help']))
     dropped, received, decided, pending, _ = robot_counts(node)
     if what == 'observation':
-        msg = data.draw(observation_msgs(world_model, 0))(node.next_step)
+        msg = data.draw(observation_msgs(world_model, 0))(node.session.next_step)
         node._on_observation(msg)
-        d = {k: node.dropped[k] - dropped[k] for k in DROP_REASONS}
-        used = node.finished or node.pending is not pending or node.decided > decided
+        d = {k: node.session.dropped[k] - dropped[k] for k in DROP_REASONS}
+        used = node.finished or node.session.pending is not pending or node.session.decided > decided
         counted = d['invalid'] + d['replay']
         assert used + counted == 1, (msg, d)
     else:
         strategy = knowledge_msgs if what == 'knowledge' else help_msgs
-        msg = data.draw(strategy(sender=data.draw(st.integers(0, ROBOTS - 1))))(max(0, node.next_step - 1))
-        evicted = node.buffer.evicted
+        msg = data.draw(strategy(sender=data.draw(st.integers(0, ROBOTS - 1))))(max(0, node.session.next_step - 1))
+        evicted = node.session.buffer.evicted
         node._on_inbox(msg, conv.knowledge_from_msg if what == 'knowledge' else conv.help_from_msg)
-        d = {k: node.dropped[k] - dropped[k] for k in DROP_REASONS}
+        d = {k: node.session.dropped[k] - dropped[k] for k in DROP_REASONS}
         # a message pushed out of a full buffer by this one was received before, and is now dropped
-        counted = d['invalid'] + d['stale'] + d['duplicate'] + d['flood'] - (node.buffer.evicted - evicted)
-        assert (node.received - received) + counted == 1, (msg, d)
-    assert node.buffer.size <= node.inbox_buffer
-    assert all(len(v) <= node.inbox_limit * ROBOTS for v in node.buffer.steps.values())
-    mask = node.controller.mask()
+        counted = d['invalid'] + d['stale'] + d['duplicate'] + d['flood'] - (node.session.buffer.evicted - evicted)
+        assert (node.session.received - received) + counted == 1, (msg, d)
+    assert node.session.buffer.size <= node.inbox_buffer
+    assert all(len(v) <= node.inbox_limit * ROBOTS for v in node.session.buffer.steps.values())
+    mask = node.session.controller.mask()
     if mask is not None:
         assert np.isfinite(mask[0]).all() and (mask[0] >= 0).all()
 
@@ -365,17 +367,17 @@ def test_robot_merges_hostile_cells_without_raising_its_mask(context, world_mode
             for k in shares:
                 node._on_inbox(k, conv.knowledge_from_msg)
             obs = conv.observation_to_msg(world.observe(0, len(shares)), 100_000_000)
-            decided = node.decided
+            decided = node.session.decided
             node._on_observation(obs)
-            assert node.decided == decided + 1
+            assert node.session.decided == decided + 1
             merged += len(shares)
-            values = node.controller.mask()[0].copy()
+            values = node.session.controller.mask()[0].copy()
             assert np.isfinite(values).all()
             if previous is not None:
                 assert (values <= previous).all(), 'a hostile share raised a mask value'
             previous = values
             world.apply({0: None})
-        assert merged == 120 and node.dropped['excess'] == 0 and node.rejected == 0
+        assert merged == 120 and node.session.dropped['excess'] == 0 and node.session.rejected == 0
     finally:
         node.destroy_node()
 
@@ -390,26 +392,26 @@ def test_duplicates_and_floods_are_dropped_and_counted(context):
         h.target = point(70.0, 70.0)
         for _ in range(3):
             node._on_inbox(h, conv.help_from_msg)          # the same message three times
-        assert node.received == 1 and node.dropped['duplicate'] == 2
+        assert node.session.received == 1 and node.session.dropped['duplicate'] == 2
         for seq in range(1, 6):                           # one sender: at most inbox_limit per step
             h.seq = seq
             node._on_inbox(h, conv.help_from_msg)
-        assert node.received == 3 and node.dropped['flood'] == 3
+        assert node.session.received == 3 and node.session.dropped['flood'] == 3
         for step in range(2, 20):                         # far-future steps: the total bound
             h.delivery_step = step
             node._on_inbox(h, conv.help_from_msg)
-        assert node.buffer.size == 10 and node.dropped['flood'] == 3 + 11
-        assert sorted(node.buffer.steps) == [1] + list(range(2, 9))
+        assert node.session.buffer.size == 10 and node.session.dropped['flood'] == 3 + 11
+        assert sorted(node.session.buffer.steps) == [1] + list(range(2, 9))
         for seq in range(10, 13):                         # the step under way pushes the farthest out
             h.delivery_step, h.seq, h.sender_id = 1, seq, 0
             node._on_inbox(h, conv.help_from_msg)
-        assert node.buffer.size == 10 and node.buffer.count(1) == 6 and sorted(node.buffer.steps) == [1] + list(range(2, 6))
-        assert node.buffer.evicted == 3 and node.dropped['flood'] == 3 + 11 + 3
+        assert node.session.buffer.size == 10 and node.session.buffer.count(1) == 6 and sorted(node.session.buffer.steps) == [1] + list(range(2, 6))
+        assert node.session.buffer.evicted == 3 and node.session.dropped['flood'] == 3 + 11 + 3
         h.sender_id = 2
         h.sender_id = h.origin_id = 1                     # its own id
         node._on_inbox(h, conv.help_from_msg)
-        assert node.dropped['invalid'] == 1
-        assert node.rejected == 2 + 17 + 1
+        assert node.session.dropped['invalid'] == 1
+        assert node.session.rejected == 2 + 17 + 1
         assert 'dropped: invalid 1, duplicate 2, flood 17' in node.stats_line()
     finally:
         node.destroy_node()

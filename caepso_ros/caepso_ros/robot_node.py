@@ -31,18 +31,16 @@ from nav_msgs.msg import OccupancyGrid, Path
 from caepso_msgs import msg as m
 
 from caepso_common import conversions as conv
-from caepso_common import joinkey, validation
+from caepso_common import joinkey
 from caepso_common.entry import build_or_exit, init_or_exit
 from caepso_common.params import declare_dataclass, read_dataclass
-from caepso_common.protocol import Command, KnowledgeShare, inbox_key
+from caepso_common.protocol import KnowledgeShare
 from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, peer_writer_qos
 
 from .core.knowledge import load_knowledge
 from .core.params import ControllerParams
-from .core.registry import CONTROLLERS, make_controller
-
-# why an inbox message or observation was refused or not used (RobotNode.dropped)
-DROP_REASONS = ('invalid', 'stale', 'replay', 'duplicate', 'flood', 'excess', 'error')
+from .core.registry import CONTROLLERS
+from .session import DROP_REASONS, RobotSession  # noqa: F401 - DROP_REASONS: the node's counters' names
 
 ROBOT_PARAM_DOC = {
     'size': 'Map side in px; must equal the world\'s.',
@@ -105,7 +103,8 @@ class RobotNode(Node):
     world, for which the controller is rebuilt; a done observation ends the node (exit 0, "run
     ended"). Inbox messages are validated and rate-limited (inbox_limit, inbox_buffer), and the
     robot uses exactly the inbox_count messages its observation announced; everything dropped is
-    counted in self.dropped and logged when the node ends.
+    counted in self.session.dropped and logged when the node ends. The protocol's state and
+    decisions are the pure RobotSession's (session.py); this node converts, publishes and logs.
     """
 
     def __init__(self, robot_id=None, namespace=None, parameter_overrides=None, **kwargs):
@@ -194,29 +193,14 @@ class RobotNode(Node):
         knowledge = None
         if gp('knowledge_file'):
             knowledge = load_knowledge(gp('knowledge_file'))  # KnowledgeError: one line with the path
-        self.knowledge = knowledge
         self.seed = gp('seed')
-        self.controller = make_controller(self.controller_name, self.robot_id, self.params, self.seed,
-                                          knowledge=knowledge)
         self.step_ns = int(round(step_duration * 1e9))  # for stamps only: the world owns /clock
-
-        self.next_step = 0
-        self.pending = None
-        self.pending_since = None
-        self.buffer = InboxBuffer(self.inbox_limit, self.inbox_buffer)
-        self.sent = self.received = 0
-        self.done_step = None
-        # every message refused or not used, by reason (logged when the node ends); `rejected`
-        # (sent on /robot_<i>/state) is their sum
-        self.dropped = dict.fromkeys(DROP_REASONS, 0)
-        self.runs = 1
-        self.decided = 0
-        self._answer = None     # (step, [(publisher, message)]) of the last decision
-        self.resent = 0         # answers sent again because the world asked again
-        self.finished = False
-        self.joined = False
-        self._last_obs = time.monotonic()   # last new observation (or start): silence measure
-        self._waiting_logged = False
+        # the protocol's state and decisions (session.py); the node converts, publishes and logs
+        self.session = RobotSession(self.robot_id, self.controller_name, self.params, self.seed, knowledge,
+                                    inbox_limit=self.inbox_limit, inbox_buffer=self.inbox_buffer,
+                                    rejoin_after=self.rejoin_after, inbox_timeout=self.inbox_timeout,
+                                    now=time.monotonic())
+        self._answer = []       # [(publisher, message)] of the last decision: sent again if asked
         self.path = deque(maxlen=self.path_length)
         self._path_added = 0        # poses added this run (the path is published every 10)
 
@@ -237,134 +221,81 @@ class RobotNode(Node):
         self._join_msg = m.Join(robot_id=self.robot_id, controller=self.controller_name, robot_type=gp('robot_type'),
                                 instance=joinkey.new_instance(), parameters=parameters,
                                 config_key=joinkey.config_key(parameters, joinkey.file_sha256(gp('knowledge_file'))))
-        self.failure = None          # why the controller failed (the run is then failed), else None
-        self._t_created = time.monotonic()
-        self._joins_matched = 0      # joins sent while the join topic had a reader
         self.create_timer(0.5, self._tick, clock=self.wall)
         self._tick()
         self.get_logger().info(f'robot {self.robot_id} ({self.controller_name}) joining'
                                + (f' with knowledge {gp("knowledge_file")}' if knowledge else ''))
 
-    # ---- joining, silence, new runs -----------------------------------------------------------
+    # ---- what ends the node (spin_robots) ------------------------------------------------------
     @property
-    def rejected(self):
-        """Messages refused or not used (replays of answered steps are normal and not counted)."""
-        return sum(n for k, n in self.dropped.items() if k != 'replay')
+    def finished(self):
+        return self.session.finished
 
-    def _drop(self, reason, n=1):
-        self.dropped[reason] += n
+    @property
+    def failure(self):
+        return self.session.failure
 
+    @property
+    def done_step(self):
+        return self.session.done_step
+
+    def stats_line(self):
+        return self.session.stats_line()
+
+    # ---- joining, silence, timeouts -----------------------------------------------------------
     def _tick(self):
-        silent = time.monotonic() - self._last_obs
-        went_silent = self.joined and self.pending is None and silent >= self.rejoin_after
-        # and until a few joins went out matched (and 3 s at least): a join sent before discovery
-        # matched it is lost, and a robot that gets the (transient local) observation at once
-        # would never be heard joining (the world could not see a second robot with a live id)
-        if (not self.joined or went_silent
-                or time.monotonic() - self._t_created < 3.0 or self._joins_matched < 4):
-            # before the first observation; or the world went silent: it lost this robot (and
-            # rejoins it at its next step on this join), or it is gone (a restarted world with the
-            # same parameters starts a new run with this robot). Only the silence is logged: the
-            # first seconds' joins of a running robot are not news (they logged "no observation
-            # for 0.0 s" every tick)
-            if went_silent and not self._waiting_logged:
-                self._waiting_logged = True
-                self.get_logger().info(f'no observation for {silent:.1f} s (expecting step {self.next_step}): '
-                                       f'waiting for the world, re-sending join')
-            self._joins_matched += self.pub_join.get_subscription_count() > 0
+        now = time.monotonic()
+        due, silence = self.session.join_due(now)
+        if silence is not None:
+            self.get_logger().info(f'no observation for {silence:.1f} s (expecting step {self.session.next_step}): '
+                                   f'waiting for the world, re-sending join')
+        if due:
+            self.session.join_sent(self.pub_join.get_subscription_count() > 0)
             self.pub_join.publish(self._join_msg)
-        if self.pending is not None and time.monotonic() - self.pending_since > self.inbox_timeout:
-            got = self.buffer.count(self.pending.step)
-            self.get_logger().warning(f'step {self.pending.step}: {got} of {self.pending.inbox_count} '
-                                      f'inbox messages after {self.inbox_timeout} s; deciding without the rest')
+        overdue = self.session.overdue(now)
+        if overdue is not None:
+            step, got, announced = overdue
+            self.get_logger().warning(f'step {step}: {got} of {announced} inbox messages after '
+                                      f'{self.inbox_timeout} s; deciding without the rest')
             self._decide()
 
-    def _new_run(self, obs, silent):
-        """A restarted world: an observation of step 0 after a silence, when a later step was expected."""
-        self.get_logger().info(
-            f'observation of step {obs.step} after {silent:.1f} s of silence (expected step {self.next_step}): '
-            f'a new run; controller rebuilt')
-        self.controller = make_controller(self.controller_name, self.robot_id, self.params, self.seed,
-                                          knowledge=self.knowledge)
-        self._drop('stale', self.buffer.clear())
-        self.path.clear()
-        self._path_added = 0
-        self.runs += 1
-        self.next_step = 0
-        self._answer = None
-
+    # ---- observations and inbox ---------------------------------------------------------------
     def _on_observation(self, msg):
         try:
-            obs = conv.observation_from_msg(msg)
-            why = check_observation(obs, self.robot_id, self.params.size, self.params.grid, self.params.max_steps)
+            arrival = self.session.observe(conv.observation_from_msg(msg), time.monotonic())
         except Exception as e:  # never die on a malformed message
-            why = f'unreadable ({e})'
-        if why:
-            self._drop('invalid')
-            self.get_logger().warning(f'observation dropped: {why}', throttle_duration_sec=5.0)
+            self.session.refuse_unreadable()
+            self.get_logger().warning(f'observation dropped: unreadable ({e})', throttle_duration_sec=5.0)
             return
-        if obs.done:
-            self.finished = True
-            self.done_step = obs.step
-            return
-        now = time.monotonic()
-        if self.joined and self.pending is not None and obs.step == self.pending.step:
-            self._last_obs = now      # asked again while deciding: the same observation
-            self._drop('replay')
-            return
-        if (self.joined and self.pending is None and self._answer is not None
-                and obs.step == self._answer[0] == self.next_step - 1):
-            # the world asks again for the step just answered (its copy of the answer was lost,
-            # e.g. pushed out of its reader by a flood): the same answer again, never a new decision
-            self._last_obs = now
-            self._drop('replay')
-            self.resent += 1
-            for pub, msg in self._answer[1]:
-                pub.publish(msg)
-            return
-        if self.joined and obs.step < self.next_step:
-            silent = now - self._last_obs
-            # a restarted world starts again at step 0; any other lower step is a replay of a step
-            # already answered (transient local, or a slow world re-sending it), however long the
-            # silence before it: treating that as a new run would reset the controller mid-run
-            if self.pending is not None or silent < self.rejoin_after or obs.step != 0:
-                self._drop('replay')
-                return
-            self._new_run(obs, silent)
-        self.joined = True
-        self._last_obs = now
-        self._waiting_logged = False
-        self.next_step = obs.step
-        self.pending, self.pending_since = obs, now
-        self._drop('stale', self.buffer.purge_before(obs.step))
-        self._try_decide()
+        if arrival.kind == 'invalid':
+            self.get_logger().warning(f'observation dropped: {arrival.why}', throttle_duration_sec=5.0)
+        elif arrival.kind == 'again':
+            for pub, answer in self._answer:
+                pub.publish(answer)
+        elif arrival.kind in ('accepted', 'new_run'):
+            if arrival.kind == 'new_run':
+                self.get_logger().info(
+                    f'observation of step 0 after {arrival.silence:.1f} s of silence (expected step {arrival.expected}): '
+                    f'a new run; controller rebuilt')
+                self.path.clear()
+                self._path_added = 0
+            self._try_decide()
 
     def _on_inbox(self, msg, convert):
         try:
             message = convert(msg)
-            why = validation.check_peer(message, self.params.swarm_size, self.params.size, self.params.grid)
-            if why is None and message.sender_id == self.robot_id:
-                why = f'claims to come from robot {self.robot_id} itself'
-        except Exception as e:
-            why = f'unreadable ({e})'
-        if why:
-            self._drop('invalid')
-            self.get_logger().warning(f'inbox message dropped: {why}', throttle_duration_sec=5.0)
+            refused = self.session.take_inbox(message)
+        except Exception as e:  # never die on a malformed message
+            self.session.refuse_unreadable()
+            self.get_logger().warning(f'inbox message dropped: unreadable ({e})', throttle_duration_sec=5.0)
             return
-        if message.delivery_step < self.next_step:
-            self._drop('stale')  # a replay, or a delivery that arrived after its step
-            return
-        evicted = self.buffer.evicted
-        why = self.buffer.add(message)
-        if self.buffer.evicted != evicted:
-            self._drop('flood', self.buffer.evicted - evicted)   # pushed out by a nearer step's
-        if why:
-            self._drop(why)
+        if refused is None:
+            self._try_decide()
+        elif refused[0] == 'invalid':
+            self.get_logger().warning(f'inbox message dropped: {refused[1]}', throttle_duration_sec=5.0)
+        elif refused[0] != 'stale':
             self.get_logger().warning(f'inbox message from {message.sender_id} for step {message.delivery_step} '
-                                      f'dropped: {why}', throttle_duration_sec=5.0)
-            return
-        self.received += 1
-        self._try_decide()
+                                      f'dropped: {refused[0]}', throttle_duration_sec=5.0)
 
     def _on_knowledge_raw(self, data):
         """A share read with numpy (conversions.knowledge_from_cdr), or by rclpy when that does not
@@ -376,35 +307,22 @@ class RobotNode(Node):
         try:
             msg = deserialize_message(data, m.KnowledgeShare)
         except Exception as e:  # never die on a malformed message
-            self._drop('invalid')
+            self.session.refuse_unreadable()
             self.get_logger().warning(f'inbox message dropped: unreadable ({type(e).__name__})',
                                       throttle_duration_sec=5.0)
             return
         self._on_inbox(msg, conv.knowledge_from_msg)
 
+    # ---- deciding -----------------------------------------------------------------------------
     def _try_decide(self):
-        if self.pending is not None and self.buffer.count(self.pending.step) >= self.pending.inbox_count:
+        if self.session.ready():
             self._decide()
 
     def _decide(self):
-        obs, self.pending = self.pending, None
-        inbox, extra = self.buffer.take(obs.step, obs.inbox_count)
-        self._drop('excess', extra)
-        self._drop('stale', self.buffer.purge_before(obs.step))
-        inbox.sort(key=inbox_key)
-        try:
-            cmd = self.controller.step(obs, inbox) if self.failure is None else None
-        except Exception as e:
-            # a bug in the controller, or an input the checks let through: the node stays up and
-            # holds still, but the run is failed, never a result: the command says so and the world
-            # ends the run (ended=failed); this process then exits with status 1
-            self._drop('error')
-            text = ' '.join(str(e).split())[:200]
-            self.failure = f'robot {self.robot_id} at step {obs.step}: controller failed ({type(e).__name__}: {text})'
-            self.get_logger().error(f'{self.failure}; the run is failed')
-            cmd = None
-        if cmd is None:
-            cmd = Command(step=obs.step, robot_id=self.robot_id, vx=0.0, vy=0.0)
+        decision = self.session.decide()
+        if decision.failure:
+            self.get_logger().error(f'{decision.failure}; the run is failed')
+        cmd = decision.command
         answer = []
         for message in cmd.outbox:
             # a share as its CDR bytes (conversions.knowledge_to_cdr: no Python message per cell)
@@ -412,22 +330,13 @@ class RobotNode(Node):
                 answer.append((self.pub_out_k, conv.knowledge_to_cdr(message, self.step_ns)))
             else:
                 answer.append((self.pub_out_h, conv.help_to_msg(message, self.step_ns)))
-        self.sent += len(cmd.outbox)
         cmd_msg = conv.command_to_msg(cmd, self.step_ns, len(cmd.outbox))
-        cmd_msg.failure = self.failure or ''
+        cmd_msg.failure = self.session.failure or ''
         answer.append((self.pub_cmd, cmd_msg))
         for pub, msg in answer:
             pub.publish(msg)
-        self._answer = (obs.step, answer)    # sent again if the world asks again for this step
-        self.next_step = obs.step + 1
-        self.decided += 1
-        self._publish_watch(obs, cmd)
-
-    def stats_line(self):
-        dropped = ', '.join(f'{k} {n}' for k, n in self.dropped.items() if n) or 'none'
-        return (f'robot {self.robot_id}: {self.decided} steps decided in {self.runs} run(s), sent {self.sent}, '
-                f'received {self.received}, ' + (f'answers sent again {self.resent}, ' if self.resent else '')
-                + f'dropped: {dropped}')
+        self._answer = answer    # sent again if the world asks again for this step
+        self._publish_watch(decision.obs, cmd)
 
     # ---- what a person watches ---------------------------------------------------------------
     def _publish_watch(self, obs, cmd):
@@ -441,9 +350,10 @@ class RobotNode(Node):
             st = m.RobotState(step=obs.step, robot_id=self.robot_id, controller=self.controller_name,
                               behaviour=cmd.behaviour, target_row=cmd.target_row, target_col=cmd.target_col,
                               expertness=float(cmd.expertness), total_reward=float(cmd.total_reward),
-                              total_punishment=float(cmd.total_punishment), sent=self.sent,
-                              received=self.received, rejected=self.rejected + self.controller.rejected)
-            mask = self.controller.mask()
+                              total_punishment=float(cmd.total_punishment), sent=self.session.sent,
+                              received=self.session.received,
+                              rejected=self.session.rejected + self.session.controller.rejected)
+            mask = self.session.controller.mask()
             if mask is not None:
                 st.observed_cells = int(((mask[1] == 1) | (mask[1] == 3)).sum())
             st.header.stamp, st.header.frame_id = stamp, conv.FRAME
@@ -461,7 +371,7 @@ class RobotNode(Node):
                 path.header.stamp, path.header.frame_id = stamp, conv.FRAME
                 self.pub_path.publish(path)
         if obs.step % self.mask_period == 0 and self.pub_mask.get_subscription_count():
-            mask = self.controller.mask()
+            mask = self.session.controller.mask()
             if mask is not None:
                 self.pub_mask.publish(mask_to_grid(mask[0], self.params.area_size, stamp, top=self.mask_scale or None))
 
@@ -487,115 +397,6 @@ def mask_to_grid(values, area_size, stamp, top=None):
         scaled = values.astype('int8') * 0
     grid.data = array('b', scaled.ravel().tobytes())   # int8[]: taken as it is, not value by value
     return grid
-
-
-def check_observation(obs, robot_id, size, grid, max_steps=None):
-    """None if an observation for robot_id is one the world could have sent, else a one-line reason.
-
-    Only what would make a controller misbehave or fail: the world is trusted for the rest (see
-    docs/SECURITY.md)."""
-    if obs.robot_id != robot_id:
-        return f'for robot {obs.robot_id} on robot {robot_id}\'s topic'
-    if obs.done:
-        return None
-    if max_steps is not None and obs.step >= max_steps:
-        return f'step {obs.step} beyond the run\'s steps 0..{max_steps - 1}'
-    if not all(math.isfinite(v) for v in (obs.x, obs.y, obs.vx, obs.vy)):
-        return 'non-finite position or velocity'
-    if not (0.0 <= obs.x <= size and 0.0 <= obs.y <= size):
-        return f'position ({obs.x}, {obs.y}) outside the map'
-    if not (0 <= obs.area_row < grid and 0 <= obs.area_col < grid):
-        return f'area ({obs.area_row}, {obs.area_col}) outside the grid'
-    if obs.robot_type < 0:
-        return f'robot type {obs.robot_type}'
-    if not all(math.isfinite(v) for v in obs.window_credit + obs.window_obstacle_share):
-        return 'non-finite window value'
-    for d in obs.detections:
-        if d.kind not in (0, 1) or d.id < 0 or not (math.isfinite(d.x) and math.isfinite(d.y)):
-            return f'bad detection (kind {d.kind}, id {d.id}, at {d.x}, {d.y})'
-        if not (0.0 <= d.x <= size and 0.0 <= d.y <= size):
-            return f'detection at ({d.x}, {d.y}) outside the map'
-    if obs.initial_map:
-        if len(obs.initial_map) != grid * grid:
-            return f'initial map of {len(obs.initial_map)} values, not {grid * grid}'
-        if not all(math.isfinite(v) and v >= 0.0 for v in obs.initial_map):
-            return 'initial map value non-finite or negative'
-    if len(obs.rescued_ids) > 10_000:
-        return f'{len(obs.rescued_ids)} rescued ids'
-    return None
-
-
-class InboxBuffer:
-    """Inbox messages by delivery step, in arrival order, until the robot decides that step.
-
-    Bounded whatever peers send: at most per_sender messages per (delivery step, sender) and total
-    messages in all; a message with the inbox key (step, kind, sender, seq) of one already held
-    for its delivery step is a duplicate. add() returns None, or the reason it refused. When the
-    buffer is full, a message for a nearer step than the farthest one held takes the place of a
-    message of that farthest step (counted in `evicted`): junk announced for far-future steps can
-    never keep out the messages of the step under way (honest traffic never fills the buffer).
-    """
-
-    def __init__(self, per_sender, total):
-        self.per_sender, self.total = per_sender, total
-        self.steps = {}      # delivery step -> [messages]
-        self._keys = {}      # delivery step -> {inbox key}
-        self._senders = {}   # delivery step -> {sender id: count}
-        self.size = 0
-        self.evicted = 0     # messages pushed out by nearer ones (all time)
-
-    def add(self, message):
-        d = message.delivery_step
-        key = inbox_key(message)
-        keys = self._keys.get(d)
-        if keys is not None and key in keys:
-            return 'duplicate'
-        senders = self._senders.get(d)
-        if senders is not None and senders.get(message.sender_id, 0) >= self.per_sender:
-            return 'flood'
-        if self.size >= self.total:
-            far = max(self.steps)
-            if d >= far:
-                return 'flood'
-            old = self.steps[far].pop()
-            self._keys[far].discard(inbox_key(old))
-            self._senders[far][old.sender_id] -= 1
-            self.size -= 1
-            if not self.steps[far]:
-                self._pop(far)
-            self.evicted += 1
-            keys, senders = self._keys.get(d), self._senders.get(d)
-        if keys is None:
-            self.steps[d], keys, senders = [], set(), {}
-            self._keys[d], self._senders[d] = keys, senders
-        self.steps[d].append(message)
-        keys.add(key)
-        senders[message.sender_id] = senders.get(message.sender_id, 0) + 1
-        self.size += 1
-        return None
-
-    def count(self, step):
-        return len(self.steps.get(step, ()))
-
-    def _pop(self, step):
-        self._keys.pop(step, None)
-        self._senders.pop(step, None)
-        msgs = self.steps.pop(step, [])
-        self.size -= len(msgs)
-        return msgs
-
-    def take(self, step, n):
-        """The first n messages that arrived for step, and how many more were held (dropped)."""
-        msgs = self._pop(step)
-        return msgs[:n], max(0, len(msgs) - n)
-
-    def purge_before(self, step):
-        """Drop everything held for steps before `step`; returns how many messages."""
-        old = [d for d in self.steps if d < step]
-        return sum(len(self._pop(d)) for d in old)
-
-    def clear(self):
-        return sum(len(self._pop(d)) for d in list(self.steps))
 
 
 def spin_robots(nodes, executor_kind='events'):

@@ -14,13 +14,13 @@ FAIL_AT = int(os.environ.get('FAIL_AT_STEP', '40'))
 
 def build():
     node = RobotNode()
-    step = node.controller.step
+    step = node.session.controller.step
 
     def failing(obs, inbox):
         if obs.step >= FAIL_AT:
             raise OverflowError('int too large to convert to float (injected)')
         return step(obs, inbox)
-    node.controller.step = failing
+    node.session.controller.step = failing
     return node
 
 
