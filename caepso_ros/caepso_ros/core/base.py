@@ -101,8 +101,8 @@ class Controller:
         raise NotImplementedError
 
     def mask(self):
-        """(values, flags) of the robot's area mask, for the displays and the ablation tests; None
-        for a controller without one."""
+        """(values, flags) of the robot's area mask, which the robot node reports (observed cells
+        in its state, the mask topic); None for a controller without one."""
         return None
 
     @property
