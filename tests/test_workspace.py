@@ -350,7 +350,7 @@ def test_stop_on_sigint_is_graceful(ros_env, spawn):
 
 
 def test_colcon_finds_only_the_workspace_packages():
-    """`make build` crawls the workspace root: it must find these four packages and nothing of what
+    """`make build` crawls the workspace root: it must find the five packages and nothing of what
     setup puts inside it (.venv, build-ros2-upstream/ with the ros2 tools' sources: composition_
     interfaces twice, launch, ros2cli, ... would make colcon fail on a duplicate name). Each of
     those folders carries a COLCON_IGNORE that scripts/setup.sh itself creates."""
@@ -362,3 +362,21 @@ def test_colcon_finds_only_the_workspace_packages():
     assert sorted(done.stdout.split()) == sorted(BUILD_TYPES), done.stdout
     setup = (ROOT / 'scripts' / 'setup.sh').read_text()
     assert 'touch "$TOOLS_DIR/COLCON_IGNORE"' in setup and 'touch "$VENV/COLCON_IGNORE"' in setup
+
+
+def test_setup_from_an_activated_venv_picks_the_interpreter_the_venv_was_made_from():
+    """With .venv activated (its python3.11 first on PATH, as in every terminal of a user who ran
+    `. ./activate`, and in this suite), setup must still see the interpreter .venv was made from:
+    taking the venv's own python for "another interpreter" made a `make run` after a change of
+    requirements.txt delete .venv under the running shell."""
+    env = {**os.environ, 'PATH': f'{ROOT / ".venv" / "bin"}:{os.environ["PATH"]}'}
+    assert subprocess.run(['bash', '-c', 'command -v python3.11'], env=env, capture_output=True,
+                          text=True).stdout.startswith(str(ROOT / '.venv'))
+    done = subprocess.run(['bash', str(ROOT / 'scripts' / 'setup.sh'), 'interpreter'], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    picked = done.stdout.strip()
+    assert not picked.startswith(str(ROOT / '.venv')), picked
+    recorded = (ROOT / '.venv' / '.caepso' / 'venv.id').read_text().split(maxsplit=1)
+    if recorded[0] == 'wheels':    # system mode takes /usr/bin/python3 without looking
+        assert picked == recorded[1].strip(), (picked, recorded)
