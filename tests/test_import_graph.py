@@ -77,3 +77,18 @@ def test_a_robot_process_loads_no_simulator_module():
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == '[]', out.stdout
+
+
+def test_every_parameter_is_documented_once_on_its_field():
+    """The world's and the robots' parameters carry their description on the dataclass field
+    (fielddoc.doc), which the nodes give to ROS as the descriptor (ros2 param describe shows it:
+    test_ros2_tools); no node keeps a second copy."""
+    from dataclasses import fields
+    from caepso_common.fielddoc import doc_of
+    from caepso_ros.core.params import ControllerParams
+    from world_sim.config import WorldConfig
+    for cls in (WorldConfig, ControllerParams):
+        undocumented = [f.name for f in fields(cls) if not (doc_of(f) or '').strip()]
+        assert not undocumented, (cls.__name__, undocumented)
+    for node in (ROOT / 'caepso_ros' / 'caepso_ros' / 'robot_node.py', ROOT / 'world_sim' / 'world_sim' / 'world_node.py'):
+        assert '_PARAM_DOC' not in node.read_text(), node

@@ -1,13 +1,15 @@
 """Declaring a frozen dataclass's fields as ROS parameters, with descriptors, and reading them back.
 
 Shared by the world and robot nodes: each field becomes a read-only parameter whose description is
-taken from `descriptions`, so `ros2 param describe` explains it; the value read back goes through
+the field's own (fielddoc.doc), so `ros2 param describe` explains it; the value read back goes through
 the dataclass's own validate(), which names the parameter that is wrong in one line.
 """
 from dataclasses import MISSING, fields
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.exceptions import ParameterUninitializedException
+
+from .fielddoc import doc_of
 
 _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
@@ -23,8 +25,10 @@ def _ros_type(f, default):
     return _TYPES[type(default)]
 
 
-def declare_dataclass(node, cls, descriptions, prefix='', skip=()):
-    """Declare one parameter per field of cls (defaults from cls). Returns the field names."""
+def declare_dataclass(node, cls, prefix='', skip=()):
+    """Declare one parameter per field of cls (defaults and descriptions from cls's fields).
+
+    Returns the field names."""
     names = []
     for f in fields(cls):
         if f.name in skip:
@@ -38,11 +42,11 @@ def declare_dataclass(node, cls, descriptions, prefix='', skip=()):
             # (read_dataclass checks the element type).
             kind = 'doubles' if _is_float_tuple(f) else 'integers'
             node.declare_parameter(name, [], ParameterDescriptor(
-                description=descriptions.get(f.name, f.name) + f' (a list of {kind}; [] when not given)',
+                description=(doc_of(f) or f.name) + f' (a list of {kind}; [] when not given)',
                 dynamic_typing=True, read_only=True))
         else:
             node.declare_parameter(name, default, ParameterDescriptor(
-                description=descriptions.get(f.name, f.name), type=_ros_type(f, default), read_only=True))
+                description=(doc_of(f) or f.name), type=_ros_type(f, default), read_only=True))
         names.append(f.name)
     return names
 

@@ -42,52 +42,6 @@ from .core.params import ControllerParams
 from .core.registry import CONTROLLERS
 from .session import DROP_REASONS, RobotSession  # noqa: F401 - DROP_REASONS: the node's counters' names
 
-ROBOT_PARAM_DOC = {
-    'size': 'Map side in px; must equal the world\'s.',
-    'area_size': 'Area side in px; must equal the world\'s.',
-    'vmax': 'Speed limit, px/step [C 1].',
-    'max_steps': 'Steps of a run (Eq. 2 maxiter) [P 20000].',
-    'detection_radius': 'Detection radius, px [P 5].',
-    'swarm_size': 'Robots in the swarm (ids 0..swarm_size-1): linear strips, id checks.',
-    'w1': 'Eq. 2 initial inertia weight [P 0.2].', 'w2': 'Eq. 2 final inertia weight [P 1.0].',
-    'c1': 'Cognitive acceleration coefficient [P 0.5].', 'c2': 'Social acceleration coefficient [P 2.5].',
-    'reward_rescue': 'Reward per survivor rescued [C 10].',
-    'reward_positive': 'Reward per step inside a positive-credit area [C 1].',
-    'punish_idle': 'Punishment per step once idle for t_idle steps [C 1].',
-    'punish_collision': 'Punishment per collision [C 5].',
-    't_idle': 'Steps without finding a survivor before the idle punishment [C 100].',
-    't_suspend': 'Steps without finding a survivor before a suspend relocation [C 100].',
-    'boundary_margin': 'Distance to the border (px) that triggers the boundary condition [C 10].',
-    'boundary_steps': 'Steps a boundary relocation keeps its heading [C 25].',
-    'boundary_angle_deg': 'Max angle (deg) between the relocation heading and the centre [C 45].',
-    'observe_fraction': 'Share of an area\'s free pixels seen to count it observed [C 0.95].',
-    't_leave': 'Steps of exploitation between leave-force cuts [C 100].',
-    'leave_cut': 'Leave-force cut of an area\'s mask value [P 0.10].',
-    'beta': 'Weight of past knowledge in the direction score [C 1].',
-    'share_period': 'Steps between knowledge broadcasts [C 10].',
-    'help_max_hops': 'A help request is forwarded while hops < this [C 3].',
-    'help_resend': 'Steps between re-sends of an unanswered help request [C 50].',
-    'random_heading_period': 'Random baseline: steps between new headings [C 50].',
-    'lane_spacing': 'Linear baseline: px between sweep lanes [C 10].',
-    'use_knowledge': 'CAEPSO uses the past knowledge file when one is given.',
-    'punish_suspend': 'One-off punishment of a suspend relocation [C 1].',
-    'suspend_per_area': 'Suspend counter counts only steps exploiting the current area (else: since the last find) [C false].',
-    'boundary_free_only': 'Boundary condition only for free-heading motion, not for exploiting or travelling [C true].',
-    'coverage_radius': 'Pixels within this radius (px) of the robot count as seen [C 4.25].',
-    'suspend_on_observation': 'CAEPSO: an area fully mapped counts as progress for the suspend factor [C true].',
-    'help_deadline': 'A help request expires this many steps after it is made [C 1000].',
-    'obstacle_clearance': 'A move passing closer than this (px) to an obstacle is blocked; the world\'s value [C 0.5].',
-    'stagnation_speed': 'An Eq. 6 velocity below this (px/step) is a stall [C 0.001].',
-    'tie_tolerance': 'Credits closer than this are ties [C 1e-9].',
-    'leave_force': 'Ablation switch: CAEPSO leave force on (SPEC 4.3 d).',
-    'speculation': 'Ablation switch: CAEPSO speculation on (SPEC 4.3 c).',
-    'help_enabled': 'Ablation switch: the robot makes help requests (SPEC 4.2 e).',
-    'choice_ties_random': 'Area-choice ties left after the known elimination time go to a random direction (else the lowest number) [C false].',
-    'random_initial_velocity': 'Basic PSO starts with V(0) ~ U(-vmax, vmax) per axis (false: V(0) = 0, which never moves) [C true].',
-    'suspend_relocation_random': 'A suspend relocation takes a uniformly random heading (false: towards the middle, as the boundary condition) [C false].',
-    'help_ack_on_evidence': 'Acknowledge help unless rescuing a detected survivor or unable to reach the target by the deadline (false: unless exploiting) [C true].',
-}
-
 
 class RobotNode(Node):
     """One robot: observation in, command and peer messages out, in lockstep with the world.
@@ -160,7 +114,7 @@ class RobotNode(Node):
         self.declare_parameter('mask_scale', 0.0, ParameterDescriptor(
             description='Mask value shown as 100 on the mask grid: 0 = the current maximum; > 0 a fixed '
                         'scale (values above it are shown as 100).', **ro))
-        self._names = declare_dataclass(self, ControllerParams, ROBOT_PARAM_DOC)
+        self._names = declare_dataclass(self, ControllerParams)
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
 
         self.params = read_dataclass(self, ControllerParams, self._names)

@@ -8,6 +8,8 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import Tuple
 
+from caepso_common.fielddoc import doc
+
 from .noise import MODES as NOISE_MODES   # one list of the modes, where they are implemented
 SCENARIOS = ('homogeneous', 'heterogeneous')
 STEP_MAX = 2**31 - 1     # any step count: messages carry steps as uint32, numpy draws them as int64
@@ -17,30 +19,31 @@ STEP_MAX = 2**31 - 1     # any step count: messages carry steps as uint32, numpy
 class WorldConfig:
     """Every parameter of the world and the radio, with its default and its source ([P] paper, [C]
     our interpretation); one frozen object per run, checked by validate()."""
-    seed: int = 0
-    size: int = 500                     # [P] map side, px
-    area_size: int = 20                 # [P] area side, px
-    robots: int = 5                     # [P]
-    survivors: int = 15                 # [P]
-    obstacles: int = 50                 # [P]
-    elimination_min: int = 5000         # [P] survivor elimination step range
-    elimination_max: int = 20000        # [P]
-    max_steps: int = 20000              # [P]
-    detection_radius: float = 5.0       # [P] px
-    obstacle_clearance: float = 0.5     # [C] a move passing closer than this to an obstacle is blocked
-    vmax: float = 1.0                   # [C] px/step
-    noise: str = 'illusion-sourced'     # [C] default mode, SPEC 2.3 (Eq. 7 with its sources tracked)
-    noise_a: float = 0.125              # [P] Eq. 7
-    noise_b: float = 0.125              # [P] Eq. 7
-    illusion_warmup: int = 100          # [C] noise steps before step 0
-    random_noise_s: float = 0.25        # [C] `random` mode amplitude
-    scenario: str = 'homogeneous'       # [C] SPEC 5.1
-    robot_types: Tuple[int, ...] = ()   # explicit types per robot id; () = from scenario
-    robot_start: Tuple[float, ...] = ()  # explicit start x0, y0, x1, y1, ...; () = placed at random
-    comm_range: float = 100.0           # [C] R_c, px (SPEC 4.2 d)
-    radio_loss: float = 0.0             # probability a delivered copy is lost
-    radio_delay: int = 0                # extra steps before delivery (0: next step)
-    end_when_done: bool = True          # [C] end early when no survivor is left to rescue
+    seed: int = doc(0, 'Run seed: placement and every world-side random draw derive from it (>= 0).')
+    size: int = doc(500, 'Map side in px, 1 px = 1 m [P 500].')
+    area_size: int = doc(20, 'Area side in px [P 20]; the grid has size/area_size areas per side.')
+    robots: int = doc(5, 'Number of robots the world waits for; ids 0..robots-1 [P 5].')
+    survivors: int = doc(15, 'Survivors placed at random [P 15].')
+    obstacles: int = doc(50, 'Obstacles placed at random [P 50].')
+    elimination_min: int = doc(5000, 'Earliest elimination step of a survivor [P 5000].')
+    elimination_max: int = doc(20000, 'Latest elimination step of a survivor [P 20000].')
+    max_steps: int = doc(20000, 'Steps of a run at most [P 20000].')
+    detection_radius: float = doc(5.0, 'Detection and rescue radius, px [P 5].')
+    obstacle_clearance: float = doc(0.5, 'A move passing closer than this (px) to an obstacle is blocked [C 0.5].')
+    vmax: float = doc(1.0, 'Speed limit, px/step [C 1].')
+    noise: str = doc('illusion-sourced', 'Noise on area credits: ' + ', '.join(NOISE_MODES) + ' (SPEC 2).')
+    noise_a: float = doc(0.125, 'Eq. 7 near-neighbour weight a [P 0.125].')
+    noise_b: float = doc(0.125, 'Eq. 7 pack weight b [P 0.125].')
+    illusion_warmup: int = doc(100, 'Noise steps run before step 0 [C 100].')
+    random_noise_s: float = doc(0.25, 'Amplitude s of the random noise mode [C 0.25].')
+    scenario: str = doc('homogeneous', 'Robot/survivor types: homogeneous, heterogeneous [C] (SPEC 5.1).')
+    robot_types: Tuple[int, ...] = doc((), 'Explicit robot types by id (empty: from the scenario).')
+    robot_start: Tuple[float, ...] = doc((), 'Explicit start poses [x0, y0, x1, y1, ...] in px (empty: random from '
+                                             'the seed).')
+    comm_range: float = doc(100.0, 'Radio range R_c in px [C 100]: messages reach robots within it (SPEC 4.2 d).')
+    radio_loss: float = doc(0.0, 'Probability that the radio loses one delivered copy, 0..1.')
+    radio_delay: int = doc(0, 'Extra steps before a message is delivered (0: next step).')
+    end_when_done: bool = doc(True, 'End the run early when no survivor is left to rescue [C].')
 
     @property
     def grid(self):

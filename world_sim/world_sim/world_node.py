@@ -71,33 +71,6 @@ SWARM_TOPICS = re.compile(r'^/(clock|world/.*|radio/.*|robot_[0-9]+/.*)$')
 # robots' writers a moment after the world)
 RECORDER_MARGIN = 0.5
 
-WORLD_PARAM_DOC = {
-    'seed': 'Run seed: placement and every world-side random draw derive from it (>= 0).',
-    'size': 'Map side in px, 1 px = 1 m [P 500].',
-    'area_size': 'Area side in px [P 20]; the grid has size/area_size areas per side.',
-    'robots': 'Number of robots the world waits for; ids 0..robots-1 [P 5].',
-    'survivors': 'Survivors placed at random [P 15].',
-    'obstacles': 'Obstacles placed at random [P 50].',
-    'elimination_min': 'Earliest elimination step of a survivor [P 5000].',
-    'elimination_max': 'Latest elimination step of a survivor [P 20000].',
-    'max_steps': 'Steps of a run at most [P 20000].',
-    'detection_radius': 'Detection and rescue radius, px [P 5].',
-    'obstacle_clearance': 'A move passing closer than this (px) to an obstacle is blocked [C 0.5].',
-    'vmax': 'Speed limit, px/step [C 1].',
-    'noise': 'Noise on area credits: ' + ', '.join(NOISE_MODES) + ' [SPEC 2].',
-    'noise_a': 'Eq. 7 near-neighbour weight a [P 0.125].',
-    'noise_b': 'Eq. 7 pack weight b [P 0.125].',
-    'illusion_warmup': 'Noise steps run before step 0 [C 100].',
-    'random_noise_s': 'Amplitude s of the random noise mode [C 0.25].',
-    'scenario': 'Robot/survivor types: ' + ', '.join(SCENARIOS) + ' [C].',
-    'robot_types': 'Explicit robot types by id (empty: from the scenario).',
-    'robot_start': 'Explicit start poses [x0, y0, x1, y1, ...] in px (empty: random from the seed).',
-    'comm_range': 'Radio range R_c in px [C 100]: messages reach robots within it.',
-    'radio_loss': 'Probability that the radio loses one delivered copy, 0..1.',
-    'radio_delay': 'Extra steps before a message is delivered (0: next step).',
-    'end_when_done': 'End the run early when no survivor is left to rescue [C].',
-}
-
 
 def warn_limited(node, text, period=2.0):
     """A warning for a refused message, each distinct text at most once per period: under a flood
@@ -183,7 +156,7 @@ class WorldNode(Node):
         # The protocol's timers run on the steady clock: /clock is what this node publishes, so with
         # use_sim_time they would wait for a step that waits for them.
         self.wall = RosClock(clock_type=ClockType.STEADY_TIME)
-        self._names = declare_dataclass(self, WorldConfig, WORLD_PARAM_DOC)
+        self._names = declare_dataclass(self, WorldConfig)
         ro = dict(read_only=True)
         self.declare_parameter('mode', 'lockstep', ParameterDescriptor(
             description='lockstep: a step advances when every robot answered it; realtime: fixed rate, '

@@ -9,91 +9,101 @@ the CLI print as is.
 import math
 from dataclasses import dataclass, fields, replace
 
+from caepso_common.fielddoc import doc
+
 
 @dataclass(frozen=True)
 class ControllerParams:
     """Every parameter of a robot's controller, with its default and where it comes from ([P]
     paper, [C] this project's choice); one object per robot, checked by validate()."""
     # -- geometry, copied from the world (SwarmSpec.controller_params) -------------------------
-    size: int = 500                     # [P] map side, px
-    area_size: int = 20                 # [P] area side, px (25 x 25 areas on the default 500 px map)
-    vmax: float = 1.0                   # [C] speed limit, px/step (SPEC 3.1)
-    max_steps: int = 20000              # [P] maxiter of Eq. 2
-    detection_radius: float = 5.0       # [P] px
-    swarm_size: int = 5                 # [P] robots, ids 0..swarm_size-1 (linear strips, id checks)
+    size: int = doc(500, 'Map side in px; must equal the world\'s.')
+    area_size: int = doc(20, 'Area side in px; must equal the world\'s.')
+    vmax: float = doc(1.0, 'Speed limit, px/step [C 1] (SPEC 3.1).')
+    max_steps: int = doc(20000, 'Steps of a run (Eq. 2 maxiter) [P 20000].')
+    detection_radius: float = doc(5.0, 'Detection radius, px [P 5].')
+    swarm_size: int = doc(5, 'Robots in the swarm (ids 0..swarm_size-1): linear strips, id checks.')
     # -- PSO, Eq. 1 and 2 (as printed: w rises from w1 to w2) ----------------------------------
     # [C] basic PSO starts with V(0) ~ U(-vmax, vmax) per axis, seeded per robot (the standard PSO
     # start); False (ablation): V(0) = 0, with which p = g = x keep every term of Eq. 1 at 0 and the
     # swarm never moves (SPEC 4.1)
-    random_initial_velocity: bool = True
-    w1: float = 0.2                     # [P] initial inertia weight
-    w2: float = 1.0                     # [P] final inertia weight
-    c1: float = 0.5                     # [P] cognitive coefficient
-    c2: float = 2.5                     # [P] social coefficient
+    random_initial_velocity: bool = doc(True, 'Basic PSO starts with V(0) ~ U(-vmax, vmax) per axis (false: V(0) = 0,'
+                                              ' which never moves) [C true].')
+    w1: float = doc(0.2, 'Eq. 2 initial inertia weight [P 0.2].')
+    w2: float = doc(1.0, 'Eq. 2 final inertia weight [P 1.0].')
+    c1: float = doc(0.5, 'Cognitive acceleration coefficient [P 0.5].')
+    c2: float = doc(2.5, 'Social acceleration coefficient [P 2.5].')
     # -- credit assignment (SPEC 4.2 c) ----------------------------------------------------------
-    reward_rescue: float = 10.0         # [C] per survivor rescued
-    reward_positive: float = 1.0        # [C] per step inside a positive-credit area
-    punish_idle: float = 1.0            # [C] per step once idle for t_idle steps
-    punish_collision: float = 5.0       # [C] per blocked move
+    reward_rescue: float = doc(10.0, 'Reward per survivor rescued [C 10].')
+    reward_positive: float = doc(1.0, 'Reward per step inside a positive-credit area [C 1].')
+    punish_idle: float = doc(1.0, 'Punishment per step once idle for t_idle steps [C 1].')
+    punish_collision: float = doc(5.0, 'Punishment per collision [C 5].')
     # [C] idle steps before the idle punishment (and, CAEPSO, exploiting steps without a find = low
     # performance)
-    t_idle: int = 100
+    t_idle: int = doc(100, 'Steps without finding a survivor before the idle punishment [C 100].')
     # -- suspend factor and boundary condition (SPEC 4.2 f, g) ---------------------------------
-    t_suspend: int = 100                # [C] steps without a find before a suspend relocation
-    punish_suspend: float = 1.0         # [C] one-off punishment of a suspend relocation
+    t_suspend: int = doc(100, 'Steps without finding a survivor before a suspend relocation [C 100].')
+    punish_suspend: float = doc(1.0, 'One-off punishment of a suspend relocation [C 1].')
     # [C] False (SPEC 4.2 c, g): the suspend counter counts the steps since the last find or
     # relocation; True: only the steps spent exploiting the current area without a find (reset on
     # entering an area)
-    suspend_per_area: bool = False
-    boundary_margin: float = 10.0       # [C] a robot closer than this to the border (px) relocates
-    boundary_steps: int = 25            # [C] steps a relocation keeps its heading at vmax
-    boundary_angle_deg: float = 45.0    # [C] max angle between that heading and the map centre
+    suspend_per_area: bool = doc(False, 'Suspend counter counts only steps exploiting the current area (else: since '
+                                        'the last find) [C false].')
+    boundary_margin: float = doc(10.0, 'Distance to the border (px) that triggers the boundary condition [C 10].')
+    boundary_steps: int = doc(25, 'Steps a boundary relocation keeps its heading [C 25].')
+    boundary_angle_deg: float = doc(45.0, 'Max angle (deg) between the relocation heading and the centre [C 45].')
     # [C] False (paper, Algorithm 2: a suspend "uses the boundary condition", whose relocation heads
     # for the middle): the suspend relocation heads within boundary_angle_deg of the centre; True: a
     # uniformly random heading (ablation, SPEC 4.2 g)
-    suspend_relocation_random: bool = False
+    suspend_relocation_random: bool = doc(False, 'A suspend relocation takes a uniformly random heading (false: '
+                                                 'towards the middle, as the boundary condition) [C false].')
     # [C] the boundary condition applies to free-heading motion only (random exploration, PSO
     # drift), not to a robot that exploits an edge area or travels to a chosen one
-    boundary_free_only: bool = True
+    boundary_free_only: bool = doc(True, 'Boundary condition only for free-heading motion, not for exploiting or '
+                                         'travelling [C true].')
     # -- CAEPSO (SPEC 4.3) -----------------------------------------------------------------------
-    observe_fraction: float = 0.95      # [C] share of an area's free pixels seen = observed
+    observe_fraction: float = doc(0.95, 'Share of an area\'s free pixels seen to count it observed [C 0.95].')
     # [C] pixels counted as seen: within this radius of the robot's rounded position;
     # detection_radius - 0.75 so a pixel counted seen was truly within detection range
-    coverage_radius: float = 4.25
-    t_leave: int = 100                  # [C] exploiting steps between leave-force cuts
-    leave_cut: float = 0.10             # [P] leave-force cut of the area's mask value
-    beta: float = 1.0                   # [C] weight of past knowledge in the direction score
-    use_knowledge: bool = True          # CAEPSO uses past knowledge when a knowledge object is given
+    coverage_radius: float = doc(4.25, 'Pixels within this radius (px) of the robot count as seen [C 4.25].')
+    t_leave: int = doc(100, 'Steps of exploitation between leave-force cuts [C 100].')
+    leave_cut: float = doc(0.10, 'Leave-force cut of an area\'s mask value [P 0.10].')
+    beta: float = doc(1.0, 'Weight of past knowledge in the direction score [C 1].')
+    use_knowledge: bool = doc(True, 'CAEPSO uses the past knowledge file when one is given.')
     # [C] CAEPSO: a self-observation (an area fully mapped) counts as progress for the suspend
     # factor
-    suspend_on_observation: bool = True
+    suspend_on_observation: bool = doc(True, 'CAEPSO: an area fully mapped counts as progress for the suspend factor '
+                                             '[C true].')
     # -- communication and help (SPEC 4.2 d, e; DESIGN.md protocols) ---------------------------
-    share_period: int = 10              # [C] steps between knowledge broadcasts; pbest memory
-    help_max_hops: int = 3              # [C] a request is forwarded while hops < this
-    help_resend: int = 50               # [C] steps between re-sends of an unanswered request
+    share_period: int = doc(10, 'Steps between knowledge broadcasts [C 10].')
+    help_max_hops: int = doc(3, 'A help request is forwarded while hops < this [C 3].')
+    help_resend: int = doc(50, 'Steps between re-sends of an unanswered help request [C 50].')
     # [C] a request expires this many steps after it is made (sooner if the survivor's known
     # elimination is sooner)
-    help_deadline: int = 1000
+    help_deadline: int = doc(1000, 'A help request expires this many steps after it is made [C 1000].')
     # [C] a capable receiver acknowledges unless it detects a survivor of its own to rescue or
     # cannot reach the target by the deadline; False (the first version's rule, an ablation): unless
     # it is exploiting an area (SPEC 4.2 e)
-    help_ack_on_evidence: bool = True
+    help_ack_on_evidence: bool = doc(True, 'Acknowledge help unless rescuing a detected survivor or unable to reach '
+                                           'the target by the deadline (false: unless exploiting) [C true].')
     # -- motion details ---------------------------------------------------------------------------
     # [C] a move passing closer than this to an obstacle is blocked (mirrors the world's
     # obstacle_clearance)
-    obstacle_clearance: float = 0.5
-    stagnation_speed: float = 1e-3      # [C] an Eq. 6 velocity below this (px/step) is a stall
-    tie_tolerance: float = 1e-9         # [C] credits closer than this are ties
+    obstacle_clearance: float = doc(0.5, 'A move passing closer than this (px) to an obstacle is blocked; the '
+                                         'world\'s value [C 0.5].')
+    stagnation_speed: float = doc(1e-3, 'An Eq. 6 velocity below this (px/step) is a stall [C 0.001].')
+    tie_tolerance: float = doc(1e-9, 'Credits closer than this are ties [C 1e-9].')
     # [C] area-choice ties left after the elimination time go to a random tied direction instead of
     # the lowest number (SPEC 4.2 b: lowest number)
-    choice_ties_random: bool = False
+    choice_ties_random: bool = doc(False, 'Area-choice ties left after the known elimination time go to a random '
+                                          'direction (else the lowest number) [C false].')
     # -- ablation switches (the report's "CAEPSO minus one heuristic"; all on = the method) -------
-    leave_force: bool = True            # CAEPSO leave force (SPEC 4.3 d)
-    speculation: bool = True            # CAEPSO speculation on the perception window (SPEC 4.3 c)
-    help_enabled: bool = True           # help requests are made (SPEC 4.2 e); acks and forwards stay
+    leave_force: bool = doc(True, 'Ablation switch: CAEPSO leave force on (SPEC 4.3 d).')
+    speculation: bool = doc(True, 'Ablation switch: CAEPSO speculation on (SPEC 4.3 c).')
+    help_enabled: bool = doc(True, 'Ablation switch: the robot makes help requests (SPEC 4.2 e).')
     # -- baselines (SPEC 4.6) ---------------------------------------------------------------------
-    random_heading_period: int = 50     # [C] random walk: steps between new headings
-    lane_spacing: float = 10.0          # [C] linear sweep: px between lanes
+    random_heading_period: int = doc(50, 'Random baseline: steps between new headings [C 50].')
+    lane_spacing: float = doc(10.0, 'Linear baseline: px between sweep lanes [C 10].')
 
     @property
     def grid(self):
