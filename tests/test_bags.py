@@ -16,6 +16,7 @@ import shutil
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +29,7 @@ from launch_scripts.cli import bundled_knowledge
 from launch_scripts.engine_ros import run_ros
 from launch_scripts.processes import DomainLease
 from launch_scripts.summary_from_messages import SUMMARY_KEYS
-from launch_scripts.swarm import SwarmSpec
+from launch_scripts.swarm import RECORDER_NODE, SwarmSpec
 
 ROBOTS = 5
 # early eliminations: rescues and eliminations within 1200 steps (about 5 s of stepping here). Not
@@ -85,6 +86,11 @@ def caepso(*args):
 def run_swarm(out_dir, watchers, domain):
     """run_ros in `domain` while the watcher processes (already started there) listen; returns the summary."""
     spec = SwarmSpec(controller='caepso', knowledge_file=bundled_knowledge()).with_world(**SPEC)
+    # the world starts step 0 only once the recorder subscribes every topic, as with `caepso run
+    # --record` and `ros2 launch ... record:=true`: without it, a recorder slow to discover the
+    # topics on a busy machine missed the run's start (CI: no markers before step 270, and the
+    # first events absent from the bag's report)
+    spec = replace(spec, world_extra=spec.world_extra + (('wait_for_recorder', RECORDER_NODE),))
     summary = run_ros(spec, str(out_dir), domain_id=domain, timeout=120)
     assert summary['domain_id'] == domain, 'another run took the domain in between: rerun'
     deadline = time.monotonic() + 20
@@ -268,12 +274,14 @@ def test_visualization_topics_in_the_bag(recorded):
     assert np.array_equal(np.asarray(last['/world/true_credit_map'].data), want)
     # every publish_period (10) steps while running, once more at the end; not on every step. The
     # first may be at any step: a watched topic is built only for a subscriber, and one whose
-    # subscription matched after step 0 gets the current state at once (world_node._publish_stale)
+    # subscription matched after step 0 gets the current state at once (world_node._publish_stale).
+    # Not necessarily every one of them: a latched topic keeps one message (depth 1, what RViz
+    # needs), so a recorder that fell behind on a busy machine gets the newer one instead (CI saw
+    # a gap)
     steps_seen = [ns // 100_000_000 for ns in stamps['/world/markers']]
-    assert steps_seen[-1] == steps and len(set(steps_seen)) == len(steps_seen), steps_seen
+    assert steps_seen[-1] == steps and steps_seen == sorted(set(steps_seen)), steps_seen
     assert all(k % 10 == 0 for k in steps_seen[1:-1]), steps_seen
-    regular = [k for k in steps_seen[1:-1]]
-    assert regular == list(range(regular[0], regular[-1] + 1, 10)) if regular else steps < 30, steps_seen
+    assert len(steps_seen) >= steps // 10 // 2, steps_seen   # most of them: published at that cadence
     markers = last['/world/markers'].markers
     by_ns = {}
     for mk in markers:
@@ -358,11 +366,36 @@ def _cut(bag, size):
         f.truncate(size)
 
 
+def _chunk_data_spans(path):
+    """(start, end) byte offsets of each chunk's records in an MCAP file (MCAP spec: magic, then
+    records of opcode u8, length u64; a chunk (0x06) is start/end time u64, size u64, crc u32,
+    compression string, records bytes)."""
+    import struct
+    data, spans, pos = Path(path).read_bytes(), [], 8
+    while pos + 9 <= len(data):
+        op, length = data[pos], struct.unpack_from('<Q', data, pos + 1)[0]
+        body = pos + 9
+        if op == 0x06:
+            k = body + 8 + 8 + 8 + 4
+            k += 4 + struct.unpack_from('<I', data, k)[0]          # the compression name
+            n = struct.unpack_from('<Q', data, k)[0]
+            spans.append((k + 8, k + 8 + n))
+        if op == 0x02:   # the footer
+            break
+        pos = body + length
+    return spans
+
+
 def _corrupt_middle(bag):
+    """64 bytes overwritten in the middle of the middle chunk's records: always inside data that a
+    CRC covers (the middle of the file could land in the summary section, which has none: CI saw
+    such a copy read as sound)."""
     path = _mcap(bag)
+    spans = _chunk_data_spans(path)
+    start, end = spans[len(spans) // 2]
     with open(path, 'r+b') as f:
-        f.seek(path.stat().st_size // 2)
-        f.write(b'\xa5' * 64)
+        f.seek(max(start, (start + end) // 2 - 32))
+        f.write(b'\xa5' * min(64, end - start))
 
 
 DAMAGES = {
