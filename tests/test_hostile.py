@@ -405,7 +405,8 @@ def test_duplicates_and_floods_are_dropped_and_counted(context):
         for seq in range(10, 13):                         # the step under way pushes the farthest out
             h.delivery_step, h.seq, h.sender_id = 1, seq, 0
             node._on_inbox(h, conv.help_from_msg)
-        assert node.session.buffer.size == 10 and node.session.buffer.count(1) == 6 and sorted(node.session.buffer.steps) == [1] + list(range(2, 6))
+        buffer = node.session.buffer
+        assert buffer.size == 10 and buffer.count(1) == 6 and sorted(buffer.steps) == [1] + list(range(2, 6))
         assert node.session.buffer.evicted == 3 and node.session.dropped['flood'] == 3 + 11 + 3
         h.sender_id = 2
         h.sender_id = h.origin_id = 1                     # its own id

@@ -90,5 +90,6 @@ def test_every_parameter_is_documented_once_on_its_field():
     for cls in (WorldConfig, ControllerParams):
         undocumented = [f.name for f in fields(cls) if not (doc_of(f) or '').strip()]
         assert not undocumented, (cls.__name__, undocumented)
-    for node in (ROOT / 'caepso_ros' / 'caepso_ros' / 'robot_node.py', ROOT / 'world_sim' / 'world_sim' / 'world_node.py'):
+    for node in (ROOT / 'caepso_ros' / 'caepso_ros' / 'robot_node.py',
+                 ROOT / 'world_sim' / 'world_sim' / 'world_node.py'):
         assert '_PARAM_DOC' not in node.read_text(), node

@@ -14,7 +14,6 @@ so no ros2 daemon outlives a test.
 import json
 import os
 import re
-import shutil
 import subprocess
 import threading
 import time
@@ -24,7 +23,7 @@ import pytest
 import yaml
 
 import helpers
-from helpers import exe, spawn, stop, wait_for_output
+from helpers import spawn, stop, wait_for_output
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -390,7 +389,8 @@ def test_world_waits_for_a_recorder_started_late(domain, procs, tmp_path):
                   domain, name='world')
     for i in range(2):
         start(procs, ['ros2', 'run', 'caepso_ros', 'robot', '--ros-args', '-r', f'__ns:=/robot_{i}',
-                      '-p', f'robot_id:={i}', '-p', 'swarm_size:=2', '-p', 'max_steps:=400', '-p', 'controller:=random'],
+                      '-p', f'robot_id:={i}', '-p', 'swarm_size:=2', '-p', 'max_steps:=400',
+                      '-p', 'controller:=random'],
               domain, name=f'robot_{i}')
     wait_for_output(world, 'waiting for the recorder /caepso_recorder', timeout=90)
     time.sleep(2.0)

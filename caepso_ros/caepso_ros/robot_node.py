@@ -123,7 +123,8 @@ class RobotNode(Node):
         if not 0 <= self.robot_id < self.params.swarm_size:
             raise ValueError(f'invalid parameter robot_id={self.robot_id}: must be in 0..{self.params.swarm_size - 1}')
         if self.controller_name not in CONTROLLERS:
-            raise ValueError(f'invalid parameter controller={self.controller_name!r}: must be one of {", ".join(CONTROLLERS)}')
+            raise ValueError(f'invalid parameter controller={self.controller_name!r}: '
+                             f'must be one of {", ".join(CONTROLLERS)}')
         self.inbox_timeout = float(gp('inbox_timeout'))
         self.mask_period = int(gp('mask_period'))
         self.path_period = int(gp('path_period'))
@@ -183,17 +184,21 @@ class RobotNode(Node):
     # ---- what ends the node (spin_robots) ------------------------------------------------------
     @property
     def finished(self):
+        """The world ended the run (a done observation came): spin_robots then stops this node."""
         return self.session.finished
 
     @property
     def failure(self):
+        """Why this robot's controller failed (the run is then failed), else None: exit status 1."""
         return self.session.failure
 
     @property
     def done_step(self):
+        """The step at which the world ended the run, for the node's last line."""
         return self.session.done_step
 
     def stats_line(self):
+        """What the robot did and dropped, printed when the node ends."""
         return self.session.stats_line()
 
     # ---- joining, silence, timeouts -----------------------------------------------------------
@@ -229,7 +234,8 @@ class RobotNode(Node):
         elif arrival.kind in ('accepted', 'new_run'):
             if arrival.kind == 'new_run':
                 self.get_logger().info(
-                    f'observation of step 0 after {arrival.silence:.1f} s of silence (expected step {arrival.expected}): '
+                    f'observation of step 0 after {arrival.silence:.1f} s of silence '
+                    f'(expected step {arrival.expected}): '
                     f'a new run; controller rebuilt')
                 self.path.clear()
                 self._path_added = 0
@@ -400,6 +406,7 @@ def spin_robots(nodes, executor_kind='events'):
 
 
 def main(args=None):
+    """The `robot` executable: one robot node in its own process until the world ends the run."""
     init_or_exit('robot', args)
     node = build_or_exit('robot', RobotNode)   # a bad parameter or knowledge file: one line, exit 2
     spin_robots([node], node.get_parameter('executor').value)

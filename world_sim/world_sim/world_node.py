@@ -45,7 +45,7 @@ from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, p
 
 from . import capacity
 from . import visualization as viz
-from .config import NOISE_MODES, SCENARIOS, WorldConfig
+from .config import WorldConfig
 from .lockstep import StepBarrier
 from .radio import Radio
 from .recorder import RunRecorder
@@ -482,6 +482,7 @@ class WorldNode(Node):
             self.ignored['command_stale'] += 1
 
     def on_outbox(self, robot_id, message):
+        """A robot's peer message, from the radio node: held for its step's barrier."""
         if not self.started:
             # an honest robot sends only in answer to an observation: this is the history of a
             # robot that served a previous world (transient local), replayed on matching
@@ -601,8 +602,8 @@ class WorldNode(Node):
         for i in lost:
             self.world.mark_lost(i)
             events.append(Event(step=step, kind='robot_lost', robot_id=i))
-            self.get_logger().warning(f'robot {i} lost ' + ('(its process is gone)' if i in gone else
-                                                             f'after {self.lost_after} late steps'))
+            why = '(its process is gone)' if i in gone else f'after {self.lost_after} late steps'
+            self.get_logger().warning(f'robot {i} lost {why}')
         rejoined = sorted(i for i in self._rejoining if i in self.barrier.lost) if self._rejoining else []
         positions = self.world.positions()
         if self.mode == 'realtime':
@@ -691,6 +692,7 @@ class WorldNode(Node):
             f'{summary["survivors"]}, eliminated {summary["eliminated"]}, {wall:.1f} s')
 
     def write_output(self, why='interrupted'):
+        """Write the run's files (summary.json last) however it ended; why is the summary's `ended`."""
         wall = time.monotonic() - (self._t_start or time.monotonic())
         extra = dict(engine='ros', noise=self.config.noise, scenario=self.config.scenario,
                      seed=self.config.seed, robots=self.config.robots, ended=why,
@@ -883,6 +885,7 @@ class RadioNode(Node):
         self.world_node.on_outbox(robot_id, message)
 
     def publish_inboxes(self, deliveries):
+        """Publish the radio's deliveries of a step, each on its receiver's inbox topic."""
         ns = self.world_node.step_ns
         # the radio delivers one copy object to every receiver in range (Radio.route): it is
         # converted once, not once per receiver; a share goes as the CDR bytes rclpy would make
@@ -898,6 +901,7 @@ class RadioNode(Node):
                 (self.pub_inbox_k if share else self.pub_inbox_h)[i].publish(msg)
 
     def publish_stats(self, step):
+        """Publish the radio's counters (latched /radio/stats)."""
         c = self.radio.counters
         msg = m.RadioStats(step=step, delivered=c['delivered'], out_of_range=c['out_of_range'], lost=c['lost'],
                            rejected_spoofed=c['rejected_spoofed'], rejected_malformed=c['rejected_malformed'],
@@ -908,6 +912,7 @@ class RadioNode(Node):
 
 
 def main(args=None):
+    """The `world` executable: the world and radio nodes in one process until the run ends."""
     # The world handles SIGINT and SIGTERM itself: after one it must still publish (tell every
     # robot that the run ended, with a done observation) and write its output with
     # ended=interrupted; rclpy's own handler would shut the context down before that.
