@@ -41,7 +41,7 @@ PYTEST := $(IN_ENV) python -m pytest
 PYTEST_ARGS ?=
 CAEPSO_RUN ?= caepso run --engine ros --controller caepso
 
-.PHONY: setup deps build tools test test-quick test-long run bench freeze clean distclean
+.PHONY: setup deps build tools test test-quick test-long run bench bench-speed freeze clean distclean
 
 setup: $(BUILD_STAMP) $(TOOLS_STAMP)
 
@@ -93,6 +93,11 @@ bench: setup
 	@shopt -s nullglob; benches=(bench/*.py); \
 	  if [ $${#benches[@]} -eq 0 ]; then echo "bench: no bench/*.py yet"; exit 0; fi; \
 	  for b in "$${benches[@]}"; do echo "== $$b"; $(IN_ENV) python "$$b"; done
+
+# Issue 11's figures in one sequence (about 30 minutes on 2 cores, quiet): in-process, the ros
+# engine beside the raw DDS barrier at 5-50 robots, segment rates, the full protocol's wall time.
+bench-speed: setup
+	$(IN_ENV) python bench/bench_engines.py --skip-ros && python bench/bench_ros.py && python bench/bench_paper.py --full
 
 freeze: deps
 	@scripts/setup.sh freeze
