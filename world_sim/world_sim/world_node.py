@@ -62,6 +62,11 @@ from .world import World
 # (KEEP_ALL readers were tried and do not do it: the honest sample is then queued behind up to 400
 # spoofed ones per topic, and a loaded world slower than the flood stalled for minutes.)
 REASK_PERIOD = 0.5
+# s the world waits for the first step of a robot that just joined again, whatever lockstep_timeout
+# is: a restarted robot process sends its join at once, while its readers are still being matched
+# (the world's view of its endpoints can be the dead process's, not yet expired), so its first
+# answer may take longer than a step's deadline (CI saw that one step late with a 0.5 s timeout)
+REJOIN_GRACE = 5.0
 
 
 # Every topic of a swarm: what wait_for_recorder waits for (launch_scripts.swarm.swarm_topics, the
@@ -246,6 +251,7 @@ class WorldNode(Node):
         self.ignored = {'command_stale': 0, 'command_duplicate': 0, 'outbox_duplicate': 0,
                         'before_start': 0}
         self._rejoining = set()     # lost robots that joined again: active from the next step
+        self._rejoin_grace = False  # the next step's deadline is REJOIN_GRACE (a robot rejoined)
         self.interrupted = False
         self._late_now = []
         self._truth_version = -1
@@ -619,6 +625,7 @@ class WorldNode(Node):
             self.barrier.rejoin(i)
             events.append(Event(step=step, kind='robot_joined', robot_id=i, x=float(x), y=float(y)))
             self.get_logger().info(f'robot {i} rejoined: waited for from step {step + 1}, at ({x:.1f}, {y:.1f})')
+            self._rejoin_grace = True
         self._rejoining.clear()
         if lost or rejoined:
             self._publish_status(m.WorldStatus.RUNNING)   # robots_lost changed: say it now
@@ -655,7 +662,9 @@ class WorldNode(Node):
         for i in sorted(self.barrier.active):
             self._publish_observation(i, len(deliveries.get(i, ())))
         self._step_published = self._reasked = time.monotonic()
-        self._step_deadline = self._step_published + self.lockstep_timeout
+        timeout = max(self.lockstep_timeout, REJOIN_GRACE) if self._rejoin_grace else self.lockstep_timeout
+        self._rejoin_grace = False
+        self._step_deadline = self._step_published + timeout
 
     def _publish_observation(self, i, inbox_count=None, done=False):
         if inbox_count is None:
