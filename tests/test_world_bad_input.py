@@ -31,7 +31,10 @@ BAD = [
     ('noise_a:=.inf', 'noise_a'),           # NaN credits: every robot would drop every observation
     ('elimination_max:=100000000000', 'elimination_max'),
 ]
-TIMEOUT = 25.0   # for all of them together (they run at once); each takes about a second
+# for all of them together (they run at once; each takes about a second of CPU, some 20 on 2
+# cores): only a world that accepted its bad value runs until then. 25 s was too short for CI on a
+# busy machine (one of 20 still starting); the bound costs time only when a check fails
+TIMEOUT = 120.0
 
 
 def _start(args):
