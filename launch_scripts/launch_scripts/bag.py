@@ -393,15 +393,20 @@ def record(out, topics=None, duration=None, drain=1.0, stop_on_finish=True, say=
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         counts = dict(node.counts) if node is not None else {}
+        # the bag first, then the DDS teardown: that teardown can hang (ROS2_JAZZY_ON_PIP.md) until
+        # the launcher's SIGKILL, which left a bag without its metadata.yaml (CI saw it). Callbacks
+        # run only inside spin_once, so none writes after this
         try:
-            executor.shutdown()
-            if node is not None:
-                node.destroy_node()
-        finally:
             writer.close()
-            rclpy.try_shutdown()
-            signal.signal(signal.SIGINT, signal.default_int_handler)
-            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        finally:
+            try:
+                executor.shutdown()
+                if node is not None:
+                    node.destroy_node()
+            finally:
+                rclpy.try_shutdown()
+                signal.signal(signal.SIGINT, signal.default_int_handler)
+                signal.signal(signal.SIGTERM, signal.SIG_DFL)
     say(f'bag {out}: {sum(counts.values())} messages on {len(counts)} topics')
     return counts
 
