@@ -352,14 +352,14 @@ def missing_ros2_tools():
             f'(apt install ros-jazzy-ros2cli ros-jazzy-ros2launch), then `. ./activate`')
 
 
-def require_ros2_tools(reason=None):
+def require_ros2_tools():
     """Skip or fail the calling test when the upstream ros2 tools are missing.
 
     The one case where a test of this project may skip: a PyPI-wheels machine without
     ../shared/ros2-upstream cannot have `ros2 launch/topic/param`. The skip says in one line what
     is missing and how to get it. Under CI=true (.ci/run installs the tools, or fails itself) and
     wherever they should be, their absence is a failure, never a skip."""
-    missing = missing_ros2_tools() or reason
+    missing = missing_ros2_tools()
     if missing is None:
         return
     if os.environ.get('CI') == 'true':

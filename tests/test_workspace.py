@@ -242,7 +242,7 @@ def test_activate_gives_the_ros2_tools():
            'ROS_LOG_DIR': os.environ['ROS_LOG_DIR'], 'ROS_DOMAIN_ID': os.environ['ROS_DOMAIN_ID']}
     done = subprocess.run(['bash', '-c', script], cwd=ROOT, env=env, capture_output=True, text=True, timeout=180)
     if done.returncode == 3:
-        helpers.require_ros2_tools(reason=done.stdout + done.stderr)
+        helpers.require_ros2_tools()   # skips only where the tools are really not installed
     assert done.returncode == 0, done.stdout + done.stderr
     out = done.stdout
     assert str(helpers.INSTALL / 'launch_scripts') in out
