@@ -443,7 +443,12 @@ def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tm
     start = (100.0, 100.0, 140.0, 100.0)      # in range of each other: honest shares every 10 steps
     world = World(WorldConfig(seed=2, robots=2, robot_start=start))
     top = max(world.observe(0).initial_map)   # robot 0's mask is drawn on this fixed scale
-    spec = SwarmSpec(controller='caepso', world_extra=(('join_timeout', 60.0), ('lockstep_timeout', 1000.0)),
+    # realtime at 40 steps/s (10 s), not lockstep: a lockstep run of two robots is over in about a
+    # second, and CI on a loaded machine saw the flood scheduled for only 9 bursts in that time, so
+    # the attack has to last however fast the robots are; a robot here is never under test for
+    # keeping up, only for what the flood makes of its mask and its pose
+    spec = SwarmSpec(controller='caepso', mode='realtime',
+                     world_extra=(('join_timeout', 60.0), ('realtime_rate', 40.0)),
                      robot_extra=(('mask_period', 2), ('mask_scale', top))).with_world(
         seed=2, robots=2, robot_start=start, max_steps=steps)
     w = Watcher(clock=False)
@@ -468,10 +473,11 @@ def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tm
         w.close()
     summary, events, pos = read_run(tmp_path)
     assert summary['ended'] == 'done' and summary['steps_run'] == steps
-    # the flood attacked through the run: it followed the steps and sent several messages a step.
-    # Not "every step": it follows /robot_0/observation through a KEEP_LAST reader, and a flood
-    # slowed by a loaded machine skips steps there (and may take the run's done message before the
-    # last ones), which says nothing about the robot under attack
+    # the flood attacked through the run: it followed the steps and sent several messages a step
+    # (a burst every 10 ms and one per step seen: about 100 a second). Not "every step": it follows
+    # /robot_0/observation through a KEEP_LAST reader, and a flood slowed by a loaded machine skips
+    # steps there (and may take the run's done message before the last ones), which says nothing
+    # about the robot under attack
     sent = int(flood.output().split('inbox: ')[1].split(' ')[0])
     last = int(flood.output().split('last step seen ')[1].split()[0])
     assert sent >= steps and last >= steps // 4, flood.output()
