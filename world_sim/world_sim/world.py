@@ -30,6 +30,7 @@ import numpy as np
 
 from caepso_common import grid, protocol
 from caepso_common import rng as rng_mod
+from .config import STEP_MAX
 from .noise import make_noise
 
 ALIVE, RESCUED, ELIMINATED = 0, 1, 2           # SurvivorState constants
@@ -90,10 +91,77 @@ class _NearIndex:
 
 
 class World:
-    """One run of the world. See the module docstring and docs/DESIGN.md for the contract."""
+    """One run of the world. See the module docstring and docs/DESIGN.md for the contract.
+
+    World(config) places everything from the seed; World.from_layout(config, robots, survivors,
+    obstacles) places it where the caller says and runs it the same way.
+    """
 
     def __init__(self, config):
-        c = self.config = config.validate()
+        self._build(config.validate(), None)
+
+    @classmethod
+    def from_layout(cls, config, robots, survivors=(), obstacles=()):
+        """A World whose robots, survivors and obstacles stand where the caller says: a scripted
+        scenario (a test, a demonstration, a case a researcher wants to replay), run by the same
+        motion, detection, rescue, elimination and noise code as a seeded World.
+
+        robots: [(x, y)] in px, one per robot, ids in that order (types from config.robot_types or
+        the scenario); survivors: [(x, y, type, elimination_step)] with integer pixel coordinates,
+        ids in that order; obstacles: [(x, y)] integer pixels. Survivors and obstacles occupy
+        distinct pixels, as a seeded placement's do; a robot may start anywhere on the map. The
+        config's robots, survivors, obstacles and robot_start are replaced by the layout's (so
+        description() and as_params() tell the run as it is); its other fields apply as given.
+        No survivor at all is allowed here (a motion or coverage scenario), unlike a seeded
+        World: with end_when_done such a run is over at step 0. Raises ValueError (one line)
+        for a layout off the map or inconsistent, as validate() does for a config.
+        """
+        def whole(v):
+            # numpy integers are fine; floats and bools are not pixels, types or steps
+            return int(v) if isinstance(v, (int, np.integer)) and not isinstance(v, bool) else None
+
+        robots = [tuple(p) for p in robots]
+        if any(len(p) != 2 for p in robots):
+            raise ValueError('invalid layout: every robot must be (x, y)')
+        robots = [(float(x), float(y)) for x, y in robots]
+        c = config.with_(robots=len(robots), survivors=len(survivors), obstacles=len(obstacles),
+                         robot_start=tuple(v for p in robots for v in p))
+        # validate() asks a seeded run for a survivor; the rest of its checks hold for a layout
+        c.with_(survivors=max(1, len(survivors))).validate()
+        size, taken = c.size, set()
+
+        def pixel(what, i, x, y):
+            px, py = whole(x), whole(y)
+            if px is None or py is None or not (0 <= px < size and 0 <= py < size):
+                raise ValueError(f'invalid layout: {what} {i} at ({x!r}, {y!r}) is not an integer '
+                                 f'pixel of the {size} px map')
+            if (px, py) in taken:
+                raise ValueError(f'invalid layout: {what} {i} at ({px}, {py}) shares its pixel '
+                                 'with another survivor or obstacle')
+            taken.add((px, py))
+            return px, py
+
+        placed_survivors, placed_obstacles = [], []
+        for i, s in enumerate(survivors):
+            if len(s) != 4:
+                raise ValueError(f'invalid layout: survivor {i} must be (x, y, type, elimination_step)')
+            kind, elimination = whole(s[2]), whole(s[3])
+            if kind is None or kind < 0 or elimination is None or not 0 <= elimination <= STEP_MAX:
+                raise ValueError(f'invalid layout: survivor {i} needs an integer type >= 0 and '
+                                 f'an integer elimination_step in [0, {STEP_MAX}]')
+            placed_survivors.append((*pixel('survivor', i, s[0], s[1]), kind, elimination))
+        for i, o in enumerate(obstacles):
+            if len(o) != 2:
+                raise ValueError(f'invalid layout: obstacle {i} must be (x, y)')
+            placed_obstacles.append(pixel('obstacle', i, o[0], o[1]))
+        world = cls.__new__(cls)
+        world._build(c, (placed_survivors, placed_obstacles))
+        return world
+
+    def _build(self, c, layout):
+        """Set up the run of config c (validated): placed from the seed, or from layout
+        (survivors, obstacles; the robots are c.robot_start) when from_layout() gives one."""
+        self.config = c
         self.size = c.size
         self.area_size = c.area_size
         self.grid = c.grid
@@ -106,7 +174,7 @@ class World:
         self.collisions = 0
         self.robot_ids = tuple(range(c.robots))
         self.robot_types = tuple(c.types())
-        self._place()
+        self._place(layout)
         self._init_credits()
         # Two world generators: the random noise mode draws 625 numbers a step, and best-direction
         # ties must not depend on whether it does.
@@ -123,21 +191,30 @@ class World:
         self._initial_map = None
 
     # ---------------------------------------------------------------- placement
-    def _place(self):
+    def _place(self, layout=None):
         c = self.config
-        g = rng_mod.make_rng(c.seed, rng_mod.PLACEMENT)
-        n = c.robots + c.survivors + c.obstacles
-        pix = g.choice(c.size * c.size, size=n, replace=False)
-        xs, ys = (pix % c.size).tolist(), (pix // c.size).tolist()
         nr, ns = c.robots, c.survivors
-        elim = g.integers(c.elimination_min, c.elimination_max + 1, size=ns).tolist()
-        if c.scenario == 'heterogeneous':
-            # Uniform over the robot types present ({0, 1} by default), so every survivor has a
-            # possible rescuer even with explicit robot_types.
-            kinds = sorted(set(self.robot_types))
-            stypes = [kinds[k] for k in g.integers(0, len(kinds), size=ns).tolist()]
+        if layout is None:
+            g = rng_mod.make_rng(c.seed, rng_mod.PLACEMENT)
+            n = c.robots + c.survivors + c.obstacles
+            pix = g.choice(c.size * c.size, size=n, replace=False)
+            xs, ys = (pix % c.size).tolist(), (pix // c.size).tolist()
+            elim = g.integers(c.elimination_min, c.elimination_max + 1, size=ns).tolist()
+            if c.scenario == 'heterogeneous':
+                # Uniform over the robot types present ({0, 1} by default), so every survivor has a
+                # possible rescuer even with explicit robot_types.
+                kinds = sorted(set(self.robot_types))
+                stypes = [kinds[k] for k in g.integers(0, len(kinds), size=ns).tolist()]
+            else:
+                stypes = [0] * ns
         else:
-            stypes = [0] * ns
+            # The same lists a seeded placement draws (robots, then survivors, then obstacles), so
+            # everything below is shared; robot positions come from robot_start.
+            survivors, obstacles = layout
+            xs = [0] * nr + [s[0] for s in survivors] + [o[0] for o in obstacles]
+            ys = [0] * nr + [s[1] for s in survivors] + [o[1] for o in obstacles]
+            stypes = [s[2] for s in survivors]
+            elim = [s[3] for s in survivors]
         self._x = [float(v) for v in xs[:nr]]
         self._y = [float(v) for v in ys[:nr]]
         starts = tuple(getattr(c, 'robot_start', ()))
