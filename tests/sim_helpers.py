@@ -1,17 +1,18 @@
 """Small pure helpers for the controller tests: build Observations and peer messages directly, and
-drive a controller in a tiny kinematic stand-in for the world (no world_sim.world needed).
+drive a controller in a real World laid out by the test, with a scripted credit map (ScriptedWorld).
 """
 import math
+from dataclasses import replace
 
 from caepso_common import grid
 from caepso_common.protocol import (HELP_ACK, HELP_REQUEST, OBSTACLE, SURVIVOR, Detection, Help,
                                     KnowledgeShare, MaskCell, Observation)
 
 from caepso_ros.core.eliminations import KnownSurvivors
-from caepso_ros.core.params import ControllerParams
+from world_sim.config import WorldConfig
+from world_sim.world import World
 
 G = grid.GRID
-A = grid.AREA_SIZE
 
 
 def area_of(x, y):
@@ -111,71 +112,69 @@ def angle_between(ax, ay, bx, by):
     return abs(math.degrees(d))
 
 
-class MiniWorld:
-    """A tiny kinematic world: static credit map, static survivors/obstacles, rescue by type.
+class ScriptedWorld:
+    """A real World (World.from_layout) of one robot, whose credit map is scripted by the test.
 
-    Not the real world model: just enough to drive a controller for many steps in tests.
+    Motion, clamping, speed limit, obstacle blocking (the config's obstacle_clearance), detections,
+    collisions, rescue and elimination are the World's. The only scripted part is the credit map
+    the controller perceives (the test's input): each observation's credit window is cut from
+    `self.map`, the step-0 initial map is `self.map` (or none, initial_map=False), and a survivor
+    the World reports rescued lowers its area's scripted credit by 1 (not below 0). The obstacle
+    share window is the World's own, from the real obstacles. The World's robot 0 stands for the
+    controller: its observations carry the controller's robot_id.
+
+    survivors: [(x, y, type)] or [(x, y, type, elimination_step)] (default 20000), ids in that
+    order; obstacles: [(x, y)]; world: WorldConfig fields (noise 'none' and end_when_done False by
+    default: the scripted map is what the robot perceives, and a test runs its number of steps).
     """
 
     def __init__(self, credit_map=None, start=(250.5, 250.5), robot_type=0, survivors=(),
-                 obstacles=(), radius=5.0, size=500, initial_map=True):
+                 obstacles=(), initial_map=True, **world):
         self.map = list(credit_map) if credit_map is not None else [0.0] * (G * G)
-        self.x, self.y = start
-        self.vx = self.vy = 0.0
-        self.type = robot_type
-        self.survivors = [tuple(s) for s in survivors]   # (id, x, y, type)
-        self.obstacles = [tuple(o) for o in obstacles]   # (id, x, y)
-        self.r2 = radius * radius
-        self.size = size
-        self.step = 0
-        self.rescued = ()
-        self.collided = False
+        config = WorldConfig(**{'robot_types': (robot_type,), 'noise': 'none', 'end_when_done': False,
+                                **world})
+        self.world = World.from_layout(config, robots=[start],
+                                       survivors=[tuple(s) if len(s) == 4 else (*s, 20000) for s in survivors],
+                                       obstacles=obstacles)
         self.send_map = initial_map
+        self.collided = False
+        self.events = []
         self.trace = []
 
+    @property
+    def step(self):
+        """The World's step."""
+        return self.world.step
+
+    @property
+    def x(self):
+        """The robot's x (px)."""
+        return self.world.positions()[0][0]
+
+    @property
+    def y(self):
+        """The robot's y (px)."""
+        return self.world.positions()[0][1]
+
     def observe(self, robot_id=0, inbox_count=0):
-        """The Observation of the robot's current state: its area, credit window, and the survivors
-        and obstacles within the detection radius."""
-        row, col = area_of(self.x, self.y)
-        dets = [survivor(i, sx, sy, t) for i, sx, sy, t in self.survivors
-                if (sx - self.x) ** 2 + (sy - self.y) ** 2 <= self.r2]
-        dets += [obstacle(i, ox, oy) for i, ox, oy in self.obstacles
-                 if (ox - self.x) ** 2 + (oy - self.y) ** 2 <= self.r2]
-        credit = window_from_map(self.map, row, col)
-        init = tuple(self.map) if (self.step == 0 and self.send_map) else ()
-        return obs(self.step, self.x, self.y, robot_id, self.type, self.vx, self.vy, credit,
-                   dets, self.collided, self.rescued, inbox_count, init)
+        """The World's Observation of the robot, with the credit window (and the step-0 initial
+        map) of the scripted map, under the controller's robot_id."""
+        o = self.world.observe(0, inbox_count)
+        init = tuple(self.map) if (o.step == 0 and self.send_map) else ()
+        return replace(o, robot_id=robot_id,
+                       window_credit=window_from_map(self.map, o.area_row, o.area_col),
+                       initial_map=init)
 
     def apply(self, cmd):
-        """Move the robot by the command's velocity, clamped to the map and blocked by obstacles
-        (collided then set), and rescue the survivors of its type in range, as the world would."""
-        vx, vy = cmd.vx, cmd.vy
-        hi = self.size - 1e-9
-        nx = min(max(self.x + vx, 0.0), hi)
-        ny = min(max(self.y + vy, 0.0), hi)
-        self.collided = False
-        for _, ox, oy in self.obstacles:
-            dx, dy = nx - self.x, ny - self.y
-            l2 = dx * dx + dy * dy
-            if l2 == 0:
-                continue
-            t = max(0.0, min(1.0, ((ox - self.x) * dx + (oy - self.y) * dy) / l2))
-            if (self.x + t * dx - ox) ** 2 + (self.y + t * dy - oy) ** 2 < 0.25:
-                self.collided = True
-        if self.collided:
-            nx, ny = self.x, self.y
-        self.vx, self.vy = nx - self.x, ny - self.y
-        self.x, self.y = nx, ny
-        rescued = []
-        for s in list(self.survivors):
-            i, sx, sy, t = s
-            if t == self.type and (sx - self.x) ** 2 + (sy - self.y) ** 2 <= self.r2:
-                rescued.append(i)
-                self.survivors.remove(s)
-                r, c = area_of(sx, sy)
+        """Apply the command in the World; a rescue it reports lowers the scripted credit of the
+        survivor's area."""
+        events = self.world.apply({0: cmd})
+        self.events.extend(events)
+        self.collided = any(e.kind == 'collision' for e in events)
+        for e in events:
+            if e.kind == 'rescued':
+                r, c = area_of(e.x, e.y)
                 self.map[r * G + c] = max(0.0, self.map[r * G + c] - 1.0)
-        self.rescued = tuple(rescued)
-        self.step += 1
         self.trace.append((self.x, self.y))
 
 
@@ -188,7 +187,3 @@ def drive(ctrl, world, steps, inbox_fn=None):
         cmds.append(cmd)
         world.apply(cmd)
     return cmds
-
-
-def params(**changes):
-    return ControllerParams(**changes)

@@ -11,7 +11,7 @@ from caepso_common.protocol import EXPLOIT, EXPLORE, KnowledgeShare
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import CONTROLLERS, make_controller
 
-from sim_helpers import (G, MiniWorld, drive, norm, obs, obstacle, request, share, survivor,
+from sim_helpers import (G, ScriptedWorld, drive, norm, obs, obstacle, request, share, survivor,
                          window)
 
 P = ControllerParams()
@@ -38,7 +38,7 @@ def test_exploits_a_positive_area_and_a_stall_still_moves():
 
 
 def test_exploitation_sweeps_the_area_without_leaving_it_then_explores():
-    world = MiniWorld(one_area_map((12, 12)), start=(250.5, 250.5))
+    world = ScriptedWorld(one_area_map((12, 12)), start=(250.5, 250.5))
     ctrl = make_controller('aepso', 0, P, 3)
     cmds = drive(ctrl, world, 250)
     k = next(i for i, c in enumerate(cmds) if c.behaviour != EXPLOIT)
@@ -59,7 +59,7 @@ def test_exploitation_sweeps_the_area_without_leaving_it_then_explores():
 def test_no_memory_of_areas_an_area_is_searched_again_on_every_visit():
     # two positive areas side by side and nothing else: AEPSO goes back and forth, searching
     # each again every time (it cannot remember it searched it)
-    world = MiniWorld(one_area_map((12, 12), (12, 13)), start=(250.5, 250.5))
+    world = ScriptedWorld(one_area_map((12, 12), (12, 13)), start=(250.5, 250.5))
     ctrl = make_controller('aepso', 0, P.with_(t_suspend=10 ** 6), 3)
     cmds = drive(ctrl, world, 1200)
     visits = []
@@ -126,8 +126,8 @@ def test_outbox_seq_numbers_are_0_1_2_in_order():
 
 def world_for_determinism(robot_id):
     m = [((r * 7 + c * 3) % 5) * 0.3 for r in range(G) for c in range(G)]
-    return MiniWorld(m, start=(120.5 + robot_id, 300.5), survivors=[(0, 130, 305, 0), (1, 180, 260, 1)],
-                     obstacles=[(0, 125, 301), (1, 140, 310)])
+    return ScriptedWorld(m, start=(120.5 + robot_id, 300.5), survivors=[(130, 305, 0), (180, 260, 1)],
+                         obstacles=[(125, 301), (140, 310)])
 
 
 def trace(name, robot_id, seed, steps=500):

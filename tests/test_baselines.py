@@ -8,14 +8,14 @@ from caepso_common.protocol import SWEEP
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import make_controller
 
-from sim_helpers import MiniWorld, drive, norm, obs, obstacle, share, window
+from sim_helpers import ScriptedWorld, drive, norm, obs, obstacle, share, window
 
 P = ControllerParams()
 
 
 # ------------------------------------------------------------------------------- random
 def test_random_walk_keeps_a_heading_for_the_period_at_vmax():
-    world = MiniWorld(None, start=(250.5, 250.5))
+    world = ScriptedWorld(None, start=(250.5, 250.5))
     ctrl = make_controller('random', 0, P, 3)
     cmds = drive(ctrl, world, 2 * P.random_heading_period + 1)
     h = [math.atan2(c.vy, c.vx) for c in cmds]
@@ -81,7 +81,7 @@ def test_linear_starts_with_a_straight_trip_to_the_nearer_end_of_the_first_lane(
 
 
 def test_linear_sweeps_its_strip_boustrophedon():
-    world = MiniWorld(None, start=(150.5, 10.5))
+    world = ScriptedWorld(None, start=(150.5, 10.5))
     ctrl = make_controller('linear', 1, P, 0)
     cmds = drive(ctrl, world, 1600)
     xs = [x for x, _ in world.trace]
@@ -98,8 +98,8 @@ def test_linear_sweeps_its_strip_boustrophedon():
 
 
 def test_linear_gets_around_an_obstacle_on_its_lane():
-    world = MiniWorld(None, start=(105.0, 5.0), obstacles=[(0, 105, 40)])
+    world = ScriptedWorld(None, start=(105.0, 5.0), obstacles=[(105, 40)])
     ctrl = make_controller('linear', 1, P, 0)
     drive(ctrl, world, 600)
     assert max(y for _, y in world.trace) >= 490.0
-    assert not world.collided
+    assert world.world.collisions == 0     # never blocked by it (the World's obstacle_clearance)

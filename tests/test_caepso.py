@@ -15,7 +15,7 @@ from caepso_ros.core.knowledge import PastKnowledge
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import make_controller
 
-from sim_helpers import G, MiniWorld, cell, drive, obs, share, window, window_from_map
+from sim_helpers import G, ScriptedWorld, cell, drive, obs, share, window, window_from_map
 
 P = ControllerParams()
 HERE = 12 * G + 12
@@ -87,12 +87,12 @@ def test_leave_force_every_t_leave_exploiting_steps():
     assert values[59] == pytest.approx(1.8 * 0.81)
 
 
-def single_area_world(value=2.0, extra=()):
+def single_area_world(value=2.0, extra=(), survivors=()):
     m = [0.0] * (G * G)
     m[HERE] = value
     for r, c, v in extra:
         m[r * G + c] = v
-    return MiniWorld(m, start=(250.5, 250.5))
+    return ScriptedWorld(m, start=(250.5, 250.5), survivors=survivors)
 
 
 def test_observation_when_the_area_is_mapped_then_it_leaves_for_good():
@@ -306,9 +306,8 @@ def test_share_cache_equals_cells_to_share(ops):
 
 def test_an_area_holding_a_survivor_it_cannot_rescue_is_not_observed():
     for other, observed in ((True, False), (False, True)):
-        world = single_area_world()
-        if other:
-            world.survivors.append((4, 253, 251, 1))        # a type-1 survivor, robot type 0
+        # a type-1 survivor the type-0 robot cannot rescue, or none
+        world = single_area_world(survivors=[(253, 251, 1)] if other else ())
         ctrl = make_controller('caepso', 0, P.with_(t_idle=10 ** 4, t_suspend=10 ** 4), 2)
         drive(ctrl, world, 200)
         m = ctrl.mask_object

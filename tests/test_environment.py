@@ -9,7 +9,7 @@ from caepso_ros.core import environment as env
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import make_controller
 
-from sim_helpers import G, MiniWorld, angle_between, drive, known, norm, obs, survivor, window
+from sim_helpers import G, ScriptedWorld, angle_between, drive, known, norm, obs, survivor, window
 
 P = ControllerParams()
 
@@ -113,7 +113,7 @@ def test_aepso_falls_back_to_the_far_layer_without_an_area_choice_record():
 def test_aepso_travels_to_the_chosen_area_then_exploits_it():
     m = [0.0] * (G * G)
     m[12 * G + 13] = 2.0
-    world = MiniWorld(m, start=(250.5, 250.5))
+    world = ScriptedWorld(m, start=(250.5, 250.5))
     ctrl = make_controller('aepso', 0, P, 1)
     cmds = drive(ctrl, world, 15)
     assert cmds[0].area_choice.direction == 4
@@ -124,7 +124,7 @@ def test_aepso_travels_to_the_chosen_area_then_exploits_it():
 
 
 def test_aepso_without_any_positive_area_keeps_a_random_heading_until_a_new_area():
-    world = MiniWorld(None, start=(250.5, 250.5))
+    world = ScriptedWorld(None, start=(250.5, 250.5))
     ctrl = make_controller('aepso', 0, P, 1)
     cmds = drive(ctrl, world, 60)
     first = math.atan2(cmds[0].vy, cmds[0].vx)
@@ -154,7 +154,7 @@ def test_relocation_heading_is_within_the_angle_of_the_centre():
 
 @pytest.mark.parametrize('start', [(5.5, 100.5), (300.5, 495.5), (497.0, 3.0)])
 def test_boundary_condition_relocates_towards_the_centre_for_boundary_steps(start):
-    world = MiniWorld(None, start=start)
+    world = ScriptedWorld(None, start=start)
     ctrl = make_controller('aepso', 0, P, 4)
     cmds = drive(ctrl, world, P.boundary_steps + 1)
     first = cmds[0]
@@ -169,14 +169,14 @@ def test_boundary_condition_relocates_towards_the_centre_for_boundary_steps(star
 
 
 def test_no_boundary_relocation_outside_the_margin():
-    world = MiniWorld(None, start=(10.5, 250.5))
+    world = ScriptedWorld(None, start=(10.5, 250.5))
     ctrl = make_controller('aepso', 0, P, 4)
     assert ctrl.step(world.observe(), []).behaviour == EXPLORE
 
 
 # ------------------------------------------------------------------------------- suspend
 def test_suspend_factor_relocates_after_t_suspend_steps_without_a_find():
-    world = MiniWorld([1.0] * (G * G), start=(250.5, 250.5))   # positive everywhere, nobody there
+    world = ScriptedWorld([1.0] * (G * G), start=(250.5, 250.5))   # positive everywhere, nobody there
     ctrl = make_controller('aepso', 0, P, 2)
     cmds = drive(ctrl, world, 300)
     first = next(k for k, c in enumerate(cmds) if c.behaviour == BOUNDARY)
@@ -193,7 +193,7 @@ def test_suspend_factor_relocates_after_t_suspend_steps_without_a_find():
 
 
 def test_without_the_suspend_factor_there_is_no_relocation():
-    world = MiniWorld([1.0] * (G * G), start=(250.5, 250.5))
+    world = ScriptedWorld([1.0] * (G * G), start=(250.5, 250.5))
     ctrl = make_controller('aepso', 0, P.with_(t_suspend=10 ** 6), 2)
     cmds = drive(ctrl, world, 300)
     assert all(c.behaviour != BOUNDARY for c in cmds)

@@ -10,7 +10,7 @@ from caepso_ros.core.motion import clamp, inertia_weight
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import make_controller
 
-from sim_helpers import MiniWorld, drive, obs, share, window
+from sim_helpers import ScriptedWorld, drive, obs, share, window
 
 P = ControllerParams()
 
@@ -55,11 +55,11 @@ def test_the_first_velocity_is_a_random_v0_within_vmax_seeded_per_robot():
         assert (cmd.vx, cmd.vy) != (0.0, 0.0)
     # the ablation (the first version): V(0) = 0 and the swarm never moves
     frozen = ControllerParams(random_initial_velocity=False)
-    world = MiniWorld([0.0] * 625, start=(250.5, 250.5))
+    world = ScriptedWorld([0.0] * 625, start=(250.5, 250.5))
     drive(make_controller('pso', 0, frozen, 1), world, 200)
     assert set(world.trace) == {(250.5, 250.5)}
     # with V(0) it moves, and is pulled back to p = g = its start: the paper's stagnation
-    world = MiniWorld([0.0] * 625, start=(250.5, 250.5))
+    world = ScriptedWorld([0.0] * 625, start=(250.5, 250.5))
     drive(make_controller('pso', 0, P, 1), world, 200)
     assert max(math.hypot(x - 250.5, y - 250.5) for x, y in world.trace) > 0.1
 
@@ -101,7 +101,7 @@ def test_hostile_or_own_id_shares_are_refused():
 
 
 def test_shares_every_share_period_with_ratio_expertness_and_no_cells():
-    world = MiniWorld([1.0] * 625, start=(250.5, 250.5))
+    world = ScriptedWorld([1.0] * 625, start=(250.5, 250.5))
     ctrl = make_controller('pso', 3, P, 1)
     cmds = drive(ctrl, world, 3 * P.share_period + 1)
     for t, c in enumerate(cmds):
@@ -117,7 +117,7 @@ def test_shares_every_share_period_with_ratio_expertness_and_no_cells():
 
 def test_pso_stagnates():
     # the paper's finding: with w rising from 0.2 and p = g = its start, it barely moves
-    world = MiniWorld([0.0] * 625, start=(250.5, 250.5))
+    world = ScriptedWorld([0.0] * 625, start=(250.5, 250.5))
     ctrl = make_controller('pso', 0, P, 1)
     drive(ctrl, world, 500)
     assert math.hypot(world.x - 250.5, world.y - 250.5) < 5.0

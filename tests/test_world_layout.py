@@ -1,12 +1,14 @@
 """World.from_layout: a scripted scenario runs by the same code as a seeded one, and a bad layout
-gets one clear line."""
+gets one clear line. Also the tests' ScriptedWorld, which drives controllers in such a World."""
 import numpy as np
 import pytest
 
 from caepso_common import protocol
 from caepso_common.rng import CONTROLLER, make_rng
 from world_sim.config import WorldConfig
-from world_sim.world import RESCUED, World
+from world_sim.world import ALIVE, RESCUED, World
+
+from sim_helpers import G, ScriptedWorld
 
 
 def cmd(rid, vx, vy, step=0, choice=None):
@@ -119,3 +121,20 @@ def test_numpy_integers_are_pixels():
                           np.array([[3, 4]]))
     assert (w.survivors[0].x, w.survivors[0].elimination_step, w.obstacles.tolist()) == (7, 99, [[3, 4]])
     assert type(w.survivors[0].x) is int
+
+
+# ---------------------------------------------------------------- the tests' ScriptedWorld
+
+def test_scripted_world_perceives_the_scripted_map_and_lowers_it_on_a_rescue():
+    m = [0.0] * (G * G)
+    m[12 * G + 12], m[12 * G + 13] = 2.0, 0.5
+    sw = ScriptedWorld(m, start=(250.5, 250.5), survivors=[(254, 250, 0), (251, 251, 1)])
+    o = sw.observe(robot_id=3)
+    assert o.robot_id == 3 and o.window_credit[12] == 2.0 and o.window_credit[13] == 0.5
+    assert o.initial_map == tuple(m)
+    assert [d.id for d in o.detections] == [0, 1]          # the World's detections
+    sw.apply(cmd(0, 1.0, 0.0))
+    assert sw.world.survivors[0].state == RESCUED and sw.world.survivors[1].state == ALIVE
+    o = sw.observe()
+    assert o.window_credit[12] == 1.0 and o.initial_map == () and o.rescued_ids == (0,)
+    assert (o.x, o.vx) == (251.5, 1.0) and sw.trace == [(251.5, 250.5)]
