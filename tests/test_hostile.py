@@ -311,7 +311,7 @@ def test_radio_outbox_handler_never_raises_and_counts(world_node, data):
 
 def robot_counts(node):
     return (dict(node.session.dropped), node.session.received, node.session.decided, node.session.pending,
-            node.finished)
+            node.session.finished)
 
 
 @FUZZ
@@ -325,7 +325,7 @@ def test_robot_observation_and_inbox_handlers_never_raise_and_count(robot_node, 
         msg = data.draw(observation_msgs(world_model, 0))(node.session.next_step)
         node._on_observation(msg)
         d = {k: node.session.dropped[k] - dropped[k] for k in DROP_REASONS}
-        used = node.finished or node.session.pending is not pending or node.session.decided > decided
+        used = node.session.finished or node.session.pending is not pending or node.session.decided > decided
         counted = d['invalid'] + d['replay']
         assert used + counted == 1, (msg, d)
     else:
@@ -337,8 +337,8 @@ def test_robot_observation_and_inbox_handlers_never_raise_and_count(robot_node, 
         # a message pushed out of a full buffer by this one was received before, and is now dropped
         counted = d['invalid'] + d['stale'] + d['duplicate'] + d['flood'] - (node.session.buffer.evicted - evicted)
         assert (node.session.received - received) + counted == 1, (msg, d)
-    assert node.session.buffer.size <= node.inbox_buffer
-    assert all(len(v) <= node.inbox_limit * ROBOTS for v in node.session.buffer.steps.values())
+    assert node.session.buffer.size <= node.config.inbox_buffer
+    assert all(len(v) <= node.config.inbox_limit * ROBOTS for v in node.session.buffer.steps.values())
     mask = node.session.controller.mask()
     if mask is not None:
         assert np.isfinite(mask[0]).all() and (mask[0] >= 0).all()
@@ -413,7 +413,7 @@ def test_duplicates_and_floods_are_dropped_and_counted(context):
         node._on_inbox(h, conv.help_from_msg)
         assert node.session.dropped['invalid'] == 1
         assert node.session.rejected == 2 + 17 + 1
-        assert 'dropped: invalid 1, duplicate 2, flood 17' in node.stats_line()
+        assert 'dropped: invalid 1, duplicate 2, flood 17' in node.session.stats_line()
     finally:
         node.destroy_node()
 

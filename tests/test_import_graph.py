@@ -86,8 +86,9 @@ def test_every_parameter_is_documented_once_on_its_field():
     from dataclasses import fields
     from caepso_common.fielddoc import doc_of
     from caepso_ros.core.params import ControllerParams
+    from caepso_ros.node_params import RobotNodeParams, RobotsHostParams
     from world_sim.config import WorldConfig
-    for cls in (WorldConfig, ControllerParams):
+    for cls in (WorldConfig, ControllerParams, RobotNodeParams, RobotsHostParams):
         undocumented = [f.name for f in fields(cls) if not (doc_of(f) or '').strip()]
         assert not undocumented, (cls.__name__, undocumented)
     for node in (ROOT / 'caepso_ros' / 'caepso_ros' / 'robot_node.py',

@@ -236,14 +236,14 @@ def _declared(path):
 def test_swarm_yaml_lists_every_parameter_with_the_nodes_defaults():
     from dataclasses import fields
     from caepso_ros.core.params import ControllerParams
+    from caepso_ros.node_params import RobotNodeParams
     from world_sim.config import WorldConfig
     config = ROOT / 'launch_scripts' / 'config' / 'swarm.yaml'
     text = config.read_text()
     doc = yaml.safe_load(text)
     world, robot = doc['/world']['ros__parameters'], doc['/**/robot']['ros__parameters']
     world_names = {f.name for f in fields(WorldConfig)} | _declared(ROOT / 'world_sim' / 'world_sim' / 'world_node.py')
-    robot_names = ({f.name for f in fields(ControllerParams)}
-                   | _declared(ROOT / 'caepso_ros' / 'caepso_ros' / 'robot_node.py')) - {'robot_id'}
+    robot_names = {f.name for f in fields(ControllerParams) + fields(RobotNodeParams)} - {'robot_id'}
     # empty lists have no type in a parameters file: those two are listed as comments
     arrays = {'robot_types', 'robot_start'}
     assert world_names - set(world) == arrays and all(f'# {a}: [' in text for a in arrays)
@@ -255,6 +255,9 @@ def test_swarm_yaml_lists_every_parameter_with_the_nodes_defaults():
             assert world[f.name] == (1 if f.name == 'seed' else getattr(WorldConfig(), f.name)), f.name
     for f in fields(ControllerParams):
         assert robot[f.name] == getattr(ControllerParams(), f.name), f.name
+    for f in fields(RobotNodeParams):
+        if f.name != 'robot_id':
+            assert robot[f.name] == (1 if f.name == 'seed' else getattr(RobotNodeParams(), f.name)), f.name
 
 
 def test_bag_topics_regex_matches_the_swarm_topics():

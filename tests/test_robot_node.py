@@ -27,7 +27,7 @@ from nav_msgs.msg import OccupancyGrid, Path as PathMsg
 import helpers
 from caepso_msgs.msg import KnowledgeShare
 from caepso_ros.core.knowledge import PastKnowledge, save_knowledge
-from caepso_ros.robot_node import mask_to_grid
+from caepso_ros.watch import mask_to_grid
 from launch_scripts.engine_inprocess import make_swarm, run_inprocess
 from launch_scripts.swarm import SwarmSpec, process_list
 from caepso_common import validation

@@ -9,6 +9,7 @@ rng          seeded generators, one per (run seed, stream, entity)
 joinkey      the configuration key a robot joins with (what the world checks it against)
 params       ROS parameters declared from a dataclass, with descriptors
 entry        rclpy start-up and shutdown of a node's process (one clear line on bad parameters)
+spin         the one spin-until-the-end loop of every executable, and its teardown
 
 No module here imports world_sim or caepso_ros: both depend on this package, neither on the
 other (tests/test_import_graph.py keeps it so).

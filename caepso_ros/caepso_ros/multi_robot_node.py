@@ -13,28 +13,22 @@ The process ends when every robot got the world's done observation, or on SIGINT
 import sys
 
 from rclpy.node import Node
-from rcl_interfaces.msg import ParameterDescriptor
 
 from caepso_common.entry import build_or_exit, init_or_exit
+from caepso_common.params import declare_dataclass, read_dataclass
 
+from .node_params import RobotsHostParams
 from .robot_node import RobotNode, spin_robots
 
 
-def read_robot_ids(context=None):
-    """robot_ids (and executor) from the command line, through a short-lived node of their own."""
+def read_host_params(context=None):
+    """robot_ids and executor (RobotsHostParams) from the command line, through a short-lived node
+    of their own."""
     host = Node('robots', context=context, automatically_declare_parameters_from_overrides=False)
     try:
-        host.declare_parameter('robot_ids', [0], ParameterDescriptor(
-            description='Ids of the robots this process hosts, each in namespace /robot_<id>.', read_only=True))
-        host.declare_parameter('executor', 'events', ParameterDescriptor(
-            description='Executor: events (fast) or single.', read_only=True))
-        ids = list(host.get_parameter('robot_ids').value)
-        executor = host.get_parameter('executor').value
+        return read_dataclass(host, RobotsHostParams, declare_dataclass(host, RobotsHostParams))
     finally:
         host.destroy_node()
-    if not ids or len(set(ids)) != len(ids) or any(not isinstance(i, int) or i < 0 for i in ids):
-        raise ValueError(f'invalid parameter robot_ids={ids!r}: distinct ids >= 0')
-    return ids, executor
 
 
 def main(args=None):
@@ -43,11 +37,11 @@ def main(args=None):
     init_or_exit('robots', args)
 
     def build():
-        ids, executor = read_robot_ids()
-        return [RobotNode(robot_id=i) for i in ids], executor
+        host = read_host_params()
+        return [RobotNode(robot_id=i) for i in host.robot_ids], host.executor
     nodes, executor = build_or_exit('robots', build)   # a bad parameter or file: one line, exit 2
     spin_robots(nodes, executor)
-    if any(n.failure for n in nodes):
+    if any(node.session.failure for node in nodes):
         sys.exit(1)   # a controller failed: the run is failed (the world says so in its summary)
 
 

@@ -28,7 +28,7 @@ def main():
     init_or_exit('robot', None)
     node = build_or_exit('robot', build)
     spin_robots([node], 'events')
-    if node.failure:
+    if node.session.failure:
         sys.exit(1)
 
 

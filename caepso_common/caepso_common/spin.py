@@ -1,0 +1,63 @@
+"""Spinning an executable's nodes until it should end, and closing them: one loop for every node.
+
+spin_once in a loop, never executor.spin(): EventsExecutor.spin() does not return on SIGINT or
+SIGTERM in this rclpy, while rclpy's signal handler shuts the context down, which ends the loop
+(/work/shared/ROS2_JAZZY_ON_PIP.md, "EventsExecutor and signals"). A process that outlives its
+parent keeps spinning and hangs CI, so every executable spins through here.
+"""
+import signal
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+
+
+def spin_until(executor, done=lambda: False, period=0.1):
+    """Spin until done() is true, rclpy shuts down (a signal) or Ctrl-C; True when done() ended it.
+
+    done() is asked before each spin_once (after rclpy.ok()), so it may also do the caller's work
+    between two spins. KeyboardInterrupt and ExternalShutdownException are the end, not errors."""
+    try:
+        while rclpy.ok():
+            if done():
+                return True
+            try:
+                executor.spin_once(timeout_sec=period)
+            except RuntimeError:
+                # a signal can shut the context down while the EventsExecutor is inside a callback
+                # of rclpy's C++ layer, which then raises a bare RuntimeError: that is the shutdown,
+                # which may complete a moment after the error (rclpy shuts down from its signal
+                # handler's thread): give it that moment before taking the error for a real one
+                end = time.monotonic() + 1.0
+                while rclpy.ok() and time.monotonic() < end:
+                    time.sleep(0.01)
+                if rclpy.ok():
+                    raise
+                return False
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    return False
+
+
+def spin_for(executor, seconds, period=0.05):
+    """Spin for `seconds` (or until shutdown): lets the last messages reach their subscribers
+    before the publishers go (a reliable publisher that exits at once loses what was not
+    acknowledged yet)."""
+    end = time.monotonic() + seconds
+    spin_until(executor, lambda: time.monotonic() >= end, period)
+
+
+def ignore_signals():
+    """From here on SIGINT and SIGTERM do nothing: the teardown (last lines, output, closing) is not
+    cut short by the launcher's signal into a traceback; a hung teardown still gets SIGKILL."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+
+
+def close(executor, nodes):
+    """Shut the executor down, destroy the nodes, then the context (try_shutdown: a signal may
+    have shut it down already)."""
+    executor.shutdown()
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown()

@@ -1,0 +1,90 @@
+"""The robot nodes' own parameters (not their controller's, which are core.params.ControllerParams).
+
+One field each, documented once (fielddoc.doc): the node declares them with
+caepso_common.params.declare_dataclass, so `ros2 param describe /robot_0/robot NAME` shows the
+text written here. Pure: no rclpy.
+"""
+import math
+from dataclasses import dataclass
+
+from caepso_common.fielddoc import doc
+
+from .core.registry import CONTROLLERS
+
+EXECUTORS = ('events', 'single')
+EXECUTOR_DOC = 'Executor: events (fast) or single.'
+
+
+@dataclass(frozen=True)
+class RobotNodeParams:
+    """How one robot node joins, waits, publishes and is spun; validate() names a bad one in one line."""
+
+    robot_id: int = doc(-1, 'Robot id, 0..swarm_size-1; must match the namespace /robot_<id>.')
+    controller: str = doc('caepso', 'Controller: ' + ', '.join(CONTROLLERS) + '.')
+    robot_type: int = doc(-1, 'Robot type it declares when joining: -1 takes the type the world gives it '
+                              '(its scenario or robot_types); another value must be that type, or the world '
+                              'refuses the join.')
+    knowledge_file: str = doc('', 'Past-knowledge YAML of an AEPSO training phase (CAEPSO); "" for none.')
+    seed: int = doc(0, 'Run seed (the world\'s); the controller draws from (seed, robot id).')
+    inbox_timeout: float = doc(5.0, 'Seconds to wait for announced inbox messages before deciding without them.')
+    mask_period: int = doc(50, 'Steps between mask (OccupancyGrid) publications (>= 1).')
+    state_period: int = doc(10, 'Steps between state messages (>= 1).')
+    path_period: int = doc(10, 'Steps between poses added to the path; it is published every 10 additions.')
+    path_length: int = doc(2000, 'Poses kept in the published path (>= 1).')
+    executor: str = doc('events', EXECUTOR_DOC)
+    rejoin_after: float = doc(2.0, 'Seconds without a new observation after which the robot re-sends its join '
+                                   '(the world rejoins it, or a restarted world starts a new run with it) (> 0).')
+    inbox_limit: int = doc(16, 'Inbox messages kept per sender and delivery step; more are dropped and counted '
+                               '(an honest sender sends at most 2 a step) (>= 1).')
+    inbox_buffer: int = doc(4096, 'Inbox messages held for steps not yet decided, all senders; more are dropped '
+                                  'and counted (>= 1).')
+    step_duration: float = doc(0.1, 'Sim seconds per step, the world\'s step_duration: stamps of what the robot '
+                                    'publishes (> 0).')
+    mask_scale: float = doc(0.0, 'Mask value shown as 100 on the mask grid: 0 = the current maximum; > 0 a fixed '
+                                 'scale (values above it are shown as 100).')
+
+    def validate(self):
+        """self, or ValueError('invalid parameter NAME=VALUE...'); robot_id is checked against the
+        swarm by check_robot_id, which needs the controller's swarm_size."""
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f'invalid parameter controller={self.controller!r}: '
+                             f'must be one of {", ".join(CONTROLLERS)}')
+        for ok, name in ((self.inbox_timeout > 0, 'inbox_timeout'), (self.mask_period >= 1, 'mask_period'),
+                         (math.isfinite(self.rejoin_after) and self.rejoin_after > 0, 'rejoin_after'),
+                         (self.inbox_limit >= 1, 'inbox_limit'), (self.inbox_buffer >= 1, 'inbox_buffer'),
+                         (math.isfinite(self.mask_scale) and self.mask_scale >= 0, 'mask_scale'),
+                         (math.isfinite(self.step_duration) and self.step_duration > 0, 'step_duration'),
+                         (self.state_period >= 1, 'state_period'),
+                         (self.path_period >= 1, 'path_period'), (self.path_length >= 1, 'path_length'),
+                         (self.seed >= 0, 'seed'), (self.executor in EXECUTORS, 'executor')):
+            if not ok:
+                raise ValueError(f'invalid parameter {name}={getattr(self, name)!r}')
+        return self
+
+    def check_robot_id(self, swarm_size):
+        """self, or ValueError when robot_id is not one of the swarm's ids 0..swarm_size-1."""
+        if not 0 <= self.robot_id < swarm_size:
+            raise ValueError(f'invalid parameter robot_id={self.robot_id}: must be in 0..{swarm_size - 1}')
+        return self
+
+    @property
+    def step_ns(self):
+        """Nanoseconds per step, for stamps only: the world owns /clock."""
+        return int(round(self.step_duration * 1e9))
+
+
+@dataclass(frozen=True)
+class RobotsHostParams:
+    """The `robots` executable's own parameters: which robots one process hosts, and how it spins them."""
+
+    robot_ids: tuple = doc((0,), 'Ids of the robots this process hosts, each in namespace /robot_<id>.')
+    executor: str = doc('events', EXECUTOR_DOC)
+
+    def validate(self):
+        """self, or ValueError: the ids must be distinct and >= 0, the executor one of EXECUTORS."""
+        ids = list(self.robot_ids)
+        if not ids or len(set(ids)) != len(ids) or any(i < 0 for i in ids):
+            raise ValueError(f'invalid parameter robot_ids={ids!r}: distinct ids >= 0')
+        if self.executor not in EXECUTORS:
+            raise ValueError(f'invalid parameter executor={self.executor!r}')
+        return self
