@@ -23,17 +23,17 @@ import os
 import sys
 import time
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rcl_interfaces.msg import ParameterDescriptor
-from caepso_msgs import msg as m
+from caepso_msgs import msg as caepso_msg
 
 from caepso_common.entry import build_or_exit, init_or_exit
+from caepso_common.spin import close, spin_until
 from world_sim.recorder import write_atomic
 from caepso_common.qos import LATCHED_QOS, PEER_QOS
 
-from . import summary_from_messages as sfm
+from . import summary_from_messages as from_messages
 
 
 class MonitorNode(Node):
@@ -41,33 +41,34 @@ class MonitorNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('monitor', **kwargs)
-        ro = dict(read_only=True)
         self.declare_parameter('output', '', ParameterDescriptor(
-            description='File to write the final summary to as JSON ("": print only).', **ro))
+            description='File to write the final summary to as JSON ("": print only).', read_only=True))
         self.declare_parameter('exit_on_finish', True, ParameterDescriptor(
-            description='Exit once the run is FINISHED and its final messages are in.', **ro))
+            description='Exit once the run is FINISHED and its final messages are in.', read_only=True))
         self.declare_parameter('drain', 2.0, ParameterDescriptor(
-            description='Seconds to wait after FINISHED for the final ground truth and radio stats.', **ro))
+            description='Seconds to wait after FINISHED for the final ground truth and radio stats.', read_only=True))
         self.output = self.get_parameter('output').value
         self.exit_on_finish = bool(self.get_parameter('exit_on_finish').value)
         self.drain = float(self.get_parameter('drain').value)
         if not (self.drain >= 0 and self.drain != float('inf')):
             raise ValueError(f'invalid parameter drain={self.drain!r}: seconds, finite and >= 0')
         self.dropped = 0          # messages it could not read (anyone on the domain may publish)
-        self.run = sfm.RunSummary()
+        self.run = from_messages.RunSummary()
         self._last_line = None
         self.finished_at = None   # monotonic time the FINISHED was believed (only to bound the drain)
         self._claims_told = set()  # FINISHED claims already reported as not believed
         self._claim_seen = {}      # claim step -> monotonic time it arrived
         self._publishers_told = 0
         for msg_type, topic, handler, qos in (
-                (m.WorldDescription, '/world/description',
-                 lambda msg: self.run.add_description(sfm.description_dict(msg)), LATCHED_QOS),
-                (m.GroundTruth, '/world/ground_truth',
-                 lambda msg: self.run.add_ground_truth(sfm.truth_dict(msg)), LATCHED_QOS),
-                (m.WorldEvents, '/world/events', lambda msg: self.run.add_events(sfm.events_dict(msg)), PEER_QOS),
-                (m.RadioStats, '/radio/stats', lambda msg: self.run.add_radio(sfm.radio_dict(msg)), LATCHED_QOS),
-                (m.WorldStatus, '/world/status', self._on_status, LATCHED_QOS)):
+                (caepso_msg.WorldDescription, '/world/description',
+                 lambda msg: self.run.add_description(from_messages.description_dict(msg)), LATCHED_QOS),
+                (caepso_msg.GroundTruth, '/world/ground_truth',
+                 lambda msg: self.run.add_ground_truth(from_messages.truth_dict(msg)), LATCHED_QOS),
+                (caepso_msg.WorldEvents, '/world/events',
+                 lambda msg: self.run.add_events(from_messages.events_dict(msg)), PEER_QOS),
+                (caepso_msg.RadioStats, '/radio/stats',
+                 lambda msg: self.run.add_radio(from_messages.radio_dict(msg)), LATCHED_QOS),
+                (caepso_msg.WorldStatus, '/world/status', self._on_status, LATCHED_QOS)):
             self.create_subscription(msg_type, topic, self._guarded(topic, handler), qos)
 
     def _guarded(self, topic, handler):
@@ -83,10 +84,10 @@ class MonitorNode(Node):
         return on_message
 
     def _on_status(self, msg):
-        d = sfm.status_dict(msg)
+        d = from_messages.status_dict(msg)
         if not self.run.add_status(d):
             raise ValueError(f'status of step {d["step"]}, state {d["state"]} refused (beyond the run or unknown)')
-        if d['state'] == sfm.FINISHED:
+        if d['state'] == from_messages.FINISHED:
             self._claim_seen.setdefault(d['step'], time.monotonic())
             n = self.count_publishers('/world/status')
             if n > 1 and n != self._publishers_told:
@@ -167,16 +168,12 @@ def main(args=None):
         # said once built and inside the try: a Ctrl-C after this line ends the watch (summary
         # printed), never the set-up
         node.get_logger().info('monitoring /world/* and /radio/stats')
-        # spin_once in a loop (not spin()) so that SIGINT/SIGTERM end it (ROS2_JAZZY_ON_PIP.md)
-        while rclpy.ok() and not node.done():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        spin_until(executor, node.done)   # until the run is over, SIGINT/SIGTERM or Ctrl-C
+    except KeyboardInterrupt:
         pass
     finally:
         node.finish()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+        close(executor, [node])
 
 
 if __name__ == '__main__':
