@@ -29,6 +29,16 @@ def shares_of(cmd):
     return [m for m in cmd.outbox if isinstance(m, KnowledgeShare)]
 
 
+def mask_values(ctrl):
+    """The controller's mask values, one per area in row-major order (area row * G + column)."""
+    return ctrl.mask()[0].ravel().tolist()
+
+
+def mask_flags(ctrl):
+    """The controller's mask flags, in the order of mask_values."""
+    return ctrl.mask()[1].ravel().tolist()
+
+
 def test_mask_starts_from_the_initial_map():
     m = [float(i % 7) for i in range(G * G)]
     m[HERE] = 3.0
@@ -45,31 +55,31 @@ def test_mask_starts_from_the_initial_map():
 def test_without_an_initial_map_unknown_areas_start_high_and_speculation_lowers_them():
     ctrl = make_controller('caepso', 0, P, 1)
     ctrl.step(obs(3, 250.5, 250.5, credit=window(2.0, default=0.5)), [])
-    v = ctrl.mask_object.values
+    v = mask_values(ctrl)
     assert v[0] == NO_MAP_VALUE
     assert v[HERE] == pytest.approx(2.0)
-    assert v[11 * G + 11] == 0.5 and ctrl.mask_object.flags[11 * G + 11] == SELF_SPECULATION
+    assert v[11 * G + 11] == 0.5 and mask_flags(ctrl)[11 * G + 11] == SELF_SPECULATION
 
 
 def test_speculation_every_step_takes_the_lower_perceived_value():
     ctrl = make_controller('caepso', 0, P, 1)
     ctrl.step(obs(0, 250.5, 250.5, credit=window(5.0, default=5.0), initial_map=flat(4.0)), [])
-    assert ctrl.mask_object.values[11 * G + 13] == 4.0          # perceived higher: kept
+    assert mask_values(ctrl)[11 * G + 13] == 4.0          # perceived higher: kept
     ctrl.step(obs(1, 250.5, 250.5, credit=window(5.0, near={3: 1.5}, default=5.0)), [])
-    assert ctrl.mask_object.values[11 * G + 13] == 1.5
-    assert ctrl.mask_object.flags[11 * G + 13] == SELF_SPECULATION
+    assert mask_values(ctrl)[11 * G + 13] == 1.5
+    assert mask_flags(ctrl)[11 * G + 13] == SELF_SPECULATION
 
 
 def test_leave_force_on_entering_every_area():
     ctrl = make_controller('caepso', 0, P, 1)
     big = window_from_map([10.0] * 625, 12, 12)
     ctrl.step(obs(0, 250.5, 250.5, credit=big, initial_map=flat(2.0)), [])
-    assert ctrl.mask_object.values[HERE] == pytest.approx(1.8)
-    assert ctrl.mask_object.values[12 * G + 13] == 2.0
+    assert mask_values(ctrl)[HERE] == pytest.approx(1.8)
+    assert mask_values(ctrl)[12 * G + 13] == 2.0
     ctrl.step(obs(1, 260.5, 250.5, credit=window_from_map([10.0] * 625, 12, 13)), [])
-    assert ctrl.mask_object.values[12 * G + 13] == pytest.approx(1.8)
+    assert mask_values(ctrl)[12 * G + 13] == pytest.approx(1.8)
     ctrl.step(obs(2, 259.5, 250.5, credit=big), [])             # back: cut again
-    assert ctrl.mask_object.values[HERE] == pytest.approx(1.8 * 0.9)
+    assert mask_values(ctrl)[HERE] == pytest.approx(1.8 * 0.9)
 
 
 def test_leave_force_every_t_leave_exploiting_steps():
@@ -81,7 +91,7 @@ def test_leave_force_every_t_leave_exploiting_steps():
     for t in range(61):
         cmd = ctrl.step(obs(t, x, y, credit=credit, initial_map=flat(2.0) if t == 0 else ()), [])
         assert cmd.behaviour == EXPLOIT
-        values.append(ctrl.mask_object.values[HERE])
+        values.append(mask_values(ctrl)[HERE])
     assert values[0] == values[28] == pytest.approx(1.8)
     assert values[29] == values[58] == pytest.approx(1.8 * 0.9)       # 30th exploiting step
     assert values[59] == pytest.approx(1.8 * 0.81)
@@ -99,8 +109,7 @@ def test_observation_when_the_area_is_mapped_then_it_leaves_for_good():
     world = single_area_world(extra=[(12, 13, 1.0)])
     ctrl = make_controller('caepso', 0, P, 2)
     cmds = drive(ctrl, world, 400)
-    m = ctrl.mask_object
-    assert m.flags[HERE] == SELF_OBSERVATION and m.values[HERE] == 0.0
+    assert mask_flags(ctrl)[HERE] == SELF_OBSERVATION and mask_values(ctrl)[HERE] == 0.0
     assert ctrl.observations >= 1 and ctrl.expertness >= 1.0
     k = next(i for i, c in enumerate(cmds) if c.behaviour != EXPLOIT)
     assert k < 150
@@ -121,8 +130,8 @@ def test_low_performance_switches_to_exploration_with_leave_force():
     assert [c.behaviour for c in cmds[:20]] == [EXPLOIT] * 20
     assert cmds[20].behaviour == EXPLORE and cmds[20].area_choice is not None
     assert ctrl.low_performance_switches == 1
-    assert ctrl.mask_object.values[HERE] == pytest.approx(1.8 * 0.9)
-    assert ctrl.mask_object.values[HERE] > 0        # left although the area is still positive
+    assert mask_values(ctrl)[HERE] == pytest.approx(1.8 * 0.9)
+    assert mask_values(ctrl)[HERE] > 0        # left although the area is still positive
 
 
 def test_exploits_by_the_mask_not_by_the_perceived_credit():
@@ -131,7 +140,7 @@ def test_exploits_by_the_mask_not_by_the_perceived_credit():
     ctrl = make_controller('caepso', 0, P, 1)
     ctrl.step(obs(0, 250.5, 250.5, credit=window(0.0), initial_map=flat(2.0)), [])
     cmd = ctrl.step(obs(1, 250.5, 250.5, credit=window(5.0, default=5.0)), inbox)
-    assert ctrl.mask_object.flags[HERE] == NEIGHBOR_OBSERVATION
+    assert mask_flags(ctrl)[HERE] == NEIGHBOR_OBSERVATION
     assert cmd.behaviour == EXPLORE
     aepso = make_controller('aepso', 0, P, 1)
     assert aepso.step(obs(1, 250.5, 250.5, credit=window(5.0, default=5.0)), []).behaviour == EXPLOIT
@@ -228,7 +237,7 @@ def own_expertness_at_share(ctrl):
 def test_a_non_expert_never_sends_speculation_cells():
     ctrl, m = sharing_robot(100.0)
     assert m.cells and all(c.flag in OBSERVATION_FLAGS for c in m.cells)
-    assert any(f in SPECULATION_FLAGS for f in ctrl.mask_object.flags)   # it has some
+    assert any(f in SPECULATION_FLAGS for f in mask_flags(ctrl))   # it has some
 
 
 def test_a_tie_in_expertness_sends_observations_only():
@@ -239,7 +248,7 @@ def test_a_tie_in_expertness_sends_observations_only():
 def test_nobody_heard_sends_observations_only():
     ctrl, m = sharing_robot(None)
     assert m.cells and all(c.flag in OBSERVATION_FLAGS for c in m.cells)
-    assert any(f in SPECULATION_FLAGS for f in ctrl.mask_object.flags)
+    assert any(f in SPECULATION_FLAGS for f in mask_flags(ctrl))
 
 
 def test_the_strictly_more_expert_also_sends_speculations():
@@ -247,7 +256,7 @@ def test_the_strictly_more_expert_also_sends_speculations():
     flags = {c.flag for c in m.cells}
     assert SELF_SPECULATION in flags and (SELF_OBSERVATION in flags or NEIGHBOR_OBSERVATION in flags)
     # exactly what Mask.cells_to_share(True) gives
-    assert m.cells == ctrl.mask_object.cells_to_share(True)
+    assert m.cells == ctrl._mask.cells_to_share(True)
     e = m.expertness
     assert e == pytest.approx(ctrl._n_self_obs + ctrl.credit.ratio())
 
@@ -258,10 +267,10 @@ def test_speculation_cells_are_merged_only_from_a_strictly_more_expert_sender():
     mine = ctrl.expertness
     spec = [cell(5, 0.5, SELF_SPECULATION)]
     ctrl.step(obs(1, 250.5, 250.5, credit=window(0.0)), [share(1, 0, expertness=mine, cells=spec)])
-    assert ctrl.mask_object.values[5] == 2.0
+    assert mask_values(ctrl)[5] == 2.0
     ctrl.step(obs(2, 250.5, 250.5, credit=window(0.0)),
               [share(1, 1, expertness=ctrl.expertness + 1.0, cells=spec)])
-    assert ctrl.mask_object.values[5] == 0.5 and ctrl.mask_object.flags[5] == NEIGHBOR_SPECULATION
+    assert mask_values(ctrl)[5] == 0.5 and mask_flags(ctrl)[5] == NEIGHBOR_SPECULATION
 
 
 @settings(max_examples=60, deadline=None)
@@ -272,11 +281,11 @@ def test_hostile_shares_never_raise_a_mask_value(cells, expertness):
     ctrl = make_controller('caepso', 0, P, 1)
     ctrl.step(obs(0, 250.5, 250.5, credit=window(3.0, default=3.0),
                   initial_map=[float(i % 5) for i in range(625)]), [])
-    before = list(ctrl.mask_object.values)
+    before = list(mask_values(ctrl))
     msg = share(1, 0, expertness=expertness, best=(499.0, 0.0), fitness=1e300,
                 cells=[cell(i, v, f) for i, v, f in cells])
     cmd = ctrl.step(obs(1, 250.5, 250.5, credit=window(3.0, default=3.0)), [msg])
-    after = ctrl.mask_object.values
+    after = mask_values(ctrl)
     assert all(a <= b for a, b in zip(after, before))
     assert math.hypot(cmd.vx, cmd.vy) <= P.vmax
 
@@ -288,7 +297,7 @@ def test_hostile_shares_never_raise_a_mask_value(cells, expertness):
 def test_share_cache_equals_cells_to_share(ops):
     ctrl = make_controller('caepso', 0, P, 1)
     ctrl.step(obs(0, 250.5, 250.5, credit=window(4.0, default=4.0), initial_map=flat(4.0)), [])
-    m = ctrl.mask_object
+    m = ctrl._mask     # the Mask itself: the cache must give what it gives
     for op, i, v, f in ops:
         if op == 'obs':
             ctrl._observe(i)
@@ -310,10 +319,9 @@ def test_an_area_holding_a_survivor_it_cannot_rescue_is_not_observed():
         world = single_area_world(survivors=[(253, 251, 1)] if other else ())
         ctrl = make_controller('caepso', 0, P.with_(t_idle=10 ** 4, t_suspend=10 ** 4), 2)
         drive(ctrl, world, 200)
-        m = ctrl.mask_object
-        assert (m.flags[HERE] == SELF_OBSERVATION) is observed
+        assert (mask_flags(ctrl)[HERE] == SELF_OBSERVATION) is observed
         if other:
-            assert m.values[HERE] > 0.0
+            assert mask_values(ctrl)[HERE] > 0.0
 
 
 def test_mask_arrays_follow_every_change():

@@ -18,9 +18,9 @@ def manager(robot_id=1):
 
 
 def test_a_request_is_broadcast_with_hops_0_and_a_deadline():
-    hm, out = manager(0)
+    help_manager, out = manager(0)
     out.reset(7)
-    seq = hm.ask(7, 3, 4, 90.0, 70.0, 1, 0, out)
+    seq = help_manager.ask(7, 3, 4, 90.0, 70.0, 1, 0, out)
     (m,) = out.items
     assert isinstance(m, Help) and m.kind == HELP_REQUEST
     assert (m.step, m.sender_id, m.seq, m.origin_id, m.request_seq) == (7, 0, 0, 0, seq)
@@ -28,110 +28,110 @@ def test_a_request_is_broadcast_with_hops_0_and_a_deadline():
     assert m.hops == 0 and m.helper_id == -1
     assert m.deadline_step == 7 + P.help_deadline
     out.reset(8)
-    hm.ask(8, 3, 4, 90.0, 70.0, 1, 200, out)      # elimination in 200 steps: a sooner deadline
+    help_manager.ask(8, 3, 4, 90.0, 70.0, 1, 200, out)      # elimination in 200 steps: a sooner deadline
     assert out.items[0].deadline_step == 208
 
 
 def test_a_capable_robot_that_is_not_exploiting_acknowledges_and_helps():
-    hm, out = manager(1)
+    help_manager, out = manager(1)
     out.reset(10)
-    hm.receive(request(0, 5, step=9, survivor_type=0), 10, own_type=0, available=True, out=out)
+    help_manager.receive(request(0, 5, step=9, survivor_type=0), 10, own_type=0, available=True, out=out)
     (m,) = out.items
     assert m.kind == HELP_ACK and m.origin_id == 0 and m.request_seq == 5 and m.helper_id == 1
-    assert hm.help_target(10, 300.0, 300.0) == (100.0, 100.0)
+    assert help_manager.help_target(10, 300.0, 300.0) == (100.0, 100.0)
     # within the detection radius: done
-    assert hm.help_target(11, 103.0, 103.0) is None
+    assert help_manager.help_target(11, 103.0, 103.0) is None
 
 
 @pytest.mark.parametrize('own_type,available', [(1, True), (0, False)])
 def test_an_incapable_or_exploiting_robot_forwards_instead(own_type, available):
-    hm, out = manager(1)
+    help_manager, out = manager(1)
     out.reset(10)
-    hm.receive(request(0, 5, hops=0, survivor_type=0), 10, own_type, available, out)
+    help_manager.receive(request(0, 5, hops=0, survivor_type=0), 10, own_type, available, out)
     (m,) = out.items
     assert m.kind == HELP_REQUEST and m.hops == 1 and m.sender_id == 1 and m.origin_id == 0
-    assert hm.helping is None
+    assert help_manager.helping is None
 
 
 def test_any_type_request_is_acknowledged_by_any_type():
-    hm, out = manager(1)
+    help_manager, out = manager(1)
     out.reset(10)
-    hm.receive(request(0, 5, survivor_type=-1), 10, own_type=1, available=True, out=out)
+    help_manager.receive(request(0, 5, survivor_type=-1), 10, own_type=1, available=True, out=out)
     assert out.items[0].kind == HELP_ACK
 
 
 def test_requests_are_not_forwarded_past_the_hop_limit():
-    hm, out = manager(1)
+    help_manager, out = manager(1)
     out.reset(10)
-    hm.receive(request(0, 1, sender=2, hops=P.help_max_hops - 1), 10, 1, False, out)
+    help_manager.receive(request(0, 1, sender=2, hops=P.help_max_hops - 1), 10, 1, False, out)
     assert [m.hops for m in out.items] == [P.help_max_hops]
     out.reset(11)
-    hm.receive(request(0, 2, sender=2, hops=P.help_max_hops), 11, 1, False, out)
+    help_manager.receive(request(0, 2, sender=2, hops=P.help_max_hops), 11, 1, False, out)
     assert out.items == []
 
 
 def test_duplicates_are_dropped_and_own_requests_ignored():
-    hm, out = manager(1)
+    help_manager, out = manager(1)
     out.reset(10)
-    hm.receive(request(0, 1, sender=0), 10, 1, False, out)
-    hm.receive(request(0, 1, sender=2, hops=1), 10, 1, False, out)   # same (origin, seq)
+    help_manager.receive(request(0, 1, sender=0), 10, 1, False, out)
+    help_manager.receive(request(0, 1, sender=2, hops=1), 10, 1, False, out)   # same (origin, seq)
     assert len(out.items) == 1
     out.reset(11)
-    hm.receive(request(1, 0, sender=2, hops=1), 11, 0, True, out)    # my own, echoed by a relay
-    assert out.items == [] and hm.helping is None
+    help_manager.receive(request(1, 0, sender=2, hops=1), 11, 0, True, out)    # my own, echoed by a relay
+    assert out.items == [] and help_manager.helping is None
 
 
 def test_expired_requests_are_dropped():
-    hm, out = manager(1)
+    help_manager, out = manager(1)
     out.reset(50)
-    hm.receive(request(0, 1, deadline=40), 50, 0, True, out)
-    assert out.items == [] and hm.helping is None
+    help_manager.receive(request(0, 1, deadline=40), 50, 0, True, out)
+    assert out.items == [] and help_manager.helping is None
 
 
 def test_a_forwarder_forwards_the_first_ack_once():
-    hm, out = manager(2)
+    help_manager, out = manager(2)
     out.reset(10)
-    hm.receive(request(0, 1, sender=0), 10, own_type=1, available=True, out=out)  # forwards
+    help_manager.receive(request(0, 1, sender=0), 10, own_type=1, available=True, out=out)  # forwards
     out.reset(11)
-    hm.receive(ack(0, 1, helper=3, sender=3), 11, 1, True, out)
+    help_manager.receive(ack(0, 1, helper=3, sender=3), 11, 1, True, out)
     (m,) = out.items
     assert m.kind == HELP_ACK and m.helper_id == 3 and m.sender_id == 2 and m.hops == 1
     out.reset(12)
-    hm.receive(ack(0, 1, helper=3, sender=4, hops=1), 12, 1, True, out)
-    hm.receive(ack(0, 1, helper=4, sender=4), 12, 1, True, out)
+    help_manager.receive(ack(0, 1, helper=3, sender=4, hops=1), 12, 1, True, out)
+    help_manager.receive(ack(0, 1, helper=4, sender=4), 12, 1, True, out)
     assert out.items == []
 
 
 def test_a_robot_that_did_not_forward_does_not_relay_acks():
-    hm, out = manager(2)
+    help_manager, out = manager(2)
     out.reset(11)
-    hm.receive(ack(0, 1, helper=3, sender=3), 11, 1, True, out)
+    help_manager.receive(ack(0, 1, helper=3, sender=3), 11, 1, True, out)
     assert out.items == []
 
 
 def test_origin_resends_until_the_first_ack_then_stops():
-    hm, out = manager(0)
+    help_manager, out = manager(0)
     out.reset(0)
-    seq = hm.ask(0, 3, 4, 90.0, 70.0, 1, 0, out)
+    seq = help_manager.ask(0, 3, 4, 90.0, 70.0, 1, 0, out)
     sent = []
     for t in range(1, 3 * P.help_resend + 1):
         out.reset(t)
         if t == 2 * P.help_resend + 5:
-            hm.receive(ack(0, seq, helper=3), t, 0, True, out)
-        hm.tick(t, out)
+            help_manager.receive(ack(0, seq, helper=3), t, 0, True, out)
+        help_manager.tick(t, out)
         sent += [(t, m.request_seq) for m in out.items if m.kind == HELP_REQUEST]
     assert sent == [(P.help_resend, seq), (2 * P.help_resend, seq)]
-    assert hm.open_requests() == ()
+    assert [r.seq for r in help_manager.requests if not r.acked] == []    # no request left open
 
 
 def test_origin_stops_resending_after_the_deadline():
-    hm, out = manager(0)
+    help_manager, out = manager(0)
     out.reset(0)
-    hm.ask(0, 3, 4, 90.0, 70.0, 1, 120, out)      # deadline 120
+    help_manager.ask(0, 3, 4, 90.0, 70.0, 1, 120, out)      # deadline 120
     n = 0
     for t in range(1, 400):
         out.reset(t)
-        hm.tick(t, out)
+        help_manager.tick(t, out)
         n += len(out.items)
     assert n == 2                                  # at 50 and 100 only
 

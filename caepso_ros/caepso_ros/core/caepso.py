@@ -145,11 +145,6 @@ class CAEPSOController(AEPSOController):
         return self._arrays
 
     @property
-    def mask_object(self):
-        """The Mask object itself (not a copy as mask() gives)."""
-        return self._mask
-
-    @property
     def expertness(self):
         """Expertness E = self-observations + (R - P)/(R + P + 1) (SPEC 4.3 e): a robot that mapped
         more areas ranks higher when peers decide whose speculations to take."""

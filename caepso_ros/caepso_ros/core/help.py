@@ -157,7 +157,3 @@ class HelpManager:
             self.helping = None
             return None
         return tx, ty
-
-    def open_requests(self):
-        """Request seqs of this robot's requests not yet acknowledged."""
-        return tuple(r.seq for r in self.requests if not r.acked)

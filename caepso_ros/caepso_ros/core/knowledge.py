@@ -127,10 +127,6 @@ class PastKnowledge:
         zeros = (0,) * N_DIRECTIONS
         return cls(zeros, zeros, zeros, dict(provenance or {}))
 
-    def decisions(self):
-        """Total of b (choices of a positive area) - a convenience for reports."""
-        return sum(self.b)
-
 
 # -- aggregation ----------------------------------------------------------------------------------
 def _field(event, name, default=None):
