@@ -226,26 +226,26 @@ class AEPSOController(Controller):
             self._read_inbox(obs, inbox, bool(surv))
         self.best.update(x, y, self.credit.last)
 
-        vx, vy, beh, tr, tc, choice = self._decide(obs, obst, surv)
+        vx, vy, behaviour, target_row, target_col, choice = self._decide(obs, obst, surv)
 
         # help triggers and re-sends
-        hm = self.help
+        help_manager = self.help
         for d in (others if p.help_enabled else ()):
             row, col = int(d.y) // p.area_size, int(d.x) // p.area_size
-            hm.ask_survivor(t, d.id, row, col, d.x, d.y, d.survivor_type,
-                            max(0, d.elimination_step - t), out)
-        if beh == EXPLOIT and p.help_enabled and not self.area_help_asked:
+            help_manager.ask_survivor(t, d.id, row, col, d.x, d.y, d.survivor_type,
+                                      max(0, d.elimination_step - t), out)
+        if behaviour == EXPLOIT and p.help_enabled and not self.area_help_asked:
             left = self.known.left(obs.area_row, obs.area_col, t)
             if left > 0:
                 unseen = p.area_size * p.area_size - self.cov.area_seen
                 if left < unseen / self._sweep_rate:
                     self.area_help_asked = True
                     cx, cy = env.area_center(obs.area_row, obs.area_col, p.area_size)
-                    hm.ask(t, obs.area_row, obs.area_col, cx, cy, -1, left, out)
-        hm.tick(t, out)
+                    help_manager.ask(t, obs.area_row, obs.area_col, cx, cy, -1, left, out)
+        help_manager.tick(t, out)
         if t % p.share_period == 0:
             self._share(obs)
-        return self._command(obs, vx, vy, beh, tr, tc, choice)
+        return self._command(obs, vx, vy, behaviour, target_row, target_col, choice)
 
     # ================================================================= inbox
     def _read_inbox(self, obs, inbox, busy):
