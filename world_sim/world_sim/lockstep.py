@@ -77,16 +77,33 @@ class StepBarrier:
         Commands of late robots are None (held still); a late robot's partial outbox is dropped so
         that what happened does not depend on how much of it arrived in time.
         """
+        order = sorted(self.active)
+        outbox = self.outbox
+        if not self.gone and len(self.commands) == len(order) and all(
+                len(outbox.get(i, ())) >= n for i, n in self.announced.items()):
+            # every robot answered (the in-process engine's every step): nobody late or lost
+            commands = {i: self.commands[i] for i in order}
+            pairs = []
+            for i in order:
+                box = outbox.get(i)
+                if box:
+                    pairs.extend((i, box[s]) for s in sorted(box))
+            streak = self.late_streak
+            for i in order:
+                streak[i] = 0
+            self.step += 1
+            self._reset()
+            return commands, pairs, [], []
         late = self.missing()
-        commands = {i: (None if i in late else self.commands[i]) for i in sorted(self.active)}
+        commands = {i: (None if i in late else self.commands[i]) for i in order}
         pairs = []
-        for i in sorted(self.active):
+        for i in order:
             if i in late:
                 continue
-            box = self.outbox.get(i, {})
+            box = outbox.get(i, {})
             pairs.extend((i, box[s]) for s in sorted(box))
         newly_lost = []
-        for i in sorted(self.active):
+        for i in order:
             self.late_streak[i] = self.late_streak[i] + 1 if i in late else 0
             if self.late_streak[i] >= self.lost_after or i in self.gone:
                 newly_lost.append(i)
