@@ -175,7 +175,7 @@ def test_barrier_gives_up_a_gone_robot_in_the_step_under_way():
 
 
 def test_gone_check_sees_a_dead_process_and_not_a_stopped_one():
-    from world_sim.world_node import _pid_bits_alive
+    from world_sim.process_liveness import pid_bits_alive
     stopped = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])
     dead = subprocess.Popen([sys.executable, '-c', 'pass'])
     try:
@@ -183,13 +183,13 @@ def test_gone_check_sees_a_dead_process_and_not_a_stopped_one():
         while dead.poll() is None and open(f'/proc/{dead.pid}/stat').read().rsplit(')', 1)[1].split()[0] != 'Z':
             time.sleep(0.01)
         time.sleep(0.1)
-        assert _pid_bits_alive(stopped.pid & 0xFFFF) and _pid_bits_alive(os.getpid() & 0xFFFF)
+        assert pid_bits_alive(stopped.pid & 0xFFFF) and pid_bits_alive(os.getpid() & 0xFFFF)
         dead_bits = dead.pid & 0xFFFF
         if not any(os.path.exists(f'/proc/{p}') and p != dead.pid
                    for p in range(dead_bits, 1 << 22, 0x10000)):
-            assert not _pid_bits_alive(dead_bits)        # a zombie (not reaped yet) is dead
+            assert not pid_bits_alive(dead_bits)        # a zombie (not reaped yet) is dead
             dead.wait()
-            assert not _pid_bits_alive(dead_bits)        # and so is a reaped one
+            assert not pid_bits_alive(dead_bits)        # and so is a reaped one
     finally:
         os.kill(stopped.pid, signal.SIGCONT)
         stopped.kill()

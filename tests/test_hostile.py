@@ -305,7 +305,8 @@ def test_radio_outbox_handler_never_raises_and_counts(world_node, data):
     assert used + counted == 1, (msg, before, world_counts(w))
     if data.draw(st.integers(0, 4)) == 0:
         w._advance()      # as the lockstep deadline would: partial outboxes dropped, late robots held
-        w._rejoining.update(w.barrier.lost)
+        for i in sorted(w.barrier.lost):
+            w.swarm.rejoin(i)
     assert in_map(w)
 
 

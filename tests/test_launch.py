@@ -221,7 +221,7 @@ def test_node_sections_name_every_node_of_the_process():
 
 
 def test_world_waits_for_the_recorder_on_the_recorders_topics():
-    from world_sim.world_node import SWARM_TOPICS
+    from world_sim.recorder_wait import SWARM_TOPICS
     from launch_scripts.swarm import RECORDER_NODE
     assert SWARM_TOPICS.pattern == swarm_topics()
     assert "super().__init__('" + RECORDER_NODE.strip('/') + "')" in (

@@ -215,6 +215,94 @@ def events_to_msg(step, events, step_ns):
     return msg
 
 
+# ---- What the world publishes about itself -----------------------------------------------------
+# Built from the model's own state (world_sim.world.World) and its config: what people, recorders and
+# RViz watch. /world/ground_truth and the elimination field of /world/area_credits are the true state:
+# no robot subscribes to them (docs/SPEC.md, the information boundary; tests/test_information_boundary.py).
+
+def world_description_to_msg(world, config, step_ns):
+    """The latched /world/description of a run: map, grid, noise, robots and their start, obstacles,
+    and every world parameter as text."""
+    msg = m.WorldDescription()
+    _header(msg.header, 0, step_ns)
+    msg.seed = config.seed
+    msg.width = msg.height = config.size
+    msg.area_size = config.area_size
+    msg.grid_rows = msg.grid_cols = config.grid
+    msg.noise_mode = config.noise
+    msg.scenario = config.scenario
+    msg.max_steps = config.max_steps
+    msg.comm_range = float(config.comm_range)
+    msg.detection_radius = float(config.detection_radius)
+    msg.robot_ids = list(world.robot_ids)
+    msg.robot_types = list(world.robot_types)
+    positions = world.positions()
+    msg.robot_start = [_point(*positions[i]) for i in world.robot_ids]
+    msg.obstacles = [_point(x, y) for x, y in world.description()['obstacles']]
+    msg.parameters = config.as_params()
+    return msg
+
+
+def ground_truth_to_msg(world, step_ns):
+    """/world/ground_truth: every survivor's true state and the true credit of every area."""
+    msg = m.GroundTruth()
+    _header(msg.header, world.step, step_ns)
+    msg.step = world.step
+    msg.survivors = [m.SurvivorState(id=s.id, position=_point(s.x, s.y), survivor_type=s.type,
+                                     elimination_step=s.elimination_step, state=s.state,
+                                     rescued_by=s.rescued_by, end_step=s.end_step)
+                     for s in world.survivors]
+    msg.true_credit = array('d', world.true_credit.ravel().astype(np.float64).tobytes())
+    return msg
+
+
+def area_credits_to_msg(world, step_ns):
+    """/world/area_credits: the noisy credit of every area and the steps left to its first elimination."""
+    msg = m.AreaCredits()
+    _header(msg.header, world.step, step_ns)
+    msg.step = world.step
+    msg.rows, msg.cols = world.noisy_credit.shape
+    msg.credit = array('d', world.noisy_credit.ravel().astype(np.float64).tobytes())
+    msg.elimination = [int(v) for v in world.elimination_left().ravel()]
+    return msg
+
+
+def world_status_to_msg(world, step_ns, state, joined, expected, steps_per_s, late, lost):
+    """/world/status: the run's state (a WorldStatus constant), who joined, is late or lost, counts
+    of survivors and the step rate."""
+    s = world.summary()
+    msg = m.WorldStatus(step=world.step, state=state, robots_joined=joined, robots_expected=expected,
+                        survivors=s['survivors'], rescued=s['rescued'], eliminated=s['eliminated'],
+                        alive=s['alive'], steps_per_s=float(steps_per_s), robots_late=list(late),
+                        robots_lost=sorted(lost))
+    _header(msg.header, world.step, step_ns)
+    return msg
+
+
+def radio_stats_to_msg(counters, step, step_ns):
+    """/radio/stats: the radio's counters (world_sim.radio.Radio.counters) at a step."""
+    msg = m.RadioStats(step=step, delivered=counters['delivered'], out_of_range=counters['out_of_range'],
+                       lost=counters['lost'], rejected_spoofed=counters['rejected_spoofed'],
+                       rejected_malformed=counters['rejected_malformed'],
+                       rejected_stale=counters['rejected_stale'])
+    _header(msg.header, step, step_ns)
+    return msg
+
+
+def peek_after_header(data, fmt):
+    """The fields right after the std_msgs/Header of a serialized message (CDR, little endian), or
+    None if the bytes are not laid out as expected (then the message takes rclpy's path): the world
+    refuses a flood's spoofed ids and past steps from them without deserializing (issue 16)."""
+    try:
+        if len(data) < 16 or data[0] != 0 or data[1] != 1:
+            return None
+        (n,) = struct.unpack_from('<I', data, 12)       # frame_id length, after stamp sec, nanosec
+        off = 4 + ((12 + n + 3) & ~3)                    # CDR aligns the next uint32 to 4
+        return struct.unpack_from(fmt, data, off)
+    except struct.error:
+        return None
+
+
 # ---- KnowledgeShare as CDR bytes ---------------------------------------------------------------
 # A share carries up to a few hundred MaskCell sub-messages, and rclpy converts every one of them
 # through a Python object on each publish and take (the world took 1.5 ms for a late-mission share,

@@ -1,0 +1,76 @@
+"""Whether a robot's process is gone, from what discovery says of its command writers (issue 14).
+
+A SIGKILLed robot and a SIGSTOPped one look the same to DDS: neither sends anything, and both keep
+their participant, writers and matches until the participant's lease expires (Fast DDS: 20 s,
+measured; a liveliness lease of 2 s on the command topic goes "not alive" after 2 s for both). What
+tells them apart is the operating system: a stopped process still exists. Fast DDS writes the
+creating process's id into every GUID (prefix bytes 2-3: host id, 4-5: the low 16 bits of the pid),
+so the world learns from discovery which local process holds robot i's command writer, and a robot
+whose every such process is gone (no such pid, or a zombie) is dead: lost at once. Anything
+uncertain (a robot on another host, another vendor's GUIDs, a live process with those pid bits, a
+writer already forgotten) counts as alive: the robot is then only late, and lost after lost_after
+deadlines as before. A spoofing peer can at worst keep a dead robot "alive" (by naming a node
+'robot' in its namespace), never make a live one dead.
+"""
+import os
+
+_EPROSIMA = b'\x01\x0f'     # Fast DDS's vendor id at the start of its GUIDs: the layout above
+
+
+def gid_host_pid(gid):
+    """(host id bytes, low 16 bits of the pid) of a Fast DDS endpoint GUID, or None for another layout."""
+    g = bytes(gid)
+    if len(g) < 6 or g[0:2] != _EPROSIMA:
+        return None
+    return g[2:4], int.from_bytes(g[4:6], 'little')
+
+
+def pid_bits_alive(low16):
+    """Whether a live (not zombie) process exists whose pid has these low 16 bits."""
+    try:
+        pid_max = int(open('/proc/sys/kernel/pid_max').read())
+    except (OSError, ValueError):
+        return True
+    for pid in range(low16, pid_max + 1, 0x10000):
+        try:
+            with open(f'/proc/{pid}/stat') as f:
+                state = f.read().rsplit(')', 1)[1].split()[0]
+        except (OSError, IndexError):
+            continue
+        if state not in ('Z', 'X'):
+            return True
+    return False
+
+
+class ProcessLiveness:
+    """Asks a node's graph view whether robot i's process is gone (rules in the module docstring)."""
+
+    def __init__(self, node, own_topic='/world/status'):
+        self.node = node
+        self.own_topic = own_topic     # a topic the node itself publishes: how it learns its host id
+        self._host = None
+
+    def _host_id(self):
+        if self._host is None:
+            me = os.getpid() & 0xFFFF
+            for info in self.node.get_publishers_info_by_topic(self.own_topic):
+                hp = gid_host_pid(info.endpoint_gid)
+                if hp and hp[1] == me and info.node_name == self.node.get_name():
+                    self._host = hp[0]
+        return self._host
+
+    def robot_gone(self, robot_id):
+        """True only if robot robot_id's command writers are all held by local processes that are gone."""
+        host = self._host_id()
+        if host is None:
+            return False
+        ns = f'/robot_{robot_id}'
+        infos = [x for x in self.node.get_publishers_info_by_topic(f'{ns}/command')
+                 if x.node_name == 'robot' and x.node_namespace == ns]
+        if not infos:
+            return False         # never seen, or forgotten after the lease: no evidence either way
+        for info in infos:
+            hp = gid_host_pid(info.endpoint_gid)
+            if hp is None or hp[0] != host or pid_bits_alive(hp[1]):
+                return False
+        return True

@@ -1,0 +1,122 @@
+"""The `radio` node: carries peer messages from robots' outboxes to the inboxes of robots in range.
+
+It runs in the world's process (world_process.main) because routing needs the true positions of the
+robots at the step a message was sent, which only the world has. What it decides is the pure
+radio's (radio.Radio) and the world's swarm step (swarm_step.SwarmStep); this node reads outbox
+topics, checks each message (caepso_common.validation) and hands it to the world node, and
+publishes the deliveries of each step on /robot_<i>/inbox/{knowledge,help} and /radio/stats.
+"""
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from caepso_msgs import msg as msgs
+
+from caepso_common import conversions, validation
+from caepso_common.protocol import KnowledgeShare
+from caepso_common.qos import LATCHED_QOS, PEER_QOS, peer_writer_qos
+
+from .log_limit import warn_limited
+
+
+def _as_is(message):
+    return message
+
+
+class RadioNode(Node):
+    """The radio's topics (see the module docstring); world_node is the WorldNode it serves."""
+
+    def __init__(self, world_node, **kwargs):
+        super().__init__('radio', **kwargs)
+        self.world_node = world_node
+        self.radio = world_node.radio
+        config = world_node.config
+        self.robots = config.robots
+        self.map_limits = (config.size, config.grid)   # what validation checks positions against
+        self.pub_inbox_knowledge, self.pub_inbox_help = {}, {}
+        self.sub_outbox_knowledge, self.sub_outbox_help = {}, {}
+        inbox_qos = peer_writer_qos(self.robots)
+        for i in world_node.world.robot_ids:
+            ns = f'/robot_{i}'
+            self.pub_inbox_knowledge[i] = self.create_publisher(msgs.KnowledgeShare, f'{ns}/inbox/knowledge',
+                                                                inbox_qos)
+            self.pub_inbox_help[i] = self.create_publisher(msgs.Help, f'{ns}/inbox/help', inbox_qos)
+            self.sub_outbox_knowledge[i] = self.create_subscription(
+                msgs.KnowledgeShare, f'{ns}/outbox/knowledge',
+                lambda data, i=i: self._on_knowledge_raw(i, data), PEER_QOS, raw=True)
+            self.sub_outbox_help[i] = self.create_subscription(
+                msgs.Help, f'{ns}/outbox/help',
+                lambda msg, i=i: self._on_outbox(i, msg, conversions.help_from_msg), PEER_QOS)
+        self.pub_stats = self.create_publisher(msgs.RadioStats, '/radio/stats', LATCHED_QOS)
+
+    def robot_matched(self, robot_id):
+        """Whether robot robot_id's inbox readers and outbox writers are matched with this node."""
+        i = robot_id
+        return (self.pub_inbox_knowledge[i].get_subscription_count() > 0
+                and self.pub_inbox_help[i].get_subscription_count() > 0
+                and self.sub_outbox_knowledge[i].get_publisher_count() > 0
+                and self.sub_outbox_help[i].get_publisher_count() > 0)
+
+    def _on_knowledge_raw(self, robot_id, data):
+        """As WorldNode._on_command_raw: another robot's sender id or a past step is refused from
+        the first bytes (a flood's KnowledgeShare of 70 cells takes about 1 ms to deserialize)."""
+        wn = self.world_node
+        if wn.running and wn.params.mode == 'lockstep':
+            head = conversions.peek_after_header(data, '<IIi')
+            if head is not None:
+                step, _, sender = head
+                if 0 <= sender < self.robots and sender != robot_id:
+                    self.radio.reject('spoofed')
+                    warn_limited(self, f'message on /robot_{robot_id}/outbox claims sender {sender}: rejected')
+                    return
+                if sender == robot_id and step < wn.world.step:
+                    self.radio.reject('stale')
+                    return
+        # read with numpy (conversions.knowledge_from_cdr: a large share costs a tenth of
+        # rclpy's take); anything it does not recognise takes rclpy's path, as before
+        message = conversions.knowledge_from_cdr(data)
+        if message is not None:
+            self._on_outbox(robot_id, message, _as_is)
+            return
+        try:
+            msg = deserialize_message(data, msgs.KnowledgeShare)
+        except Exception as e:  # never die on a peer's message
+            self.radio.reject('malformed')
+            warn_limited(self, f'message on /robot_{robot_id}/outbox dropped: unreadable ({type(e).__name__})')
+            return
+        self._on_outbox(robot_id, msg, conversions.knowledge_from_msg)
+
+    def _on_outbox(self, robot_id, msg, convert):
+        try:
+            message = convert(msg)
+            why = validation.check_peer(message, self.robots, *self.map_limits)
+        except Exception as e:  # never die on a peer's message
+            why, message = f'unreadable ({e})', None
+        if why:
+            self.radio.reject('malformed')
+            warn_limited(self, f'message on /robot_{robot_id}/outbox dropped: {why}')
+            return
+        if message.sender_id != robot_id:
+            self.radio.reject('spoofed')
+            warn_limited(self, f'message on /robot_{robot_id}/outbox claims sender {message.sender_id}: rejected')
+            return
+        self.world_node.on_outbox(robot_id, message)
+
+    def publish_inboxes(self, deliveries):
+        """Publish the radio's deliveries of a step, each on its receiver's inbox topic."""
+        step_ns = self.world_node.params.step_ns
+        # the radio delivers one copy object to every receiver in range (Radio.route): it is
+        # converted once, not once per receiver; a share goes as the CDR bytes rclpy would make
+        # of it (conversions.knowledge_to_cdr), without a Python message per mask cell
+        built = {}
+        for i in sorted(deliveries):
+            for message in deliveries[i]:
+                share = isinstance(message, KnowledgeShare)
+                msg = built.get(id(message))
+                if msg is None:
+                    msg = built[id(message)] = (conversions.knowledge_to_cdr(message, step_ns) if share
+                                                else conversions.help_to_msg(message, step_ns))
+                (self.pub_inbox_knowledge if share else self.pub_inbox_help)[i].publish(msg)
+
+    def publish_stats(self, step):
+        """Publish the radio's counters (latched /radio/stats)."""
+        self.pub_stats.publish(conversions.radio_stats_to_msg(self.radio.counters, step,
+                                                              self.world_node.params.step_ns))
