@@ -354,8 +354,8 @@ def check_seconds(name, value, minimum_exclusive=False):
 def record(out, topics=None, duration=None, drain=1.0, stop_on_finish=True, say=print):
     """Record the matching topics into the new bag directory `out`; returns {topic: messages}."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
+    from caepso_common.spin import spin_until
     from .swarm import swarm_topics
 
     if duration is not None:
@@ -378,15 +378,13 @@ def record(out, topics=None, duration=None, drain=1.0, stop_on_finish=True, say=
         node = _make_recorder_node(writer, store, pattern, say)
         executor.add_node(node)
         say(f'recording topics matching {pattern.pattern} into {out} (Ctrl-C to stop)')
-        # spin_once in a loop: SIGINT/SIGTERM shut the context down and end it
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+
+        def recorded_enough():
             now = time.monotonic()
-            if duration is not None and now - t0 >= duration:
-                break
-            if stop_on_finish and node.finished_at is not None and now - node.finished_at >= drain:
-                break
-    except (KeyboardInterrupt, ExternalShutdownException):
+            return ((duration is not None and now - t0 >= duration)
+                    or (stop_on_finish and node.finished_at is not None and now - node.finished_at >= drain))
+        spin_until(executor, recorded_enough)   # or SIGINT/SIGTERM, which shut the context down
+    except KeyboardInterrupt:
         pass
     finally:
         # no callback may write while the bag closes

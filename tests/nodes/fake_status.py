@@ -15,10 +15,11 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from caepso_msgs import msg as m
 
 from caepso_common.qos import LATCHED_QOS
+from caepso_common.spin import close, spin_until
 
 
 def main(argv=None):
@@ -43,32 +44,34 @@ def main(argv=None):
     executor.add_node(node)
     print('fake status: listening', flush=True)
     done = False
+
+    def publish_fakes_when_due():
+        """Between two spins: the two fake FINISHED statuses, once, after step a.after; never ends
+        the spin (the test stops this process)."""
+        nonlocal done
+        last = seen.get('last')
+        if done or last is None or last.step < a.after or 'max_steps' not in seen:
+            return False
+        copied = m.WorldStatus()
+        for field in ('header', 'step', 'robots_joined', 'robots_expected', 'survivors', 'rescued',
+                      'eliminated', 'alive', 'steps_per_s', 'robots_late', 'robots_lost'):
+            setattr(copied, field, getattr(last, field))
+        copied.state = m.WorldStatus.FINISHED
+        pub.publish(copied)
+        everything = m.WorldStatus(step=seen['max_steps'], state=m.WorldStatus.FINISHED,
+                                   robots_joined=last.robots_joined, robots_expected=last.robots_expected,
+                                   survivors=last.survivors, rescued=last.survivors, eliminated=0, alive=0,
+                                   steps_per_s=last.steps_per_s)
+        time.sleep(0.05)   # two samples, not one overwriting the other before it is sent
+        pub.publish(everything)
+        done = True
+        print(f'fake FINISHED published at step {last.step}', flush=True)
+        return False
+
     try:
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-            last = seen.get('last')
-            if done or last is None or last.step < a.after or 'max_steps' not in seen:
-                continue
-            copied = m.WorldStatus()
-            for field in ('header', 'step', 'robots_joined', 'robots_expected', 'survivors', 'rescued',
-                          'eliminated', 'alive', 'steps_per_s', 'robots_late', 'robots_lost'):
-                setattr(copied, field, getattr(last, field))
-            copied.state = m.WorldStatus.FINISHED
-            pub.publish(copied)
-            everything = m.WorldStatus(step=seen['max_steps'], state=m.WorldStatus.FINISHED,
-                                       robots_joined=last.robots_joined, robots_expected=last.robots_expected,
-                                       survivors=last.survivors, rescued=last.survivors, eliminated=0, alive=0,
-                                       steps_per_s=last.steps_per_s)
-            time.sleep(0.05)   # two samples, not one overwriting the other before it is sent
-            pub.publish(everything)
-            done = True
-            print(f'fake FINISHED published at step {last.step}', flush=True)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spin_until(executor, publish_fakes_when_due, period=0.05)
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+        close(executor, [node])
     return 0
 
 

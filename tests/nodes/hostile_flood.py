@@ -22,10 +22,11 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from caepso_msgs import msg as m
 
+from caepso_common.spin import close, spin_until
 from caepso_common.qos import LOCKSTEP_QOS, PEER_QOS
 
 HUGE = 1e300
@@ -122,31 +123,34 @@ def main():
     a = ap.parse_args()
     rclpy.init()
     node = Flood(a)
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     end = time.monotonic() + a.duration
-    pubs = [p for p in node.publishers if p.topic_name.startswith('/robot_')]
+    pubs = [pub for pub in node.publishers if pub.topic_name.startswith('/robot_')]
     matched = False
+
+    def burst_when_due():
+        """Between two spins: the timed bursts from here, not from a timer: a burst can take longer
+        than --period, and a timer always ready then starved the observation callback (the flood
+        stopped following the run once the robots took its messages quickly). True: the flood is over."""
+        nonlocal matched
+        if node.done or time.monotonic() >= end:
+            return True
+        if time.monotonic() - node.last_burst >= a.period:
+            node.burst()
+        if not matched and all(pub.get_subscription_count() > 0 for pub in pubs):
+            # the test starts the rest of the swarm only now: a short run could otherwise be
+            # over before discovery (up to ~3 s here) lets a single message through
+            matched = True
+            print(f'hostile_flood: matched {len(pubs)} topics', flush=True)
+        return False
+
     try:
-        while rclpy.ok() and not node.done and time.monotonic() < end:
-            # the timed bursts from here, not from a timer: a burst can take longer than --period,
-            # and a timer always ready then starved the observation callback (the flood stopped
-            # following the run once the robots took its messages quickly)
-            ex.spin_once(timeout_sec=min(0.05, a.period))
-            if time.monotonic() - node.last_burst >= a.period:
-                node.burst()
-            if not matched and all(p.get_subscription_count() > 0 for p in pubs):
-                # the test starts the rest of the swarm only now: a short run could otherwise be
-                # over before discovery (up to ~3 s here) lets a single message through
-                matched = True
-                print(f'hostile_flood: matched {len(pubs)} topics', flush=True)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spin_until(executor, burst_when_due, period=min(0.05, a.period))
     finally:
         print(f'hostile_flood: {a.mode}: {node.sent} messages in {node.n} bursts, last step seen {node.step}',
               flush=True)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        close(executor, [node])
     sys.exit(0)
 
 

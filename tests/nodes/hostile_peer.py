@@ -15,11 +15,12 @@ import time
 
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from caepso_msgs import msg as m
 
 from caepso_common.qos import LOCKSTEP_QOS, PEER_QOS, STREAM_QOS
+from caepso_common.spin import close, spin_until
 
 
 def command(step, robot_id, vx=1.0, vy=0.0):
@@ -86,6 +87,20 @@ class Hostile(Node):
             self.seen_step = max(self.seen_step, msg.step)
 
 
+def send_batch(node, a):
+    """Publish the hostile batch of step a.step (if that is the step seen); 0 when every reader acked it."""
+    if node.seen_step != a.step:
+        print(f'hostile: saw step {node.seen_step}, not {a.step} (matched: '
+              f'{[kind for kind, pub in node.pubs.items() if pub.get_subscription_count()]})', file=sys.stderr)
+        return 1
+    for kind, what, msg in batch(a.id, a.step):
+        node.pubs[kind].publish(msg)
+        print(f'hostile: {kind}: {what}')
+    acked = all(pub.wait_for_all_acked(Duration(seconds=10)) for pub in node.pubs.values())
+    print(f'hostile: all acked: {acked}')
+    return 0 if acked else 1
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument('--id', type=int, default=0)
@@ -95,31 +110,23 @@ def main():
     a = ap.parse_args()
     rclpy.init()
     node = Hostile(a.id)
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     rc = 1
+    deadline = time.monotonic() + a.timeout
+
+    def ready_or_too_late():
+        return time.monotonic() >= deadline or (
+            node.seen_step >= a.step and all(pub.get_subscription_count() > 0 for pub in node.pubs.values()))
     try:
-        deadline = time.monotonic() + a.timeout
-        while rclpy.ok() and time.monotonic() < deadline and not (
-                node.seen_step >= a.step and all(p.get_subscription_count() > 0 for p in node.pubs.values())):
-            ex.spin_once(timeout_sec=0.05)
-        if node.seen_step != a.step:
-            print(f'hostile: saw step {node.seen_step}, not {a.step} (matched: '
-                  f'{[k for k, p in node.pubs.items() if p.get_subscription_count()]})', file=sys.stderr)
-        else:
-            for kind, what, msg in batch(a.id, a.step):
-                node.pubs[kind].publish(msg)
-                print(f'hostile: {kind}: {what}')
-            acked = all(p.wait_for_all_acked(Duration(seconds=10)) for p in node.pubs.values())
-            print(f'hostile: all acked: {acked}')
-            rc = 0 if acked else 1
-        with open(a.done_file, 'w') as f:
-            f.write('done\n')
-    except (KeyboardInterrupt, ExternalShutdownException):
+        if spin_until(executor, ready_or_too_late, period=0.05):   # False: a signal ended it, nothing sent
+            rc = send_batch(node, a)
+            with open(a.done_file, 'w') as f:
+                f.write('done\n')
+    except KeyboardInterrupt:
         pass
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        close(executor, [node])
     sys.exit(rc)
 
 

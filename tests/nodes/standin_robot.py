@@ -17,11 +17,12 @@ import os
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from caepso_msgs import msg as m
 
 from caepso_common.qos import LOCKSTEP_QOS, PEER_QOS, STREAM_QOS
+from caepso_common.spin import close, spin_until
 
 
 class Standin(Node):
@@ -102,19 +103,15 @@ def main():
     a = ap.parse_args()
     rclpy.init()
     node = Standin(a)
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        while rclpy.ok() and not node.done:
-            ex.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spin_until(executor, lambda: node.done)
     finally:
         with open(a.out, 'w') as f:
             json.dump({'steps': node.steps, 'inbox': node.inbox, 'done': node.done,
                        'inbox_counts': {str(k): v for k, v in node.inbox_counts.items()}}, f)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        close(executor, [node])
 
 
 if __name__ == '__main__':
