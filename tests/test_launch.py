@@ -228,36 +228,31 @@ def test_world_waits_for_the_recorder_on_the_recorders_topics():
         ROOT / 'launch_scripts' / 'launch_scripts' / 'bag.py').read_text()
 
 
-def _declared(path):
-    """Names a node file declares one by one (declare_parameter('name', ...))."""
-    return set(re.findall(r"declare_parameter\('([a-z_0-9]+)'", path.read_text()))
-
-
-def test_swarm_yaml_lists_every_parameter_with_the_nodes_defaults():
+def test_swarm_yaml_is_written_from_the_parameter_classes():
+    """config/swarm.yaml is launch_scripts.params_file's output (every parameter documented once, on
+    its dataclass field), and it names every field of the four parameter classes with its default."""
     from dataclasses import fields
     from caepso_ros.core.params import ControllerParams
     from caepso_ros.node_params import RobotNodeParams
+    from launch_scripts.params_file import params_file
     from world_sim.config import WorldConfig
-    config = ROOT / 'launch_scripts' / 'config' / 'swarm.yaml'
-    text = config.read_text()
+    from world_sim.node_params import WorldNodeParams
+    text = (ROOT / 'launch_scripts' / 'config' / 'swarm.yaml').read_text()
+    assert text == params_file(), 'config/swarm.yaml is stale: python -m launch_scripts.params_file > it'
     doc = yaml.safe_load(text)
     world, robot = doc['/world']['ros__parameters'], doc['/**/robot']['ros__parameters']
-    world_names = {f.name for f in fields(WorldConfig)} | _declared(ROOT / 'world_sim' / 'world_sim' / 'world_node.py')
-    robot_names = {f.name for f in fields(ControllerParams) + fields(RobotNodeParams)} - {'robot_id'}
     # empty lists have no type in a parameters file: those two are listed as comments
     arrays = {'robot_types', 'robot_start'}
-    assert world_names - set(world) == arrays and all(f'# {a}: [' in text for a in arrays)
-    assert robot_names - set(robot) == set(), robot_names - set(robot)
-    assert not set(world) - world_names and not set(robot) - robot_names
+    assert all(f'# {a}: [' in text for a in arrays)
+    expected_world = {f.name: getattr(WorldConfig(), f.name) for f in fields(WorldConfig) if f.name not in arrays}
+    expected_world.update({f.name: getattr(WorldNodeParams(), f.name) for f in fields(WorldNodeParams)})
+    expected_robot = {f.name: getattr(ControllerParams(), f.name) for f in fields(ControllerParams)}
+    expected_robot.update({f.name: getattr(RobotNodeParams(), f.name) for f in fields(RobotNodeParams)
+                           if f.name != 'robot_id'})
     # the values are the defaults (seed: 1, as caepso run uses, instead of the nodes' 0)
-    for f in fields(WorldConfig):
-        if f.name not in arrays:
-            assert world[f.name] == (1 if f.name == 'seed' else getattr(WorldConfig(), f.name)), f.name
-    for f in fields(ControllerParams):
-        assert robot[f.name] == getattr(ControllerParams(), f.name), f.name
-    for f in fields(RobotNodeParams):
-        if f.name != 'robot_id':
-            assert robot[f.name] == (1 if f.name == 'seed' else getattr(RobotNodeParams(), f.name)), f.name
+    expected_world['seed'] = expected_robot['seed'] = 1
+    assert world == expected_world
+    assert robot == expected_robot
 
 
 def test_bag_topics_regex_matches_the_swarm_topics():

@@ -1,118 +1,240 @@
 # Parameters of a swarm, for `ros2 launch launch_scripts swarm.launch.py params_file:=...` or
-# `ros2 run ... --ros-args --params-file swarm.yaml`: every world and robot parameter, with the
-# value the launch uses. These are the nodes' defaults except `seed`, which is 1 here as
-# `caepso run` uses (the nodes' default is 0). Change what you need; `ros2 param describe /world
-# <name>` (or /robot_0/robot) explains each. [P] = stated by the paper, [C] = our interpretation
-# (docs/SPEC.md). All are read-only once a node runs. With ros2 launch, the arguments given
-# (robots:=3, seed:=2, output_dir:=..., ...) win over this file.
+# `ros2 run ... --ros-args --params-file swarm.yaml`: every world and robot parameter, with its
+# default, except `seed`, which is 1 here as `caepso run` uses (the nodes' default is 0).
+# Change what you need; `ros2 param describe /world <name>` (or /robot_0/robot) says the text
+# above each. [P] = stated by the paper, [C] = our interpretation (docs/SPEC.md). All are read-only
+# once a node runs. With ros2 launch, the arguments given (robots:=3, seed:=2, output_dir:=...,
+# ...) win over this file.
+# Written by `python -m launch_scripts.params_file` from the parameter classes: edit those.
 /**:
   ros__parameters:
-    use_sim_time: false       # the protocol runs on steady time; stamps are sim time of the step
+    # The protocol runs on steady time; stamps are the sim time of the step.
+    use_sim_time: false
 
 /world:
   ros__parameters:
-    seed: 1                   # run seed: placement and every world-side draw
-    size: 500                 # [P] map side, px (1 px = 1 m)
-    area_size: 20             # [P] area side, px (25 x 25 areas)
-    robots: 5                 # [P] robots the world waits for (ids 0..robots-1)
-    # robot_types: [0, 1, 0, 1, 0]          # explicit type per id (default: from the scenario)
-    # robot_start: [x0, y0, x1, y1, ...]    # explicit start poses, px (default: random from the seed)
-    # (empty lists have no type in a ROS parameters file: set them only to give values)
-    survivors: 15             # [P]
-    obstacles: 50             # [P]
-    elimination_min: 5000     # [P] survivor elimination step range
-    elimination_max: 20000    # [P]
-    max_steps: 20000          # [P]
-    detection_radius: 5.0     # [P] px, detection and rescue
-    obstacle_clearance: 0.5   # [C] a move passing closer to an obstacle is blocked
-    vmax: 1.0                 # [C] px/step
-    noise: illusion-sourced   # [C] illusion-sourced | illusion | illusion-recomputed | relational | random | none
-    noise_a: 0.125            # [P] Eq. 7
-    noise_b: 0.125            # [P] Eq. 7
-    illusion_warmup: 100      # [C] noise steps before step 0
-    random_noise_s: 0.25      # [C] amplitude of the random mode
-    scenario: homogeneous     # [C] homogeneous | heterogeneous
-    comm_range: 100.0         # [C] radio range R_c, px
-    radio_loss: 0.0           # probability a delivered copy is lost
-    radio_delay: 0            # extra steps before delivery
-    end_when_done: true       # [C] end when no survivor is left to rescue
-    mode: lockstep            # lockstep | realtime
-    lockstep_timeout: 5.0     # s a step waits for a robot before holding it still
-    lost_after: 10            # late steps in a row before a robot is declared lost
-    gone_check_after: 1.0     # s a robot is waited for before the world checks its process is gone (0: never)
-    join_timeout: 0.0         # s to wait for all robots (0: forever)
-    step_duration: 0.1        # sim seconds per step on /clock
-    realtime_rate: 50.0       # steps/s in realtime mode
-    publish_period: 10        # steps between /world/area_credits
-    status_period: 100        # steps between /world/status
-    executor: events          # events | single
-    output_dir: ''            # summary.json, events.jsonl, trajectories.npz ('' = none)
-    robot_config_key: ''      # key every robot must join with ('' = not checked; the launchers set it)
-    wait_for_recorder: ''     # recorder node to wait for before step 0 (record:=true sets /caepso_recorder)
+    # ---- the simulated world and radio (world_sim/config.py)
+    # Run seed: placement and every world-side random draw derive from it (>= 0).
+    seed: 1
+    # Map side in px, 1 px = 1 m [P 500].
+    size: 500
+    # Area side in px [P 20]; the grid has size/area_size areas per side.
+    area_size: 20
+    # Number of robots the world waits for; ids 0..robots-1 [P 5].
+    robots: 5
+    # Survivors placed at random [P 15].
+    survivors: 15
+    # Obstacles placed at random [P 50].
+    obstacles: 50
+    # Earliest elimination step of a survivor [P 5000].
+    elimination_min: 5000
+    # Latest elimination step of a survivor [P 20000].
+    elimination_max: 20000
+    # Steps of a run at most [P 20000].
+    max_steps: 20000
+    # Detection and rescue radius, px [P 5].
+    detection_radius: 5.0
+    # A move passing closer than this (px) to an obstacle is blocked [C 0.5].
+    obstacle_clearance: 0.5
+    # Speed limit, px/step [C 1].
+    vmax: 1.0
+    # Noise on area credits: illusion, illusion-sourced, illusion-recomputed, relational,
+    # random, none, illusion-sourced-random (SPEC 2).
+    noise: illusion-sourced
+    # Eq. 7 near-neighbour weight a [P 0.125].
+    noise_a: 0.125
+    # Eq. 7 pack weight b [P 0.125].
+    noise_b: 0.125
+    # Noise steps run before step 0 [C 100].
+    illusion_warmup: 100
+    # Amplitude s of the random noise mode [C 0.25].
+    random_noise_s: 0.25
+    # Robot/survivor types: homogeneous, heterogeneous [C] (SPEC 5.1).
+    scenario: homogeneous
+    # Explicit robot types by id (empty: from the scenario).
+    # robot_types: [0, 1, 0, 1, 0]
+    # Explicit start poses [x0, y0, x1, y1, ...] in px (empty: random from the seed).
+    # robot_start: [x0, y0, x1, y1, ...]
+    # Radio range R_c in px [C 100]: messages reach robots within it (SPEC 4.2 d).
+    comm_range: 100.0
+    # Probability that the radio loses one delivered copy, 0..1.
+    radio_loss: 0.0
+    # Extra steps before a message is delivered (0: next step).
+    radio_delay: 0
+    # End the run early when no survivor is left to rescue [C].
+    end_when_done: true
+    # ---- how the world node runs the protocol (world_sim/node_params.py)
+    # lockstep: a step advances when every robot answered it; realtime: fixed rate, robots act
+    # on the latest observation.
+    mode: lockstep
+    # Seconds (wall) a step waits for a robot before holding it still (> 0).
+    lockstep_timeout: 5.0
+    # Late steps in a row after which a robot is declared lost (>= 1).
+    lost_after: 10
+    # Seconds a robot is waited for before the world checks whether its process is gone (a robot
+    # on this host whose process died is lost at once; 0: never check).
+    gone_check_after: 1.0
+    # Seconds to wait for all robots to join before giving up (0: forever).
+    join_timeout: 0.0
+    # Sim time of one step in seconds, published on /clock (> 0).
+    step_duration: 0.1
+    # Steps per second in realtime mode (> 0).
+    realtime_rate: 50.0
+    # Steps between /world/area_credits and visualization messages (>= 1).
+    publish_period: 10
+    # Steps between /world/status messages (>= 1).
+    status_period: 100
+    # Executor: events (rclpy.experimental.EventsExecutor, fast) or single.
+    executor: events
+    # Directory for summary.json, events.jsonl, trajectories.npz ("": none).
+    output_dir: ''
+    # sha256 config key every robot must join with (caepso_common.joinkey: its controller,
+    # parameters and knowledge content; the launchers set it): a robot with another is refused.
+    # "": not checked (the seed and map parameters a robot sends still are).
+    robot_config_key: ''
+    # Node name of a recorder (/caepso_recorder: caepso record; /rosbag2_recorder: ros2 bag
+    # record) that must subscribe every swarm topic before step 0, so that a bag holds the whole
+    # run, joins included ("": start without waiting).
+    wait_for_recorder: ''
 
-/**/robot:        # every robot node (/robot_<id>/robot); rcl wildcards are whole names: * one, ** any
+/**/robot:        # every robot node (/robot_<id>/robot); rcl wildcards are whole names
   ros__parameters:
-    controller: caepso        # random | linear | pso | aepso | caepso
-    robot_type: -1            # -1: the world assigns it from the scenario
-    knowledge_file: ''        # past knowledge (CAEPSO). Launch: '' = the bundled file, none = without; a node alone: '' = without
-    seed: 1                   # must equal the world's seed
-    swarm_size: 5             # must equal the world's robots
-    # the world's geometry: the launchers give every robot the world's values (WORLD_DERIVED),
-    # whatever is written here; a node started by hand must be given them (README)
-    size: 500                 # Map side in px; must equal the world's.
-    area_size: 20             # Area side in px; must equal the world's.
-    vmax: 1.0                 # Speed limit, px/step [C 1].
-    max_steps: 20000          # Steps of a run (Eq. 2 maxiter) [P 20000].
-    detection_radius: 5.0     # Detection radius, px [P 5].
-    obstacle_clearance: 0.5   # A move passing closer than this (px) to an obstacle is blocked; the world's value [C 0.5].
-    # controller (caepso_ros/core/params.py; [P] paper, [C] our reading)
-    w1: 0.2                   # [P] Eq. 2 (as printed: w rises from w1 to w2)
-    w2: 1.0                   # [P]
-    c1: 0.5                   # [P]
-    c2: 2.5                   # [P]
-    random_initial_velocity: true  # Basic PSO starts with V(0) ~ U(-vmax, vmax) per axis (false: V(0) = 0, which never moves) [C true].
-    reward_rescue: 10.0       # Reward per survivor rescued [C 10].
-    reward_positive: 1.0      # Reward per step inside a positive-credit area [C 1].
-    punish_idle: 1.0          # Punishment per step once idle for t_idle steps [C 1].
-    punish_collision: 5.0     # Punishment per collision [C 5].
-    t_idle: 100               # [C] steps without a find before the idle punishment
-    t_suspend: 100            # [C] steps without a find before a relocation
-    punish_suspend: 1.0       # One-off punishment of a suspend relocation [C 1].
-    suspend_per_area: false   # Suspend counter counts only steps exploiting the current area (else: since the last find) [C false].
-    boundary_margin: 10.0     # Distance to the border (px) that triggers the boundary condition [C 10].
-    boundary_steps: 25        # Steps a boundary relocation keeps its heading [C 25].
-    boundary_angle_deg: 45.0  # Max angle (deg) between the relocation heading and the centre [C 45].
-    suspend_relocation_random: false  # A suspend relocation takes a uniformly random heading (false: towards the middle, as the boundary condition) [C false].
-    boundary_free_only: true  # Boundary condition only for free-heading motion, not for exploiting or travelling [C true].
-    observe_fraction: 0.95    # Share of an area's free pixels seen to count it observed [C 0.95].
-    coverage_radius: 4.25     # Pixels within this radius (px) of the robot count as seen [C 4.25].
-    t_leave: 100              # Steps of exploitation between leave-force cuts [C 100].
-    leave_cut: 0.1            # Leave-force cut of an area's mask value [P 0.10].
-    beta: 1.0                 # [C] weight of past knowledge
-    use_knowledge: true       # CAEPSO uses the past knowledge file when one is given.
-    suspend_on_observation: true  # CAEPSO: an area fully mapped counts as progress for the suspend factor [C true].
-    share_period: 10          # [C] steps between knowledge broadcasts
-    help_max_hops: 3          # A help request is forwarded while hops < this [C 3].
-    help_resend: 50           # Steps between re-sends of an unanswered help request [C 50].
-    help_deadline: 1000       # A help request expires this many steps after it is made [C 1000].
-    help_ack_on_evidence: true  # Acknowledge help unless rescuing a detected survivor or unable to reach the target by the deadline (false: unless exploiting) [C true].
-    stagnation_speed: 0.001   # An Eq. 6 velocity below this (px/step) is a stall [C 0.001].
-    tie_tolerance: 1.0e-09    # Credits closer than this are ties [C 1e-9].
-    choice_ties_random: false # Area-choice ties left after the known elimination time go to a random direction (else the lowest number) [C false].
-    leave_force: true         # Ablation switch: CAEPSO leave force on (SPEC 4.3 d).
-    speculation: true         # Ablation switch: CAEPSO speculation on (SPEC 4.3 c).
-    help_enabled: true        # Ablation switch: the robot makes help requests (SPEC 4.2 e).
-    random_heading_period: 50 # Random baseline: steps between new headings [C 50].
-    lane_spacing: 10.0        # Linear baseline: px between sweep lanes [C 10].
-    # node: what it publishes for people, and its limits
-    inbox_timeout: 5.0        # s to wait for announced inbox messages
-    mask_period: 50           # steps between mask OccupancyGrid messages
-    path_period: 10           # steps between path poses
-    state_period: 10          # steps between /robot_<i>/state messages
-    path_length: 2000         # poses kept in the published path
-    mask_scale: 0.0           # mask value shown as 100 on the mask grid (0: the current maximum)
-    rejoin_after: 2.0         # s without an observation before the robot re-sends its join
-    inbox_limit: 16           # inbox messages kept per sender and delivery step
-    inbox_buffer: 4096        # inbox messages held for steps not yet decided, all senders
-    step_duration: 0.1        # sim seconds per step, the world's (the launchers pass it)
-    executor: events          # events | single
+    # ---- the robot node (caepso_ros/node_params.py)
+    # Controller: random, linear, pso, aepso, caepso.
+    controller: caepso
+    # Robot type it declares when joining: -1 takes the type the world gives it (its scenario or
+    # robot_types); another value must be that type, or the world refuses the join.
+    robot_type: -1
+    # Past-knowledge YAML of an AEPSO training phase (CAEPSO); "" for none. (ros2 launch and
+    # caepso run: "" = the bundled learned file, none = without.)
+    knowledge_file: ''
+    # Run seed (the world's); the controller draws from (seed, robot id).
+    seed: 1
+    # Seconds to wait for announced inbox messages before deciding without them.
+    inbox_timeout: 5.0
+    # Steps between mask (OccupancyGrid) publications (>= 1).
+    mask_period: 50
+    # Steps between state messages (>= 1).
+    state_period: 10
+    # Steps between poses added to the path; it is published every 10 additions.
+    path_period: 10
+    # Poses kept in the published path (>= 1).
+    path_length: 2000
+    # Executor: events (fast) or single.
+    executor: events
+    # Seconds without a new observation after which the robot re-sends its join (the world
+    # rejoins it, or a restarted world starts a new run with it) (> 0).
+    rejoin_after: 2.0
+    # Inbox messages kept per sender and delivery step; more are dropped and counted (an honest
+    # sender sends at most 2 a step) (>= 1).
+    inbox_limit: 16
+    # Inbox messages held for steps not yet decided, all senders; more are dropped and counted
+    # (>= 1).
+    inbox_buffer: 4096
+    # Sim seconds per step, the world's step_duration: stamps of what the robot publishes (> 0).
+    step_duration: 0.1
+    # Mask value shown as 100 on the mask grid: 0 = the current maximum; > 0 a fixed scale
+    # (values above it are shown as 100).
+    mask_scale: 0.0
+    # ---- its controller (caepso_ros/core/params.py)
+    # Map side in px; must equal the world's. (The launchers give every robot the world's
+    # value.)
+    size: 500
+    # Area side in px; must equal the world's. (The launchers give every robot the world's
+    # value.)
+    area_size: 20
+    # Speed limit, px/step [C 1] (SPEC 3.1). (The launchers give every robot the world's value.)
+    vmax: 1.0
+    # Steps of a run (Eq. 2 maxiter) [P 20000]. (The launchers give every robot the world's
+    # value.)
+    max_steps: 20000
+    # Detection radius, px [P 5]. (The launchers give every robot the world's value.)
+    detection_radius: 5.0
+    # Robots in the swarm (ids 0..swarm_size-1): linear strips, id checks. (The launchers give
+    # every robot the world's value.)
+    swarm_size: 5
+    # Basic PSO starts with V(0) ~ U(-vmax, vmax) per axis (false: V(0) = 0, which never moves)
+    # [C true].
+    random_initial_velocity: true
+    # Eq. 2 initial inertia weight [P 0.2].
+    w1: 0.2
+    # Eq. 2 final inertia weight [P 1.0].
+    w2: 1.0
+    # Cognitive acceleration coefficient [P 0.5].
+    c1: 0.5
+    # Social acceleration coefficient [P 2.5].
+    c2: 2.5
+    # Reward per survivor rescued [C 10].
+    reward_rescue: 10.0
+    # Reward per step inside a positive-credit area [C 1].
+    reward_positive: 1.0
+    # Punishment per step once idle for t_idle steps [C 1].
+    punish_idle: 1.0
+    # Punishment per collision [C 5].
+    punish_collision: 5.0
+    # Steps without finding a survivor before the idle punishment [C 100].
+    t_idle: 100
+    # Steps without finding a survivor before a suspend relocation [C 100].
+    t_suspend: 100
+    # One-off punishment of a suspend relocation [C 1].
+    punish_suspend: 1.0
+    # Suspend counter counts only steps exploiting the current area (else: since the last find)
+    # [C false].
+    suspend_per_area: false
+    # Distance to the border (px) that triggers the boundary condition [C 10].
+    boundary_margin: 10.0
+    # Steps a boundary relocation keeps its heading [C 25].
+    boundary_steps: 25
+    # Max angle (deg) between the relocation heading and the centre [C 45].
+    boundary_angle_deg: 45.0
+    # A suspend relocation takes a uniformly random heading (false: towards the middle, as the
+    # boundary condition) [C false].
+    suspend_relocation_random: false
+    # Boundary condition only for free-heading motion, not for exploiting or travelling [C
+    # true].
+    boundary_free_only: true
+    # Share of an area's free pixels seen to count it observed [C 0.95].
+    observe_fraction: 0.95
+    # Pixels within this radius (px) of the robot count as seen [C 4.25].
+    coverage_radius: 4.25
+    # Steps of exploitation between leave-force cuts [C 100].
+    t_leave: 100
+    # Leave-force cut of an area's mask value [P 0.10].
+    leave_cut: 0.1
+    # Weight of past knowledge in the direction score [C 1].
+    beta: 1.0
+    # CAEPSO uses the past knowledge file when one is given.
+    use_knowledge: true
+    # CAEPSO: an area fully mapped counts as progress for the suspend factor [C true].
+    suspend_on_observation: true
+    # Steps between knowledge broadcasts [C 10].
+    share_period: 10
+    # A help request is forwarded while hops < this [C 3].
+    help_max_hops: 3
+    # Steps between re-sends of an unanswered help request [C 50].
+    help_resend: 50
+    # A help request expires this many steps after it is made [C 1000].
+    help_deadline: 1000
+    # Acknowledge help unless rescuing a detected survivor or unable to reach the target by the
+    # deadline (false: unless exploiting) [C true].
+    help_ack_on_evidence: true
+    # A move passing closer than this (px) to an obstacle is blocked; the world's value [C 0.5].
+    # (The launchers give every robot the world's value.)
+    obstacle_clearance: 0.5
+    # An Eq. 6 velocity below this (px/step) is a stall [C 0.001].
+    stagnation_speed: 0.001
+    # Credits closer than this are ties [C 1e-9].
+    tie_tolerance: 1.0e-09
+    # Area-choice ties left after the known elimination time go to a random direction (else the
+    # lowest number) [C false].
+    choice_ties_random: false
+    # Ablation switch: CAEPSO leave force on (SPEC 4.3 d).
+    leave_force: true
+    # Ablation switch: CAEPSO speculation on (SPEC 4.3 c).
+    speculation: true
+    # Ablation switch: the robot makes help requests (SPEC 4.2 e).
+    help_enabled: true
+    # Random baseline: steps between new headings [C 50].
+    random_heading_period: 50
+    # Linear baseline: px between sweep lanes [C 10].
+    lane_spacing: 10.0
