@@ -9,7 +9,6 @@ only be run on a machine with ROS 2 Jazzy from apt.
 """
 import ast
 import py_compile
-import re
 
 import pytest
 import yaml
