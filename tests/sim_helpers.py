@@ -10,6 +10,8 @@ from caepso_common.protocol import (HELP_ACK, HELP_REQUEST, OBSTACLE, SURVIVOR, 
 
 from caepso_ros.core.eliminations import KnownSurvivors
 from world_sim.config import WorldConfig
+from world_sim.radio import Radio
+from world_sim.swarm_step import SwarmStep
 from world_sim.world import World
 
 G = grid.GRID
@@ -136,6 +138,8 @@ class ScriptedWorld:
         self.world = World.from_layout(config, robots=[start],
                                        survivors=[tuple(s) if len(s) == 4 else (*s, 20000) for s in survivors],
                                        obstacles=obstacles)
+        # the step is the engines' own (SwarmStep.close: barrier, apply, recording)
+        self.swarm = SwarmStep(self.world, Radio(self.world.config))
         self.send_map = initial_map
         self.collided = False
         self.events = []
@@ -166,9 +170,12 @@ class ScriptedWorld:
                        initial_map=init)
 
     def apply(self, cmd):
-        """Apply the command in the World; a rescue it reports lowers the scripted credit of the
-        survivor's area."""
-        events = self.world.apply({0: cmd})
+        """Close the step with this command (the engines' SwarmStep over the World); a rescue it
+        reports lowers the scripted credit of the survivor's area."""
+        # as the World's robot 0 (the controller's id may be another); its outbox goes nowhere:
+        # the only robot has no peer
+        assert self.swarm.add_command(0, replace(cmd, robot_id=0), 0) == 'taken', cmd
+        events = self.swarm.close().events
         self.events.extend(events)
         self.collided = any(e.kind == 'collision' for e in events)
         for e in events:

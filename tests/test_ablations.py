@@ -1,30 +1,36 @@
 """The ablation switches of ControllerParams really remove their heuristic (and only when off).
 
 The report's "CAEPSO minus one heuristic" rows are only meaningful if each switch does what it
-says; these tests drive real controllers against the real world model.
+says; these tests drive real controllers in the real swarm step (the in-process engine's own).
 """
-from dataclasses import replace
-
 from world_sim.config import WorldConfig
+from world_sim.peer_gate import PeerGate
+from world_sim.swarm_step import SwarmStep
 from caepso_common.protocol import HELP_REQUEST, Help
-from world_sim.world import World
-
-from caepso_ros.core.params import ControllerParams
-from caepso_ros.core.registry import make_controller
+from launch_scripts.engine_inprocess import answer_step, make_swarm
+from launch_scripts.swarm import SwarmSpec
 
 
 def drive(controller_name, steps, world_cfg, **overrides):
-    """Run every robot of a world with one controller for `steps` (no radio); return (ctrls, outboxes)."""
-    world = World(world_cfg)
-    params = replace(ControllerParams(swarm_size=world_cfg.robots), **overrides)
-    ctrls = {i: make_controller(controller_name, i, params, world_cfg.seed) for i in world.robot_ids}
+    """Run a swarm of one controller for `steps` (the in-process engine's step, radio included);
+    return (controllers, every message they sent)."""
+    spec = SwarmSpec(world=world_cfg, controller=controller_name, robot_overrides=tuple(overrides.items()))
+    world, radio, ctrls = make_swarm(spec)
+    swarm = SwarmStep(world, radio)
+    gate = PeerGate(world_cfg.robots, world_cfg.size, world_cfg.grid)
     sent = []
+
+    def recording(ctrl):
+        def decide(obs, inbox):
+            cmd = ctrl.step(obs, inbox)
+            sent.extend(cmd.outbox)
+            return cmd
+        return decide
+
+    steppers = {i: recording(c) for i, c in ctrls.items()}
     for _ in range(steps):
-        cmds = {}
-        for i in world.robot_ids:
-            cmds[i] = ctrls[i].step(world.observe(i), [])
-            sent.extend(cmds[i].outbox)
-        world.apply(cmds)
+        assert answer_step(swarm, steppers, gate.check) is None
+        swarm.close()
         if world.done:
             break
     return ctrls, sent

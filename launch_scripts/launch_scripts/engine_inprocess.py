@@ -45,6 +45,33 @@ def make_swarm(spec, knowledge=None, should_stop=None):
     return world, radio, controllers
 
 
+def answer_step(swarm, steppers, check):
+    """Every robot answers the step under way of swarm (a SwarmStep): its observation and inbox to
+    its controller's step (steppers: {robot id: controller.step}), the command and the outbox
+    messages that pass check (the radio's gate, PeerGate.check) to the swarm step. Returns None,
+    or (robot id, step, exception) of a controller that raised (the step is then not answered)."""
+    step = swarm.step
+    deliveries = swarm.deliveries()
+    observe, add_command, add_outbox, radio = swarm.observe, swarm.add_command, swarm.add_outbox, swarm.radio
+    for i, decide in steppers.items():
+        inbox = deliveries.get(i, [])
+        try:
+            cmd = decide(observe(i, len(inbox)), inbox)
+        except Exception as e:   # a bug, or an input the checks let through: no result
+            return i, step, e
+        routed = 0
+        for message in cmd.outbox:
+            # the same gate as the ROS radio: an invalid message is counted and not routed
+            if check(message) is None and message.sender_id == i:
+                routed += add_outbox(i, message) == 'taken'   # a repeated seq: the first stands
+            else:
+                radio.reject('malformed' if message.sender_id == i else 'spoofed')
+        # the count of what reached the barrier: a refused message is not waited for (the ROS
+        # robot announces what it sent, and a refused one leaves it late: not an honest robot)
+        add_command(i, cmd, routed)
+    return None
+
+
 def run_inprocess(spec, knowledge=None, out_dir=None, progress=None, should_stop=None):
     """Run one mission; returns its summary dict (and writes out_dir if given).
 
@@ -63,30 +90,11 @@ def run_inprocess(spec, knowledge=None, out_dir=None, progress=None, should_stop
     t0 = time.perf_counter()
     ended = 'done'
     failure = None
-    ids = world.robot_ids
-    steppers = [controllers[i].step for i in ids]
-    observe, add_command, add_outbox, check = swarm.observe, swarm.add_command, swarm.add_outbox, gate.check
+    steppers = {i: controllers[i].step for i in world.robot_ids}
     while not world.done:
-        step = world.step
-        deliveries = swarm.deliveries()
-        for i, ctrl_step in zip(ids, steppers):
-            inbox = deliveries.get(i, [])
-            try:
-                cmd = ctrl_step(observe(i, len(inbox)), inbox)
-            except Exception as e:   # a bug, or an input the checks let through: no result
-                failure = controller_failure(i, step, e)
-                break
-            routed = 0
-            for message in cmd.outbox:
-                # the same gate as the ROS radio: an invalid message is counted and not routed
-                if check(message) is None and message.sender_id == i:
-                    routed += add_outbox(i, message) == 'taken'   # a repeated seq: the first stands
-                else:
-                    radio.reject('malformed' if message.sender_id == i else 'spoofed')
-            # the count of what reached the barrier: a refused message is not waited for (the ROS
-            # robot announces what it sent, and a refused one leaves it late: not an honest robot)
-            add_command(i, cmd, routed)
-        if failure is not None:
+        failed = answer_step(swarm, steppers, gate.check)
+        if failed is not None:
+            failure = controller_failure(*failed)
             ended = 'failed'
             break
         swarm.close()
