@@ -9,14 +9,34 @@ from array import array
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from caepso_msgs import msg as m
+from caepso_msgs import msg as msgs
 from geometry_msgs.msg import Point, Vector3
 
-from . import protocol as p
+from . import protocol
 
 FRAME = 'map'
-EVENT_KINDS = ('rescued', 'eliminated', 'collision', 'help_request', 'help_ack', 'area_choice',
-               'robot_joined', 'robot_lost', 'robot_late', 'knowledge_share')
+
+
+def msg_constants(msg_class):
+    """The constants a .msg defines, {NAME: value} in the order of their values: read from the
+    generated class so that no list beside the .msg can drift from it. (rosidl's metaclass lists
+    exactly the constants in __prepare__, the namespace the class is made from; SLOT_TYPES and the
+    like are not in it.)"""
+    constants = type(msg_class).__prepare__(msg_class.__name__, ())
+    return dict(sorted(constants.items(), key=lambda item: item[1]))
+
+
+def constant_names(msg_class):
+    """The names of a .msg's constants indexed by their value, which must be 0, 1, ... (a code's
+    name is constant_names(cls)[code])."""
+    constants = msg_constants(msg_class)
+    if list(constants.values()) != list(range(len(constants))):
+        raise ValueError(f'{msg_class.__name__} constants are not 0, 1, ...: {constants}')
+    return tuple(constants)
+
+
+# Event kind names, indexed by their WorldEvent code ('rescued' = WorldEvent.RESCUED = 0, ...).
+EVENT_KINDS = tuple(name.lower() for name in constant_names(msgs.WorldEvent))
 _EVENT_CODE = {name: code for code, name in enumerate(EVENT_KINDS)}
 
 
@@ -41,7 +61,7 @@ def observation_to_msg(obs, step_ns):
     """An Observation message of obs. Array fields are given as numpy arrays (fixed size) and
     array.array (sequences) of the field's type, which rosidl takes without a conversion element
     by element. (The world node publishes observation_to_cdr's bytes instead.)"""
-    msg = m.Observation()
+    msg = msgs.Observation()
     msg.header.frame_id = FRAME
     ns = int(obs.step) * int(step_ns)
     stamp = msg.header.stamp
@@ -56,8 +76,8 @@ def observation_to_msg(obs, step_ns):
     msg.area_col = obs.area_col
     msg.window_credit = np.array(obs.window_credit, dtype=np.float64)
     msg.window_obstacle_share = np.array(obs.window_obstacle_share, dtype=np.float64)
-    msg.detections = [m.Detection(kind=d.kind, id=d.id, position=_point(d.x, d.y),
-                                  survivor_type=d.survivor_type, elimination_step=d.elimination_step)
+    msg.detections = [msgs.Detection(kind=d.kind, id=d.id, position=_point(d.x, d.y),
+                                     survivor_type=d.survivor_type, elimination_step=d.elimination_step)
                       for d in obs.detections] if obs.detections else []
     msg.collided = obs.collided
     msg.rescued_ids = array('i', obs.rescued_ids)
@@ -70,15 +90,15 @@ def observation_to_msg(obs, step_ns):
 def observation_from_msg(msg):
     """Observation message -> protocol.Observation: what a robot's controller reads from the
     world's message."""
-    return p.Observation(
+    return protocol.Observation(
         step=msg.step, robot_id=msg.robot_id, robot_type=msg.robot_type,
         x=msg.position.x, y=msg.position.y, vx=msg.velocity.x, vy=msg.velocity.y,
         area_row=msg.area_row, area_col=msg.area_col,
         window_credit=tuple(msg.window_credit.tolist()),
         window_obstacle_share=tuple(msg.window_obstacle_share.tolist()),
-        detections=tuple(p.Detection(kind=d.kind, id=d.id, x=d.position.x, y=d.position.y,
-                                     survivor_type=d.survivor_type,
-                                     elimination_step=d.elimination_step) for d in msg.detections),
+        detections=tuple(protocol.Detection(kind=d.kind, id=d.id, x=d.position.x, y=d.position.y,
+                                            survivor_type=d.survivor_type,
+                                            elimination_step=d.elimination_step) for d in msg.detections),
         collided=msg.collided, rescued_ids=tuple(msg.rescued_ids), inbox_count=msg.inbox_count,
         initial_map=tuple(msg.initial_map), done=msg.done)
 
@@ -89,7 +109,7 @@ def command_to_msg(cmd, step_ns, outbox_count):
     """protocol.Command -> RobotCommand stamped with the step's sim time; outbox_count is how many
     peer messages the robot published for the step before it: the radio waits for them before it
     routes, so the step stays deterministic."""
-    msg = m.RobotCommand()
+    msg = msgs.RobotCommand()
     _header(msg.header, cmd.step, step_ns)
     msg.step = cmd.step
     msg.robot_id = cmd.robot_id
@@ -99,8 +119,8 @@ def command_to_msg(cmd, step_ns, outbox_count):
     msg.target_col = cmd.target_col
     if cmd.area_choice is not None:
         ac = cmd.area_choice
-        msg.area_choices = [m.AreaChoice(from_row=ac.from_row, from_col=ac.from_col,
-                                         direction=ac.direction, positive=ac.positive)]
+        msg.area_choices = [msgs.AreaChoice(from_row=ac.from_row, from_col=ac.from_col,
+                                            direction=ac.direction, positive=ac.positive)]
     msg.reward = float(cmd.reward)
     msg.total_reward = float(cmd.total_reward)
     msg.total_punishment = float(cmd.total_punishment)
@@ -114,19 +134,19 @@ def command_from_msg(msg):
     choice = None
     if msg.area_choices:
         ac = msg.area_choices[0]
-        choice = p.AreaChoice(from_row=ac.from_row, from_col=ac.from_col,
-                              direction=ac.direction, positive=ac.positive)
-    return p.Command(step=msg.step, robot_id=msg.robot_id, vx=msg.velocity.x, vy=msg.velocity.y,
-                     behaviour=msg.behaviour, target_row=msg.target_row, target_col=msg.target_col,
-                     area_choice=choice, reward=msg.reward, total_reward=msg.total_reward,
-                     total_punishment=msg.total_punishment, expertness=msg.expertness)
+        choice = protocol.AreaChoice(from_row=ac.from_row, from_col=ac.from_col,
+                                     direction=ac.direction, positive=ac.positive)
+    return protocol.Command(step=msg.step, robot_id=msg.robot_id, vx=msg.velocity.x, vy=msg.velocity.y,
+                            behaviour=msg.behaviour, target_row=msg.target_row, target_col=msg.target_col,
+                            area_choice=choice, reward=msg.reward, total_reward=msg.total_reward,
+                            total_punishment=msg.total_punishment, expertness=msg.expertness)
 
 
 # ---- Peer messages -----------------------------------------------------------------------------
 
 def knowledge_to_msg(k, step_ns):
     """protocol.KnowledgeShare -> KnowledgeShare message, stamped with the step's sim time."""
-    msg = m.KnowledgeShare()
+    msg = msgs.KnowledgeShare()
     _header(msg.header, k.step, step_ns)
     msg.step = k.step
     msg.delivery_step = k.delivery_step
@@ -135,24 +155,24 @@ def knowledge_to_msg(k, step_ns):
     msg.expertness = float(k.expertness)
     msg.personal_best = _point(k.best_x, k.best_y)
     msg.personal_best_fitness = float(k.best_fitness)
-    msg.cells = [m.MaskCell(index=c.index, value=float(c.value), flag=c.flag) for c in k.cells]
+    msg.cells = [msgs.MaskCell(index=c.index, value=float(c.value), flag=c.flag) for c in k.cells]
     return msg
 
 
 def knowledge_from_msg(msg):
     """KnowledgeShare message -> protocol.KnowledgeShare (validation.check_knowledge judges it
     next)."""
-    return p.KnowledgeShare(
+    return protocol.KnowledgeShare(
         step=msg.step, sender_id=msg.sender_id, seq=msg.seq, expertness=msg.expertness,
         best_x=msg.personal_best.x, best_y=msg.personal_best.y,
         best_fitness=msg.personal_best_fitness,
-        cells=tuple(p.MaskCell(index=c.index, value=c.value, flag=c.flag) for c in msg.cells),
+        cells=tuple(protocol.MaskCell(index=c.index, value=c.value, flag=c.flag) for c in msg.cells),
         delivery_step=msg.delivery_step)
 
 
 def help_to_msg(h, step_ns):
     """protocol.Help -> Help message, stamped with the step's sim time."""
-    msg = m.Help()
+    msg = msgs.Help()
     _header(msg.header, h.step, step_ns)
     msg.step = h.step
     msg.delivery_step = h.delivery_step
@@ -173,17 +193,17 @@ def help_to_msg(h, step_ns):
 
 def help_from_msg(msg):
     """Help message -> protocol.Help (validation.check_help judges it next)."""
-    return p.Help(step=msg.step, kind=msg.kind, sender_id=msg.sender_id, seq=msg.seq,
-                  origin_id=msg.origin_id, request_seq=msg.request_seq, helper_id=msg.helper_id,
-                  area_row=msg.area_row, area_col=msg.area_col, target_x=msg.target.x,
-                  target_y=msg.target.y, survivor_type=msg.survivor_type,
-                  deadline_step=msg.deadline_step, hops=msg.hops, delivery_step=msg.delivery_step)
+    return protocol.Help(step=msg.step, kind=msg.kind, sender_id=msg.sender_id, seq=msg.seq,
+                         origin_id=msg.origin_id, request_seq=msg.request_seq, helper_id=msg.helper_id,
+                         area_row=msg.area_row, area_col=msg.area_col, target_x=msg.target.x,
+                         target_y=msg.target.y, survivor_type=msg.survivor_type,
+                         deadline_step=msg.deadline_step, hops=msg.hops, delivery_step=msg.delivery_step)
 
 
 def peer_to_msg(message, step_ns):
     """A peer message of either kind (KnowledgeShare or Help) -> its message, for code that routes
     both."""
-    if isinstance(message, p.KnowledgeShare):
+    if isinstance(message, protocol.KnowledgeShare):
         return knowledge_to_msg(message, step_ns)
     return help_to_msg(message, step_ns)
 
@@ -192,23 +212,23 @@ def peer_to_msg(message, step_ns):
 
 def event_to_msg(e):
     """protocol.Event -> WorldEvent; the kind name becomes its code (its index in EVENT_KINDS)."""
-    return m.WorldEvent(step=e.step, kind=_EVENT_CODE[e.kind], robot_id=e.robot_id,
-                        other_id=e.other_id, position=_point(e.x, e.y),
-                        best_direction=e.best_direction, positive=e.positive, correct=e.correct)
+    return msgs.WorldEvent(step=e.step, kind=_EVENT_CODE[e.kind], robot_id=e.robot_id,
+                           other_id=e.other_id, position=_point(e.x, e.y),
+                           best_direction=e.best_direction, positive=e.positive, correct=e.correct)
 
 
 def event_from_msg(msg):
     """WorldEvent -> protocol.Event, the kind code back to its name: how bag readers and the
     monitor rebuild the event log."""
-    return p.Event(step=msg.step, kind=EVENT_KINDS[msg.kind], robot_id=msg.robot_id,
-                   other_id=msg.other_id, x=msg.position.x, y=msg.position.y,
-                   best_direction=msg.best_direction, positive=msg.positive, correct=msg.correct)
+    return protocol.Event(step=msg.step, kind=EVENT_KINDS[msg.kind], robot_id=msg.robot_id,
+                          other_id=msg.other_id, x=msg.position.x, y=msg.position.y,
+                          best_direction=msg.best_direction, positive=msg.positive, correct=msg.correct)
 
 
 def events_to_msg(step, events, step_ns):
     """One step's events as a WorldEvents message (one message per step, stamped with its sim
     time)."""
-    msg = m.WorldEvents()
+    msg = msgs.WorldEvents()
     _header(msg.header, step, step_ns)
     msg.step = step
     msg.events = [event_to_msg(e) for e in events]
@@ -223,7 +243,7 @@ def events_to_msg(step, events, step_ns):
 def world_description_to_msg(world, config, step_ns):
     """The latched /world/description of a run: map, grid, noise, robots and their start, obstacles,
     and every world parameter as text."""
-    msg = m.WorldDescription()
+    msg = msgs.WorldDescription()
     _header(msg.header, 0, step_ns)
     msg.seed = config.seed
     msg.width = msg.height = config.size
@@ -245,12 +265,12 @@ def world_description_to_msg(world, config, step_ns):
 
 def ground_truth_to_msg(world, step_ns):
     """/world/ground_truth: every survivor's true state and the true credit of every area."""
-    msg = m.GroundTruth()
+    msg = msgs.GroundTruth()
     _header(msg.header, world.step, step_ns)
     msg.step = world.step
-    msg.survivors = [m.SurvivorState(id=s.id, position=_point(s.x, s.y), survivor_type=s.type,
-                                     elimination_step=s.elimination_step, state=s.state,
-                                     rescued_by=s.rescued_by, end_step=s.end_step)
+    msg.survivors = [msgs.SurvivorState(id=s.id, position=_point(s.x, s.y), survivor_type=s.type,
+                                        elimination_step=s.elimination_step, state=s.state,
+                                        rescued_by=s.rescued_by, end_step=s.end_step)
                      for s in world.survivors]
     msg.true_credit = array('d', world.true_credit.ravel().astype(np.float64).tobytes())
     return msg
@@ -258,7 +278,7 @@ def ground_truth_to_msg(world, step_ns):
 
 def area_credits_to_msg(world, step_ns):
     """/world/area_credits: the noisy credit of every area and the steps left to its first elimination."""
-    msg = m.AreaCredits()
+    msg = msgs.AreaCredits()
     _header(msg.header, world.step, step_ns)
     msg.step = world.step
     msg.rows, msg.cols = world.noisy_credit.shape
@@ -271,20 +291,20 @@ def world_status_to_msg(world, step_ns, state, joined, expected, steps_per_s, la
     """/world/status: the run's state (a WorldStatus constant), who joined, is late or lost, counts
     of survivors and the step rate."""
     s = world.summary()
-    msg = m.WorldStatus(step=world.step, state=state, robots_joined=joined, robots_expected=expected,
-                        survivors=s['survivors'], rescued=s['rescued'], eliminated=s['eliminated'],
-                        alive=s['alive'], steps_per_s=float(steps_per_s), robots_late=list(late),
-                        robots_lost=sorted(lost))
+    msg = msgs.WorldStatus(step=world.step, state=state, robots_joined=joined, robots_expected=expected,
+                           survivors=s['survivors'], rescued=s['rescued'], eliminated=s['eliminated'],
+                           alive=s['alive'], steps_per_s=float(steps_per_s), robots_late=list(late),
+                           robots_lost=sorted(lost))
     _header(msg.header, world.step, step_ns)
     return msg
 
 
 def radio_stats_to_msg(counters, step, step_ns):
     """/radio/stats: the radio's counters (world_sim.radio.Radio.counters) at a step."""
-    msg = m.RadioStats(step=step, delivered=counters['delivered'], out_of_range=counters['out_of_range'],
-                       lost=counters['lost'], rejected_spoofed=counters['rejected_spoofed'],
-                       rejected_malformed=counters['rejected_malformed'],
-                       rejected_stale=counters['rejected_stale'])
+    msg = msgs.RadioStats(step=step, delivered=counters['delivered'], out_of_range=counters['out_of_range'],
+                          lost=counters['lost'], rejected_spoofed=counters['rejected_spoofed'],
+                          rejected_malformed=counters['rejected_malformed'],
+                          rejected_stale=counters['rejected_stale'])
     _header(msg.header, step, step_ns)
     return msg
 
@@ -395,10 +415,10 @@ def knowledge_from_cdr(data):
             idx = [struct.unpack_from('<H', data, first)[0]]
             if n > 1:
                 idx += np.ndarray((n - 1,), '<u2', buf, v0 + _CELL - 6, (_CELL,)).tolist()
-            cells = tuple(map(p.MaskCell, idx, val, flg))     # positional: index, value, flag
-        return p.KnowledgeShare(step=step, sender_id=sender_id, seq=seq, expertness=expertness,
-                                best_x=bx, best_y=by, best_fitness=fitness, cells=cells,
-                                delivery_step=delivery_step)
+            cells = tuple(map(protocol.MaskCell, idx, val, flg))     # positional: index, value, flag
+        return protocol.KnowledgeShare(step=step, sender_id=sender_id, seq=seq, expertness=expertness,
+                                       best_x=bx, best_y=by, best_fitness=fitness, cells=cells,
+                                       delivery_step=delivery_step)
     except (struct.error, ValueError, TypeError):   # UnicodeDecodeError is a ValueError
         return None
 
@@ -517,16 +537,16 @@ def command_from_cdr(data):
             from_row, from_col = r.get(_CHOICE_AREA, 4)
             direction, positive = r.get(_CHOICE_DIR, 1)
             if k == 0:
-                choice = p.AreaChoice(from_row=from_row, from_col=from_col, direction=direction,
-                                      positive=positive)
+                choice = protocol.AreaChoice(from_row=from_row, from_col=from_col, direction=direction,
+                                             positive=positive)
         reward, total_reward, total_punishment, expertness = r.get(_CMD_REALS, 8)
         (outbox_count,) = r.get(_U32, 4)
         failure = r.string()
         if not r.o <= len(data) <= r.o + 3:
             return None
-        return (p.Command(step=step, robot_id=robot_id, vx=vx, vy=vy, behaviour=behaviour,
-                          target_row=target_row, target_col=target_col, area_choice=choice, reward=reward,
-                          total_reward=total_reward, total_punishment=total_punishment,
-                          expertness=expertness), outbox_count, failure)
+        return (protocol.Command(step=step, robot_id=robot_id, vx=vx, vy=vy, behaviour=behaviour,
+                                 target_row=target_row, target_col=target_col, area_choice=choice, reward=reward,
+                                 total_reward=total_reward, total_punishment=total_punishment,
+                                 expertness=expertness), outbox_count, failure)
     except (struct.error, ValueError, TypeError):   # UnicodeDecodeError is a ValueError
         return None

@@ -17,18 +17,21 @@ One step t of the protocol (both engines):
 from dataclasses import MISSING, dataclass, field, fields
 from typing import List, Optional, Tuple
 
+# The codes below are the .msg constants, kept as plain ints because this core imports no ROS
+# package; tests/test_msg_constants.py fails if one differs from its generated message class.
+
 # Behaviours (RobotCommand constants).
 EXPLORE, EXPLOIT, BOUNDARY, HELP, SWEEP = 0, 1, 2, 3, 4
 
-# Detection kinds.
+# Detection kinds (Detection constants).
 SURVIVOR, OBSTACLE = 0, 1
 
-# Mask cell flags (SPEC 4.3 a).
+# Mask cell flags (MaskCell constants, SPEC 4.3 a).
 INITIAL, SELF_OBSERVATION, SELF_SPECULATION, NEIGHBOR_OBSERVATION, NEIGHBOR_SPECULATION = 0, 1, 2, 3, 4
 OBSERVATION_FLAGS = (SELF_OBSERVATION, NEIGHBOR_OBSERVATION)
 SPECULATION_FLAGS = (SELF_SPECULATION, NEIGHBOR_SPECULATION)
 
-# Help message kinds.
+# Help message kinds (Help.REQUEST, Help.ACK).
 HELP_REQUEST, HELP_ACK = 0, 1
 
 
@@ -91,7 +94,7 @@ class Observation:
     collided: bool
     rescued_ids: Tuple[int, ...]
     inbox_count: int
-    initial_map: Tuple[float, ...] = ()       # 625 values at step 0 only
+    initial_map: Tuple[float, ...] = ()       # grid x grid noisy credits, row-major, at step 0 only
     done: bool = False
 
 
@@ -181,10 +184,10 @@ class Command:
 @_fast_init
 @dataclass(frozen=True, slots=True)
 class Event:
-    """One world event (WorldEvent); `data` holds kind-specific ints, see WorldEvent.msg."""
+    """One world event (WorldEvent); robot_id and other_id hold kind-specific ids, see WorldEvent.msg."""
     step: int
-    # kind: 'rescued', 'eliminated', 'collision', 'help_request', 'help_ack', 'area_choice',
-    # 'robot_joined', 'robot_lost', 'robot_late', 'knowledge_share'
+    # kind: a WorldEvent constant's name in lower case ('rescued', 'help_ack', ...:
+    # conversions.EVENT_KINDS, read from the generated class)
     kind: str
     robot_id: int = -1
     other_id: int = -1

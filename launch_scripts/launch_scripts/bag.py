@@ -61,7 +61,6 @@ import numpy as np
 from . import summary_from_messages as sfm
 
 STATUS_TOPIC = '/world/status'
-FINISHED = 2   # WorldStatus.FINISHED
 OBSERVATION = re.compile(r'^/robot_([0-9]+)/observation$')
 PATH = re.compile(r'^/robot_([0-9]+)/path$')
 ROBOT_STEP_NS = 100_000_000   # the robot node stamps its messages with step * 0.1 s (robot_node.step_ns)

@@ -367,10 +367,12 @@ def cmd_run(a):
                 raise stop.signal_as_exception() from None   # nothing ran: exit 130 or 143
         print(file=sys.stderr)
     else:
+        from caepso_msgs.msg import WorldStatus
+
         from .engine_ros import run_ros
 
         def progress(elapsed, status):
-            if status is None or status.get('state', 0) == 0:   # WAITING
+            if status is None or status.get('state', WorldStatus.WAITING) == WorldStatus.WAITING:
                 line = f'waiting for the robots to join{" and the recorder" if a.record else ""} ({elapsed:.0f} s)'
             else:
                 line = (f'step {status["step"]}/{status["max_steps"]}: rescued {status["rescued"]}, '

@@ -34,13 +34,15 @@ A FINISHED that fails any of these is a claim, kept apart (claims()) and never t
 So the world's honest FINISHED of an interrupted run (Ctrl-C, join timeout) is not a finish here
 either: such a run has no result.
 """
-from caepso_common.conversions import EVENT_KINDS
+from caepso_common.conversions import EVENT_KINDS, constant_names
+from caepso_msgs.msg import RadioStats, SurvivorState, WorldStatus
 
-STATES = ('WAITING', 'RUNNING', 'FINISHED')
-WAITING, RUNNING, FINISHED = 0, 1, 2
-ALIVE, RESCUED, ELIMINATED = 0, 1, 2        # SurvivorState
-RADIO_KEYS = ('delivered', 'out_of_range', 'lost', 'rejected_spoofed', 'rejected_malformed',
-              'rejected_stale')
+# The codes and names the .msg files define, taken from the generated classes (no copy to drift).
+STATES = constant_names(WorldStatus)        # a WorldStatus state's name, by its code
+WAITING, RUNNING, FINISHED = WorldStatus.WAITING, WorldStatus.RUNNING, WorldStatus.FINISHED
+ALIVE, RESCUED, ELIMINATED = SurvivorState.ALIVE, SurvivorState.RESCUED, SurvivorState.ELIMINATED
+# The radio's counters: the RadioStats fields after its header and step, in the .msg's order.
+RADIO_KEYS = tuple(name for name in RadioStats.get_fields_and_field_types() if name not in ('header', 'step'))
 SUMMARY_KEYS = ('survivors', 'rescued', 'eliminated', 'alive', 'steps_run', 'collisions',
                 'rescue_steps', 'radio', 'seed', 'noise', 'scenario', 'robots')
 UNKNOWN_KEYS = ('mapped_fraction', 'wall_s', 'steps_per_s', 'ended', 'rejected', 'controllers',
