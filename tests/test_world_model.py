@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from caepso_common import grid, protocol
+from caepso_common.conversions import ground_truth_to_msg
 from world_sim.config import WorldConfig
 from world_sim.noise import increment
 from caepso_common.rng import CONTROLLER, make_rng
@@ -556,6 +557,7 @@ def test_description_and_ground_truth():
     assert d['seed'] == 2 and d['grid'] == 25 and len(d['obstacles']) == 50
     assert d['robot_start'] == [list(p) for p in w.start_positions]
     assert f'noise={WorldConfig().noise}' in d['params']
-    gt = w.ground_truth()
-    assert len(gt['true_credit']) == 625 and sum(gt['true_credit']) == 15
-    assert gt['survivors'][0]['elimination_step'] == w.survivors[0].elimination_step
+    gt = ground_truth_to_msg(w, step_ns=100_000_000)     # what /world/ground_truth carries
+    assert len(gt.true_credit) == 625 and sum(gt.true_credit) == 15
+    assert [s.elimination_step for s in gt.survivors] == [s.elimination_step for s in w.survivors]
+    assert {s.state for s in gt.survivors} == {ALIVE}

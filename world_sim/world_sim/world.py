@@ -24,7 +24,7 @@ Conventions this module fixes, beyond DESIGN.md:
   pass, when mapped_fraction is read, so a step costs one list append per moving robot.
 """
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -658,12 +658,6 @@ class World:
                 'eliminated': counts[ELIMINATED], 'alive': counts[ALIVE],
                 'steps_run': self.step, 'mapped_fraction': self.mapped_fraction,
                 'collisions': self.collisions, 'rescue_steps': list(self.rescue_steps)}
-
-    def ground_truth(self):
-        """True state for monitors and bags (GroundTruth): never given to robots."""
-        return {'step': self.step,
-                'survivors': [asdict(s) for s in self.survivors],
-                'true_credit': self._true.ravel().tolist()}
 
     def description(self):
         """Static description of the run (WorldDescription)."""
