@@ -12,13 +12,14 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 
 
-def spin_until(executor, done=lambda: False, period=0.1):
+def spin_until(executor, done=lambda: False, period=0.1, context=None):
     """Spin until done() is true, rclpy shuts down (a signal) or Ctrl-C; True when done() ended it.
 
     done() is asked before each spin_once (after rclpy.ok()), so it may also do the caller's work
-    between two spins. KeyboardInterrupt and ExternalShutdownException are the end, not errors."""
+    between two spins. KeyboardInterrupt and ExternalShutdownException are the end, not errors.
+    context: the executor's rclpy context (None: the default one, which init_or_exit starts)."""
     try:
-        while rclpy.ok():
+        while rclpy.ok(context=context):
             if done():
                 return True
             try:
@@ -29,9 +30,9 @@ def spin_until(executor, done=lambda: False, period=0.1):
                 # which may complete a moment after the error (rclpy shuts down from its signal
                 # handler's thread): give it that moment before taking the error for a real one
                 end = time.monotonic() + 1.0
-                while rclpy.ok() and time.monotonic() < end:
+                while rclpy.ok(context=context) and time.monotonic() < end:
                     time.sleep(0.01)
-                if rclpy.ok():
+                if rclpy.ok(context=context):
                     raise
                 return False
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -39,12 +40,12 @@ def spin_until(executor, done=lambda: False, period=0.1):
     return False
 
 
-def spin_for(executor, seconds, period=0.05):
+def spin_for(executor, seconds, period=0.05, context=None):
     """Spin for `seconds` (or until shutdown): lets the last messages reach their subscribers
     before the publishers go (a reliable publisher that exits at once loses what was not
     acknowledged yet)."""
     end = time.monotonic() + seconds
-    spin_until(executor, lambda: time.monotonic() >= end, period)
+    spin_until(executor, lambda: time.monotonic() >= end, period, context)
 
 
 def ignore_signals():
@@ -54,10 +55,10 @@ def ignore_signals():
         signal.signal(sig, signal.SIG_IGN)
 
 
-def close(executor, nodes):
+def close(executor, nodes, context=None):
     """Shut the executor down, destroy the nodes, then the context (try_shutdown: a signal may
     have shut it down already)."""
     executor.shutdown()
     for node in nodes:
         node.destroy_node()
-    rclpy.try_shutdown()
+    rclpy.try_shutdown(context=context)

@@ -1,0 +1,89 @@
+"""caepso_common.spin: the one spin loop every executable ends by, with a real rclpy executor and
+node in a context of the test's own (a timer callback plays what a message callback would do).
+
+That a real SIGINT/SIGTERM ends it is checked on the executables themselves (test_faults: robots,
+world, launcher; test_monitor: Ctrl-C; test_bags: the recorder)."""
+import time
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+
+from caepso_common.spin import close, spin_for, spin_until
+
+pytestmark = pytest.mark.timeout(60)
+
+
+def executor_with_timer(context, kind, on_tick):
+    """An executor of `kind` spinning one node whose 20 ms timer calls on_tick(count)."""
+    node = rclpy.create_node('spin_test', context=context)
+    ticks = []
+
+    def tick():
+        ticks.append(time.monotonic())
+        on_tick(len(ticks))
+    node.create_timer(0.02, tick)
+    executor = (EventsExecutor if kind == 'events' else SingleThreadedExecutor)(context=context)
+    executor.add_node(node)
+    return executor, node, ticks
+
+
+@pytest.mark.parametrize('kind', ['events', 'single'])
+def test_spin_until_returns_true_once_done_and_does_not_spin_after(context, kind):
+    executor, node, ticks = executor_with_timer(context, kind, lambda n: None)
+    try:
+        assert spin_until(executor, lambda: len(ticks) >= 3, period=0.05, context=context) is True
+        assert len(ticks) == 3       # done() is asked before every spin_once, so no tick after it
+        assert rclpy.ok(context=context)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('kind', ['events', 'single'])
+def test_a_shutdown_ends_the_spin_without_an_error(context, kind):
+    # what rclpy's signal handler does on SIGINT/SIGTERM: the context goes down
+    executor, node, ticks = executor_with_timer(
+        context, kind, lambda n: n == 2 and rclpy.shutdown(context=context))
+    t0 = time.monotonic()
+    assert spin_until(executor, context=context) is False
+    assert time.monotonic() - t0 < 5 and len(ticks) >= 2 and not rclpy.ok(context=context)
+    executor.shutdown()
+    node.destroy_node()
+
+
+def test_a_keyboard_interrupt_in_a_callback_ends_the_spin(context):
+    def interrupt(n):
+        if n == 2:
+            raise KeyboardInterrupt
+    executor, node, ticks = executor_with_timer(context, 'single', interrupt)
+    try:
+        assert spin_until(executor, lambda: len(ticks) >= 50, context=context) is False
+        assert len(ticks) == 2
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
+def test_a_runtime_error_while_rclpy_is_up_is_a_real_error(context):
+    # only a RuntimeError that a shutdown follows within a second is taken for the shutdown
+    def fail(n):
+        raise RuntimeError('a real bug')
+    executor, node, _ = executor_with_timer(context, 'single', fail)
+    try:
+        with pytest.raises(RuntimeError, match='a real bug'):
+            spin_until(executor, context=context)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
+def test_spin_for_spins_about_that_long_and_close_ends_the_context(context):
+    executor, node, ticks = executor_with_timer(context, 'events', lambda n: None)
+    t0 = time.monotonic()
+    spin_for(executor, 0.3, context=context)
+    took = time.monotonic() - t0
+    assert 0.3 <= took < 2.0 and ticks, (took, len(ticks))
+    close(executor, [node], context=context)
+    assert not rclpy.ok(context=context)
