@@ -254,6 +254,25 @@ def test_swarm_yaml_is_written_from_the_parameter_classes():
     assert robot == expected_robot
 
 
+def test_readme_robot_table_lists_every_robot_node_parameter_with_its_default():
+    """README "Robot parameters" is for people; its names and defaults are those of RobotNodeParams
+    (the one source: the dataclass declares them to ROS)."""
+    from dataclasses import fields
+    import re
+    from caepso_ros.node_params import RobotNodeParams
+    text = (ROOT / 'README.md').read_text()
+    table = text[text.index('### Robot parameters'):]
+    table = table[:table.index('\n\n', table.index('|'))]
+    rows = {}
+    for line in table.splitlines()[3:]:
+        names_cell, defaults_cell = line.split('|')[1:3]
+        names = re.findall(r'`([a-z_0-9]+)`', names_cell)
+        defaults = [d.strip().split(' ')[0] for d in defaults_cell.split(',')]
+        rows.update(zip(names, defaults) if len(defaults) == len(names) else ((n, None) for n in names))
+    for f in fields(RobotNodeParams):
+        default = getattr(RobotNodeParams(), f.name)
+        assert rows.get(f.name) == ('""' if default == '' else str(default)), (f.name, rows.get(f.name))
+
 def test_bag_topics_regex_matches_the_swarm_topics():
     import re
     rx = re.compile(swarm_topics())
