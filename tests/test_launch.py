@@ -273,6 +273,7 @@ def test_readme_robot_table_lists_every_robot_node_parameter_with_its_default():
         default = getattr(RobotNodeParams(), f.name)
         assert rows.get(f.name) == ('""' if default == '' else str(default)), (f.name, rows.get(f.name))
 
+
 def test_bag_topics_regex_matches_the_swarm_topics():
     import re
     rx = re.compile(swarm_topics())
