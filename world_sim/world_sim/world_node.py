@@ -17,16 +17,16 @@ import time
 
 from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from caepso_msgs import msg as msgs
 
-from caepso_common import conversions, joinkey, validation
+from caepso_common import conversions, joinkey
 from caepso_common.params import declare_dataclass, read_dataclass
 from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS
 
 from . import capacity
 from .admission import join_refusal
+from .command_reader import checked_command, read_command_bytes
 from .config import WorldConfig
 from .log_limit import warn_limited
 from .node_params import WorldNodeParams
@@ -35,37 +35,16 @@ from .radio import Radio
 from .radio_node import RadioNode
 from .recorder import write_progress
 from .recorder_wait import RecorderWait
+from .silent_robots import SilentRobots
 from .swarm_step import SwarmStep
 from .watch_topics import WatchTopics
 from .world import World
 
-# The world asks a robot again (its observation of the step under way, re-published unchanged)
-# when the step has waited this long for its answer, and again at this period. A reader keeps one
-# history for all the writers of its topic, and anyone on the domain can write on
-# /robot_<i>/command: a burst of spoofed commands larger than the reader's depth, arriving before
-# the world takes the honest one, pushes it out of the history (issue 16: measured, the world's
-# reader took 1,000-2,400 spoofed commands on that topic in the 60 s wait and never the robot's,
-# which the robot had published). A robot asked again for a step it has answered sends its answer
-# again, so the step completes as soon as one copy gets through: a flood costs time, not the run.
-# (KEEP_ALL readers were tried and do not do it: the honest sample is then queued behind up to 400
-# spoofed ones per topic, and a loaded world slower than the flood stalled for minutes.)
-REASK_PERIOD = 0.5
 # s the world waits for the first step of a robot that just joined again, whatever lockstep_timeout
 # is: a restarted robot process sends its join at once, while its readers are still being matched
 # (the world's view of its endpoints can be the dead process's, not yet expired), so its first
 # answer may take longer than a step's deadline (CI saw that one step late with a 0.5 s timeout)
 REJOIN_GRACE = 5.0
-
-
-class _ReadCommand:
-    """What _on_command reads of a RobotCommand, from conversions.command_from_cdr."""
-    __slots__ = ('cmd', 'outbox_count', 'failure', 'robot_id')
-
-    def __init__(self, cmd, outbox_count, failure):
-        self.cmd, self.outbox_count, self.failure, self.robot_id = cmd, outbox_count, failure, cmd.robot_id
-
-    def command(self):
-        return self.cmd
 
 
 class WorldNode(Node):
@@ -99,15 +78,13 @@ class WorldNode(Node):
         # robot answering replayed observations), duplicate answers, and what arrives before the
         # run starts (the transient-local history of a robot that served a previous world)
         self.ignored = {'command_stale': 0, 'command_duplicate': 0, 'outbox_duplicate': 0, 'before_start': 0}
-        self.reasks = 0               # observations re-published to robots that had not answered
         self._late_now = []           # late in the last step closed (/world/status)
         self._rejoin_grace = False    # the next step's deadline is REJOIN_GRACE (a robot rejoined)
         self._t_created = self._t_status = time.monotonic()
-        self._t_start = self._step_published = self._step_deadline = None
+        self._t_start = self._step_deadline = None
         self._step_status = 0
-        self._gone_checked = self._reasked = 0.0
-        self._obs_msgs = {}           # robot id -> the observation (serialized) of the step under way
         self.liveness = ProcessLiveness(self)
+        self.silent = SilentRobots(self)
         self.recorder_wait = RecorderWait(self, self.params.recorder_node, self.world.robot_ids)
 
         self.pub_clock = self.create_publisher(Clock, '/clock', STREAM_QOS)
@@ -192,12 +169,10 @@ class WorldNode(Node):
             return
         if self.watch.stale:
             self.watch.publish_stale()
-        if self.params.mode == 'realtime' or self._step_published is None:
+        if self.params.mode == 'realtime' or self._step_deadline is None:
             return
-        if self.params.gone_check_after:
-            self._check_gone()
-        if not self.finished:
-            self._reask()
+        if self.silent.tick():
+            self._maybe_advance()
         if not self.finished and time.monotonic() > self._step_deadline:
             self._late_now = self.swarm.missing()
             self.get_logger().warning(f'step {self.world.step}: robots {self._late_now} late, held still')
@@ -214,33 +189,18 @@ class WorldNode(Node):
 
     # ---- arrivals ----------------------------------------------------------------------------
     def _on_command_raw(self, robot_id, data):
-        """Refuses another robot's id and a past step from the first bytes, before deserializing:
-        a spoofed message then costs microseconds instead of a millisecond, so a flood is taken as
-        fast as it comes and does not push honest messages out of the reader (issue 16)."""
-        if self.running and self.params.mode == 'lockstep':
-            head = conversions.peek_after_header(data, '<Ii')
-            if head is not None:
-                step, claimed = head
-                if 0 <= claimed < self.config.robots and claimed != robot_id:
-                    self.rejected['command'] += 1
-                    warn_limited(self, f'command on /robot_{robot_id}/command dropped: claims robot_id {claimed}')
-                    return
-                if claimed == robot_id and step < self.world.step:
-                    self.ignored['command_stale'] += 1
-                    return
-        # read with struct (conversions.command_from_cdr); what it does not recognise exactly
-        # takes rclpy's path, and both give _on_command the same fields
-        fast = conversions.command_from_cdr(data)
-        if fast is not None:
-            self._on_command(robot_id, _ReadCommand(*fast), _ReadCommand.command)
-            return
-        try:
-            msg = deserialize_message(data, msgs.RobotCommand)
-        except Exception as e:  # a malformed message must never take the world down
+        """A serialized command (command_reader: a flood's spoofed ids and past steps are refused
+        before anything is deserialized)."""
+        kind, value = read_command_bytes(data, robot_id, self.config.robots, self.world.step,
+                                         self.running and self.params.mode == 'lockstep')
+        if kind == 'message':
+            self._on_command(robot_id, *value)
+        elif kind == 'stale':
+            self.ignored['command_stale'] += 1
+        else:
             self.rejected['command'] += 1
-            warn_limited(self, f'command on /robot_{robot_id}/command dropped: unreadable ({type(e).__name__})')
-            return
-        self._on_command(robot_id, msg)
+            why = f'claims robot_id {value}' if kind == 'spoofed' else f'unreadable ({value})'
+            warn_limited(self, f'command on /robot_{robot_id}/command dropped: {why}')
 
     def _on_command(self, robot_id, msg, convert=conversions.command_from_msg):
         if not self.running:
@@ -251,13 +211,7 @@ class WorldNode(Node):
             # decide is no result
             self.fail(' '.join(str(msg.failure).split())[:300])
             return
-        try:
-            cmd = convert(msg)
-            why = validation.check_command(cmd, self.config.robots, self.config.grid)
-            if why is None and cmd.robot_id != robot_id:
-                why = f'claims robot_id {cmd.robot_id}'
-        except Exception as e:  # a malformed message must never take the world down
-            why = f'unreadable ({e})'
+        cmd, why = checked_command(robot_id, msg, convert, self.config.robots, self.config.grid)
         if why:
             self.rejected['command'] += 1
             warn_limited(self, f'command on /robot_{robot_id}/command dropped: {why}')
@@ -286,39 +240,6 @@ class WorldNode(Node):
             # no honest robot is ahead of the world (it answers observations): counted, and said
             self.get_logger().warning(f'message on /robot_{robot_id}/outbox dropped: step {message.step} '
                                       f'is ahead of the world (step {self.world.step})', throttle_duration_sec=2.0)
-
-    # ---- silent robots -------------------------------------------------------------------------
-    def _check_gone(self):
-        """A robot still missing after gone_check_after (or already late) whose process is gone
-        (process_liveness) is given up now, not after lost_after late steps."""
-        now = time.monotonic()
-        if now - self._gone_checked < 0.25:
-            return
-        waited = now - self._step_published
-        candidates = [i for i in self.swarm.missing() if i not in self.barrier.gone
-                      and (waited >= self.params.gone_check_after or self.barrier.late_streak[i] > 0)]
-        if not candidates:
-            return
-        self._gone_checked = now
-        for i in candidates:
-            if self.liveness.robot_gone(i) and self.swarm.give_up(i):
-                self.get_logger().warning(f'step {self.world.step}: the process of robot {i} is gone: '
-                                          f'lost now, not after {self.params.lost_after} late steps')
-        if self.barrier.gone:
-            self._maybe_advance()
-
-    def _reask(self):
-        """Re-publish the step's observation to robots that have not answered (REASK_PERIOD)."""
-        now = time.monotonic()
-        if now - self._step_published < REASK_PERIOD or now - self._reasked < REASK_PERIOD:
-            return
-        self._reasked = now
-        for i in self.swarm.missing():
-            if i in self.barrier.gone or i not in self._obs_msgs:
-                continue
-            # the message already sent, not a new observe(): observing again could draw noise
-            self.pub_obs[i].publish(self._obs_msgs[i])
-            self.reasks += 1
 
     # ---- stepping ----------------------------------------------------------------------------
     def _maybe_advance(self):
@@ -362,17 +283,17 @@ class WorldNode(Node):
         self.radio_node.publish_inboxes(deliveries)
         for i in self.swarm.active():
             self._publish_observation(i, len(deliveries.get(i, ())))
-        self._step_published = self._reasked = time.monotonic()
+        self.silent.step_started()
         timeout = self.params.lockstep_timeout
         if self._rejoin_grace:
             timeout, self._rejoin_grace = max(timeout, REJOIN_GRACE), False
-        self._step_deadline = self._step_published + timeout
+        self._step_deadline = time.monotonic() + timeout
 
     def _publish_observation(self, i, inbox_count, done=False):
         # the CDR bytes rclpy would serialize (conversions.observation_to_cdr): publishing a
         # message object costs its conversion and serialization, about 50 µs, on every step
         data = conversions.observation_to_cdr(self.swarm.observe(i, inbox_count), self.step_ns, done)
-        self._obs_msgs[i] = data
+        self.silent.published(i, data)
         self.pub_obs[i].publish(data)
 
     # ---- the end -----------------------------------------------------------------------------
@@ -406,7 +327,7 @@ class WorldNode(Node):
                      wall_s=round(wall, 3),
                      steps_per_s=round(self.world.step / wall, 1) if wall > 0 else 0.0,
                      radio=dict(self.radio.counters), rejected=dict(self.rejected),
-                     ignored=dict(self.ignored), reasks=self.reasks, radio_pending=self.radio.pending(),
+                     ignored=dict(self.ignored), reasks=self.silent.reasks, radio_pending=self.radio.pending(),
                      robots_lost=sorted(self.swarm.lost),
                      **({'failure': self.failure} if self.failure else {}),
                      controllers={str(k): v for k, v in sorted(self.joined.items())})

@@ -1,0 +1,78 @@
+"""What the world does about robots that have not answered the step under way, before its deadline.
+
+Two things, each checked from the world node's tick:
+- ask again: the step's observation (the bytes already sent, not a new observe(), which could draw
+  noise) is re-published to each silent robot after REASK_PERIOD, and at that period after;
+- gone: a robot still silent after gone_check_after s (or already late) whose process is gone
+  (process_liveness) is given up at once instead of after lost_after late steps.
+"""
+import time
+
+# Why ask again: a reader keeps one history for all the writers of its topic, and anyone on the
+# domain can write on /robot_<i>/command: a burst of spoofed commands larger than the reader's
+# depth, arriving before the world takes the honest one, pushes it out of the history (issue 16:
+# measured, the world's reader took 1,000-2,400 spoofed commands on that topic in the 60 s wait and
+# never the robot's, which the robot had published). A robot asked again for a step it has answered
+# sends its answer again, so the step completes as soon as one copy gets through: a flood costs
+# time, not the run. (KEEP_ALL readers were tried and do not do it: the honest sample is then
+# queued behind up to 400 spoofed ones per topic, and a loaded world slower than the flood stalled
+# for minutes.)
+REASK_PERIOD = 0.5
+GONE_CHECK_PERIOD = 0.25   # s between two looks at the processes of the silent robots
+
+
+class SilentRobots:
+    """Asks silent robots again and gives up those whose process is gone (module docstring)."""
+
+    def __init__(self, node):
+        self.node = node
+        self.reasks = 0               # observations re-published to robots that had not answered
+        self.observations = {}        # robot id -> the serialized observation of the step under way
+        self._published = None        # when the step under way was published (monotonic)
+        self._reasked = self._gone_checked = 0.0
+
+    def published(self, robot_id, data):
+        """Robot robot_id was sent this observation (serialized) for the step under way."""
+        self.observations[robot_id] = data
+
+    def step_started(self):
+        """The step's observations are all out: its silence is counted from now."""
+        self._published = self._reasked = time.monotonic()
+
+    def tick(self):
+        """Ask again and check for gone processes, as due; True if a robot was given up."""
+        if self._published is None:
+            return False
+        if self.node.params.gone_check_after and self._check_gone():
+            return True       # the step closes now: nothing to ask again
+        self._reask()
+        return False
+
+    def _check_gone(self):
+        node, swarm = self.node, self.node.swarm
+        now = time.monotonic()
+        if now - self._gone_checked < GONE_CHECK_PERIOD:
+            return False
+        waited = now - self._published
+        candidates = [i for i in swarm.missing() if i not in swarm.barrier.gone
+                      and (waited >= node.params.gone_check_after or swarm.barrier.late_streak[i] > 0)]
+        if not candidates:
+            return False
+        self._gone_checked = now
+        for i in candidates:
+            if node.liveness.robot_gone(i) and swarm.give_up(i):
+                node.get_logger().warning(f'step {node.world.step}: the process of robot {i} is gone: '
+                                          f'lost now, not after {node.params.lost_after} late steps')
+        return bool(swarm.barrier.gone)
+
+    def _reask(self):
+        now = time.monotonic()
+        if now - self._published < REASK_PERIOD or now - self._reasked < REASK_PERIOD:
+            return
+        self._reasked = now
+        swarm = self.node.swarm
+        for i in swarm.missing():
+            if i in swarm.barrier.gone or i not in self.observations:
+                continue
+            self.node.pub_obs[i].publish(self.observations[i])
+            self.reasks += 1
