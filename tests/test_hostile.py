@@ -450,7 +450,7 @@ def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tm
     # keeping up, only for what the flood makes of its mask and its pose
     spec = SwarmSpec(controller='caepso', mode='realtime',
                      world_extra=(('join_timeout', 60.0), ('realtime_rate', 40.0)),
-                     robot_extra=(('mask_period', 2), ('mask_scale', top))).with_world(
+                     robot_extra=(('mask_period', 2), ('mask_scale', top), ('inbox_timeout', 0.25))).with_world(
         seed=2, robots=2, robot_start=start, max_steps=steps)
     w = Watcher(clock=False)
     try:
@@ -492,7 +492,9 @@ def test_inbox_flood_never_raises_a_mask_nor_moves_a_robot_off_the_map(spawn, tm
     assert (pos >= 0).all() and (pos < 500).all()
     # robot 0's mask, on a fixed scale, never rises in any cell
     grids = sorted(masks, key=lambda g: (g.header.stamp.sec, g.header.stamp.nanosec))
-    assert len(grids) >= steps // 2 * 0.8, len(grids)
+    # a realtime robot skips the observations that come while it waits for announced inbox
+    # messages a flood pushed out (inbox_timeout): most masks, not all
+    assert len(grids) >= steps // 2 * 0.5, (len(grids), procs['robot_0'].output()[-1500:])
     data = np.array([list(g.data) for g in grids])
     assert data.min() >= 0 and data.max() <= 100
     rises = np.argwhere(np.diff(data, axis=0) > 0)
