@@ -1,4 +1,5 @@
-# Something a robot detects within its detection radius (5 px, SPEC 1.5).
+# Something a robot detects within its detection radius (the world's detection_radius, 5 px by
+# default, SPEC 1.5).
 
 uint8 SURVIVOR=0
 uint8 OBSTACLE=1

@@ -5,5 +5,5 @@
 std_msgs/Header header
 uint32 step
 SurvivorState[] survivors
-# True credit of every area (alive, unrescued survivors), row-major, 625 values.
+# True credit of every area (alive, unrescued survivors), row-major, grid x grid values.
 float64[] true_credit

@@ -19,7 +19,7 @@ int32 origin_id
 uint32 request_seq
 # For ACK: the robot that will help; -1 in a REQUEST.
 int32 helper_id
-# Area where help is needed (row, col in 0..24) and the survivor's position (frame "map", px).
+# Area where help is needed (row, col in 0..grid-1) and the survivor's position (frame "map", px).
 int32 area_row
 int32 area_col
 geometry_msgs/Point target
@@ -27,5 +27,6 @@ geometry_msgs/Point target
 int32 survivor_type
 # Step by which help is useless (the survivor's elimination step as the origin knows it).
 uint32 deadline_step
-# Times this request has been forwarded so far (0 from the origin; forwarded while hops < 3).
+# Times this request has been forwarded so far (0 from the origin; forwarded while hops <
+# help_max_hops, 3 by default).
 uint8 hops

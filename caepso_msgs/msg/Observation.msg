@@ -13,7 +13,7 @@ int32 robot_type
 geometry_msgs/Point position
 # Velocity the world applied in the last step, px/step; z = 0.
 geometry_msgs/Vector3 velocity
-# Area the robot is in: row = floor(y / 20), col = floor(x / 20), both 0..24.
+# Area the robot is in: row = floor(y / area_size), col = floor(x / area_size), both 0..grid-1.
 int32 area_row
 int32 area_col
 # The 5 x 5 perception window centred on the robot's area (near and far layers, SPEC 1.3),
@@ -36,8 +36,8 @@ int32[] rescued_ids
 # robot waits for exactly this many messages stamped with delivery_step == step before it decides,
 # so DDS delivery order never changes a result.
 uint32 inbox_count
-# The full noisy credit map (grid x grid areas of WorldDescription: 25 x 25 on the default map), row-major; sent only in the step-0 observation (SPEC 2.5),
-# empty otherwise.
+# The full noisy credit map (grid x grid areas, grid = size / area_size of WorldDescription),
+# row-major; sent only in the step-0 observation (SPEC 2.5), empty otherwise.
 float64[] initial_map
 # True in the last observation of a run: the robot must not answer and may exit.
 bool done

@@ -12,7 +12,7 @@ std_msgs/Header header
 # Step answered (equals the observation's step).
 uint32 step
 int32 robot_id
-# Requested velocity, px/step; the world clamps its norm to Vmax (1 px/step). z ignored.
+# Requested velocity, px/step; the world clamps its norm to vmax (1 px/step by default). z ignored.
 geometry_msgs/Vector3 velocity
 # Behaviour constant above.
 uint8 behaviour

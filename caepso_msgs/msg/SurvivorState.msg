@@ -9,7 +9,8 @@ int32 id
 geometry_msgs/Point position
 # Type a rescuer must have (0 in the homogeneous scenario).
 int32 survivor_type
-# Step at which it is eliminated if not rescued, in [5000, 20000].
+# Step at which it is eliminated if not rescued, in [elimination_min, elimination_max] (5000,
+# 20000 by default).
 uint32 elimination_step
 # ALIVE, RESCUED or ELIMINATED.
 uint8 state
