@@ -103,7 +103,7 @@ class Observation:
 class MaskCell:
     """One area's value in a robot's mask, as shared in a KnowledgeShare; the flag says how it is
     known (observed or speculated, by the robot itself or a neighbour)."""
-    index: int           # row * 25 + col
+    index: int           # row * grid + col (grid = size / area_size)
     value: float
     flag: int
 

@@ -30,7 +30,7 @@ trained on (SPEC 4.5, the protocol's shift sets).
 
 Cost: the increment N + S depends only on the true credits, which change only when a survivor is
 rescued or eliminated (at most once per survivor per run). So it is computed once per change and
-cached; a step without change is one in-place add of 625 floats. The recurrence adds the same
+cached; a step without change is one in-place add of grid x grid floats. The recurrence adds the same
 cached float64 increment every step, so "C grows each step by exactly N + S" holds to float64
 rounding of the addition itself.
 """

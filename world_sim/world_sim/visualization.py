@@ -10,13 +10,13 @@ publishes them (latched) every publish_period steps and at the end of a run:
                               ns robots      one CYLINDER per robot (id = robot id), the robot's
                                              colour (the same tab10 colours as the figures)
                               ns robot_ids   one TEXT_VIEW_FACING per robot: its id
-                              ns grid        one LINE_LIST (id 0): the borders of the 25 x 25 areas
+                              ns grid        one LINE_LIST (id 0): the borders of the grid x grid areas
   /world/true_credit_map    nav_msgs/OccupancyGrid of the true area credits
   /world/noisy_credit_map   nav_msgs/OccupancyGrid of the noisy area credits
 
-Credit maps: one cell per area (25 x 25, resolution area_size = 20 m, origin (0, 0) of frame map,
-cell (row, col) = data[row * 25 + col], so row 0 is y = 0..20 like the world's areas and the
-robots' /robot_<i>/mask). A cell holds round(100 * credit / max credit of that map), so 0..100;
+Credit maps: one cell per area (grid x grid, resolution area_size m, origin (0, 0) of frame map,
+cell (row, col) = data[row * grid + col], so row 0 is y = 0..area_size like the world's areas and
+the robots' /robot_<i>/mask). A cell holds round(100 * credit / max credit of that map), so 0..100;
 all 0 when the map's max is 0. The scale is per map and per message: colours compare the areas of
 one map, not two maps or two steps. The values themselves are on /world/ground_truth
 (true_credit) and /world/area_credits (credit).
@@ -40,7 +40,7 @@ ROBOT_COLOURS = ((0.122, 0.467, 0.706), (1.0, 0.498, 0.055), (0.173, 0.627, 0.17
                  (0.839, 0.153, 0.157), (0.580, 0.404, 0.741), (0.549, 0.337, 0.294),
                  (0.890, 0.467, 0.761), (0.498, 0.498, 0.498), (0.737, 0.741, 0.133),
                  (0.090, 0.745, 0.812))
-SURVIVOR_DIAMETER = 8.0   # m: visible on a 500 m map (the detection radius is 5 m)
+SURVIVOR_DIAMETER = 8.0   # m: visible on the default 500 m map (the default detection radius is 5 m)
 ROBOT_DIAMETER, ROBOT_HEIGHT = 6.0, 4.0
 
 

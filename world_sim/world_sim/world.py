@@ -33,7 +33,7 @@ from caepso_common import rng as rng_mod
 from .config import STEP_MAX
 from .noise import make_noise
 
-ALIVE, RESCUED, ELIMINATED = 0, 1, 2           # SurvivorState constants
+ALIVE, RESCUED, ELIMINATED = 0, 1, 2           # SurvivorState constants (tests/test_msg_constants.py)
 
 _EPS = 1e-9
 _CELL_INDEX_MAX_ENTRIES = 2_000_000            # above this a near-point index scans all points
@@ -176,7 +176,7 @@ class World:
         self.robot_types = tuple(c.types())
         self._place(layout)
         self._init_credits()
-        # Two world generators: the random noise mode draws 625 numbers a step, and best-direction
+        # Two world generators: the random noise mode draws grid x grid numbers a step, and best-direction
         # ties must not depend on whether it does.
         self._noise = make_noise(c, rng_mod.make_rng(c.seed, rng_mod.WORLD, 0))
         self._tie_rng = rng_mod.make_rng(c.seed, rng_mod.WORLD, 1)
