@@ -6,7 +6,7 @@ from caepso_common import grid
 
 
 def test_sizes():
-    assert (grid.WORLD_SIZE, grid.AREA_SIZE, grid.GRID, grid.N_AREAS) == (500, 20, 25, 625)
+    assert (grid.WORLD_SIZE, grid.AREA_SIZE, grid.GRID) == (500, 20, 25)
     assert grid.PACK == 5
 
 
@@ -56,7 +56,6 @@ def test_area_of_contains_the_point(x, y):
     assert abs(cx - x) <= 10 and abs(cy - y) <= 10
 
 
-def test_index_center_on_map_pack():
-    assert grid.area_index(2, 3) == 53
+def test_area_center_and_on_map():
     assert grid.area_center(0, 0) == (10.0, 10.0)
     assert grid.on_map(0, 24) and not grid.on_map(-1, 0) and not grid.on_map(0, 25)

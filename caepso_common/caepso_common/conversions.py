@@ -200,14 +200,6 @@ def help_from_msg(msg):
                          deadline_step=msg.deadline_step, hops=msg.hops, delivery_step=msg.delivery_step)
 
 
-def peer_to_msg(message, step_ns):
-    """A peer message of either kind (KnowledgeShare or Help) -> its message, for code that routes
-    both."""
-    if isinstance(message, protocol.KnowledgeShare):
-        return knowledge_to_msg(message, step_ns)
-    return help_to_msg(message, step_ns)
-
-
 # ---- Events ------------------------------------------------------------------------------------
 
 def event_to_msg(e):

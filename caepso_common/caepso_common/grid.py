@@ -8,7 +8,6 @@ import math
 WORLD_SIZE = 500
 AREA_SIZE = 20
 GRID = WORLD_SIZE // AREA_SIZE  # 25
-N_AREAS = GRID * GRID  # 625
 PACK = 5  # a pack is a block of PACK x PACK areas (SPEC 2.2)
 
 # Near layer, numbered 1..8 clockwise from north-west; offsets are (d_row, d_col).
@@ -20,14 +19,14 @@ FAR_OFFSETS = ((-2, -2), (-2, -1), (-2, 0), (-2, 1), (-2, 2), (-1, 2), (0, 2), (
 # The 5 x 5 perception window is row-major over d_row = -2..2, d_col = -2..2.
 WINDOW = 5
 WINDOW_OFFSETS = tuple((dr, dc) for dr in range(-2, 3) for dc in range(-2, 3))
-WINDOW_CENTER = 12
 
 
 def window_index(d_row, d_col):
-    """Index in the 25-element window of the area at offset (d_row, d_col)."""
+    """Index in the WINDOW x WINDOW (25-element) window of the area at offset (d_row, d_col)."""
     return (d_row + 2) * WINDOW + (d_col + 2)
 
 
+WINDOW_CENTER = window_index(0, 0)   # 12: the robot's own area
 NEAR_WINDOW_INDEX = tuple(window_index(dr, dc) for dr, dc in NEAR_OFFSETS)
 FAR_WINDOW_INDEX = tuple(window_index(dr, dc) for dr, dc in FAR_OFFSETS)
 
@@ -38,11 +37,6 @@ def area_of(x, y, size=WORLD_SIZE, area_size=AREA_SIZE):
     col = min(int(math.floor(x / area_size)), grid - 1)
     row = min(int(math.floor(y / area_size)), grid - 1)
     return max(row, 0), max(col, 0)
-
-
-def area_index(row, col, grid=GRID):
-    """Index of area (row, col) in row-major order, as mask cells and credit maps number areas."""
-    return row * grid + col
 
 
 def area_center(row, col, area_size=AREA_SIZE):

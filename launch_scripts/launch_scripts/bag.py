@@ -60,7 +60,6 @@ import numpy as np
 
 from . import summary_from_messages as sfm
 
-STATUS_TOPIC = '/world/status'
 OBSERVATION = re.compile(r'^/robot_([0-9]+)/observation$')
 PATH = re.compile(r'^/robot_([0-9]+)/path$')
 ROBOT_STEP_NS = 100_000_000   # the robot node stamps its messages with step * 0.1 s (robot_node.step_ns)
@@ -423,8 +422,8 @@ class BagError(ValueError):
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 METADATA_VERSIONS = range(1, 10)   # what rosbags reads (rosbag2 Jazzy writes 9)
-# MCAP record opcodes
-HEADER, FOOTER, SCHEMA, CHANNEL, MESSAGE, CHUNK, DATA_END = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x0F
+# MCAP record opcodes (the ones read here; any other up to LAST_OPCODE, Data End, is skipped)
+HEADER, FOOTER, SCHEMA, CHANNEL, MESSAGE, CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
 LAST_OPCODE = 0x0F
 
 
@@ -722,11 +721,6 @@ class Bag:
                                    f'does not list: the file is not this bag\'s')
         self._reader = None
         self._store = None
-
-    @property
-    def message_count(self):
-        """Messages in the bag, all topics together, as metadata.yaml counts them."""
-        return sum(t.count for t in self.topics.values())
 
     def __enter__(self):
         return self
