@@ -11,8 +11,6 @@ Topics (see the README's topic table): /clock, /world/description, /world/status
 /robot_<i>/observation; the watch topics of watch_topics.WatchTopics; the radio's (radio_node). It
 listens to /robot_<i>/join and /robot_<i>/command.
 """
-import json
-import os
 import time
 
 from rclpy.clock import Clock as RosClock, ClockType
@@ -33,9 +31,9 @@ from .node_params import WorldNodeParams
 from .process_liveness import ProcessLiveness
 from .radio import Radio
 from .radio_node import RadioNode
-from .recorder import write_progress
 from .recorder_wait import RecorderWait
 from .silent_robots import SilentRobots
+from .status_topic import StatusTopic
 from .swarm_step import SwarmStep
 from .watch_topics import WatchTopics
 from .world import World
@@ -78,11 +76,10 @@ class WorldNode(Node):
         # robot answering replayed observations), duplicate answers, and what arrives before the
         # run starts (the transient-local history of a robot that served a previous world)
         self.ignored = {'command_stale': 0, 'command_duplicate': 0, 'outbox_duplicate': 0, 'before_start': 0}
-        self._late_now = []           # late in the last step closed (/world/status)
+        self.late_now = []           # late in the last step closed (/world/status)
         self._rejoin_grace = False    # the next step's deadline is REJOIN_GRACE (a robot rejoined)
-        self._t_created = self._t_status = time.monotonic()
+        self._t_created = time.monotonic()
         self._t_start = self._step_deadline = None
-        self._step_status = 0
         self.liveness = ProcessLiveness(self)
         self.silent = SilentRobots(self)
         self.recorder_wait = RecorderWait(self, self.params.recorder_node, self.world.robot_ids)
@@ -90,7 +87,7 @@ class WorldNode(Node):
         self.pub_clock = self.create_publisher(Clock, '/clock', STREAM_QOS)
         self._clock_msg = Clock()
         self.pub_description = self.create_publisher(msgs.WorldDescription, '/world/description', LATCHED_QOS)
-        self.pub_status = self.create_publisher(msgs.WorldStatus, '/world/status', LATCHED_QOS)
+        self.status = StatusTopic(self)
         self.pub_events = self.create_publisher(msgs.WorldEvents, '/world/events', PEER_QOS)
         self.watch = WatchTopics(self, self.world, self.step_ns)
         self.pub_obs, self.sub_cmd, self.sub_join = {}, {}, {}
@@ -106,7 +103,7 @@ class WorldNode(Node):
 
         self.pub_description.publish(conversions.world_description_to_msg(self.world, self.config, self.step_ns))
         self.watch.publish_truth()
-        self._publish_status(msgs.WorldStatus.WAITING)
+        self.status.publish(msgs.WorldStatus.WAITING)
         self.create_timer(0.05, self._tick, clock=self.wall)
         self.get_logger().info(
             f'world ready: seed {self.config.seed}, {self.config.robots} robots, noise {self.config.noise}, '
@@ -145,7 +142,7 @@ class WorldNode(Node):
             self.joined[robot_id] = msg.controller
             self.get_logger().info(f'robot {robot_id} joined ({msg.controller})')
             if not self.started:
-                self._publish_status(msgs.WorldStatus.WAITING)   # robots_joined: whoever debugs a hang reads it
+                self.status.publish(msgs.WorldStatus.WAITING)   # robots_joined: whoever debugs a hang reads it
         self.recorder_wait.joined(robot_id)
         if self.running and self.swarm.rejoin(robot_id):
             self.get_logger().info(f'robot {robot_id} joins again during step {self.world.step}: '
@@ -174,15 +171,16 @@ class WorldNode(Node):
         if self.silent.tick():
             self._maybe_advance()
         if not self.finished and time.monotonic() > self._step_deadline:
-            self._late_now = self.swarm.missing()
-            self.get_logger().warning(f'step {self.world.step}: robots {self._late_now} late, held still')
+            self.late_now = self.swarm.missing()
+            self.get_logger().warning(f'step {self.world.step}: robots {self.late_now} late, held still')
             self._advance()
 
     def _start(self):
         self.started = True
-        self._t_start = self._t_status = time.monotonic()
+        self._t_start = time.monotonic()
+        self.status.restart_clock()
         self.get_logger().info(f'all {len(self.joined)} robots joined: running')
-        self._publish_status(msgs.WorldStatus.RUNNING)
+        self.status.publish(msgs.WorldStatus.RUNNING)
         if self.params.mode == 'realtime':
             self.create_timer(1.0 / self.params.realtime_rate, self._advance, clock=self.wall)
         self._publish_step()
@@ -244,7 +242,7 @@ class WorldNode(Node):
     # ---- stepping ----------------------------------------------------------------------------
     def _maybe_advance(self):
         if self.swarm.ready():
-            self._late_now = sorted(self.barrier.gone)
+            self.late_now = sorted(self.barrier.gone)
             self._advance()
 
     def _advance(self):
@@ -260,7 +258,7 @@ class WorldNode(Node):
             self.get_logger().info(f'robot {i} rejoined: waited for from step {result.step + 1}, at ({x:.1f}, {y:.1f})')
             self._rejoin_grace = True
         if result.lost or result.rejoined:
-            self._publish_status(msgs.WorldStatus.RUNNING)   # robots_lost changed: say it now
+            self.status.publish(msgs.WorldStatus.RUNNING)   # robots_lost changed: say it now
         if result.events:
             self.pub_events.publish(conversions.events_to_msg(result.step, result.events, self.step_ns))
         if self.world.step % self.params.status_period == 0 or self.world.done:
@@ -278,7 +276,7 @@ class WorldNode(Node):
             self.pub_clock.publish(self._clock_msg)
         self.watch.publish_step(step, self.params.publish_period)
         if step % self.params.status_period == 0:
-            self._publish_status(msgs.WorldStatus.RUNNING)
+            self.status.publish(msgs.WorldStatus.RUNNING)
         deliveries = self.swarm.deliveries()
         self.radio_node.publish_inboxes(deliveries)
         for i in self.swarm.active():
@@ -313,7 +311,7 @@ class WorldNode(Node):
         for i in self.world.robot_ids:
             self._publish_observation(i, 0, done=True)
         self.watch.publish_all()
-        self._publish_status(msgs.WorldStatus.FINISHED)
+        self.status.publish(msgs.WorldStatus.FINISHED)
         wall = time.monotonic() - (self._t_start or time.monotonic())
         self.get_logger().info(
             f'run finished ({why}) at step {self.world.step}: rescued {summary["rescued"]}/'
@@ -337,18 +335,3 @@ class WorldNode(Node):
             summary = self.recorder.summary(**extra)
         self.output_written = True
         return summary
-
-    def _publish_status(self, state):
-        now = time.monotonic()
-        dt = now - self._t_status
-        rate = (self.world.step - self._step_status) / dt if dt > 0 else 0.0
-        self._t_status, self._step_status = now, self.world.step
-        msg = conversions.world_status_to_msg(self.world, self.step_ns, state, len(self.joined), self.config.robots,
-                                              rate, self._late_now, self.swarm.lost)
-        self.pub_status.publish(msg)
-        if self.params.output_dir:
-            # the launcher (engine_ros) shows this as its progress line without joining the graph
-            os.makedirs(self.params.output_dir, exist_ok=True)
-            write_progress(os.path.join(self.params.output_dir, 'progress.json'), json.dumps(
-                {'step': msg.step, 'state': int(state), 'rescued': msg.rescued, 'eliminated': msg.eliminated,
-                 'alive': msg.alive, 'max_steps': self.config.max_steps, 'steps_per_s': round(msg.steps_per_s, 1)}))
