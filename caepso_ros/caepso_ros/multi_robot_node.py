@@ -15,7 +15,7 @@ import sys
 from rclpy.node import Node
 
 from caepso_common.entry import build_or_exit, init_or_exit
-from caepso_common.params import declare_dataclass, read_dataclass
+from caepso_common.ros_params import declare_dataclass, read_dataclass
 
 from .node_params import RobotsHostParams
 from .robot_node import RobotNode, spin_robots

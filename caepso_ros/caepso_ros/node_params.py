@@ -1,7 +1,7 @@
 """The robot nodes' own parameters (not their controller's, which are core.params.ControllerParams).
 
 One field each, documented once (fielddoc.doc): the node declares them with
-caepso_common.params.declare_dataclass, so `ros2 param describe /robot_0/robot NAME` shows the
+caepso_common.ros_params.declare_dataclass, so `ros2 param describe /robot_0/robot NAME` shows the
 text written here. Pure: no rclpy.
 """
 import math

@@ -27,7 +27,7 @@ from caepso_msgs import msg as caepso_msg
 
 from caepso_common import conversions, joinkey
 from caepso_common.entry import build_or_exit, init_or_exit
-from caepso_common.params import declare_dataclass, read_dataclass
+from caepso_common.ros_params import declare_dataclass, read_dataclass
 from caepso_common.protocol import KnowledgeShare
 from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, peer_writer_qos
 from caepso_common.spin import close, ignore_signals, spin_until

@@ -1,7 +1,7 @@
 """The world node's own parameters (how it runs the protocol, what it writes), beside WorldConfig
 (the world and radio the run simulates). Pure: no rclpy.
 
-Each field's text is its ROS parameter's description (caepso_common.params.declare_dataclass), so
+Each field's text is its ROS parameter's description (caepso_common.ros_params.declare_dataclass), so
 `ros2 param describe /world lockstep_timeout` says what this file says, and validate() names a
 wrong one in one line, as WorldConfig.validate() does.
 """

@@ -19,7 +19,7 @@ from rosgraph_msgs.msg import Clock
 from caepso_msgs import msg as msgs
 
 from caepso_common import conversions, joinkey
-from caepso_common.params import declare_dataclass, read_dataclass
+from caepso_common.ros_params import declare_dataclass, read_dataclass
 from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS
 
 from . import capacity
