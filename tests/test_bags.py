@@ -304,14 +304,14 @@ def test_visualization_topics_in_the_bag(recorded):
 
 def test_credit_grid_scaling():
     from caepso_common.conversions import sim_time
-    from world_sim.visualization import credit_grid
+    from caepso_common.conversions import area_grid
     values = np.zeros((25, 25))
     values[0, 1], values[24, 0] = 4.0, 1.0
-    grid = credit_grid(values, 20, sim_time(3, 100_000_000))
+    grid = area_grid(values, 20, sim_time(3, 100_000_000))
     data = np.asarray(grid.data).reshape(25, 25)
     assert data[0, 1] == 100 and data[24, 0] == 25 and data.sum() == 125   # row-major, row 0 = y 0..20
     assert grid.header.stamp.nanosec == 300_000_000 and grid.info.origin.orientation.w == 1.0
-    assert set(credit_grid(np.zeros((25, 25)), 20, sim_time(0, 1)).data) == {0}
+    assert set(area_grid(np.zeros((25, 25)), 20, sim_time(0, 1)).data) == {0}
 
 
 # ---- damaged, foreign and cut bags (issue 14 item 3): one line, exit 2; cut at the end: partial ----

@@ -27,7 +27,7 @@ from nav_msgs.msg import OccupancyGrid, Path as PathMsg
 import helpers
 from caepso_msgs.msg import KnowledgeShare
 from caepso_ros.core.knowledge import PastKnowledge, save_knowledge
-from caepso_ros.watch import mask_to_grid
+from caepso_common.conversions import area_grid
 from launch_scripts.engine_inprocess import make_swarm, run_inprocess
 from launch_scripts.swarm import SwarmSpec, process_list
 from caepso_common import validation
@@ -358,7 +358,7 @@ def test_robot_publishes_mask_and_path(spawn, tmp_path, context, step_duration):
             commands[i] = ctrls[i].step(world.observe(i, len(inbox)), inbox)
             pairs += [(i, m) for m in commands[i].outbox if validation.check_peer(m, 2, 500, 25) is None]
             if t in mask_steps:
-                expected[i][t] = mask_to_grid(ctrls[i].mask()[0], 20, sim_time(t, step_ns)).data.tolist()
+                expected[i][t] = area_grid(ctrls[i].mask()[0], 20, sim_time(t, step_ns)).data.tolist()
         radio.route(t, pairs, world.positions())
         world.apply(commands)
     for i in (0, 1):

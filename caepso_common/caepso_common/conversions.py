@@ -11,6 +11,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from caepso_msgs import msg as msgs
 from geometry_msgs.msg import Point, Vector3
+from nav_msgs.msg import OccupancyGrid
 
 from . import protocol
 
@@ -299,6 +300,28 @@ def radio_stats_to_msg(counters, step, step_ns):
                           rejected_stale=counters['rejected_stale'])
     _header(msg.header, step, step_ns)
     return msg
+
+
+def area_grid(values, area_size, stamp, top=None):
+    """A map of one value per area (credits, a robot's mask) as a nav_msgs/OccupancyGrid in frame
+    map, for RViz: 0..100 = round(100 * value / top), top the map's maximum unless given (a fixed
+    scale: robot parameter mask_scale), values below 0 shown as 0 and above top as 100; all 0 when
+    top <= 0."""
+    values = np.asarray(values, dtype=np.float64)
+    grid = OccupancyGrid()
+    grid.header.stamp, grid.header.frame_id = stamp, FRAME
+    rows, cols = values.shape
+    grid.info.map_load_time = stamp
+    grid.info.resolution = float(area_size)
+    grid.info.width, grid.info.height = cols, rows
+    grid.info.origin.orientation.w = 1.0
+    top = (float(values.max()) if values.size else 0.0) if top is None else float(top)
+    if top > 0:
+        scaled = np.rint(np.clip(values, 0.0, top) * (100.0 / top)).astype(np.int8)
+    else:
+        scaled = np.zeros(values.shape, dtype=np.int8)
+    grid.data = array('b', scaled.ravel().tobytes())   # int8[]: taken as it is, not value by value
+    return grid
 
 
 def peek_after_header(data, fmt):

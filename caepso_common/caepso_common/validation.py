@@ -13,8 +13,10 @@ from .protocol import (HELP_ACK, HELP_REQUEST, OBSERVATION_FLAGS, SPECULATION_FL
 MAX_HOPS = 16          # far above any honest hop count (help_max_hops = 3)
 
 
-def _finite(*values):
-    return all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
+def finite(*values):
+    """Whether every value is a finite int or float (a bool is not a number here: True is no
+    position)."""
+    return all(type(v) is not bool and isinstance(v, (int, float)) and math.isfinite(v) for v in values)
 
 
 def check_robot_id(robot_id, robots):
@@ -60,7 +62,7 @@ def check_knowledge(msg, robots, size, grid_size):
     why = check_robot_id(msg.sender_id, robots)
     if why:
         return why
-    if not _finite(msg.expertness, msg.best_x, msg.best_y, msg.best_fitness):
+    if not finite(msg.expertness, msg.best_x, msg.best_y, msg.best_fitness):
         return 'non-finite expertness or personal best'
     if not (0.0 <= msg.best_x <= size and 0.0 <= msg.best_y <= size):
         return f'personal best ({msg.best_x}, {msg.best_y}) outside the map'
@@ -75,7 +77,7 @@ def check_knowledge(msg, robots, size, grid_size):
         if cell.index in seen:
             return f'cell index {cell.index} twice'
         seen.add(cell.index)
-        if not _finite(cell.value) or cell.value < 0:
+        if not finite(cell.value) or cell.value < 0:
             return f'cell {cell.index} has value {cell.value!r}'
         if cell.flag not in OBSERVATION_FLAGS + SPECULATION_FLAGS:
             return f'cell {cell.index} has unknown flag {cell.flag!r}'
@@ -99,7 +101,7 @@ def check_help(msg, robots, size, grid_size):
             return f'helper_id: {why}'
     if not (0 <= msg.area_row < grid_size and 0 <= msg.area_col < grid_size):
         return f'area ({msg.area_row}, {msg.area_col}) outside the grid'
-    if not _finite(msg.target_x, msg.target_y) or not (0 <= msg.target_x <= size and 0 <= msg.target_y <= size):
+    if not finite(msg.target_x, msg.target_y) or not (0 <= msg.target_x <= size and 0 <= msg.target_y <= size):
         return f'target ({msg.target_x}, {msg.target_y}) outside the map'
     if not 0 <= msg.hops <= MAX_HOPS:
         return f'hop count {msg.hops} above {MAX_HOPS}'
@@ -121,7 +123,7 @@ def check_command(cmd, robots, grid_size):
     why = check_robot_id(cmd.robot_id, robots)
     if why:
         return why
-    if not _finite(cmd.vx, cmd.vy):
+    if not finite(cmd.vx, cmd.vy):
         return f'non-finite velocity ({cmd.vx}, {cmd.vy})'
     ac = cmd.area_choice
     if ac is not None:

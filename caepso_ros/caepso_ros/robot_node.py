@@ -219,8 +219,8 @@ class RobotNode(Node):
         if step % config.mask_period == 0 and self.pub_mask.get_subscription_count():
             mask = self.session.controller.mask()
             if mask is not None:
-                self.pub_mask.publish(watch.mask_to_grid(mask[0], self.params.area_size, stamp,
-                                                         top=config.mask_scale or None))
+                self.pub_mask.publish(conversions.area_grid(mask[0], self.params.area_size, stamp,
+                                                            top=config.mask_scale or None))
 
 
 def spin_robots(nodes, executor_kind='events'):

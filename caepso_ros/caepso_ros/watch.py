@@ -3,11 +3,9 @@
 Message building only (no rclpy), for the robot node's state, path and mask topics; none of it
 feeds back into the run.
 """
-from array import array
 
-import numpy as np
 from geometry_msgs.msg import Pose, PoseStamped
-from nav_msgs.msg import OccupancyGrid, Path
+from nav_msgs.msg import Path
 from caepso_msgs import msg as caepso_msg
 
 from caepso_common.conversions import FRAME
@@ -43,22 +41,3 @@ def path_msg(poses, stamp):
     path = Path(poses=list(poses))
     path.header.stamp, path.header.frame_id = stamp, FRAME
     return path
-
-
-def mask_to_grid(values, area_size, stamp, top=None):
-    """A mask as an OccupancyGrid in frame map: one cell per area, 0..100 = value / top, where top
-    is the mask's current maximum unless given (robot parameter mask_scale); values above a given
-    top are shown as 100."""
-    grid = OccupancyGrid()
-    grid.header.stamp, grid.header.frame_id = stamp, FRAME
-    rows, cols = values.shape
-    grid.info.resolution = float(area_size)
-    grid.info.width, grid.info.height = cols, rows
-    grid.info.origin.orientation.w = 1.0
-    top = float(values.max()) if top is None else float(top)
-    if top > 0:
-        scaled = np.minimum((values * (100.0 / top)).round(), 100.0).astype('int8')
-    else:
-        scaled = values.astype('int8') * 0
-    grid.data = array('b', scaled.ravel().tobytes())   # int8[]: taken as it is, not value by value
-    return grid

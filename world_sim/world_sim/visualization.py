@@ -23,11 +23,8 @@ one map, not two maps or two steps. The values themselves are on /world/ground_t
 
 Every message is stamped with the sim time of the step it shows.
 """
-import array
 
-import numpy as np
 from geometry_msgs.msg import Point
-from nav_msgs.msg import OccupancyGrid
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -128,22 +125,3 @@ class WorldMarkers:
         for m in self._statics:
             m.header.stamp = stamp
         return MarkerArray(markers=markers + self._statics)
-
-
-def credit_grid(values, area_size, stamp):
-    """An area-credit map as an OccupancyGrid: 0..100 = round(100 * value / max), 0 if max <= 0."""
-    values = np.asarray(values, dtype=np.float64)
-    grid = OccupancyGrid()
-    grid.header.stamp, grid.header.frame_id = stamp, FRAME
-    rows, cols = values.shape
-    grid.info.map_load_time = stamp
-    grid.info.resolution = float(area_size)
-    grid.info.width, grid.info.height = cols, rows
-    grid.info.origin.orientation.w = 1.0
-    top = float(values.max()) if values.size else 0.0
-    if top > 0:
-        scaled = np.rint(np.clip(values, 0.0, None) * (100.0 / top)).astype(np.int8)
-    else:
-        scaled = np.zeros(values.shape, dtype=np.int8)
-    grid.data = array.array('b', scaled.tobytes())
-    return grid

@@ -58,8 +58,8 @@ class WatchTopics:
         world = self.world
         stamp = conversions.sim_time(world.step, self.step_ns)
         self.pub_markers.publish(self._markers.update(world.survivors, world.positions(), stamp))
-        self.pub_true_map.publish(visualization.credit_grid(world.true_credit, world.area_size, stamp))
-        self.pub_noisy_map.publish(visualization.credit_grid(world.noisy_credit, world.area_size, stamp))
+        self.pub_true_map.publish(conversions.area_grid(world.true_credit, world.area_size, stamp))
+        self.pub_noisy_map.publish(conversions.area_grid(world.noisy_credit, world.area_size, stamp))
 
     def publish_step(self, step, publish_period):
         """What a step publishes: the truth when it changed, credits and maps every publish_period."""

@@ -12,6 +12,7 @@ value.
 import math
 
 from caepso_common import rng as rng_mod
+from caepso_common.validation import finite
 from caepso_common.protocol import EXPLORE, Command, Help, KnowledgeShare
 
 from .credit import CreditAssignment
@@ -45,13 +46,6 @@ class Outbox:
         """Queue a KnowledgeShare stamped with this step, this robot and the next seq."""
         self.items.append(KnowledgeShare(self.step, self.sender, len(self.items), float(expertness),
                                          float(bx), float(by), float(bf), cells))
-
-
-def _finite(*values):
-    for v in values:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            return False
-    return True
 
 
 class Controller:
@@ -140,7 +134,7 @@ class Controller:
         if not self._peer_ok(msg, step):
             return False
         s = self._size
-        if not (_finite(msg.expertness, msg.best_x, msg.best_y, msg.best_fitness)
+        if not (finite(msg.expertness, msg.best_x, msg.best_y, msg.best_fitness)
                 and 0.0 <= msg.best_x <= s and 0.0 <= msg.best_y <= s):
             self.rejected += 1
             return False
@@ -151,7 +145,7 @@ class Controller:
             return False
         s = self._size
         g = self.params.grid
-        if not (_finite(msg.target_x, msg.target_y) and 0.0 <= msg.target_x <= s
+        if not (finite(msg.target_x, msg.target_y) and 0.0 <= msg.target_x <= s
                 and 0.0 <= msg.target_y <= s and 0 <= msg.area_row < g and 0 <= msg.area_col < g
                 and msg.hops >= 0 and msg.origin_id >= 0):
             self.rejected += 1
