@@ -12,7 +12,7 @@ import os
 import sys
 import tempfile
 
-from launch_scripts import experiment as ex
+from launch_scripts import experiment
 from launch_scripts.cli import PAST_KNOWLEDGE, bundled_knowledge
 from launch_scripts.experiment import parse_seeds
 from launch_scripts.paper import ci95
@@ -30,8 +30,8 @@ def main():
     root = tempfile.mkdtemp(prefix='bench-loss-')
     for loss in (float(x) for x in a.loss.split(',')):
         base = SwarmSpec().with_world(radio_loss=loss)
-        tasks = [ex.make_task('caepso+pk', base, s, knowledge) for s in seeds]
-        res = ex.run_batch(tasks, os.path.join(root, f'loss-{loss:.2f}'), a.jobs, label=f'loss {loss:.0%}')
+        tasks = [experiment.make_task('caepso+pk', base, s, knowledge) for s in seeds]
+        res = experiment.run_batch(tasks, os.path.join(root, f'loss-{loss:.2f}'), a.jobs, label=f'loss {loss:.0%}')
         runs = [res[t.key] for t in tasks]
         rescued = [100.0 * r['rescued'] / r['survivors'] for r in runs]
         m, ci = ci95(rescued)

@@ -22,7 +22,7 @@ import pytest
 
 import helpers
 from caepso_ros.core.knowledge import PastKnowledge, load_knowledge, save_knowledge
-from launch_scripts import experiment as ex
+from launch_scripts import experiment
 from launch_scripts import engine_inprocess
 from launch_scripts.swarm import SwarmSpec
 from world_sim import capacity
@@ -88,8 +88,8 @@ def test_test_with_another_knowledge_content_at_the_same_path_runs_again(tmp_pat
     (second,) = summaries(tmp_path / 'D').values()
     assert (run_dir / 'events.jsonl').stat().st_mtime_ns != stamp     # before: the cached run
     assert second['config_key'] != first['config_key']
-    spec = ex.make_task('caepso+pk', SwarmSpec().with_world(max_steps=300), 1001, str(k)).spec
-    assert second['config_key'] == ex.run_config_key(spec)
+    spec = experiment.make_task('caepso+pk', SwarmSpec().with_world(max_steps=300), 1001, str(k)).spec
+    assert second['config_key'] == experiment.run_config_key(spec)
 
 
 def test_train_into_a_work_folder_of_another_swarm_size_counts_the_asked_runs(tmp_path):
@@ -109,8 +109,8 @@ def test_the_config_key_covers_every_field_generically(tmp_path):
     from dataclasses import fields, replace
     from world_sim.config import WorldConfig
     base = SwarmSpec(controller='aepso').with_world(max_steps=300)
-    key = ex.run_config_key(base)
-    assert key == ex.run_config_key(SwarmSpec(controller='aepso').with_world(max_steps=300))
+    key = experiment.run_config_key(base)
+    assert key == experiment.run_config_key(SwarmSpec(controller='aepso').with_world(max_steps=300))
     for f in fields(WorldConfig):
         v = getattr(base.world, f.name)
         if isinstance(v, bool):
@@ -121,27 +121,27 @@ def test_the_config_key_covers_every_field_generically(tmp_path):
             changed = v + 'x'
         else:
             changed = v + (1,)
-        assert ex.run_config_key(base.with_world(**{f.name: changed})) != key, f.name
-    assert ex.run_config_key(replace(base, robot_overrides=(('w1', 0.3),))) != key
-    assert ex.run_config_key(replace(base, world_extra=(('lockstep_timeout', 9.0),))) != key
-    assert ex.run_config_key(base, engine='ros') != key
+        assert experiment.run_config_key(base.with_world(**{f.name: changed})) != key, f.name
+    assert experiment.run_config_key(replace(base, robot_overrides=(('w1', 0.3),))) != key
+    assert experiment.run_config_key(replace(base, world_extra=(('lockstep_timeout', 9.0),))) != key
+    assert experiment.run_config_key(base, engine='ros') != key
     # a knowledge file counts by content, not by path
     a, b = knowledge_file(tmp_path / 'a.yaml'), knowledge_file(tmp_path / 'b.yaml')
-    ka, kb = (ex.run_config_key(replace(base, controller='caepso', knowledge_file=str(p))) for p in (a, b))
+    ka, kb = (experiment.run_config_key(replace(base, controller='caepso', knowledge_file=str(p))) for p in (a, b))
     assert ka == kb
     knowledge_file(b, b=(1,) * 8)
-    assert ex.run_config_key(replace(base, controller='caepso', knowledge_file=str(b))) != ka
+    assert experiment.run_config_key(replace(base, controller='caepso', knowledge_file=str(b))) != ka
 
 
 def test_a_paper_directory_retrains_a_knowledge_file_of_another_training(tmp_path):
     base = SwarmSpec().with_world(max_steps=300)
     path = tmp_path / 'k.yaml'
-    ex.train(base, [1], str(path), str(tmp_path / 'W'), quiet=True)
-    assert ex.trained_knowledge_matches(str(path), base, [1])
-    assert not ex.trained_knowledge_matches(str(path), base.with_world(max_steps=400), [1])
-    assert not ex.trained_knowledge_matches(str(path), base, [1, 2])
-    assert not ex.trained_knowledge_matches(str(path), base, [1], engine='ros')
-    assert not ex.trained_knowledge_matches(str(tmp_path / 'missing.yaml'), base, [1])
+    experiment.train(base, [1], str(path), str(tmp_path / 'W'), quiet=True)
+    assert experiment.trained_knowledge_matches(str(path), base, [1])
+    assert not experiment.trained_knowledge_matches(str(path), base.with_world(max_steps=400), [1])
+    assert not experiment.trained_knowledge_matches(str(path), base, [1, 2])
+    assert not experiment.trained_knowledge_matches(str(path), base, [1], engine='ros')
+    assert not experiment.trained_knowledge_matches(str(tmp_path / 'missing.yaml'), base, [1])
 
 
 # --------------------------------------------------------------------------- 2. a controller that raises
@@ -169,10 +169,10 @@ def test_inprocess_controller_failure_is_a_failed_run(monkeypatch, tmp_path):
     summary, _ = engine_inprocess.run_inprocess(spec, out_dir=str(tmp_path / 'run'))
     assert summary['ended'] == 'failed'
     assert summary['failure'].startswith('robot 2 at step 40: controller failed (OverflowError')
-    assert ex.finished_summary(str(tmp_path / 'run')) is None
+    assert experiment.finished_summary(str(tmp_path / 'run')) is None
     # a batch never counts it
-    with pytest.raises(ex.RunNotFinished, match='failed.*robot 2 at step 40'):
-        ex.run_batch([ex.make_task('aepso', spec, 7)], str(tmp_path / 'B'), quiet=True)
+    with pytest.raises(experiment.RunNotFinished, match='failed.*robot 2 at step 40'):
+        experiment.run_batch([experiment.make_task('aepso', spec, 7)], str(tmp_path / 'B'), quiet=True)
 
 
 def test_cli_run_with_a_failing_controller_exits_1_with_one_line(monkeypatch, tmp_path, capsys):

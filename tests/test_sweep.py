@@ -18,7 +18,7 @@ from helpers import caepso, ok
 from distributed import Client, LocalCluster
 
 from launch_scripts import cli
-from launch_scripts import experiment as ex
+from launch_scripts import experiment
 from launch_scripts.executor import DaskExecutor, LocalExecutor
 from launch_scripts.swarm import SwarmSpec
 
@@ -97,7 +97,7 @@ def test_a_killed_worker_loses_only_its_run_which_is_redone(tmp_path, cluster):
     client.wait_for_workers(2, timeout=60)
     # runs long enough (AEPSO never ends early in 3000 steps) to be killed in the middle
     base = SwarmSpec().with_world(max_steps=3000)
-    tasks = [ex.make_task('aepso', base, s) for s in (11, 12, 13)]
+    tasks = [experiment.make_task('aepso', base, s) for s in (11, 12, 13)]
     pids = client.run(os.getpid)
     killed = {}
 
@@ -116,19 +116,19 @@ def test_a_killed_worker_loses_only_its_run_which_is_redone(tmp_path, cluster):
     killer = threading.Thread(target=kill_one_mid_run, daemon=True)
     killer.start()
     with DaskExecutor(lc.scheduler_address) as executor:
-        results = ex.run_batch(tasks, str(tmp_path / 'dask'), executor, quiet=True)
+        results = experiment.run_batch(tasks, str(tmp_path / 'dask'), executor, quiet=True)
     killer.join(5)
     assert killed, 'no run was seen executing on a worker'
     # every run finished and counts, the killed one included
     assert sorted(results) == sorted(t.key for t in tasks)
-    assert all(ex.finished_summary(str(tmp_path / 'dask' / t.key), t.config_key) for t in tasks)
+    assert all(experiment.finished_summary(str(tmp_path / 'dask' / t.key), t.config_key) for t in tasks)
     # the killed run went to a worker again: processing twice in the scheduler's log
     key = killed['keys'][0]
     assert [f for k, f in _transitions(client) if k == key].count('processing') >= 2
     # and it is the same run as one made here, event for event
     index = int(key.rsplit('-', 1)[1])
     redo = tasks[index]
-    ex.run_batch([redo], str(tmp_path / 'local'), LocalExecutor(1), quiet=True)
+    experiment.run_batch([redo], str(tmp_path / 'local'), LocalExecutor(1), quiet=True)
     assert _files(tmp_path / 'dask' / redo.key, 'events.jsonl') == _files(tmp_path / 'local' / redo.key, 'events.jsonl')
     # the nanny restarted the killed worker: two again for whoever comes next
     client.wait_for_workers(2, timeout=60)
@@ -223,13 +223,14 @@ def test_a_failed_run_is_named_never_counted_and_the_others_go_on(monkeypatch, t
         return ctrl
     monkeypatch.setattr(engine_inprocess, 'make_controller', make_failing)
     base = SwarmSpec().with_world(max_steps=200)
-    tasks = [ex.make_task('linear', base, 1), ex.make_task('random', base, 1), ex.make_task('random', base, 2)]
-    with pytest.raises(ex.RunNotFinished, match="linear/seed_0001: the run ended 'failed'"):
-        ex.run_batch(tasks, str(tmp_path), LocalExecutor(1), label='batch')
+    tasks = [experiment.make_task('linear', base, 1), experiment.make_task('random', base, 1),
+             experiment.make_task('random', base, 2)]
+    with pytest.raises(experiment.RunNotFinished, match="linear/seed_0001: the run ended 'failed'"):
+        experiment.run_batch(tasks, str(tmp_path), LocalExecutor(1), label='batch')
     err = capsys.readouterr().err
     assert '1 failed' in err and '0 remaining' in err
-    assert ex.finished_summary(str(tmp_path / tasks[0].key)) is None
-    assert all(ex.finished_summary(str(tmp_path / t.key), t.config_key) for t in tasks[1:])
+    assert experiment.finished_summary(str(tmp_path / tasks[0].key)) is None
+    assert all(experiment.finished_summary(str(tmp_path / t.key), t.config_key) for t in tasks[1:])
 
 
 def test_a_list_of_points_takes_what_a_point_leaves_out_from_base_or_the_defaults():

@@ -18,7 +18,7 @@ from world_sim.recorder import write_atomic
 
 from caepso_ros.core.knowledge import as_table, load_knowledge
 
-from . import experiment as ex
+from . import experiment
 from .swarm import SwarmSpec
 
 # the paper's own figures (SPEC 5.3): % of survivors rescued in testing
@@ -83,21 +83,21 @@ def protocol(runs=20, train_seeds=None, new_seeds=None, max_steps=20000):
     sets = {}
     for scen in ('homogeneous', 'heterogeneous'):
         base = SwarmSpec().with_world(scenario=scen, noise=DEFAULT_NOISE, max_steps=max_steps)
-        sets[f'{scen}-same'] = (base, train_seeds, ex.METHODS, scen)
-        sets[f'{scen}-new'] = (base, new_seeds, ex.METHODS, scen)
+        sets[f'{scen}-same'] = (base, train_seeds, experiment.METHODS, scen)
+        sets[f'{scen}-new'] = (base, new_seeds, experiment.METHODS, scen)
     # the other readings of Eq. 7 (SPEC 2.3), with the knowledge trained under the default; under
     # the literal recurrence speculation can never fire, which its ablation shows
     for noise in ('illusion', 'illusion-recomputed'):
         if noise != DEFAULT_NOISE:
             base = SwarmSpec().with_world(scenario='homogeneous', noise=noise, max_steps=max_steps)
             extra = ('caepso+pk-speculation',) if noise == 'illusion' else ()
-            sets[f'homogeneous-new-{noise}'] = (base, new_seeds, ex.METHODS + extra, 'homogeneous')
+            sets[f'homogeneous-new-{noise}'] = (base, new_seeds, experiment.METHODS + extra, 'homogeneous')
     # ablations: CAEPSO + past knowledge minus one heuristic at a time, and the alternative [C]
     # readings (SPEC 4.1, 4.2 b, e, g), on the new placements
     base = SwarmSpec().with_world(scenario='homogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
-    sets['ablations-homogeneous-new'] = (base, new_seeds, ex.ABLATIONS + LEARNED_ABLATIONS, 'homogeneous')
+    sets['ablations-homogeneous-new'] = (base, new_seeds, experiment.ABLATIONS + LEARNED_ABLATIONS, 'homogeneous')
     base = SwarmSpec().with_world(scenario='heterogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
-    sets['ablations-heterogeneous-new'] = (base, new_seeds, ex.HELP_ABLATIONS, 'heterogeneous')
+    sets['ablations-heterogeneous-new'] = (base, new_seeds, experiment.HELP_ABLATIONS, 'heterogeneous')
     # shifts (SPEC 5.6): testing unlike training, the knowledge of the homogeneous default training.
     # The noise-weight shift has a target (issue 12) and all the runs; the others half of them (a
     # full protocol on two cores must stay within an afternoon). The other readings of Eq. 7 are
@@ -121,8 +121,8 @@ def set_tasks(entry, max_steps, engine):
                                   robots=entry.get('robots', WorldConfig().robots))
     per_seed = entry.get('world_by_seed', {})
     learned = {'learned': entry.get('learned', ''), 'learned-threshold0': entry.get('learned_threshold0', '')}
-    return [(m, ex.make_task(m, base, seed, entry['knowledge'], engine, learned_file=learned,
-                             tag=entry.get('tag', ''), world=tuple(per_seed.get(str(seed), ()))))
+    return [(m, experiment.make_task(m, base, seed, entry['knowledge'], engine, learned_file=learned,
+                                     tag=entry.get('tag', ''), world=tuple(per_seed.get(str(seed), ()))))
             for m in entry['methods'] for seed in entry['seeds']]
 
 
@@ -168,12 +168,12 @@ def run_paper(out, runs=20, jobs=1, max_steps=20000, quiet=False, engine='inproc
         base = SwarmSpec().with_world(scenario=scen, noise=DEFAULT_NOISE, max_steps=max_steps)
         path = knowledge_path(out, scen, engine)
         # a knowledge file of another training (steps, runs, engine, parameters) is trained again
-        if not ex.trained_knowledge_matches(path, base, train_seeds, engine):
-            ex.train(base, train_seeds, path, out, jobs, quiet=quiet, engine=engine)
+        if not experiment.trained_knowledge_matches(path, base, train_seeds, engine):
+            experiment.train(base, train_seeds, path, out, jobs, quiet=quiet, engine=engine)
         knowledge[scen] = path
         lpath = learned_path(out, scen)
         if not learned_matches(lpath, base.world, train_seeds):
-            train_learned(base.world, train_seeds, lpath, ex.SOFTWARE)
+            train_learned(base.world, train_seeds, lpath, experiment.SOFTWARE)
         learned[scen] = lpath
         zero = lpath.replace('.yaml', '-threshold0.yaml')
         if not learned_matches(zero, base.world, train_seeds):
@@ -193,7 +193,7 @@ def run_paper(out, runs=20, jobs=1, max_steps=20000, quiet=False, engine='inproc
         {'runs': runs, 'max_steps': max_steps, 'engine': engine, 'train_seeds': train_seeds,
          'sets': entries}, indent=2))
     tasks = [t for e in entries.values() for _, t in set_tasks(e, max_steps, engine)]
-    ex.run_batch(tasks, out, jobs, label='testing', quiet=quiet)
+    experiment.run_batch(tasks, out, jobs, label='testing', quiet=quiet)
     return write_report(out)
 
 
@@ -212,7 +212,7 @@ def describe_set(entry):
 
 def learned_section(out, fig_dir):
     """The learned knowledge of each scenario: its weights as images, its ranking quality."""
-    from caepso_ros.core import learned as lk
+    from caepso_ros.core import learned
     from . import plots
     lines = []
     for scen in ('homogeneous', 'heterogeneous'):
@@ -225,7 +225,7 @@ def learned_section(out, fig_dir):
                                    title=f'Learned window model, {scen} training')
         q = k.quality.get('held_out', {})
         lines += [f'## Learned knowledge, {scen} training (SPEC 4.5)', '',
-                  f'A ridge regression ({lk.FEATURES}) fitted on the step-0 worlds of training seeds '
+                  f'A ridge regression ({learned.FEATURES}) fitted on the step-0 worlds of training seeds '
                   f'{k.provenance["seeds"][0]}-{k.provenance["seeds"][-1]}; threshold {k.threshold:.3f} '
                   f'(highest F1 on {q.get("maps")} held-out worlds, seeds {k.provenance["validation_seeds"][0]}-'
                   f'{k.provenance["validation_seeds"][-1]}). On those held-out worlds: precision of the top K '
@@ -239,7 +239,7 @@ def learned_section(out, fig_dir):
 def _load_done(out, tasks):
     """Summaries of the runs among tasks that have finished with their configuration (an
     interrupted protocol has fewer; a run of another configuration is not one of them)."""
-    found = (ex.finished_summary(os.path.join(out, t.key), t.config_key) for t in tasks)
+    found = (experiment.finished_summary(os.path.join(out, t.key), t.config_key) for t in tasks)
     return [s for s in found if s is not None]
 
 
@@ -302,11 +302,12 @@ def write_report(out):
         s = proto['sets'].get(f'{scen}-new')
         if s:
             from caepso_ros.core.knowledge import PastKnowledge
-            base = ex.SwarmSpec().with_world(scenario=scen, noise=s['noise'], max_steps=max_steps)
-            tasks = [ex.make_task('caepso+pk', base, seed, s['knowledge'], engine) for seed in s['seeds']]
-            keys = [t.key for t in tasks if ex.finished_summary(os.path.join(out, t.key), t.config_key) is not None]
+            base = experiment.SwarmSpec().with_world(scenario=scen, noise=s['noise'], max_steps=max_steps)
+            tasks = [experiment.make_task('caepso+pk', base, seed, s['knowledge'], engine) for seed in s['seeds']]
+            keys = [t.key for t in tasks
+                    if experiment.finished_summary(os.path.join(out, t.key), t.config_key) is not None]
             if keys:
-                tk = ex.knowledge_from_runs(out, keys, {})
+                tk = experiment.knowledge_from_runs(out, keys, {})
                 lines += [f'## Decisions in testing, {scen}-new (CAEPSO + past knowledge, {len(keys)} runs; '
                           'cf. Table 3)', '', '```', as_table(PastKnowledge(tk.a, tk.b, tk.c)), '```', '']
     lines += learned_section(out, fig_dir)
@@ -315,7 +316,7 @@ def write_report(out):
     for name, s in list(proto['sets'].items())[:1]:
         for m, task in set_tasks(dict(s, seeds=s['seeds'][:1]), max_steps, engine):
             key = task.key
-            if ex.finished_summary(os.path.join(out, key), task.config_key) is not None:
+            if experiment.finished_summary(os.path.join(out, key), task.config_key) is not None:
                 items.append((os.path.join(out, key, 'trajectories.npz'),
                               f'{METHOD_LABEL[m]}, seed {s["seeds"][0]}'))
     plots.save_trajectory_grid(items, os.path.join(fig_dir, 'trajectories.png'))

@@ -38,7 +38,7 @@ from world_sim.recorder import write_atomic
 
 from caepso_ros.core.params import ControllerParams
 
-from . import experiment as ex
+from . import experiment
 from .swarm import SEED_MAX, WORLD_DERIVED, SwarmSpec
 
 TOP_KEYS = ('title', 'methods', 'seeds', 'engine', 'knowledge', 'base', 'grid', 'points')
@@ -75,7 +75,7 @@ class Sweep:
         for name, spec in self.point_specs():
             for m in self.methods:
                 for s in self.seeds:
-                    t = ex.make_task(m, spec, s, self.knowledge, self.engine)
+                    t = experiment.make_task(m, spec, s, self.knowledge, self.engine)
                     # the point's own folder: run_key names scenario, noise and steps, not the swept values
                     out[name, m, s] = replace(t, key=os.path.join('points', name, t.key))
         return out
@@ -163,7 +163,7 @@ def _seeds(value, where):
         value = [value]
     if isinstance(value, str):
         try:
-            seeds = ex.parse_seeds(value)
+            seeds = experiment.parse_seeds(value)
         except ValueError as e:
             raise SweepError(f'{where}: seeds: {e}') from None
     elif isinstance(value, list) and value and all(isinstance(s, int) and not isinstance(s, bool) for s in value):
@@ -213,10 +213,10 @@ def sweep_from_mapping(data, where, base_dir='.', check_capacity=True):
     if not isinstance(methods, list) or not methods:
         raise SweepError(f'{where}: methods must be a non-empty list')
     for m in methods:
-        if m not in ex.VARIANTS:
-            raise SweepError(f'{where}: unknown method {m!r} (choose from {", ".join(ex.VARIANTS)})')
-        if ex.VARIANTS[m][1] not in (False, True):   # another kind of knowledge file than `knowledge`
-            raise SweepError(f'{where}: method {m!r} needs {ex.VARIANTS[m][1]} knowledge, which caepso sweep '
+        if m not in experiment.VARIANTS:
+            raise SweepError(f'{where}: unknown method {m!r} (choose from {", ".join(experiment.VARIANTS)})')
+        if experiment.VARIANTS[m][1] not in (False, True):   # another kind of knowledge file than `knowledge`
+            raise SweepError(f'{where}: method {m!r} needs {experiment.VARIANTS[m][1]} knowledge, which caepso sweep '
                              'does not take yet (methods with the paper\'s past knowledge: caepso+pk...)')
     if len(set(methods)) != len(methods):
         raise SweepError(f'{where}: methods: a method is given twice')
@@ -225,7 +225,7 @@ def sweep_from_mapping(data, where, base_dir='.', check_capacity=True):
     if engine not in ('inprocess', 'ros'):
         raise SweepError(f'{where}: engine={engine!r}: must be inprocess or ros')
     knowledge = ''
-    if any(ex.VARIANTS[m][1] for m in methods):
+    if any(experiment.VARIANTS[m][1] for m in methods):
         k = data.get('knowledge', 'bundled')
         if not isinstance(k, str) or not k.strip() or k == 'none':
             raise SweepError(f'{where}: knowledge={k!r}: a +pk method needs a knowledge file (or bundled)')
@@ -320,8 +320,8 @@ def run_sweep(sweep, out, jobs=1, quiet=False):
     # written first, so that an interrupted sweep can still be reported (`caepso report DIR`)
     write_atomic(os.path.join(out, 'sweep.json'), json.dumps(sweep.as_json(), indent=2) + '\n')
     try:
-        ex.run_batch(list(sweep.tasks().values()), out, jobs, label='sweep', quiet=quiet)
-    except ex.RunNotFinished:
+        experiment.run_batch(list(sweep.tasks().values()), out, jobs, label='sweep', quiet=quiet)
+    except experiment.RunNotFinished:
         write_report(out)   # what did finish, each cell saying how many runs it holds; exit 1
         raise
     return write_report(out)
@@ -340,8 +340,8 @@ def read_sweep(out):
 
 def time_to_rescue(summary, max_steps):
     """paper.time_to_rescue: mean rescue step over a run's survivors, an unrescued one = max_steps."""
-    from .paper import time_to_rescue as ttr
-    return ttr(summary, max_steps)
+    from . import paper
+    return paper.time_to_rescue(summary, max_steps)
 
 
 def point_rows(out, sweep):
@@ -351,7 +351,7 @@ def point_rows(out, sweep):
     rows = []
     for (name, spec), p in zip(sweep.point_specs(), sweep.points):
         for m in sweep.methods:
-            sums = [ex.finished_summary(os.path.join(out, tasks[name, m, s].key), tasks[name, m, s].config_key)
+            sums = [experiment.finished_summary(os.path.join(out, tasks[name, m, s].key), tasks[name, m, s].config_key)
                     for s in sweep.seeds]
             sums = [x for x in sums if x is not None]
             row = {'point': name, 'values': dict(p), 'method': m, 'runs': len(sums), 'of': len(sweep.seeds)}
