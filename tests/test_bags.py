@@ -28,7 +28,7 @@ from helpers import exe, spawn, stop, wait_for_output
 from launch_scripts.cli import bundled_knowledge
 from launch_scripts.engine_ros import run_ros
 from launch_scripts.processes import DomainLease
-from launch_scripts.summary_from_messages import SUMMARY_KEYS
+from launch_scripts.summary_from_messages import FINISHED, RADIO_KEYS, SUMMARY_KEYS, UNKNOWN_KEYS
 from launch_scripts.swarm import RECORDER_NODE, SwarmSpec
 
 ROBOTS = 5
@@ -159,7 +159,7 @@ def test_a_fake_finished_status_does_not_end_the_recording(recorded):
     from launch_scripts.bag import open_bag
     with open_bag(recorded['bag']) as b:
         finished = [b.deserialize(raw, t) for _, t, _, raw in b.messages(['/world/status'])]
-    finished = [s.step for s in finished if s.state == 2]
+    finished = [s.step for s in finished if s.state == FINISHED]
     assert fake_step in finished and len(finished) >= 2, finished
 
 
@@ -176,6 +176,12 @@ def test_report_gives_the_runs_counts(recorded):
         else:
             assert got[key] == want[key], key
     assert f'rescued {want["rescued"]}/{want["survivors"]}' in recorded['report_stdout']
+    # every key of the run's own summary.json is either one the topics carry or one that
+    # summary_from_messages names as unknown to them: a new key has to be put in one list or the other
+    keys = set(want) - {'radio'} | {f'radio.{k}' for k in want['radio']}
+    carried = set(SUMMARY_KEYS) - {'radio'} | {f'radio.{k}' for k in RADIO_KEYS}
+    assert keys <= carried | set(UNKNOWN_KEYS), sorted(keys - carried - set(UNKNOWN_KEYS))
+    assert not carried & set(UNKNOWN_KEYS)
 
 
 def test_report_gives_the_runs_events(recorded):
@@ -601,7 +607,7 @@ def test_the_bag_is_what_rosbag2_jazzy_writes(recorded):
 def test_the_recorded_type_hash_is_the_one_rclpy_advertises(recorded):
     """The hash in the bag is the type's RIHS01 as a publisher advertises it on the graph."""
     import rclpy
-    from caepso_msgs import msg as m
+    from caepso_msgs import msg as msgs
     from caepso_common.qos import LATCHED_QOS
     with open(recorded['bag'] / 'metadata.yaml') as f:
         info = yaml.safe_load(f)['rosbag2_bagfile_information']
@@ -611,7 +617,7 @@ def test_the_recorded_type_hash_is_the_one_rclpy_advertises(recorded):
     rclpy.init(context=ctx)
     try:
         node = rclpy.create_node('hash_probe', context=ctx)
-        node.create_publisher(m.WorldStatus, '/hash_probe/status', LATCHED_QOS)
+        node.create_publisher(msgs.WorldStatus, '/hash_probe/status', LATCHED_QOS)
         deadline = time.monotonic() + 20
         infos = []
         while not infos and time.monotonic() < deadline:

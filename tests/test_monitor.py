@@ -13,7 +13,7 @@ import pytest
 
 from helpers import spawn, stop, wait_for_output
 
-from launch_scripts import summary_from_messages as sfm
+from launch_scripts import summary_from_messages as from_messages
 from launch_scripts.summary_from_messages import SUMMARY_KEYS, UNKNOWN_KEYS, RunSummary
 
 from test_bags import monitor_cmd
@@ -59,7 +59,7 @@ def test_monitor_ctrl_c_prints_and_writes_what_it_saw(tmp_path):
 
 def test_monitor_drops_an_unreadable_event_and_keeps_running(tmp_path):
     import rclpy
-    from caepso_msgs import msg as m
+    from caepso_msgs import msg as msgs
     from caepso_common.qos import PEER_QOS
     out = tmp_path / 'seen.json'
     mon = spawn(monitor_cmd(out), name='monitor-hostile')
@@ -68,12 +68,12 @@ def test_monitor_drops_an_unreadable_event_and_keeps_running(tmp_path):
     rclpy.init(context=ctx)
     try:
         node = rclpy.create_node('hostile_events', context=ctx)
-        pub = node.create_publisher(m.WorldEvents, '/world/events', PEER_QOS)
+        pub = node.create_publisher(msgs.WorldEvents, '/world/events', PEER_QOS)
         deadline = time.monotonic() + 30
         while pub.get_subscription_count() == 0:
             assert time.monotonic() < deadline, 'the monitor never subscribed /world/events'
             time.sleep(0.05)
-        bad = m.WorldEvents(step=3, events=[m.WorldEvent(step=3, kind=200)])   # no such kind
+        bad = msgs.WorldEvents(step=3, events=[msgs.WorldEvent(step=3, kind=200)])   # no such kind
         pub.publish(bad)
         wait_for_output(mon, 'message on /world/events dropped', timeout=30)
         assert mon.poll() is None, mon.output()
@@ -126,11 +126,11 @@ def test_run_summary_from_dicts():
     run.add_events({'step': 7, 'events': [_event(7, 'collision'), _event(7, 'rescued', 1, 2)]})  # replayed
     run.add_ground_truth({'step': 8, 'survivors': [_survivor(0, 0), _survivor(1, 2, 9), _survivor(2, 1, 8)]})
     run.add_ground_truth({'step': 0, 'survivors': [_survivor(i, 0) for i in range(3)]})   # older: ignored
-    run.add_status(_status(10, sfm.RUNNING, 1, 1, 1))
+    run.add_status(_status(10, from_messages.RUNNING, 1, 1, 1))
     assert not run.finished and not run.settled()
     run.add_radio({'step': 12, 'delivered': 5, 'out_of_range': 1, 'lost': 0, 'rejected_spoofed': 0,
                    'rejected_malformed': 0, 'rejected_stale': 2})
-    run.add_status(_status(12, sfm.FINISHED, 1, 1, 1))
+    run.add_status(_status(12, from_messages.FINISHED, 1, 1, 1))
     assert not run.finished and not run.settled()   # a claim until the truth of step 12 is in
     assert run.claims()[0][1] == 'no ground truth of step 12'
     run.add_ground_truth({'step': 12, 'survivors': [_survivor(0, 0), _survivor(1, 2, 9), _survivor(2, 1, 8)]})
@@ -146,12 +146,23 @@ def test_run_summary_from_dicts():
     assert not set(SUMMARY_KEYS) & set(UNKNOWN_KEYS)
 
 
+def test_every_key_of_an_inprocess_summary_is_carried_or_named_unknown():
+    """The in-process engine's summary.json against the two lists (test_bags checks the ros engine's):
+    a key the engine adds has to be put in SUMMARY_KEYS or UNKNOWN_KEYS, and the docstring with it."""
+    from launch_scripts.engine_inprocess import run_inprocess
+    from launch_scripts.swarm import SwarmSpec
+    summary, _ = run_inprocess(SwarmSpec(controller='linear').with_world(max_steps=30))
+    keys = set(summary) - {'radio'} | {f'radio.{k}' for k in summary['radio']}
+    carried = set(SUMMARY_KEYS) - {'radio'} | {f'radio.{k}' for k in from_messages.RADIO_KEYS}
+    assert keys <= carried | set(UNKNOWN_KEYS), sorted(keys - carried - set(UNKNOWN_KEYS))
+
+
 def test_run_summary_without_truth_uses_the_status():
     run = RunSummary()
     assert run.status_line() == 'no status yet'
-    run.add_status(_status(0, sfm.WAITING))
+    run.add_status(_status(0, from_messages.WAITING))
     assert run.status_line().endswith('robots 2/2 joined')
-    run.add_status(_status(300, sfm.RUNNING, 2, 0, 1))
+    run.add_status(_status(300, from_messages.RUNNING, 2, 0, 1))
     assert run.summary() == {'survivors': 3, 'rescued': 2, 'eliminated': 0, 'alive': 1, 'steps_run': 300,
                              'collisions': 0}
 
@@ -169,20 +180,20 @@ def _described(max_steps=100, end_when_done=True):
 
 def test_a_fake_finished_status_is_not_the_end():
     run = _described()
-    run.add_status(_status(57, sfm.RUNNING, 0, 0, 3))
-    run.add_status(_status(57, sfm.FINISHED, 0, 0, 3))           # the issue's attack: a copy, FINISHED
+    run.add_status(_status(57, from_messages.RUNNING, 0, 0, 3))
+    run.add_status(_status(57, from_messages.FINISHED, 0, 0, 3))           # the issue's attack: a copy, FINISHED
     assert not run.finished and run.summary()['steps_run'] == 57
     assert run.claims()[0][1] == 'no ground truth of step 57'
     assert 'FINISHED' not in run.status_line()
-    run.add_status(_status(100, sfm.FINISHED, 3, 0, 0))          # "all rescued at max_steps"
+    run.add_status(_status(100, from_messages.FINISHED, 3, 0, 0))          # "all rescued at max_steps"
     assert not run.finished
     run.add_ground_truth({'step': 57, 'survivors': [_survivor(i, 0) for i in range(3)]})
     assert dict((c['step'], w) for c, w in run.claims())[57].startswith('the world does not end at step 57')
-    run.add_status(_status(10**6, sfm.FINISHED, 3, 0, 0))        # beyond the run: refused outright
+    run.add_status(_status(10**6, from_messages.FINISHED, 3, 0, 0))        # beyond the run: refused outright
     assert run.refused == 1 and run.summary()['steps_run'] == 57
     # the world's honest end: truth of step 100 with the status's counts
     run.add_ground_truth({'step': 100, 'survivors': [_survivor(0, 1, 80), _survivor(1, 2, 90), _survivor(2, 0)]})
-    run.add_status(_status(100, sfm.FINISHED, 1, 1, 1))
+    run.add_status(_status(100, from_messages.FINISHED, 1, 1, 1))
     assert run.finished and run.finish()['rescued'] == 1 and run.summary()['steps_run'] == 100
     assert run.summary()['rescued'] == 1 and run.status_line().startswith('step 100 FINISHED: rescued 1/3')
     assert [c['rescued'] for c, _ in run.claims()] == [0, 3]     # the fakes stay claims
@@ -192,11 +203,11 @@ def test_an_early_end_needs_no_survivor_alive_and_end_when_done():
     truth = {'step': 40, 'survivors': [_survivor(0, 1, 30), _survivor(1, 2, 35), _survivor(2, 1, 40)]}
     run = _described()
     run.add_ground_truth(truth)
-    run.add_status(_status(40, sfm.FINISHED, 2, 1, 0))
+    run.add_status(_status(40, from_messages.FINISHED, 2, 1, 0))
     assert run.finished and run.summary()['steps_run'] == 40
     run = _described(end_when_done=False)   # this world goes on to max_steps
     run.add_ground_truth(truth)
-    run.add_status(_status(40, sfm.FINISHED, 2, 1, 0))
+    run.add_status(_status(40, from_messages.FINISHED, 2, 1, 0))
     assert not run.finished
 
 
@@ -204,23 +215,23 @@ def test_a_finish_contradicted_by_later_messages_is_taken_back():
     run = _described()
     truth = {'step': 40, 'survivors': [_survivor(0, 1, 30), _survivor(1, 2, 35), _survivor(2, 1, 40)]}
     run.add_ground_truth(truth)
-    run.add_status(_status(40, sfm.FINISHED, 2, 1, 0))   # forged together with a truth of its step
+    run.add_status(_status(40, from_messages.FINISHED, 2, 1, 0))   # forged together with a truth of its step
     assert run.finished
-    run.add_status(_status(41, sfm.RUNNING, 2, 1, 0))    # ... but the world goes on
+    run.add_status(_status(41, from_messages.RUNNING, 2, 1, 0))    # ... but the world goes on
     assert not run.finished and 'messages of step 41 came after it' in run.claims()[0][1]
     # a claim at max_steps does not count as a later step: it cannot refute an honest early end
     run = _described()
-    run.add_status(_status(100, sfm.FINISHED, 3, 0, 0))
+    run.add_status(_status(100, from_messages.FINISHED, 3, 0, 0))
     run.add_ground_truth(truth)
-    run.add_status(_status(40, sfm.FINISHED, 2, 1, 0))
+    run.add_status(_status(40, from_messages.FINISHED, 2, 1, 0))
     assert run.finished and run.finish()['step'] == 40
 
 
 def test_description_dict_reads_end_when_done():
-    from caepso_msgs import msg as m
-    d = m.WorldDescription(max_steps=9, parameters=['seed=1', 'end_when_done=False'])
-    assert sfm.description_dict(d)['end_when_done'] is False
-    assert sfm.description_dict(m.WorldDescription(parameters=['seed=1']))['end_when_done'] is True
+    from caepso_msgs import msg as msgs
+    d = msgs.WorldDescription(max_steps=9, parameters=['seed=1', 'end_when_done=False'])
+    assert from_messages.description_dict(d)['end_when_done'] is False
+    assert from_messages.description_dict(msgs.WorldDescription(parameters=['seed=1']))['end_when_done'] is True
 
 
 def test_a_flood_of_distinct_fake_finished_statuses_costs_nothing_later():
@@ -229,8 +240,8 @@ def test_a_flood_of_distinct_fake_finished_statuses_costs_nothing_later():
     RunSummary.MAX_CLAIMS), and the honest end after the flood is still believed."""
     run = _described()
     for i in range(5000):
-        run.add_status(_status(1 + i % 99, sfm.FINISHED, i % 4, 0, 3))   # steps and counts that vary
-    assert len(run.claims()) <= sfm.MAX_CLAIMS and len(run.claim_steps()) <= sfm.MAX_CLAIMS
+        run.add_status(_status(1 + i % 99, from_messages.FINISHED, i % 4, 0, 3))   # steps and counts that vary
+    assert len(run.claims()) <= from_messages.MAX_CLAIMS and len(run.claim_steps()) <= from_messages.MAX_CLAIMS
     run.add_ground_truth({'step': 100, 'survivors': [_survivor(0, 1, 80), _survivor(1, 2, 90), _survivor(2, 0)]})
-    run.add_status(_status(100, sfm.FINISHED, 1, 1, 1))
+    run.add_status(_status(100, from_messages.FINISHED, 1, 1, 1))
     assert run.finished and run.finish()['step'] == 100

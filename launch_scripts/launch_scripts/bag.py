@@ -58,7 +58,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import summary_from_messages as sfm
+from . import summary_from_messages as from_messages
 
 OBSERVATION = re.compile(r'^/robot_([0-9]+)/observation$')
 PATH = re.compile(r'^/robot_([0-9]+)/path$')
@@ -253,14 +253,15 @@ def _make_recorder_node(writer, store, pattern, say):
             self._told = set()
             # the end of the run is judged from the run's public messages, as the monitor does
             # (summary_from_messages: a FINISHED status alone is a claim, not the end)
-            self.run = sfm.RunSummary()
+            self.run = from_messages.RunSummary()
             self._feed = {
                 '/world/description': ('caepso_msgs/msg/WorldDescription', self.run.add_description,
-                                       sfm.description_dict),
-                '/world/ground_truth': ('caepso_msgs/msg/GroundTruth', self.run.add_ground_truth, sfm.truth_dict),
-                '/world/events': ('caepso_msgs/msg/WorldEvents', self.run.add_events, sfm.events_dict),
-                '/world/status': ('caepso_msgs/msg/WorldStatus', self.run.add_status, sfm.status_dict),
-                '/radio/stats': ('caepso_msgs/msg/RadioStats', self.run.add_radio, sfm.radio_dict)}
+                                       from_messages.description_dict),
+                '/world/ground_truth': ('caepso_msgs/msg/GroundTruth', self.run.add_ground_truth,
+                                        from_messages.truth_dict),
+                '/world/events': ('caepso_msgs/msg/WorldEvents', self.run.add_events, from_messages.events_dict),
+                '/world/status': ('caepso_msgs/msg/WorldStatus', self.run.add_status, from_messages.status_dict),
+                '/radio/stats': ('caepso_msgs/msg/RadioStats', self.run.add_radio, from_messages.radio_dict)}
             self._classes = {}
             self._deserialize = deserialize_message
             self.create_timer(0.2, self.discover)
@@ -833,12 +834,12 @@ def is_bag(path):
 
 def read_bag(bag):
     """(RunSummary, {robot_id: {step: (x, y)}}, Bag) of a bag, read offline (open_bag; BagError if damaged)."""
-    run = sfm.RunSummary()
-    feed = {'/world/description': (run.add_description, sfm.description_dict),
-            '/world/ground_truth': (run.add_ground_truth, sfm.truth_dict),
-            '/world/events': (run.add_events, sfm.events_dict),
-            '/world/status': (run.add_status, sfm.status_dict),
-            '/radio/stats': (run.add_radio, sfm.radio_dict)}
+    run = from_messages.RunSummary()
+    feed = {'/world/description': (run.add_description, from_messages.description_dict),
+            '/world/ground_truth': (run.add_ground_truth, from_messages.truth_dict),
+            '/world/events': (run.add_events, from_messages.events_dict),
+            '/world/status': (run.add_status, from_messages.status_dict),
+            '/radio/stats': (run.add_radio, from_messages.radio_dict)}
     positions, sampled = {}, {}
     with open_bag(bag) as b:
         topics = [t for t in b.topics if t in feed or OBSERVATION.match(t) or PATH.match(t)]

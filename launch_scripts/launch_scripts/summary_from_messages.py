@@ -18,9 +18,12 @@ same values:
   radio                                   delivered, out_of_range, lost, rejected_* (/radio/stats)
   seed, noise, scenario, robots           /world/description
 It cannot know (no public topic carries them): mapped_fraction, wall_s, steps_per_s (the run's
-mean; the status gives one per status period), ended, rejected, controllers, radio.sent,
-radio.expired, and what the launcher adds (controller, engine, domain_id, knowledge,
-launcher_wall_s). collisions and the event log are complete only when every /world/events batch
+mean; the status gives one per status period), ended, failure, rejected, ignored, reasks,
+radio_pending, controllers, radio.sent, radio.expired, and what the launchers add (controller,
+engine, domain_id, knowledge, bag, robots_per_process, robot_exits, launcher_wall_s, config_key).
+It does not rebuild event_counts (events() has the log) nor robots_lost (the last status has it).
+UNKNOWN_KEYS lists all these, and test_bags checks that every key of a run's summary.json is there
+or in SUMMARY_KEYS. collisions and the event log are complete only when every /world/events batch
 was received: a subscriber that joins late gets the last 1000 batches (the topic's depth).
 
 Anyone on the domain can publish on these topics (docs/SECURITY.md), so the end of a run is not
@@ -45,9 +48,10 @@ ALIVE, RESCUED, ELIMINATED = SurvivorState.ALIVE, SurvivorState.RESCUED, Survivo
 RADIO_KEYS = tuple(name for name in RadioStats.get_fields_and_field_types() if name not in ('header', 'step'))
 SUMMARY_KEYS = ('survivors', 'rescued', 'eliminated', 'alive', 'steps_run', 'collisions',
                 'rescue_steps', 'radio', 'seed', 'noise', 'scenario', 'robots')
-UNKNOWN_KEYS = ('mapped_fraction', 'wall_s', 'steps_per_s', 'ended', 'rejected', 'controllers',
-                'radio.sent', 'radio.expired', 'controller', 'engine', 'domain_id', 'knowledge',
-                'launcher_wall_s')
+UNKNOWN_KEYS = ('mapped_fraction', 'wall_s', 'steps_per_s', 'ended', 'failure', 'rejected', 'ignored',
+                'reasks', 'radio_pending', 'controllers', 'radio.sent', 'radio.expired', 'controller',
+                'engine', 'domain_id', 'knowledge', 'bag', 'robots_per_process', 'robot_exits',
+                'launcher_wall_s', 'config_key', 'event_counts', 'robots_lost')
 
 
 # ---- messages -> dicts (attribute access only: rclpy and rosbags messages alike) ---------------
