@@ -87,10 +87,15 @@ def test_every_parameter_is_documented_once_on_its_field():
     from caepso_common.fielddoc import doc_of
     from caepso_ros.core.params import ControllerParams
     from caepso_ros.node_params import RobotNodeParams, RobotsHostParams
+    from launch_scripts.monitor import MonitorParams
     from world_sim.config import WorldConfig
-    for cls in (WorldConfig, ControllerParams, RobotNodeParams, RobotsHostParams):
+    from world_sim.node_params import WorldNodeParams
+    for cls in (WorldConfig, WorldNodeParams, ControllerParams, RobotNodeParams, RobotsHostParams, MonitorParams):
         undocumented = [f.name for f in fields(cls) if not (doc_of(f) or '').strip()]
         assert not undocumented, (cls.__name__, undocumented)
-    for node in (ROOT / 'caepso_ros' / 'caepso_ros' / 'robot_node.py',
-                 ROOT / 'world_sim' / 'world_sim' / 'world_node.py'):
-        assert '_PARAM_DOC' not in node.read_text(), node
+    # every node declares its parameters from a dataclass (ros_params.declare_dataclass): a
+    # declare_parameter call anywhere else would be a parameter documented somewhere else
+    for package in ('caepso_common', 'world_sim', 'caepso_ros', 'launch_scripts'):
+        for path in (ROOT / package / package).rglob('*.py'):
+            if path.name != 'ros_params.py':
+                assert 'declare_parameter(' not in path.read_text(), path

@@ -19,16 +19,19 @@ confirmed is reported in one line and ignored. It also says when /world/status h
 publisher (another process speaking as the world). docs/SECURITY.md says what this does not stop.
 """
 import json
+import math
 import os
 import sys
 import time
+from dataclasses import dataclass
 
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rcl_interfaces.msg import ParameterDescriptor
 from caepso_msgs import msg as caepso_msg
 
 from caepso_common.entry import build_or_exit, init_or_exit
+from caepso_common.fielddoc import doc
+from caepso_common.ros_params import declare_dataclass, read_dataclass
 from caepso_common.spin import close, spin_until
 from world_sim.recorder import write_atomic
 from caepso_common.qos import LATCHED_QOS, PEER_QOS
@@ -36,22 +39,28 @@ from caepso_common.qos import LATCHED_QOS, PEER_QOS
 from . import summary_from_messages as from_messages
 
 
+@dataclass(frozen=True)
+class MonitorParams:
+    """The monitor node's parameters, each documented once (its ROS parameter's description)."""
+
+    output: str = doc('', 'File to write the final summary to as JSON ("": print only).')
+    exit_on_finish: bool = doc(True, 'Exit once the run is FINISHED and its final messages are in.')
+    drain: float = doc(2.0, 'Seconds to wait after FINISHED for the final ground truth and radio stats.')
+
+    def validate(self):
+        """self, or ValueError naming a bad parameter in one line."""
+        if not (self.drain >= 0 and math.isfinite(self.drain)):
+            raise ValueError(f'invalid parameter drain={self.drain!r}: seconds, finite and >= 0')
+        return self
+
+
 class MonitorNode(Node):
     """Feeds the public messages of a run into a RunSummary and prints its status lines."""
 
     def __init__(self, **kwargs):
         super().__init__('monitor', **kwargs)
-        self.declare_parameter('output', '', ParameterDescriptor(
-            description='File to write the final summary to as JSON ("": print only).', read_only=True))
-        self.declare_parameter('exit_on_finish', True, ParameterDescriptor(
-            description='Exit once the run is FINISHED and its final messages are in.', read_only=True))
-        self.declare_parameter('drain', 2.0, ParameterDescriptor(
-            description='Seconds to wait after FINISHED for the final ground truth and radio stats.', read_only=True))
-        self.output = self.get_parameter('output').value
-        self.exit_on_finish = bool(self.get_parameter('exit_on_finish').value)
-        self.drain = float(self.get_parameter('drain').value)
-        if not (self.drain >= 0 and self.drain != float('inf')):
-            raise ValueError(f'invalid parameter drain={self.drain!r}: seconds, finite and >= 0')
+        params = read_dataclass(self, MonitorParams, declare_dataclass(self, MonitorParams))
+        self.output, self.exit_on_finish, self.drain = params.output, params.exit_on_finish, params.drain
         self.dropped = 0          # messages it could not read (anyone on the domain may publish)
         self.run = from_messages.RunSummary()
         self._last_line = None
