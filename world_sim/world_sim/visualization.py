@@ -56,20 +56,20 @@ def _marker(ns, mid, kind, stamp):
 
 def static_markers(size, area_size, obstacles, stamp):
     """Markers that never change in a run: obstacles (CUBE_LIST) and the area grid (LINE_LIST)."""
-    obs = _marker('obstacles', 0, Marker.CUBE_LIST, stamp)
-    obs.scale.x = obs.scale.y = obs.scale.z = 1.0
-    obs.color = _colour((0.85, 0.7, 0.1))
-    obs.points = [Point(x=float(x), y=float(y), z=0.5) for x, y in obstacles]
-    grid = _marker('grid', 0, Marker.LINE_LIST, stamp)
-    grid.scale.x = 0.4   # line width, m
-    grid.color = _colour((0.6, 0.6, 0.6), 0.5)
+    cubes = _marker('obstacles', 0, Marker.CUBE_LIST, stamp)
+    cubes.scale.x = cubes.scale.y = cubes.scale.z = 1.0
+    cubes.color = _colour((0.85, 0.7, 0.1))
+    cubes.points = [Point(x=float(x), y=float(y), z=0.5) for x, y in obstacles]
+    lines = _marker('grid', 0, Marker.LINE_LIST, stamp)
+    lines.scale.x = 0.4   # line width, m
+    lines.color = _colour((0.6, 0.6, 0.6), 0.5)
     pts = []
     for k in range(0, size + 1, area_size):
         v = float(k)
         pts += [Point(x=v, y=0.0, z=0.05), Point(x=v, y=float(size), z=0.05),
                 Point(x=0.0, y=v, z=0.05), Point(x=float(size), y=v, z=0.05)]
-    grid.points = pts
-    return [obs, grid]
+    lines.points = pts
+    return [cubes, lines]
 
 
 class WorldMarkers:
@@ -93,15 +93,15 @@ class WorldMarkers:
         for s in survivors:
             entry = self._survivors.get(s.id)
             if entry is None:
-                m = _marker('survivors', int(s.id), Marker.SPHERE, stamp)
-                m.scale.x = m.scale.y = m.scale.z = SURVIVOR_DIAMETER
-                m.pose.position = Point(x=float(s.x), y=float(s.y), z=SURVIVOR_DIAMETER / 2)
-                entry = self._survivors[s.id] = [m, None]
-            m = entry[0]
+                marker = _marker('survivors', int(s.id), Marker.SPHERE, stamp)
+                marker.scale.x = marker.scale.y = marker.scale.z = SURVIVOR_DIAMETER
+                marker.pose.position = Point(x=float(s.x), y=float(s.y), z=SURVIVOR_DIAMETER / 2)
+                entry = self._survivors[s.id] = [marker, None]
+            marker = entry[0]
             if entry[1] != s.state:
-                m.color, entry[1] = _colour(SURVIVOR_COLOURS[int(s.state)]), s.state
-            m.header.stamp = stamp
-            markers.append(m)
+                marker.color, entry[1] = _colour(SURVIVOR_COLOURS[int(s.state)]), s.state
+            marker.header.stamp = stamp
+            markers.append(marker)
         for i in sorted(positions):
             x, y = float(positions[i][0]), float(positions[i][1])
             pair = self._robots.get(i)
@@ -117,11 +117,11 @@ class WorldMarkers:
                 pair = self._robots[i] = (body, label)
             body, label = pair
             body.header.stamp = label.header.stamp = stamp
-            p = body.pose.position
-            p.x, p.y, p.z = x, y, ROBOT_HEIGHT / 2
-            p = label.pose.position
-            p.x, p.y, p.z = x, y, ROBOT_HEIGHT + 6.0
+            position = body.pose.position
+            position.x, position.y, position.z = x, y, ROBOT_HEIGHT / 2
+            position = label.pose.position
+            position.x, position.y, position.z = x, y, ROBOT_HEIGHT + 6.0
             markers += [body, label]
-        for m in self._statics:
-            m.header.stamp = stamp
+        for marker in self._statics:
+            marker.header.stamp = stamp
         return MarkerArray(markers=markers + self._statics)
