@@ -14,9 +14,9 @@ from dataclasses import replace
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
-from caepso_msgs import msg as m
-from caepso_common import conversions as conv
-from caepso_common import protocol as p
+from caepso_msgs import msg as msgs
+from caepso_common import conversions
+from caepso_common import protocol
 from world_sim.config import WorldConfig
 from world_sim.world import World
 
@@ -35,10 +35,10 @@ def observations(seed=3):
                            x=o.x + rng.random(), vx=rng.uniform(-1, 1), vy=-0.0, collided=n % 3 == 0,
                            inbox_count=rng.randrange(12), done=n % 11 == 0,
                            rescued_ids=tuple(rng.randrange(15) for _ in range(n % 4)),
-                           detections=tuple(p.Detection(kind=rng.randrange(2), id=rng.randrange(60),
-                                                        x=rng.random() * 500, y=rng.random() * 500,
-                                                        survivor_type=rng.randrange(2),
-                                                        elimination_step=rng.randrange(20000))
+                           detections=tuple(protocol.Detection(kind=rng.randrange(2), id=rng.randrange(60),
+                                                               x=rng.random() * 500, y=rng.random() * 500,
+                                                               survivor_type=rng.randrange(2),
+                                                               elimination_step=rng.randrange(20000))
                                             for _ in range(n % 3))))
     return out
 
@@ -49,32 +49,33 @@ def test_observation_bytes_read_back_as_the_observation():
     from launch_scripts.bag import typestore
     store = typestore()
     for obs in observations():
-        ours = conv.observation_to_cdr(obs, STEP_NS)
-        theirs = serialize_message(conv.observation_to_msg(obs, STEP_NS))
+        ours = conversions.observation_to_cdr(obs, STEP_NS)
+        theirs = serialize_message(conversions.observation_to_msg(obs, STEP_NS))
         # the payload rclpy's publish puts on the wire ends with the last field; serialize_message
         # may add up to 7 spare bytes (an empty float64[] sized as if aligned to 8)
         assert len(theirs) - 8 < len(ours) <= len(theirs)
         # a bag of the world's observations reads back (rosbags refuses 4 or more spare bytes)
         assert store.deserialize_cdr(ours, 'caepso_msgs/msg/Observation').step == obs.step
-        back = conv.observation_from_msg(deserialize_message(ours, m.Observation))
+        back = conversions.observation_from_msg(deserialize_message(ours, msgs.Observation))
         assert back == obs
         assert [struct.pack('<d', v) for v in (back.x, back.y, back.vx, back.vy) + back.window_credit] == \
             [struct.pack('<d', v) for v in (obs.x, obs.y, obs.vx, obs.vy) + obs.window_credit]
-        assert conv.observation_from_msg(deserialize_message(theirs, m.Observation)) == obs
-        head = deserialize_message(ours, m.Observation).header
-        assert (head.stamp.sec * 10**9 + head.stamp.nanosec, head.frame_id) == (obs.step * STEP_NS, conv.FRAME)
-        done = conv.observation_from_msg(deserialize_message(conv.observation_to_cdr(obs, STEP_NS, done=True),
-                                                             m.Observation))
+        assert conversions.observation_from_msg(deserialize_message(theirs, msgs.Observation)) == obs
+        head = deserialize_message(ours, msgs.Observation).header
+        assert (head.stamp.sec * 10**9 + head.stamp.nanosec, head.frame_id) == (obs.step * STEP_NS, conversions.FRAME)
+        cdr = conversions.observation_to_cdr(obs, STEP_NS, done=True)
+        done = conversions.observation_from_msg(deserialize_message(cdr, msgs.Observation))
         assert done == replace(obs, done=True)
 
 
 def random_share(rng, n):
-    cells = tuple(p.MaskCell(index=rng.randrange(625), flag=rng.randrange(5),
-                             value=rng.choice([0.0, -0.0, rng.random() * 50.0, -1.5, 1e300, 5e-324]))
+    cells = tuple(protocol.MaskCell(index=rng.randrange(625), flag=rng.randrange(5),
+                                    value=rng.choice([0.0, -0.0, rng.random() * 50.0, -1.5, 1e300, 5e-324]))
                   for _ in range(n))
-    return p.KnowledgeShare(step=rng.randrange(20000), sender_id=rng.randrange(-1, 50), seq=rng.randrange(2 ** 32),
-                            expertness=rng.random() * 100 - 20, best_x=rng.random() * 500, best_y=rng.random() * 500,
-                            best_fitness=rng.random(), cells=cells, delivery_step=rng.randrange(20001))
+    return protocol.KnowledgeShare(step=rng.randrange(20000), sender_id=rng.randrange(-1, 50),
+                                   seq=rng.randrange(2 ** 32), expertness=rng.random() * 100 - 20,
+                                   best_x=rng.random() * 500, best_y=rng.random() * 500,
+                                   best_fitness=rng.random(), cells=cells, delivery_step=rng.randrange(20001))
 
 
 def bits(k):
@@ -91,80 +92,80 @@ def test_share_cdr_matches_rclpy_both_ways(n):
     rng = random.Random(n)
     for _ in range(20):
         k = random_share(rng, n)
-        theirs = serialize_message(conv.knowledge_to_msg(k, STEP_NS))
-        ours = conv.knowledge_to_cdr(k, STEP_NS)
+        theirs = serialize_message(conversions.knowledge_to_msg(k, STEP_NS))
+        ours = conversions.knowledge_to_cdr(k, STEP_NS)
         assert len(ours) == len(theirs)
         assert store.deserialize_cdr(ours, 'caepso_msgs/msg/KnowledgeShare').seq == k.seq   # bags read it
-        assert bits(conv.knowledge_from_msg(deserialize_message(ours, m.KnowledgeShare))) == bits(k)
-        assert bits(conv.knowledge_from_cdr(theirs)) == bits(k)
-        assert bits(conv.knowledge_from_cdr(ours)) == bits(k)
+        assert bits(conversions.knowledge_from_msg(deserialize_message(ours, msgs.KnowledgeShare))) == bits(k)
+        assert bits(conversions.knowledge_from_cdr(theirs)) == bits(k)
+        assert bits(conversions.knowledge_from_cdr(ours)) == bits(k)
         # the header rclpy reads from our bytes: the stamp of the share's step, frame map
-        head = deserialize_message(ours, m.KnowledgeShare).header
-        assert (head.stamp.sec * 10**9 + head.stamp.nanosec, head.frame_id) == (k.step * STEP_NS, conv.FRAME)
+        head = deserialize_message(ours, msgs.KnowledgeShare).header
+        assert (head.stamp.sec * 10**9 + head.stamp.nanosec, head.frame_id) == (k.step * STEP_NS, conversions.FRAME)
 
 
 def test_share_with_another_frame_id_is_read_as_rclpy_reads_it():
     k = random_share(random.Random(5), 9)
     for frame in ('', 'm', 'odom', 'a_much_longer_frame_name'):
-        msg = conv.knowledge_to_msg(k, STEP_NS)
+        msg = conversions.knowledge_to_msg(k, STEP_NS)
         msg.header.frame_id = frame
-        assert bits(conv.knowledge_from_cdr(serialize_message(msg))) == bits(k)
+        assert bits(conversions.knowledge_from_cdr(serialize_message(msg))) == bits(k)
 
 
 def test_bytes_that_are_not_such_a_share_give_none_or_what_rclpy_reads():
     """Cut, extended, re-encoded or random bytes: None, or (where the layout still holds) exactly
     what rclpy's deserialization reads from them."""
     rng = random.Random(11)
-    good = conv.knowledge_to_cdr(random_share(rng, 30), STEP_NS)
-    assert conv.knowledge_from_cdr(good[:-1]) is None
-    assert conv.knowledge_from_cdr(good + b'\0' * 8) is None
-    assert conv.knowledge_from_cdr(b'\x01\x00' + good[2:]) is None        # big-endian CDR
-    assert conv.knowledge_from_cdr(b'') is None
-    assert conv.knowledge_from_cdr(good[:20]) is None
+    good = conversions.knowledge_to_cdr(random_share(rng, 30), STEP_NS)
+    assert conversions.knowledge_from_cdr(good[:-1]) is None
+    assert conversions.knowledge_from_cdr(good + b'\0' * 8) is None
+    assert conversions.knowledge_from_cdr(b'\x01\x00' + good[2:]) is None        # big-endian CDR
+    assert conversions.knowledge_from_cdr(b'') is None
+    assert conversions.knowledge_from_cdr(good[:20]) is None
     bad_frame = bytearray(good)
     bad_frame[16] = 0xff                                                      # frame id not UTF-8
-    assert conv.knowledge_from_cdr(bytes(bad_frame)) is None
+    assert conversions.knowledge_from_cdr(bytes(bad_frame)) is None
     huge = bytearray(good)
     struct.pack_into('<I', huge, 76, 10 ** 9)                                 # a cell count beyond the bytes
-    assert conv.knowledge_from_cdr(bytes(huge)) is None
+    assert conversions.knowledge_from_cdr(bytes(huge)) is None
     for _ in range(300):
         data = bytearray(good)
         for _ in range(rng.randrange(1, 4)):
             data[rng.randrange(len(data))] = rng.randrange(256)
-        ours = conv.knowledge_from_cdr(bytes(data))
+        ours = conversions.knowledge_from_cdr(bytes(data))
         if ours is None:
             continue
-        theirs = conv.knowledge_from_msg(deserialize_message(bytes(data), m.KnowledgeShare))
+        theirs = conversions.knowledge_from_msg(deserialize_message(bytes(data), msgs.KnowledgeShare))
         assert bits(ours) == bits(theirs)
 
 
 def random_command(rng):
-    choice = (p.AreaChoice(from_row=rng.randrange(25), from_col=rng.randrange(25), direction=rng.randrange(9),
-                           positive=rng.random() < 0.5) if rng.random() < 0.5 else None)
-    return p.Command(step=rng.randrange(20000), robot_id=rng.randrange(-1, 50), vx=rng.uniform(-1, 1),
-                     vy=rng.choice([0.0, -0.0, rng.uniform(-1, 1)]), behaviour=rng.randrange(5),
-                     target_row=rng.randrange(-1, 25), target_col=rng.randrange(-1, 25), area_choice=choice,
-                     reward=rng.random() * 10, total_reward=rng.random() * 1e4, total_punishment=-rng.random(),
-                     expertness=rng.random() * 100)
+    choice = (protocol.AreaChoice(from_row=rng.randrange(25), from_col=rng.randrange(25), direction=rng.randrange(9),
+                                  positive=rng.random() < 0.5) if rng.random() < 0.5 else None)
+    return protocol.Command(step=rng.randrange(20000), robot_id=rng.randrange(-1, 50), vx=rng.uniform(-1, 1),
+                            vy=rng.choice([0.0, -0.0, rng.uniform(-1, 1)]), behaviour=rng.randrange(5),
+                            target_row=rng.randrange(-1, 25), target_col=rng.randrange(-1, 25), area_choice=choice,
+                            reward=rng.random() * 10, total_reward=rng.random() * 1e4, total_punishment=-rng.random(),
+                            expertness=rng.random() * 100)
 
 
 def rclpy_command(data):
-    msg = deserialize_message(data, m.RobotCommand)
-    return conv.command_from_msg(msg), msg.outbox_count, msg.failure
+    msg = deserialize_message(data, msgs.RobotCommand)
+    return conversions.command_from_msg(msg), msg.outbox_count, msg.failure
 
 
 def test_command_bytes_are_read_as_rclpy_reads_them():
     rng = random.Random(4)
     for n in range(200):
         cmd = random_command(rng)
-        msg = conv.command_to_msg(cmd, STEP_NS, rng.randrange(5))
+        msg = conversions.command_to_msg(cmd, STEP_NS, rng.randrange(5))
         msg.failure = rng.choice(['', '', 'robot 3 at step 7: controller failed (ValueError: x)', 'é ü'])
         if n % 10 == 0:      # more than one choice: the world reads the first, as command_from_msg
-            msg.area_choices = list(msg.area_choices) + [m.AreaChoice(from_row=1, from_col=2, direction=3)]
+            msg.area_choices = list(msg.area_choices) + [msgs.AreaChoice(from_row=1, from_col=2, direction=3)]
         if n % 7 == 0:
             msg.header.frame_id = 'another_frame'
         data = serialize_message(msg)
-        ours = conv.command_from_cdr(data)
+        ours = conversions.command_from_cdr(data)
         assert ours is not None
         assert ours == rclpy_command(data)
         assert struct.pack('<4d', ours[0].vx, ours[0].vy, ours[0].reward, ours[0].expertness) == \
@@ -173,18 +174,18 @@ def test_command_bytes_are_read_as_rclpy_reads_them():
 
 def test_command_bytes_not_as_expected_give_none_or_what_rclpy_reads():
     rng = random.Random(9)
-    msg = conv.command_to_msg(random_command(rng), STEP_NS, 1)
+    msg = conversions.command_to_msg(random_command(rng), STEP_NS, 1)
     msg.failure = 'x'
     good = serialize_message(msg)
-    assert conv.command_from_cdr(good[:-1]) is None
-    assert conv.command_from_cdr(good + b'\0' * 8) is None
-    assert conv.command_from_cdr(b'\x01\x00' + good[2:]) is None
-    assert conv.command_from_cdr(b'') is None
+    assert conversions.command_from_cdr(good[:-1]) is None
+    assert conversions.command_from_cdr(good + b'\0' * 8) is None
+    assert conversions.command_from_cdr(b'\x01\x00' + good[2:]) is None
+    assert conversions.command_from_cdr(b'') is None
     for _ in range(500):
         data = bytearray(good)
         for _ in range(rng.randrange(1, 4)):
             data[rng.randrange(len(data))] = rng.randrange(256)
-        ours = conv.command_from_cdr(bytes(data))
+        ours = conversions.command_from_cdr(bytes(data))
         if ours is None:
             continue
         assert ours == rclpy_command(bytes(data))
@@ -209,13 +210,13 @@ def test_share_check_of_whole_shares_gives_the_cell_loops_verdicts(monkeypatch):
             j = rng.randrange(len(cells))
             fault = n % 4
             if fault == 0:
-                cells[j] = p.MaskCell(rng.choice(odd_indices), cells[j].value, cells[j].flag)
+                cells[j] = protocol.MaskCell(rng.choice(odd_indices), cells[j].value, cells[j].flag)
             elif fault == 1:
-                cells[j] = p.MaskCell(cells[j].index, rng.choice(odd_values), cells[j].flag)
+                cells[j] = protocol.MaskCell(cells[j].index, rng.choice(odd_values), cells[j].flag)
             elif fault == 2:
-                cells[j] = p.MaskCell(cells[j].index, cells[j].value, rng.choice(odd_flags))
+                cells[j] = protocol.MaskCell(cells[j].index, cells[j].value, rng.choice(odd_flags))
             else:
-                cells[j] = p.MaskCell(cells[rng.randrange(len(cells))].index, cells[j].value, cells[j].flag)
+                cells[j] = protocol.MaskCell(cells[rng.randrange(len(cells))].index, cells[j].value, cells[j].flag)
         shares.append(replace(k, cells=tuple(cells)))
 
     def verdict(k):
