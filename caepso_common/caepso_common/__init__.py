@@ -1,7 +1,8 @@
 """What the world, the robots and the tools share: the step protocol and its messages.
 
 protocol     the dataclasses of one step (Observation, Command, KnowledgeShare, Help, ...)
-conversions  every caepso_msgs message to and from those dataclasses (and the CDR byte paths)
+conversions  every caepso_msgs message to and from those dataclasses (and the CDR byte paths);
+             the codes a .msg defines, read from the generated classes (msg_constants)
 validation   the checks of anything another process sent (one line of reason, never raise)
 qos          the QoS profiles of every swarm topic, chosen once for writer and reader
 grid         the map's areas and the 5 x 5 perception window
