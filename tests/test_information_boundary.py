@@ -24,7 +24,7 @@ from launch_scripts.swarm import SwarmSpec
 from caepso_common import grid, protocol
 from world_sim.config import WorldConfig
 from caepso_common.protocol import EXPLORE, SURVIVOR
-from world_sim.world import World
+from world_sim.world import ALIVE, World
 
 # Window fields of the Observation other than the noisy credit: what a probe may try to exploit.
 PROBED = [f.name for f in fields(protocol.Observation)
@@ -54,7 +54,7 @@ def test_survivors_differing_outside_detection_give_identical_observations(seed)
         for rid in a.robot_ids:
             oa, ob = a.observe(rid), b.observe(rid)
             near = [s for s in a.survivors
-                    if s.state == 0 and math.hypot(s.x - oa.x, s.y - oa.y) <= r]
+                    if s.state == ALIVE and math.hypot(s.x - oa.x, s.y - oa.y) <= r]
             if near:     # a detected survivor's elimination step is perceived: it may differ
                 continue
             assert oa == ob, f'robot {rid} at step {step} perceives something it cannot detect'

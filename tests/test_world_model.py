@@ -300,7 +300,7 @@ def test_elimination_at_its_step_not_one_earlier_and_early_end():
     r, c = grid.area_of(s.x, s.y)
     assert w.elimination_left()[r, c] == 1
     w.set_pose(0, s.x + 3.0 if s.x < 490 else s.x - 3.0, s.y)
-    dets = [d for d in w.observe(0).detections if d.kind == 0 and d.id == s.id]
+    dets = [d for d in w.observe(0).detections if d.kind == protocol.SURVIVOR and d.id == s.id]
     assert dets and dets[0].elimination_step == 10
     w.set_pose(0, *quiet_spot(w))
     events = w.apply({})

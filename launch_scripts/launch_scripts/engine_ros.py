@@ -110,6 +110,7 @@ def _supervise(procs, procs_spec, env, log_dir, out_dir, t0, timeout, progress):
     robots still, declares them lost after lost_after late steps and finishes the mission with the
     others (README "Faults and scale"); it is reported on stderr and in the summary. The world
     failing, or the timeout, raises RunFailed."""
+    from caepso_msgs.msg import WorldStatus   # here: importing engine_ros stays free of ROS modules
     for ps in procs_spec:
         procs[ps.name] = start(command_line(ps), env, os.path.join(log_dir, f'{ps.name}.log'))
     world = procs['world']
@@ -120,7 +121,7 @@ def _supervise(procs, procs_spec, env, log_dir, out_dir, t0, timeout, progress):
         time.sleep(0.1)
         if not running:
             status = _read_progress(out_dir)
-            running = status is not None and status.get('state', 0) >= 1
+            running = status is not None and status.get('state', WorldStatus.WAITING) != WorldStatus.WAITING
         for name, p in procs.items():
             if name == 'world' or name in exits or p.poll() in (None, 0):
                 continue
