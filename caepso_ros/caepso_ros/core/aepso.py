@@ -50,6 +50,7 @@ obstacle would block is rotated by +-45, +-90, +-135, 180 degrees, first free on
 """
 import math
 
+from caepso_common.grid import WINDOW_CENTER
 from caepso_common.protocol import (BOUNDARY, EXPLOIT, EXPLORE, HELP, OBSTACLE, AreaChoice, Help,
                                     KnowledgeShare)
 
@@ -131,7 +132,7 @@ class AEPSOController(Controller):
             self._swept = True
 
     def _exploitable(self, obs):
-        return obs.window_credit[12] > 0.0 and not self._swept
+        return obs.window_credit[WINDOW_CENTER] > 0.0 and not self._swept
 
     def _target_valid(self):
         return True
@@ -195,7 +196,7 @@ class AEPSOController(Controller):
         found = bool(surv) or bool(obs.rescued_ids)
         if obs.detections or self.known.known:
             self.known.update(obs)
-        self.credit.update(len(obs.rescued_ids), obs.window_credit[12] > 0.0, found, obs.collided)
+        self.credit.update(len(obs.rescued_ids), obs.window_credit[WINDOW_CENTER] > 0.0, found, obs.collided)
         if found:
             self.suspend = 0
             self.exploit_idle = 0

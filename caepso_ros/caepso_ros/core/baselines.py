@@ -18,6 +18,7 @@ Obstacles [C]: a move a detected obstacle would block is rotated (motion.avoid),
 """
 import math
 
+from caepso_common.grid import WINDOW_CENTER
 from caepso_common.protocol import EXPLORE, OBSTACLE, SWEEP
 
 from .base import Controller
@@ -44,7 +45,7 @@ def _found(obs):
 class _Baseline(Controller):
     def _book(self, obs):
         self.outbox.reset(obs.step)
-        self.credit.update(len(obs.rescued_ids), obs.window_credit[12] > 0.0, _found(obs),
+        self.credit.update(len(obs.rescued_ids), obs.window_credit[WINDOW_CENTER] > 0.0, _found(obs),
                            obs.collided)
 
     def _screen(self, inbox):

@@ -2,7 +2,7 @@
 
 Per step, from what the robot perceives:
   +reward_rescue (10)    per survivor id in obs.rescued_ids;
-  +reward_positive (1)   when the perceived credit of the current area (window_credit[12]) > 0;
+  +reward_positive (1)   when the perceived credit of the current area (window_credit[WINDOW_CENTER]) > 0;
   -punish_idle (1)       once the robot has gone t_idle (100) steps without finding a survivor;
   -punish_collision (5)  when obs.collided (the last move was blocked).
 

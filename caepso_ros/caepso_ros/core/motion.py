@@ -24,6 +24,8 @@ pixels would this move reveal" are a shift, an and and a popcount.
 """
 import math
 
+from caepso_common.grid import WINDOW, WINDOW_CENTER
+
 _SHRINK = 1.0 - 1e-12      # scaled velocities land strictly inside the vmax disc
 
 
@@ -385,7 +387,7 @@ class Eq6Scorer:
         dr = int(ny) // a - self.area_row
         dc = int(nx) // a - self.area_col
         f = 0.0
-        if -2 <= dr <= 2 and -2 <= dc <= 2 and self.window[(dr + 2) * 5 + dc + 2] > 0.0:
+        if -2 <= dr <= 2 and -2 <= dc <= 2 and self.window[(dr + 2) * WINDOW + dc + 2] > 0.0:
             f = self.reward_positive
         for sx, sy in self.survivors:
             if (sx - nx) ** 2 + (sy - ny) ** 2 <= self.r2:
@@ -417,7 +419,7 @@ class Eq6Scorer:
             memo.clear()
             self._memo_unseen = unseen
         pos = self.reward_positive
-        here = pos if self.window[12] > 0.0 else 0.0
+        here = pos if self.window[WINDOW_CENTER] > 0.0 else 0.0
         bk, bvx, bvy, bp, br = 0, 0.0, 0.0, -math.inf, -1
         k = -1
         for vx, vy in candidates:
@@ -467,6 +469,6 @@ class Eq6Scorer:
         a = self.area_size
         dr = int(ny) // a - self.area_row
         dc = int(nx) // a - self.area_col
-        if -2 <= dr <= 2 and -2 <= dc <= 2 and self.window[(dr + 2) * 5 + dc + 2] > 0.0:
+        if -2 <= dr <= 2 and -2 <= dc <= 2 and self.window[(dr + 2) * WINDOW + dc + 2] > 0.0:
             return self.reward_positive
         return 0.0

@@ -11,6 +11,7 @@ help: it stagnates, which is the paper's finding [P].
 Every share_period steps it broadcasts a KnowledgeShare with expertness (R - P)/(R + P + 1), its
 personal best and fitness, and no cells.
 """
+from caepso_common.grid import WINDOW_CENTER
 from caepso_common.protocol import EXPLOIT, EXPLORE, SURVIVOR, KnowledgeShare
 
 from .base import Controller, PersonalBest
@@ -41,7 +42,7 @@ class PSOController(Controller):
                 if d.kind == SURVIVOR and d.survivor_type == obs.robot_type:
                     found = True
                     break
-        positive = obs.window_credit[12] > 0.0
+        positive = obs.window_credit[WINDOW_CENTER] > 0.0
         reward = self.credit.update(len(obs.rescued_ids), positive, found, obs.collided)
         for msg in inbox:
             if isinstance(msg, KnowledgeShare):
