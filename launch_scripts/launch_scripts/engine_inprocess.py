@@ -52,7 +52,8 @@ def answer_step(swarm, steppers, check):
     or (robot id, step, exception) of a controller that raised (the step is then not answered)."""
     step = swarm.step
     deliveries = swarm.deliveries()
-    observe, add_command, add_outbox, radio = swarm.observe, swarm.add_command, swarm.add_outbox, swarm.radio
+    # the world's own observe (SwarmStep.observe only passes it on): one call less per robot-step
+    observe, add_command, add_outbox, radio = swarm.world.observe, swarm.add_command, swarm.add_outbox, swarm.radio
     for i, decide in steppers.items():
         inbox = deliveries.get(i, [])
         try:

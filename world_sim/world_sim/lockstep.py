@@ -79,8 +79,10 @@ class StepBarrier:
         """
         order = sorted(self.active)
         outbox = self.outbox
-        if not self.gone and len(self.commands) == len(order) and all(
-                len(outbox.get(i, ())) >= n for i, n in self.announced.items()):
+        announced = self.announced
+        if not self.gone and len(self.commands) == len(order) and (
+                not any(announced.values())      # no message announced: most steps
+                or all(len(outbox.get(i, ())) >= n for i, n in announced.items())):
             # every robot answered (the in-process engine's every step): nobody late or lost
             commands = {i: self.commands[i] for i in order}
             pairs = []
