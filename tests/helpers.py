@@ -364,4 +364,9 @@ def require_ros2_tools():
         return
     if os.environ.get('CI') == 'true':
         pytest.fail(f'CI: {missing}', pytrace=False)
+    # where their sources are (the Makefile's UPSTREAM), `make setup` installs them: absent, they
+    # are a broken set-up, not a machine without them
+    upstream = os.environ.get('CAEPSO_ROS2_UPSTREAM') or str(ROOT.parent / 'shared' / 'ros2-upstream')
+    if os.path.isdir(upstream):
+        pytest.fail(f'{missing} (their sources are in {upstream}: run `make setup`)', pytrace=False)
     pytest.skip(missing)
