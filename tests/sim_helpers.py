@@ -5,8 +5,8 @@ import math
 from dataclasses import replace
 
 from caepso_common import grid
-from caepso_common.protocol import (HELP_ACK, HELP_REQUEST, OBSTACLE, SURVIVOR, Detection, Help,
-                                    KnowledgeShare, MaskCell, Observation)
+from caepso_common.protocol import (HELP_ACK, HELP_REQUEST, OBSTACLE, SURVIVOR, AreaChoice, Command,
+                                    Detection, Help, KnowledgeShare, MaskCell, Observation)
 
 from caepso_ros.core.eliminations import KnownSurvivors
 from world_sim.config import WorldConfig
@@ -193,4 +193,16 @@ def drive(ctrl, world, steps, inbox_fn=None):
         cmd = ctrl.step(world.observe(ctrl.robot_id, len(inbox)), inbox)
         cmds.append(cmd)
         world.apply(cmd)
+    return cmds
+
+
+def seeded_random_commands(observations, gens):
+    """Commands for these observations drawn from gens ({robot id: generator}): a velocity in
+    [-1.2, 1.2]^2 (beyond vmax, so clamping is exercised) and, every 10 steps, an area choice;
+    what the world-model tests drive a World with."""
+    cmds = {}
+    for o in observations:
+        vx, vy = gens[o.robot_id].uniform(-1.2, 1.2, 2)
+        choice = AreaChoice(o.area_row, o.area_col, 1 + o.step % 8, True) if o.step % 10 == 0 else None
+        cmds[o.robot_id] = Command(o.step, o.robot_id, vx, vy, area_choice=choice)
     return cmds

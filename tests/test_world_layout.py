@@ -8,7 +8,7 @@ from caepso_common.rng import CONTROLLER, make_rng
 from world_sim.config import WorldConfig
 from world_sim.world import ALIVE, RESCUED, World
 
-from sim_helpers import G, ScriptedWorld
+from sim_helpers import G, ScriptedWorld, seeded_random_commands
 
 
 def cmd(rid, vx, vy, step=0, choice=None):
@@ -29,12 +29,7 @@ def trace(w, seed, steps):
         if w.done:
             break
         obs = [w.observe(i) for i in w.robot_ids]
-        cmds = {}
-        for o in obs:
-            vx, vy = gens[o.robot_id].uniform(-1.2, 1.2, 2)
-            choice = protocol.AreaChoice(o.area_row, o.area_col, 1 + o.step % 8, True) \
-                if o.step % 10 == 0 else None
-            cmds[o.robot_id] = cmd(o.robot_id, vx, vy, o.step, choice)
+        cmds = seeded_random_commands(obs, gens)
         out.append((tuple(obs), tuple(w.apply(cmds))))
     return out
 

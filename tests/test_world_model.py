@@ -13,6 +13,8 @@ from world_sim.noise import increment
 from caepso_common.rng import CONTROLLER, make_rng
 from world_sim.world import ALIVE, ELIMINATED, RESCUED, World
 
+from sim_helpers import seeded_random_commands
+
 
 def cmd(rid, vx, vy, choice=None, step=0):
     return protocol.Command(step, rid, vx, vy, area_choice=choice)
@@ -498,12 +500,7 @@ def run(seed, steps=200):
     trace = []
     for _ in range(steps):
         obs = [w.observe(i) for i in w.robot_ids]
-        cmds = {}
-        for o in obs:
-            vx, vy = gens[o.robot_id].uniform(-1.2, 1.2, 2)
-            choice = protocol.AreaChoice(o.area_row, o.area_col, 1 + o.step % 8, True) \
-                if o.step % 10 == 0 else None
-            cmds[o.robot_id] = cmd(o.robot_id, vx, vy, choice, o.step)
+        cmds = seeded_random_commands(obs, gens)
         ev = w.apply(cmds)
         trace.append((tuple(obs), tuple(ev), tuple(sorted(w.positions().items()))))
     return w, trace
