@@ -36,6 +36,12 @@ class WorldConfig:
     noise_b: float = doc(0.125, 'Eq. 7 pack weight b [P 0.125].')
     illusion_warmup: int = doc(100, 'Noise steps run before step 0 [C 100].')
     random_noise_s: float = doc(0.25, 'Amplitude s of the random noise mode [C 0.25].')
+    noise_weight_sigma: float = doc(0.5, 'illusion-uncertain: log-normal spread of the per-area weights a_i, b_i, '
+                                         'drawn per run around a and b [C 0.5] (SPEC 2.3).')
+    noise_fade_steps: float = doc(200.0, 'illusion-uncertain: time constant (steps) with which a gone survivor\'s '
+                                         'share of the illusion fades (0: at once) [C 200].')
+    noise_jitter_sigma: float = doc(0.25, 'illusion-uncertain: log-normal spread of the multiplicative jitter drawn '
+                                          'afresh every step for every area [C 0.25].')
     scenario: str = doc('homogeneous', 'Robot/survivor types: homogeneous, heterogeneous [C] (SPEC 5.1).')
     robot_types: Tuple[int, ...] = doc((), 'Explicit robot types by id (empty: from the scenario).')
     robot_start: Tuple[float, ...] = doc((), 'Explicit start poses [x0, y0, x1, y1, ...] in px (empty: random from '
@@ -57,7 +63,7 @@ class WorldConfig:
             if not ok:
                 raise ValueError(f'invalid parameter {name}={getattr(self, name)!r}: {why}')
         for name in ('detection_radius', 'obstacle_clearance', 'vmax', 'noise_a', 'noise_b', 'random_noise_s',
-                     'comm_range', 'radio_loss'):
+                     'noise_weight_sigma', 'noise_fade_steps', 'noise_jitter_sigma', 'comm_range', 'radio_loss'):
             # inf passes every comparison below and fails far away (int(inf), NaN credits)
             need(math.isfinite(getattr(self, name)), name, 'must be a finite number')
         for name in ('elimination_min', 'elimination_max', 'max_steps', 'illusion_warmup', 'radio_delay'):
@@ -81,6 +87,8 @@ class WorldConfig:
         need(self.noise_b >= 0, 'noise_b', 'must be >= 0')
         need(self.illusion_warmup >= 0, 'illusion_warmup', 'must be >= 0')
         need(self.random_noise_s >= 0, 'random_noise_s', 'must be >= 0')
+        for name in ('noise_weight_sigma', 'noise_fade_steps', 'noise_jitter_sigma'):
+            need(getattr(self, name) >= 0, name, 'must be >= 0')
         need(self.scenario in SCENARIOS, 'scenario', f'must be one of {", ".join(SCENARIOS)}')
         need(len(self.robot_types) in (0, self.robots), 'robot_types', 'must be empty or one type per robot')
         need(all(t >= 0 for t in self.robot_types), 'robot_types', 'types must be >= 0')
