@@ -26,7 +26,7 @@ from world_sim.recorder import write_atomic
 from .engine_inprocess import run_inprocess
 from .swarm import SEED_MAX, SwarmSpec
 
-METHODS = ('random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk', 'caepso+lk')
+METHODS = ('random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk', 'caepso+lk', 'oracle')
 # Every method and variant a batch can run: name -> (controller, uses past knowledge, overrides of
 # ControllerParams). The variants are the ablations of the report: CAEPSO + past knowledge minus
 # one heuristic at a time, and AEPSO under the alternative [C] readings of SPEC 4.2 b and g.
@@ -37,6 +37,9 @@ VARIANTS = {
     'aepso': ('aepso', False, ()),
     'caepso': ('caepso', False, ()),
     'caepso+pk': ('caepso', True, ()),
+    # the reference that knows the noise model (SPEC 4.7): the Eq. 7 inverse, and the ring filter
+    'oracle': ('oracle', False, ()),
+    'oracle-ring': ('oracle', False, (('oracle_decoder', 'ring'),)),
     'caepso+pk-leave': ('caepso', True, (('leave_force', False),)),
     'caepso+pk-speculation': ('caepso', True, (('speculation', False),)),
     'caepso+pk-sharing': ('caepso', True, (('share_period', 10 ** 9),)),

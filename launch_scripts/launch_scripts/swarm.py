@@ -85,6 +85,11 @@ class SwarmSpec:
         base = dict(size=w.size, area_size=w.area_size, vmax=w.vmax, max_steps=w.max_steps,
                     detection_radius=w.detection_radius, swarm_size=w.robots,
                     obstacle_clearance=w.obstacle_clearance)
+        if self.controller == 'oracle':
+            # the reference method alone is given the noise model and the scenario (SPEC 4.7)
+            base.update(oracle_noise=w.noise, oracle_noise_a=w.noise_a, oracle_noise_b=w.noise_b,
+                        oracle_warmup=w.illusion_warmup, oracle_survivors=w.survivors,
+                        oracle_type_count=max(w.types()) + 1)
         names = {f.name for f in fields(ControllerParams)}
         unknown = sorted(k for k, _ in self.robot_overrides if k not in names)
         if unknown:

@@ -36,50 +36,7 @@ import math
 import numpy as np
 
 from caepso_common import grid
-
-
-def near_sum(true_credit):
-    """Sum of the true credits of the 8 near neighbours of every area (off-map counts 0)."""
-    t = np.asarray(true_credit, dtype=np.float64)
-    rows, cols = t.shape
-    p = np.zeros((rows + 2, cols + 2))
-    p[1:-1, 1:-1] = t
-    out = np.zeros_like(t)
-    # Summed in grid.NEAR_OFFSETS order so the rounding is the same whichever caller asks.
-    for dr, dc in grid.NEAR_OFFSETS:
-        out += p[1 + dr:1 + dr + rows, 1 + dc:1 + dc + cols]
-    return out
-
-
-def pack_means(true_credit, pack=grid.PACK):
-    """Mean true credit of every pack, shape (ceil(rows/pack), ceil(cols/pack))."""
-    t = np.asarray(true_credit, dtype=np.float64)
-    rows, cols = t.shape
-    pr, pc = -(-rows // pack), -(-cols // pack)
-    padded = np.zeros((pr * pack, pc * pack))
-    padded[:rows, :cols] = t
-    counts = np.zeros_like(padded)
-    counts[:rows, :cols] = 1.0
-    sums = padded.reshape(pr, pack, pc, pack).sum(axis=(1, 3))
-    n = counts.reshape(pr, pack, pc, pack).sum(axis=(1, 3))
-    return sums / n
-
-
-def pack_neighbour_sum(true_credit, pack=grid.PACK):
-    """For every area, the sum of the mean credits of the up to 8 packs around its own pack."""
-    t = np.asarray(true_credit, dtype=np.float64)
-    rows, cols = t.shape
-    per_pack = near_sum(pack_means(t, pack))   # same 8-neighbour rule, one level up
-    return np.repeat(np.repeat(per_pack, pack, axis=0), pack, axis=1)[:rows, :cols]
-
-
-def increment(true_credit, a, b, pack=grid.PACK, with_pack_term=True):
-    """N + S of Eq. 7 for every area (N only when with_pack_term is False: `relational`). a and b
-    are numbers or per-area arrays of weights."""
-    inc = a * near_sum(true_credit)
-    if with_pack_term:
-        inc += (b / 8.0) * pack_neighbour_sum(true_credit, pack)
-    return inc
+from caepso_common.illusion import increment, near_sum, pack_means, pack_neighbour_sum  # noqa: F401  (Eq. 7)
 
 
 class NoiseMode:

@@ -104,6 +104,15 @@ class ControllerParams:
     # -- baselines (SPEC 4.6) ---------------------------------------------------------------------
     random_heading_period: int = doc(50, 'Random baseline: steps between new headings [C 50].')
     lane_spacing: float = doc(10.0, 'Linear baseline: px between sweep lanes [C 10].')
+    # -- the oracle reference (SPEC 4.7): what only it is given, the noise model and the scenario --
+    oracle_decoder: str = doc('inverse', 'Oracle: how it scores areas from the step-0 map: inverse (solve Eq. 7 '
+                                         'with the nominal constants) or ring (a matched filter of the ring).')
+    oracle_noise: str = doc('illusion-uncertain', 'Oracle: the noise mode of the run.')
+    oracle_noise_a: float = doc(0.125, 'Oracle: the nominal Eq. 7 weight a of the run.')
+    oracle_noise_b: float = doc(0.125, 'Oracle: the nominal Eq. 7 weight b of the run.')
+    oracle_warmup: int = doc(100, 'Oracle: the noise steps run before step 0.')
+    oracle_type_count: int = doc(1, 'Oracle: robot types of the scenario (robot i has type i mod this).')
+    oracle_survivors: int = doc(15, 'Oracle: survivors placed (the ring decoder\'s number of targets).')
 
     @property
     def grid(self):
@@ -129,6 +138,8 @@ class ControllerParams:
             v = getattr(self, f.name)
             if isinstance(f.default, bool):
                 need(isinstance(v, bool), f.name, 'must be true or false')
+            elif isinstance(f.default, str):
+                need(isinstance(v, str), f.name, 'must be a string')
             elif isinstance(f.default, int):
                 need(integer(f.name), f.name, 'must be an integer')
             else:
@@ -157,6 +168,10 @@ class ControllerParams:
              'must be in (0, detection_radius]')
         need(0 < self.leave_cut < 1, 'leave_cut', 'must be in (0, 1)')
         need(self.lane_spacing > 0, 'lane_spacing', 'must be > 0')
+        need(self.oracle_decoder in ('inverse', 'ring'), 'oracle_decoder', 'must be inverse or ring')
+        for name in ('oracle_noise_a', 'oracle_noise_b', 'oracle_warmup', 'oracle_survivors'):
+            need(getattr(self, name) >= 0, name, 'must be >= 0')
+        need(self.oracle_type_count >= 1, 'oracle_type_count', 'must be >= 1')
         return self
 
     def with_(self, **changes):

@@ -2,6 +2,7 @@
 from .aepso import AEPSOController
 from .baselines import LinearController, RandomController
 from .caepso import CAEPSOController
+from .oracle import OracleController
 from .params import ControllerParams
 from .pso import PSOController
 
@@ -11,6 +12,7 @@ CONTROLLERS = {
     'pso': PSOController,
     'aepso': AEPSOController,
     'caepso': CAEPSOController,
+    'oracle': OracleController,
 }
 
 
