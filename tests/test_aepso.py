@@ -149,7 +149,7 @@ def test_same_seed_same_inputs_same_commands(name):
     a = trace(name, 1, 7)
     b = trace(name, 1, 7)
     assert a == b
-    if name != 'linear':          # the linear sweep is deterministic by design; its strip differs
+    if name not in ('linear', 'oracle'):   # deterministic by design (no draws); their strips differ
         c = trace(name, 1, 8)
         assert [x[:2] for x in a] != [x[:2] for x in c]
     d = trace(name, 2, 7)

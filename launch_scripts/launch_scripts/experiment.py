@@ -47,7 +47,8 @@ VARIANTS = {
     'aepso-randomties': ('aepso', False, (('choice_ties_random', True),)),
     'aepso-randomties-areasuspend': ('aepso', False, (('choice_ties_random', True), ('suspend_per_area', True))),
     # the first version's readings of three [C] choices (issue 9.2), kept as ablations
-    'aepso-suspendrandom': ('aepso', False, (('suspend_relocation_random', True),)),
+    'aepso-suspendrandom': ('aepso', False, (('suspend_relocation', 'random'),)),
+    'aepso-suspendcentre': ('aepso', False, (('suspend_relocation', 'centre'),)),
     'pso-zerov': ('pso', False, (('random_initial_velocity', False),)),
     'aepso-ackexploit': ('aepso', False, (('help_ack_on_evidence', False),)),
     'caepso+pk-ackexploit': ('caepso', True, (('help_ack_on_evidence', False),)),
@@ -61,7 +62,7 @@ VARIANTS = {
 }
 ABLATIONS = ('caepso+pk', 'caepso+pk-leave', 'caepso+pk-speculation', 'caepso+pk-sharing', 'caepso+pk-help',
              'caepso', 'aepso', 'aepso-randomties', 'aepso-randomties-areasuspend', 'aepso-suspendrandom',
-             'pso', 'pso-zerov')
+             'aepso-suspendcentre', 'pso', 'pso-zerov')
 # the help rule matters where types differ: heterogeneous ablations
 HELP_ABLATIONS = ('caepso+pk', 'caepso+pk-help', 'caepso+pk-ackexploit', 'aepso', 'aepso-ackexploit')
 SOFTWARE = 'caepso-ros2 0.1.0'

@@ -19,7 +19,7 @@ One step, in order:
      e. (CAEPSO only) low performance -> exploration;
      f. BOUNDARY: suspend factor, t_suspend steps without a find -> punish_suspend and a
         relocation (heading within boundary_angle_deg of the map centre; uniformly random with
-        suspend_relocation_random), counter reset; with
+        suspend_relocation), counter reset; with
         boundary_free_only false, also an exploiting robot closer than boundary_margin to the
         border;
      g. EXPLOIT: Eq. 6 velocity (motion.py) with the sweep rule below;
@@ -335,16 +335,19 @@ class AEPSOController(Controller):
         return vx, vy, EXPLORE, -1, -1, None
 
     def _start_relocation(self, obs, obst, suspend=False):
-        """Boundary condition (near the border) or suspend factor (no find for t_suspend steps):
-        both use the boundary heuristic's heading towards the middle (paper, Algorithm 2), unless
-        suspend_relocation_random gives a suspend relocation a uniformly random heading [C]."""
+        """Boundary condition (near the border: a heading towards the middle) or suspend factor (no
+        find for t_suspend steps): by suspend_relocation, a suspended robot near the border heads
+        for the middle and an interior one takes a random heading (text), or every suspend heads
+        for the middle (centre) or takes a random heading (random) [C]."""
         p = self.params
         self.suspend = 0
         self.target = None
         self.heading = None
         self.relocations += 1
         u = self.uniform()     # one draw either way: the ablation keeps the random stream aligned
-        if suspend and p.suspend_relocation_random:
+        rule = p.suspend_relocation
+        if suspend and (rule == 'random' or (rule == 'text' and not env.near_border(
+                obs.x, obs.y, p.size, p.boundary_margin))):
             self.reloc_heading = env.random_heading(u)
         else:
             self.reloc_heading = env.relocation_heading(obs.x, obs.y, p.size, p.boundary_angle_deg, u)

@@ -12,6 +12,9 @@ from dataclasses import dataclass, fields, replace
 from caepso_common.fielddoc import doc
 
 
+SUSPEND_RELOCATIONS = ('text', 'centre', 'random')
+
+
 @dataclass(frozen=True)
 class ControllerParams:
     """Every parameter of a robot's controller, with its default and where it comes from ([P]
@@ -52,11 +55,14 @@ class ControllerParams:
     boundary_margin: float = doc(10.0, 'Distance to the border (px) that triggers the boundary condition [C 10].')
     boundary_steps: int = doc(25, 'Steps a boundary relocation keeps its heading [C 25].')
     boundary_angle_deg: float = doc(45.0, 'Max angle (deg) between the relocation heading and the centre [C 45].')
-    # [C] False (paper, Algorithm 2: a suspend "uses the boundary condition", whose relocation heads
-    # for the middle): the suspend relocation heads within boundary_angle_deg of the centre; True: a
-    # uniformly random heading (ablation, SPEC 4.2 g)
-    suspend_relocation_random: bool = doc(False, 'A suspend relocation takes a uniformly random heading (false: '
-                                                 'towards the middle, as the boundary condition) [C false].')
+    # [C] how a suspend relocates (SPEC 4.2 g). 'text', the paper's words: the boundary condition is
+    # for robots "too close to the boundary", which relocate "somewhere in the middle ... by
+    # selecting an ad hoc direction", and the heuristic "solves the lack of diversity": a suspended
+    # robot near the border heads for the middle, an interior one takes a seeded random heading.
+    # 'centre': every suspend heads for the middle (ablation: it bunches idle robots); 'random':
+    # every suspend takes a random heading (ablation)
+    suspend_relocation: str = doc('text', 'How a suspend relocates: text (near the border towards the middle, '
+                                          'elsewhere a random heading), centre or random [C text].')
     # [C] the boundary condition applies to free-heading motion only (random exploration, PSO
     # drift), not to a robot that exploits an edge area or travels to a chosen one
     boundary_free_only: bool = doc(True, 'Boundary condition only for free-heading motion, not for exploiting or '
@@ -168,6 +174,8 @@ class ControllerParams:
              'must be in (0, detection_radius]')
         need(0 < self.leave_cut < 1, 'leave_cut', 'must be in (0, 1)')
         need(self.lane_spacing > 0, 'lane_spacing', 'must be > 0')
+        need(self.suspend_relocation in SUSPEND_RELOCATIONS, 'suspend_relocation',
+             f'must be one of {", ".join(SUSPEND_RELOCATIONS)}')
         need(self.oracle_decoder in ('inverse', 'ring'), 'oracle_decoder', 'must be inverse or ring')
         for name in ('oracle_noise_a', 'oracle_noise_b', 'oracle_warmup', 'oracle_survivors'):
             need(getattr(self, name) >= 0, name, 'must be >= 0')
