@@ -1,4 +1,4 @@
-"""Faults of a distributed swarm, with real processes over real DDS (README "Faults and scale").
+"""Faults of a distributed swarm, with real processes over real DDS (docs/OPERATIONS.md "Faults and scale").
 
 - A robot process SIGKILLed mid-run is seen late within lockstep_timeout and lost after lost_after
   late steps (event, /world/status, summary); the rest of the swarm finishes the mission; the same

@@ -254,14 +254,14 @@ def test_swarm_yaml_is_written_from_the_parameter_classes():
     assert robot == expected_robot
 
 
-def test_readme_robot_table_lists_every_robot_node_parameter_with_its_default():
-    """README "Robot parameters" is for people; its names and defaults are those of RobotNodeParams
-    (the one source: the dataclass declares them to ROS)."""
+def test_interfaces_robot_table_lists_every_robot_node_parameter_with_its_default():
+    """docs/INTERFACES.md "Robot parameters" is for people; its names and defaults are those of
+    RobotNodeParams (the one source: the dataclass declares them to ROS)."""
     from dataclasses import fields
     import re
     from caepso_ros.node_params import RobotNodeParams
-    text = (ROOT / 'README.md').read_text()
-    table = text[text.index('### Robot parameters'):]
+    text = (ROOT / 'docs' / 'INTERFACES.md').read_text()
+    table = text[text.index('## Robot parameters'):]
     table = table[:table.index('\n\n', table.index('|'))]
     rows = {}
     for line in table.splitlines()[3:]:

@@ -2,7 +2,7 @@
 ament_pep257), run as the real tools over every package of the workspace, the tests and the
 benchmarks; a failure is the tools' own report.
 
-Configuration, chosen on purpose (README "Quick start" says the same):
+Configuration, chosen on purpose (CONTRIBUTING.md "Lint policy" says the same):
 - ament_flake8 with the repository's .flake8: ament's default configuration but lines of 120
   columns, not 99. The code is written to 120; 99 would rewrap some 650 lines for no reader's gain.
 - ament_pep257 with the checks that every public module, class, method and function has a

@@ -260,25 +260,25 @@ def _assert_bag_has_joins_and_step0(bag, robots):
         assert 0 in steps, f'robot {i}: no observation of step 0 in the bag (first: {sorted(steps)[:3]})'
 
 
-# ---- ros2 run by the README's commands, ros2 topic / node ---------------------------------------
+# ---- ros2 run by the commands of docs/ROS.md, ros2 topic / node ---------------------------------
 
-def _readme_block(title):
-    text = (ROOT / 'README.md').read_text()
+def _ros_doc_block(title):
+    text = (ROOT / 'docs' / 'ROS.md').read_text()
     section = text[text.index(title):]
     return section[section.index('```bash') + 7:section.index('```', section.index('```bash') + 7)]
 
 
-# the README run, shortened and paced (realtime, 100 steps/s: 30 s): in lockstep these 5 robots
+# the documented run, shortened and paced (realtime, 100 steps/s: 30 s): in lockstep these 5 robots
 # ran 4,000 steps in 9.5 s on the CI machine, which a topic tool starting on a busy machine can miss
 STEPS, RATE = 3000, 100.0
 
 
 @pytest.mark.timeout(300)
-def test_ros2_run_by_the_readme_commands_and_topic_tools(domain, procs, tmp_path):
-    """README "Start a swarm", by hand: the world and every robot by its `ros2 run` command
+def test_ros2_run_by_the_documented_commands_and_topic_tools(domain, procs, tmp_path):
+    """docs/ROS.md "Start a swarm by hand": the world and every robot by its `ros2 run` command
     (max_steps and a realtime pace added: STEPS); then `ros2 topic hz/info/echo` and `ros2 node list`
-    show what the README says, and the world finishes by itself with its output written."""
-    block = _readme_block('### Start a swarm')
+    show what the docs say, and the world finishes by itself with its output written."""
+    block = _ros_doc_block('## Start a swarm by hand')
     world_cmd = next(line for line in block.splitlines() if line.startswith('ros2 run world_sim world'))
     robot_lines = block[block.index('ros2 run caepso_ros robot'):].replace('\\\n', ' ').splitlines()[0]
     world_args = world_cmd.split('#')[0].split()
@@ -289,12 +289,12 @@ def test_ros2_run_by_the_readme_commands_and_topic_tools(domain, procs, tmp_path
     robots = []
     for i in range(5):
         cmd = robot_lines.split('#')[0].replace('$K', knowledge).replace('robot_0', f'robot_{i}')
-        cmd = cmd.replace('robot_id:=0', f'robot_id:={i}') + f' -p max_steps:={STEPS}'   # the world's (README note)
+        cmd = cmd.replace('robot_id:=0', f'robot_id:={i}') + f' -p max_steps:={STEPS}'  # the world's (docs/ROS.md)
         robots.append(start(procs, cmd, domain, name=f'robot_{i}'))
     wait_for_output(world, 'all 5 robots joined', timeout=120)
     hz = start(procs, ['ros2', 'topic', 'hz', '/robot_0/observation', '--window', '50'], domain, name='hz')
     # one publisher (robot 0) and one subscriber (the world), reliable and transient local as the
-    # README's topic table says (without the daemon the tool may not know the node names yet)
+    # topic table of docs/INTERFACES.md says (without the daemon the tool may not know the node names yet)
     want = ('Type: caepso_msgs/msg/RobotCommand', 'Publisher count: 1', 'Subscription count: 1',
             'Reliability: RELIABLE', 'Durability: TRANSIENT_LOCAL')
     nodes = {'/world', '/radio'} | {f'/robot_{i}/robot' for i in range(5)}

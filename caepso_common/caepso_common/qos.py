@@ -1,6 +1,6 @@
 """The QoS of every swarm topic, in one place: a writer and its readers take the same profile.
 
-Chosen on purpose (README "Topics" lists them per topic):
+Chosen on purpose (docs/INTERFACES.md "Topics" lists them per topic):
   LOCKSTEP_QOS  observations and commands: reliable, transient local, 10 deep
   PEER_QOS      peer messages (knowledge shares, help): reliable, transient local, 1000 deep
                 readers; writers keep peer_writer_qos()

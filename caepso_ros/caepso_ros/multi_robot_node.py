@@ -3,7 +3,7 @@
 Each id of `robot_ids` gets its own RobotNode in namespace /robot_<id>, exactly the node the
 `robot` executable runs (same topics, same parameters, same controller), so a swarm of 50 robots
 can run as a handful of processes instead of 50 (an idle rclpy process costs 65-77 MB; see
-README "Faults and scale"). Every other parameter on the command line applies to all of them.
+docs/OPERATIONS.md "Faults and scale"). Every other parameter on the command line applies to all of them.
 
   ros2 run caepso_ros robots --ros-args -p robot_ids:=[0,1,2] -p controller:=caepso -p seed:=1
 

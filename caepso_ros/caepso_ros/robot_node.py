@@ -47,7 +47,7 @@ class RobotNode(Node):
     /robot_3 with robot_id 3 whatever the command line says, so that one process can host several
     robots (caepso_ros.multi_robot_node); parameter_overrides and context go to rclpy's Node.
 
-    Faults (README "Faults and scale"), all decided by self.session: a robot that hears no new
+    Faults (docs/OPERATIONS.md "Faults and scale"), all decided by self.session: a robot that hears no new
     observation for rejoin_after seconds re-sends its join every 0.5 s; an observation of step 0
     after such a silence is a new run of a restarted world (controller rebuilt); a done observation
     ends the node (exit 0, "run ended"); inbox messages are validated and rate-limited, exactly the

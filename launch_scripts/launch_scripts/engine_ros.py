@@ -108,7 +108,7 @@ def _supervise(procs, procs_spec, env, log_dir, out_dir, t0, timeout, progress):
     A robot process that fails before the run starts (a bad parameter or knowledge file) fails the
     run at once (RunFailed). One that dies while the world runs does not: the world holds its
     robots still, declares them lost after lost_after late steps and finishes the mission with the
-    others (README "Faults and scale"); it is reported on stderr and in the summary. The world
+    others (docs/OPERATIONS.md "Faults and scale"); it is reported on stderr and in the summary. The world
     failing, or the timeout, raises RunFailed."""
     from caepso_msgs.msg import WorldStatus   # here: importing engine_ros stays free of ROS modules
     for ps in procs_spec:

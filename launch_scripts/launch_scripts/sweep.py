@@ -1,7 +1,7 @@
 """`caepso sweep SPEC.yaml --out DIR`: runs over a grid (or a list) of world and robot parameters,
 for several methods and seeds, and a table and plots of how the results move with them.
 
-The YAML file (README "Sweeps and clusters"; examples in launch_scripts/sweeps/):
+The YAML file (docs/OPERATIONS.md "Sweeps and clusters"; examples in launch_scripts/sweeps/):
 
   title: Swarm size x communication range      # optional
   methods: [caepso+pk, aepso]                  # names of `caepso test --methods` (and the ablations)
@@ -13,8 +13,8 @@ The YAML file (README "Sweeps and clusters"; examples in launch_scripts/sweeps/)
   # points: [{robots: 5, radio_loss: 0.1}, ...]       # ... or a list of points
 
 Every parameter is one the nodes already have: a world parameter (world_sim.config.WorldConfig,
-README "World parameters") or a robot parameter (ControllerParams, README "Robot parameters"; not
-those the world sets for every robot, such as swarm_size). The whole file is checked before any
+docs/INTERFACES.md "World parameters") or a robot parameter (ControllerParams, docs/INTERFACES.md
+"Robot parameters"; not those the world sets for every robot, such as swarm_size). The whole file is checked before any
 run starts: an unknown key or a bad value is one line (exit 2).
 
 Runs go through experiment.run_batch (so through --jobs or --scheduler like every batch), one

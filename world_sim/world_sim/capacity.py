@@ -1,7 +1,7 @@
 """How many robots this machine can hold: a swarm size is refused up front, in one line that says
 the limit and why, instead of minutes of set-up that end out of memory (issue 14.5).
 
-The figures are measured on this project's nodes (README "Faults and scale"; commands there):
+The figures are measured on this project's nodes (docs/OPERATIONS.md "Faults and scale"; commands there):
   a `robot` process (rclpy, one node)                         79 MB
   each further robot node in a `robots` process (40 in one)     2 MB
   the world node: 88 MB with 5 robots, 201 MB with 200         0.6 MB a robot (its 7 endpoints)

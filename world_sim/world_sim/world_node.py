@@ -7,7 +7,7 @@ the join rules' (admission). This node owns the clocks and the topics: it publis
 observations and inbox deliveries, feeds the answers DDS brings to the swarm step, closes the step
 when it is ready or its deadline passed, and asks a silent robot again.
 
-Topics (see the README's topic table): /clock, /world/description, /world/status, /world/events,
+Topics (see the topic table of docs/INTERFACES.md): /clock, /world/description, /world/status, /world/events,
 /robot_<i>/observation; the watch topics of watch_topics.WatchTopics; the radio's (radio_node). It
 listens to /robot_<i>/join and /robot_<i>/command.
 """
