@@ -94,7 +94,7 @@ bench: setup
 	  if [ $${#benches[@]} -eq 0 ]; then echo "bench: no bench/*.py yet"; exit 0; fi; \
 	  for b in "$${benches[@]}"; do echo "== $$b"; $(IN_ENV) python "$$b"; done
 
-# Issue 11's figures in one sequence (about 30 minutes on 2 cores, quiet): in-process, the ros
+# The figures of bench/README.md "Speed" in one sequence (about 30 minutes on 2 cores, quiet): in-process, the ros
 # engine beside the raw DDS barrier at 5-50 robots, segment rates, the full protocol's wall time.
 bench-speed: setup
 	$(IN_ENV) python bench/bench_engines.py --skip-ros && python bench/bench_ros.py && python bench/bench_paper.py --full

@@ -24,7 +24,7 @@ def bench_inprocess(steps, seed, controllers):
         wall = time.perf_counter() - t0
         print(f'inprocess {c:7s}: {s["steps_run"]:6d} steps in {wall:6.2f} s = {s["steps_run"] / wall:7.0f} steps/s '
               f'(rescued {s["rescued"]}/{s["survivors"]})', flush=True)
-    # a fixed 20,000-step run (no early end) for the target of issue 4
+    # a fixed 20,000-step run (no early end): the in-process figure of bench/README.md "Speed"
     spec = SwarmSpec(controller='caepso').with_world(seed=seed, max_steps=steps, end_when_done=False)
     t0 = time.perf_counter()
     s, _ = run_inprocess(spec)

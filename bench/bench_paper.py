@@ -3,7 +3,7 @@
   . ./activate && python bench/bench_paper.py [--runs 2 | --full] [--jobs 2] [--steps 20000] [--out DIR]
 
 --full runs the protocol exactly as `caepso paper` does by default (every set its own number of
-runs), in an empty directory, and prints its wall time: the figure of issue 11. With --runs K the
+runs), in an empty directory, and prints its wall time: the last figure of bench/README.md "Speed". With --runs K the
 protocol's size is linear in K, so the wall time times 20 / K estimates it; roughly: the first K
 seeds of a set stand for all of them (the committed docs/results run took a sum of per-run wall
 times the script also prints, for comparison, when given --compare DIR).

@@ -143,7 +143,7 @@ def record_mission(tmp_path_factory):
 
 
 def test_a_fake_finished_status_does_not_end_the_recording(recorded):
-    """Issue 14 item 4: the hostile's FINISHED (mid-run, and 'everything rescued at max_steps') is
+    """The hostile's FINISHED (mid-run, and 'everything rescued at max_steps') is
     not the end: the recorder went on to the world's own end, said why it ignored the fake, and
     the bag's report is the run's, exit 0."""
     fake_step = int(recorded['fake_output'].split('fake FINISHED published at step')[1].split()[0])
@@ -320,7 +320,7 @@ def test_credit_grid_scaling():
     assert set(area_grid(np.zeros((25, 25)), 20, sim_time(0, 1)).data) == {0}
 
 
-# ---- damaged, foreign and cut bags (issue 14 item 3): one line, exit 2; cut at the end: partial ----
+# ---- damaged, foreign and cut bags: one line, exit 2; cut at the end: partial ----
 
 def cli(capsys, *args):
     """`caepso ARGS` in this process (fast: no interpreter start); (exit code, stdout, stderr)."""
@@ -558,7 +558,7 @@ def test_record_refuses_durations_that_are_not_finite_and_positive(tmp_path, cap
         record(str(tmp_path / 'b'), drain=-1)
 
 
-# ---- what rosbag2 Jazzy writes, read with an independent MCAP reader (issue 13 item 8) -----------
+# ---- what rosbag2 Jazzy writes, read with an independent MCAP reader -----------
 
 def test_the_bag_is_what_rosbag2_jazzy_writes(recorded):
     """metadata.yaml says ros_distro jazzy; every MCAP channel carries offered_qos_profiles and the

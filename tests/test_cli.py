@@ -38,17 +38,17 @@ def test_help_exits_zero(tmp_path, sub):
     (['test', '--knowledge', '/nope'], ['--knowledge', '/nope']),
     (['train'], ['--out']),
     (['report', '{empty}'], ['not a run or paper directory']),
-    # issue 14.6: '' silently became the default directory (or the current one)
+    # '' must not silently become the default directory (or the current one)
     (['run', '--out', ''], ['--out', 'empty']),
     (['train', '--out', ''], ['--out', 'empty']),
     (['train', '--out', 'k.yaml', '--work', ''], ['--work', 'empty']),
     (['test', '--knowledge', '{knowledge}', '--out', ''], ['--out', 'empty']),
     (['paper', '--out', ''], ['--out', 'empty']),
-    # issue 14.6: one seed rule for both engines, checked before anything starts
+    # one seed rule for both engines, checked before anything starts
     (['run', '--seed', str(2 ** 63)], ['--seed', str(2 ** 63), str(2 ** 63 - 1)]),
     (['run', '--engine', 'ros', '--seed', str(2 ** 64 + 5)], ['--seed', str(2 ** 63 - 1)]),
     (['train', '--out', 'k.yaml', '--seeds', f'1,{2 ** 63}'], ['seed', str(2 ** 63 - 1)]),
-    # issue 14.5: a swarm the machine cannot hold, refused with the limit and why
+    # a swarm the machine cannot hold, refused with the limit and why
     (['run', '--robots', '240000', '--steps', '1'], ['240000 robots', 'MB a robot', 'at most']),
     (['run', '--engine', 'ros', '--robots', '240000', '--steps', '1'], ['240000 robots', '80 MB a robot process']),
     (['test', '--knowledge', '{knowledge}', '--robots', '240000'], ['240000 robots', 'at most']),

@@ -1,4 +1,4 @@
-"""The fast message building of the ros engine (issue 11) gives the messages rclpy's own path gives.
+"""The fast message building of the ros engine gives the messages rclpy's own path gives.
 
 - observation_to_cdr (the bytes the world publishes): rclpy reads them as exactly the observation.
 - knowledge_to_cdr / knowledge_from_cdr (a share as CDR bytes, read and written with numpy): the

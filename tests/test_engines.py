@@ -65,8 +65,8 @@ def knowledge_file(tmp_path_factory):
 
 
 # A distributed run equals the in-process one only if no robot is ever late: a lockstep_timeout
-# beyond RUN_TIMEOUT makes lateness impossible, however loaded the machine (the default 5 s is not:
-# issue 14). A test that wants lateness sets its own.
+# beyond RUN_TIMEOUT makes lateness impossible, however loaded the machine (the default 5 s is not,
+# on a loaded machine). A test that wants lateness sets its own.
 NEVER_LATE = (('lockstep_timeout', 1000.0),)
 
 

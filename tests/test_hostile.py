@@ -506,14 +506,14 @@ def test_outbox_attack_is_refused_and_the_mission_is_the_in_process_one(spawn, t
     steps, robots = 400, 3
     # a lockstep timeout beyond the test's own (180 s): a late robot changes the run, and under the
     # flood on a loaded machine a step can wait tens of seconds; this test is about the hostile
-    # messages, so lateness must be impossible, not merely unlikely (issue 14)
+    # messages, so lateness must be impossible, not merely unlikely
     spec = SwarmSpec(controller='caepso',
                      world_extra=(('join_timeout', 60.0), ('lockstep_timeout', 1000.0))).with_world(
         seed=1, robots=robots, max_steps=steps)
     procs = start_swarm(spawn, spec, tmp_path, only=('world',))
     # 20 bursts a second (360 messages/s) and one per step: more than the world's command readers
-    # keep (KEEP_LAST 10) between two takes, so honest commands are pushed out of the history
-    # (issue 16); the world asks a robot again for a missing answer (docs/SECURITY.md), so the run
+    # keep (KEEP_LAST 10) between two takes, so honest commands are pushed out of the history;
+    # the world asks a robot again for a missing answer (docs/SECURITY.md), so the run
     # must still be the in-process one
     flood = spawn(flood_cmd('outbox', robots, period=0.05), name='flood')
     # the robots only once the flood reaches the world and the radio (the world steps only when

@@ -1,4 +1,4 @@
-"""The package graph (issue 10): caepso_ros and world_sim both depend on caepso_common, neither on
+"""The package graph: caepso_ros and world_sim both depend on caepso_common, neither on
 the other, and caepso_common on neither; the pure cores import no rclpy.
 
 Read two ways: every import statement of the sources (ast, so an import inside a function counts

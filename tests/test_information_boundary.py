@@ -2,8 +2,8 @@
 
 A robot may know the noisy credits of its window, what it detects within the detection radius,
 what peers tell it, its own pose and history, the public static map (obstacles) and its knowledge
-file. These tests would have caught the first version's leak (a noise-free per-area elimination
-time in every observation, with which a controller following it rescued every survivor):
+file. These tests catch a leak such as a noise-free per-area elimination time in every
+observation (with which a controller following it rescues every survivor):
 
 1. Two worlds whose survivors differ only in what no robot can perceive (their elimination steps,
    away from every robot's detection radius) give every robot the same observations.
@@ -77,7 +77,7 @@ def test_a_detected_survivor_carries_its_elimination_step():
 class LeakProbe(RandomController):
     """Steers to the window area where one non-credit field is highest, every 20 steps, and to any
     survivor it detects; otherwise the random walk. If that field carried survivor information it
-    would rescue more than the random walk (the first version's window_elimination: all of them)."""
+    would rescue more than the random walk (a window elimination-time field: all of them)."""
     name = 'leakprobe'
     field = None
 
@@ -144,8 +144,8 @@ def test_a_probe_of_every_non_credit_window_field_rescues_no_more_than_the_rando
 
 
 def test_the_probe_finds_a_leak_when_there_is_one(monkeypatch):
-    """The probe test's power: give a window field the true credits (a deliberate leak, as the
-    first version's window_elimination was) and the same probe rescues far more than the walk."""
+    """The probe test's power: give a window field the true credits (a deliberate leak, as a
+    window elimination-time field would be) and the same probe rescues far more than the walk."""
     seeds, steps = (2001, 2002, 2003, 2004), 6000
     base = random_walk_rescued(seeds, steps)    # the honest world's walk: before the leak is patched in
     orig = World.observe

@@ -1,4 +1,4 @@
-"""A distributed run never gives a result the request did not ask for (issue 14, items 2 and 6).
+"""A distributed run never gives a result the request did not ask for.
 
 Real world and robot processes over real DDS (swarm_harness): a robot started with another seed,
 map size or controller parameters is refused at its join; a second robot with the id of a live one

@@ -156,7 +156,7 @@ BAD_FILES = {
     'python_tag': '!!python/object/apply:os.system ["true"]\n',
     'deep_nesting': '[' * 100000 + ']' * 100000,
     'tabs': 'format:\tcaepso-past-knowledge\n\tversion: 1\n',
-    # issue 14.2: counts past the float range passed and raised OverflowError mid-run
+    # counts past the float range must be refused at load, not raise OverflowError mid-run
     'count_beyond_float_range': _mutate(lambda d: d['directions'][3].update(b=10 ** 400)),
     'count_beyond_2_53': _mutate(lambda d: d['directions'][6].update(c=2 ** 53 + 1)),
     'provenance_int_beyond_64_bits': _mutate(lambda d: d['provenance'].update(seeds=[10 ** 30])),

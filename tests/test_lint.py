@@ -16,6 +16,8 @@ Configuration, chosen on purpose (CONTRIBUTING.md "Lint policy" says the same):
   that script, not an interface anyone calls. flake8 checks both like the rest.
 - bench/barrier.py is left out: it is a copy of the project's shared reference barrier
   (/work/shared/bench/barrier.py), kept line for line so that the two compare with diff.
+- No .py, .msg or .yaml source of the packages, the tests or the benchmarks names an issue or a
+  session: a comment says why the code is as it is now, and its history is in the commit messages.
 """
 import os
 import re
@@ -95,3 +97,36 @@ def test_pep257(paths, codes):
                    '--exclude', *EXCLUDE])
     assert checked(r'^checking (\S+\.py)$', out) == sources(*paths), out
     assert rc == 0, findings(out)
+
+
+# A comment says why the code is as it is now; which issue or session changed it is history, and
+# history belongs in the commit messages, where it stays true. Only comments and docstrings could
+# say it: no program text names an issue or a session.
+HISTORY = re.compile(r'\bissue ?[0-9]+|\bsession ?[0-9]+', re.I)
+HISTORY_PATHS = PATHS + ['caepso_msgs']
+HISTORY_SUFFIXES = ('.py', '.msg', '.yaml')
+
+
+def history_mentions(text):
+    """The lines (number, text) of a source that name an issue or a session."""
+    return [(n, line.strip()) for n, line in enumerate(text.splitlines(), 1) if HISTORY.search(line)]
+
+
+def test_the_history_finder_sees_issues_and_sessions_and_nothing_else():
+    # the words are put together here so that this file does not name what it forbids
+    issue, session = 'issue', 'session'
+    text = (f'# was in RobotNode before {issue} 10\n"""As {issue.title()} 14 item 4 asked."""\n'
+            f'# {session} 5 measured it\n# the {issue} is the noise, t{issue} 3 is not, re{issue}12 neither\n'
+            f'x = 1\n# the {session} ends\n')
+    assert [n for n, _ in history_mentions(text)] == [1, 2, 3]
+
+
+def test_no_source_names_an_issue_or_a_session():
+    found = []
+    for p in HISTORY_PATHS:
+        for f in sorted((ROOT / p).rglob('*')):
+            rel = f.relative_to(ROOT)
+            if (f.suffix in HISTORY_SUFFIXES and f.is_file()
+                    and not any(part[0] in '._' for part in rel.parts[:-1])):
+                found += [f'{rel}:{n}: {line}' for n, line in history_mentions(f.read_text(errors='replace'))]
+    assert not found, 'history in the source (say why the code is as it is now):\n' + '\n'.join(found)

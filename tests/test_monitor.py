@@ -167,7 +167,7 @@ def test_run_summary_without_truth_uses_the_status():
                              'collisions': 0}
 
 
-# ---- a FINISHED status is a claim until the ground truth confirms it (issue 14 item 4) ----------
+# ---- a FINISHED status is a claim until the ground truth confirms it --------------------------
 
 def _described(max_steps=100, end_when_done=True):
     run = RunSummary()

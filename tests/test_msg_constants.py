@@ -1,4 +1,4 @@
-"""Every code a .msg defines has one source: the .msg (issue 10).
+"""Every code a .msg defines has one source: the .msg.
 
 Code that may import the generated classes takes the codes from them (conversions.EVENT_KINDS,
 summary_from_messages' states and radio counters). The pure cores may not (test_import_graph), so

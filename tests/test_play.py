@@ -1,4 +1,4 @@
-"""`caepso play BAG`: a recorded mission published again into a live ROS graph (issue 17).
+"""`caepso play BAG`: a recorded mission published again into a live ROS graph.
 
 The bag is test_bags.py's (one real distributed mission recorded by `caepso record`, with a hostile
 publishing fake FINISHED statuses during it). Played into a fresh ROS_DOMAIN_ID, the `monitor`

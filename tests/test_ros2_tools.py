@@ -1,4 +1,4 @@
-"""The swarm driven through the real upstream ROS 2 tools, as a user does it (issue 13).
+"""The swarm driven through the real upstream ROS 2 tools, as a user does it.
 
 `ros2 launch`, `ros2 run`, `ros2 param`, `ros2 topic`, `ros2 node` are the upstream Jazzy tools:
 on a PyPI-wheels machine `make setup` installs them from ../shared/ros2-upstream (scripts/setup.sh

@@ -1,4 +1,4 @@
-"""No result from a run that did not match the request or did not finish (issue 14, items 1, 2, 5, 6).
+"""No result from a run that did not match the request or did not finish.
 
 - Saved runs are reused only with the same config key (the whole spec, the controller parameters,
   the engine and the knowledge file's content): `caepso test` / `caepso train` into a folder of

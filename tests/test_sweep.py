@@ -1,4 +1,4 @@
-"""`caepso sweep` and the batch executors (issue 15): a tiny sweep through a real
+"""`caepso sweep` and the batch executors: a tiny sweep through a real
 dask.distributed LocalCluster of two worker processes gives the table, figures and events of
 `--jobs 1`; a worker killed mid-run loses only that run, which Dask gives to another worker and
 which then counts; the ros engine runs through the same executor; a bad sweep file is one line,

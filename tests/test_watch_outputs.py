@@ -1,5 +1,5 @@
 """What people watch is built only for a subscriber, and a latched topic skipped for want of one
-reaches a subscriber that comes later (issue 11: off the lockstep path when nobody watches).
+reaches a subscriber that comes later (so that it is off the lockstep path when nobody watches).
 
 The world node runs in the test's process (its own rclpy context, this run's domain), with no
 robot: the test calls the step-time publications as _publish_step calls them, then subscribes.

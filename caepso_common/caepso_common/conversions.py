@@ -327,7 +327,7 @@ def area_grid(values, area_size, stamp, top=None):
 def peek_after_header(data, fmt):
     """The fields right after the std_msgs/Header of a serialized message (CDR, little endian), or
     None if the bytes are not laid out as expected (then the message takes rclpy's path): the world
-    refuses a flood's spoofed ids and past steps from them without deserializing (issue 16)."""
+    refuses a flood's spoofed ids and past steps from them without deserializing."""
     try:
         if len(data) < 16 or data[0] != 0 or data[1] != 1:
             return None
@@ -489,7 +489,7 @@ def observation_to_cdr(obs, step_ns, done=None):
         w.put(f'<{n}d', 8, *obs.initial_map)
     # the payload ends with `done`, as rclpy's publish puts it on the wire. (serialize_message
     # sizes an empty float64[] as if it had aligned to 8 first and returns that many spare bytes
-    # more; a bag reader such as rosbags refuses a message with 4 spare bytes: issue 17's bags.)
+    # more; a bag reader such as rosbags refuses a message with 4 spare bytes, so a bag would not read.)
     w.put('<?', 1, bool(obs.done if done is None else done))
     return bytes(w.buf)
 

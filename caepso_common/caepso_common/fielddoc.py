@@ -4,7 +4,7 @@
 
 is the field `size` with default 500, whose text the nodes give as the ROS parameter's description
 (`ros2 param describe`), so WorldConfig and ControllerParams document each parameter once, where
-it is defined, instead of in a dict in each node beside them (issue 10). Pure: no rclpy.
+it is defined, instead of in a dict in each node beside them. Pure: no rclpy.
 """
 from dataclasses import field
 

@@ -9,7 +9,7 @@ silence), and counts every message it refuses or does not use, by reason (DROP_R
 
 The node (robot_node.RobotNode) only converts messages, publishes what the session decided and
 logs what it reports; tests drive the session with no ROS at all (tests/test_robot_session.py).
-Every decision here was in RobotNode before issue 10 and is unchanged.
+The decisions live here, not in the node, so that they are tested without a ROS graph.
 """
 import math
 from dataclasses import dataclass

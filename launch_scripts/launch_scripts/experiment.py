@@ -43,7 +43,7 @@ VARIANTS = {
     'caepso+pk-help': ('caepso', True, (('help_enabled', False),)),
     'aepso-randomties': ('aepso', False, (('choice_ties_random', True),)),
     'aepso-randomties-areasuspend': ('aepso', False, (('choice_ties_random', True), ('suspend_per_area', True))),
-    # the first version's readings of three [C] choices (issue 9.2), kept as ablations
+    # other readings of three [C] choices, kept as ablations so the report shows what each choice is worth
     'aepso-suspendrandom': ('aepso', False, (('suspend_relocation_random', True),)),
     'pso-zerov': ('pso', False, (('random_initial_velocity', False),)),
     'aepso-ackexploit': ('aepso', False, (('help_ack_on_evidence', False),)),

@@ -43,7 +43,7 @@ METHOD_LABEL = {'random': 'Random walk', 'linear': 'Linear sweep', 'pso': 'Basic
 # sweep only where its runs differ from the homogeneous-new set's (another swarm size): the noise
 # does not change them
 SHIFT_METHODS = ('caepso', 'caepso+pk', 'caepso+lk')
-# the shift of the noise weights (issue 12): Eq. 7's a and b drawn per run, each from this range
+# the shift of the noise weights: Eq. 7's a and b drawn per run, each from this range
 # (training: a = b = 0.125)
 SHIFT_AB = (0.05, 0.2)
 LEARNED_ABLATIONS = ('caepso+lk', 'caepso+lk-speculation', 'caepso+lk-threshold0')
@@ -99,9 +99,9 @@ def protocol(runs=20, train_seeds=None, new_seeds=None, max_steps=20000):
     base = SwarmSpec().with_world(scenario='heterogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
     sets['ablations-heterogeneous-new'] = (base, new_seeds, experiment.HELP_ABLATIONS, 'heterogeneous')
     # shifts (SPEC 5.6): testing unlike training, the knowledge of the homogeneous default training.
-    # The noise-weight shift has a target (issue 12) and all the runs; the others half of them (a
-    # full protocol on two cores must stay within an afternoon). The other readings of Eq. 7 are
-    # shifts too: their sets above have every method.
+    # The noise-weight shift has a target (at most 5 points lost, docs/results/README.md) and all the
+    # runs; the others half of them (a full protocol on two cores must stay within an afternoon).
+    # The other readings of Eq. 7 are shifts too: their sets above have every method.
     hom = SwarmSpec().with_world(scenario='homogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
     half = new_seeds[:max(1, len(new_seeds) // 2)]
     sets['shift-noise-weights'] = (hom, new_seeds, SHIFT_METHODS, 'homogeneous', 'ab-shift',

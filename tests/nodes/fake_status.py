@@ -3,8 +3,8 @@
 It follows the run on /world/status and, once the world has reported RUNNING at step >= --after,
 publishes on /world/status (latched, as the world does, so late subscribers get it too) two
 FINISHED statuses the world never sent:
-  - the world's own last status, counts and step copied, with state FINISHED (issue 14's attack:
-    the recorder stopped and the monitor printed a result at that step);
+  - the world's own last status, counts and step copied, with state FINISHED (the attack that
+    would stop a naive recorder and make a monitor print a result at that step);
   - max_steps reached with every survivor rescued.
 It prints 'fake FINISHED published at step S' and stays (its latched fakes with it) until SIGINT.
 

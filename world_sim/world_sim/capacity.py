@@ -1,5 +1,5 @@
 """How many robots this machine can hold: a swarm size is refused up front, in one line that says
-the limit and why, instead of minutes of set-up that end out of memory (issue 14.5).
+the limit and why, instead of minutes of set-up that end out of memory.
 
 The figures are measured on this project's nodes (docs/OPERATIONS.md "Faults and scale"; commands there):
   a `robot` process (rclpy, one node)                         79 MB

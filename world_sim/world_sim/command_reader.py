@@ -1,7 +1,7 @@
 """Reading a robot's /robot_<i>/command: from the bytes DDS hands over to a checked protocol.Command.
 
 The world reads commands raw (a subscription with raw=True), because anyone on the domain can
-write on a robot's command topic and a flood must cost microseconds per message (issue 16): a
+write on a robot's command topic and a flood must cost microseconds per message: a
 command claiming another robot's id or a past step is refused from the first bytes
 (conversions.peek_after_header) before anything is deserialized; an honest one is read with struct
 (conversions.command_from_cdr), and what that does not recognise exactly takes rclpy's own path.

@@ -4,7 +4,7 @@ import time
 
 def warn_limited(node, text, period=2.0):
     """A warning for a refused message, each distinct text at most once per period: under a flood
-    a log line per message costs the world more than the check itself (issue 16), and what a
+    a log line per message costs the world more than the check itself, and what a
     flood repeats is the same few lines."""
     seen = node.__dict__.setdefault('_warned', {})
     now = time.monotonic()

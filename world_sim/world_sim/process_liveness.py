@@ -1,4 +1,4 @@
-"""Whether a robot's process is gone, from what discovery says of its command writers (issue 14).
+"""Whether a robot's process is gone, from what discovery says of its command writers.
 
 A SIGKILLed robot and a SIGSTOPped one look the same to DDS: neither sends anything, and both keep
 their participant, writers and matches until the participant's lease expires (Fast DDS: 20 s,

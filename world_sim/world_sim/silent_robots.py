@@ -10,8 +10,8 @@ import time
 
 # Why ask again: a reader keeps one history for all the writers of its topic, and anyone on the
 # domain can write on /robot_<i>/command: a burst of spoofed commands larger than the reader's
-# depth, arriving before the world takes the honest one, pushes it out of the history (issue 16:
-# measured, the world's reader took 1,000-2,400 spoofed commands on that topic in the 60 s wait and
+# depth, arriving before the world takes the honest one, pushes it out of the history (as
+# measured: the world's reader took 1,000-2,400 spoofed commands on that topic in the 60 s wait and
 # never the robot's, which the robot had published). A robot asked again for a step it has answered
 # sends its answer again, so the step completes as soon as one copy gets through: a flood costs
 # time, not the run. (KEEP_ALL readers were tried and do not do it: the honest sample is then

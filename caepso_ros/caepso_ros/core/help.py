@@ -14,7 +14,7 @@ heads to the target (behaviour HELP) until it is within the detection radius of 
 has passed. Otherwise it forwards the request with hops + 1 while the received hops <
 help_max_hops. Available [C], by help_ack_on_evidence: on what the robot knows (default): it is not
 rescuing a survivor of its own that it detects, and it can reach the target at vmax by the
-deadline; or (the ablation, the first version's rule) it is not exploiting an area, which under
+deadline; or (the ablation, a literal reading of SPEC) it is not exploiting an area, which under
 illusion noise nearly every robot is, since nearly every area looks positive. Requests are dropped
 as duplicates by (origin, request_seq), and when past their deadline. A robot that forwarded a
 request forwards the first ACK of it once, so the ACK travels the chain back; the origin stops

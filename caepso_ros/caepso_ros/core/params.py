@@ -82,7 +82,7 @@ class ControllerParams:
     # elimination is sooner)
     help_deadline: int = doc(1000, 'A help request expires this many steps after it is made [C 1000].')
     # [C] a capable receiver acknowledges unless it detects a survivor of its own to rescue or
-    # cannot reach the target by the deadline; False (the first version's rule, an ablation): unless
+    # cannot reach the target by the deadline; False (a literal reading of SPEC, an ablation): unless
     # it is exploiting an area (SPEC 4.2 e)
     help_ack_on_evidence: bool = doc(True, 'Acknowledge help unless rescuing a detected survivor or unable to reach '
                                            'the target by the deadline (false: unless exploiting) [C true].')
