@@ -46,7 +46,7 @@ VARIANTS = {
     'caepso+pk-help': ('caepso', True, (('help_enabled', False),)),
     'aepso-randomties': ('aepso', False, (('choice_ties_random', True),)),
     'aepso-randomties-areasuspend': ('aepso', False, (('choice_ties_random', True), ('suspend_per_area', True))),
-    # the first version's readings of three [C] choices (issue 9.2), kept as ablations
+    # other readings of the [C] choices, kept as ablations so the report shows what each choice is worth
     'aepso-suspendrandom': ('aepso', False, (('suspend_relocation', 'random'),)),
     'aepso-suspendcentre': ('aepso', False, (('suspend_relocation', 'centre'),)),
     'pso-zerov': ('pso', False, (('random_initial_velocity', False),)),
