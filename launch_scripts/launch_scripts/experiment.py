@@ -26,7 +26,7 @@ from world_sim.recorder import write_atomic
 from .engine_inprocess import run_inprocess
 from .swarm import SEED_MAX, SwarmSpec
 
-METHODS = ('random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk', 'caepso+lk', 'oracle')
+METHODS = ('random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk', 'caepso+lk', 'oracle', 'oracle-ring')
 # Every method and variant a batch can run: name -> (controller, uses past knowledge, overrides of
 # ControllerParams). The variants are the ablations of the report: CAEPSO + past knowledge minus
 # one heuristic at a time, and AEPSO under the alternative [C] readings of SPEC 4.2 b and g.

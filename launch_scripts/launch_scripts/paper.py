@@ -45,7 +45,10 @@ METHOD_LABEL = {'random': 'Random walk', 'linear': 'Linear sweep', 'pso': 'Basic
 # the methods of a shift set: CAEPSO without knowledge and with each kind. The credit-blind linear
 # sweep only where its runs differ from the homogeneous-new set's (another swarm size): the noise
 # does not change them
-SHIFT_METHODS = ('caepso', 'caepso+pk', 'caepso+lk')
+SHIFT_METHODS = ('caepso', 'caepso+pk', 'caepso+lk', 'oracle')
+# the deterministic readings of Eq. 7 (SPEC 2.3), each a set of its own beside the default: under
+# both the step-0 map is an exact code of the truth, which their oracle rows show
+NAMED_NOISES = ('illusion-sourced', 'illusion')
 # the shift of the noise weights: Eq. 7's a and b drawn per run, each from this range
 # (training: a = b = 0.125)
 SHIFT_AB = (0.05, 0.2)
@@ -90,7 +93,7 @@ def protocol(runs=20, train_seeds=None, new_seeds=None, max_steps=20000):
         sets[f'{scen}-new'] = (base, new_seeds, experiment.METHODS, scen)
     # the other readings of Eq. 7 (SPEC 2.3), with the knowledge trained under the default; under
     # the literal recurrence speculation can never fire, which its ablation shows
-    for noise in ('illusion', 'illusion-recomputed'):
+    for noise in NAMED_NOISES:
         if noise != DEFAULT_NOISE:
             base = SwarmSpec().with_world(scenario='homogeneous', noise=noise, max_steps=max_steps)
             extra = ('caepso+pk-speculation',) if noise == 'illusion' else ()
@@ -269,15 +272,19 @@ def write_report(out):
             by_method.setdefault(m, []).append(t)
         what = describe_set(s)
         lines += [f'## {name} ({what}, seeds {s["seeds"][0]}-{s["seeds"][-1]})', '',
-                  '| method | rescued % (95 % CI) | paper | time to rescue (95 % CI) | eliminated | mapped % | '
-                  'collisions | steps | knowledge msgs | help requests / acks |',
-                  '|---|---|---|---|---|---|---|---|---|---|']
+                  '| method | rescued % (95 % CI) | paper | time to rescue (95 % CI) | gap to oracle: rescued pp / '
+                  'time | eliminated | mapped % | collisions | steps | knowledge msgs | help requests / acks |',
+                  '|---|---|---|---|---|---|---|---|---|---|---|']
         curves = {}
+        # the reference every method is reported against (SPEC 4.7): the oracle of this set
+        oracle = _load_done(out, by_method['oracle']) if 'oracle' in by_method else []
+        ref = (mean(100.0 * x['rescued'] / x['survivors'] for x in oracle),
+               mean(time_to_rescue(x, max_steps) for x in oracle)) if oracle else None
         for m in s['methods']:
             sums = _load_done(out, by_method[m])
             paper = '' if name.startswith('shift-') else PAPER.get((s['scenario'], m), '')
             if not sums:
-                lines.append(f'| {METHOD_LABEL[m]} | not run yet | {paper} | | | | | | | |')
+                lines.append(f'| {METHOD_LABEL[m]} | not run yet | {paper} | | | | | | | | |')
                 continue
             label = METHOD_LABEL[m] + ('' if len(sums) == len(s['seeds'])
                                        else f' ({len(sums)} of {len(s["seeds"])} runs)')
@@ -285,8 +292,9 @@ def write_report(out):
             mu, hw = ci95(resc)
             tmu, thw = ci95([time_to_rescue(x, max_steps) for x in sums])
             ev = [x.get('event_counts', {}) for x in sums]
+            gap = '' if ref is None else f'{mu - ref[0]:+.1f} / {tmu - ref[1]:+.0f}'
             lines.append(
-                f'| {label} | {mu:.1f} ± {hw:.1f} | {paper} | {tmu:.0f} ± {thw:.0f} | '
+                f'| {label} | {mu:.1f} ± {hw:.1f} | {paper} | {tmu:.0f} ± {thw:.0f} | {gap} | '
                 f'{mean(x["eliminated"] for x in sums):.1f} | {100 * mean(x["mapped_fraction"] for x in sums):.1f} | '
                 f'{mean(x["collisions"] for x in sums):.0f} | {mean(x["steps_run"] for x in sums):.0f} | '
                 f'{mean(e.get("knowledge_share", 0) for e in ev):.0f} | '

@@ -31,7 +31,7 @@ class WorldConfig:
     detection_radius: float = doc(5.0, 'Detection and rescue radius, px [P 5].')
     obstacle_clearance: float = doc(0.5, 'A move passing closer than this (px) to an obstacle is blocked [C 0.5].')
     vmax: float = doc(1.0, 'Speed limit, px/step [C 1].')
-    noise: str = doc('illusion-sourced', 'Noise on area credits: ' + ', '.join(NOISE_MODES) + ' (SPEC 2).')
+    noise: str = doc('illusion-uncertain', 'Noise on area credits: ' + ', '.join(NOISE_MODES) + ' (SPEC 2).')
     noise_a: float = doc(0.125, 'Eq. 7 near-neighbour weight a [P 0.125].')
     noise_b: float = doc(0.125, 'Eq. 7 pack weight b [P 0.125].')
     illusion_warmup: int = doc(100, 'Noise steps run before step 0 [C 100].')
