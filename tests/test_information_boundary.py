@@ -14,6 +14,7 @@ observation (with which a controller following it rescues every survivor):
 import math
 from dataclasses import fields
 
+import numpy as np
 import pytest
 
 from caepso_ros.core import registry
@@ -21,7 +22,7 @@ from caepso_ros.core.baselines import RandomController, _obstacles
 from caepso_ros.core.motion import steer
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
-from caepso_common import grid, protocol
+from caepso_common import grid, illusion, protocol
 from world_sim.config import WorldConfig
 from caepso_common.protocol import EXPLORE, SURVIVOR
 from world_sim.world import ALIVE, World
@@ -164,3 +165,75 @@ def test_the_probe_finds_a_leak_when_there_is_one(monkeypatch):
     probe = type('LeakProbe_leak', (LeakProbe,), {'field': 'window_obstacle_share', 'name': 'leakprobe'})
     monkeypatch.setitem(registry.CONTROLLERS, 'leakprobe', probe)
     assert rescued('leakprobe', seeds, steps) > base + 6
+
+
+# ---- the noise itself: what the step-0 map and the window credits give away (SPEC 2.3) --------
+INVERSE_SEEDS = tuple(range(7101, 7111))
+# a run short enough for a test, with eliminations inside it
+TIMING = dict(elimination_min=300, elimination_max=1400, max_steps=1500, end_when_done=False)
+PROBE_WINDOW = 40
+
+
+def inverse_precision_recall(noise):
+    """Precision and recall of the survivor areas solved from the step-0 map at nominal constants."""
+    tp = found = total = 0
+    for seed in INVERSE_SEEDS:
+        config = WorldConfig(seed=seed, noise=noise)
+        world = World(config)
+        t_hat = illusion.invert(np.array(world.noisy_credit), config.noise_a, config.noise_b, config.illusion_warmup)
+        truth = np.array(world.true_credit) > 0
+        tp += int(((t_hat >= 0.5) & truth).sum())
+        found += int((t_hat >= 0.5).sum())
+        total += int(truth.sum())
+    return tp / max(found, 1), tp / total
+
+
+def timing_hits(noise, seeds=(7201, 7202, 7203, 7204)):
+    """(hits, trials): a still robot one area east of a survivor it never detects names the step
+    of the largest second difference of its window's summed credit, within +-PROBE_WINDOW steps of
+    the elimination; a hit is within one step of it."""
+    hits = trials = 0
+    for seed in seeds:
+        config = WorldConfig(seed=seed, noise=noise, **TIMING)
+        world = World(config)
+        history = [np.array(world.noisy_credit)]
+        while not world.done:
+            world.apply({})
+            history.append(np.array(world.noisy_credit))
+        h = np.array(history)
+        for s in world.survivors:
+            te = s.end_step
+            if s.rescued_by >= 0 or not PROBE_WINDOW + 2 <= te < len(h) - PROBE_WINDOW - 2:
+                continue
+            r, c = s.y // config.area_size, min(s.x // config.area_size + 1, world.grid - 1)
+            win = h[:, max(r - 2, 0):r + 3, max(c - 2, 0):c + 3].sum(axis=(1, 2))
+            lo, hi = te - PROBE_WINDOW, te + PROBE_WINDOW
+            d2 = np.abs(win[lo + 1:hi + 2] - 2 * win[lo:hi + 1] + win[lo - 1:hi])
+            trials += 1
+            hits += int(abs(lo + int(np.argmax(d2)) - te) <= 1)
+    return hits, trials
+
+
+def test_the_step0_map_of_the_deterministic_readings_inverts_exactly():
+    """The probe's power: under illusion-sourced the Eq. 7 inverse names every survivor area."""
+    assert inverse_precision_recall('illusion-sourced') == (1.0, 1.0)
+
+
+def test_the_default_noise_step0_map_does_not_invert():
+    """Under the default noise the inverse at nominal constants falls far short (measured on other
+    seeds: precision 0.04, recall 0.60)."""
+    assert WorldConfig().noise == 'illusion-uncertain'
+    precision, recall = inverse_precision_recall(WorldConfig().noise)
+    assert precision < 0.3 and recall < 0.9, (precision, recall)
+
+
+def test_window_credits_name_an_unperceived_elimination_under_the_sourced_reading():
+    hits, trials = timing_hits('illusion-sourced')
+    assert trials >= 10 and hits >= 0.9 * trials, (hits, trials)
+
+
+def test_window_credits_do_not_name_an_unperceived_elimination_under_the_default():
+    """No better than chance (3 of 2 * 40 + 1 steps count as a hit: 0.037); measured 2 of 75."""
+    hits, trials = timing_hits(WorldConfig().noise)
+    assert trials >= 10
+    assert hits <= 0.037 * trials + 3, (hits, trials)

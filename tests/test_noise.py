@@ -184,7 +184,7 @@ def test_illusion_sourced_removes_a_rescued_survivors_whole_influence():
 
 def test_warmup_default_is_100_steps_in_the_world_config():
     t = hand_grid()
-    noise = make_noise(WorldConfig())
+    noise = make_noise(WorldConfig(noise='illusion-sourced'))
     noise.reset(t)
     assert noise.values[1, 1] == pytest.approx(1 + 100 * 0.253125, abs=1e-9)
 
