@@ -1,18 +1,26 @@
-"""Basic PSO (SPEC 4.1): Eq. 1 with Eq. 2, personal best by reward, g from peers, sharing."""
+"""Basic PSO (SPEC 4.1): Eq. 1 with Eq. 2, personal best by perceived credit plus reward (the
+step reward alone in the ablation), g from the peers the radio delivers, sharing."""
 import math
 
 import pytest
 
 from caepso_common import rng as rng_mod
 from caepso_common.protocol import KnowledgeShare
+from world_sim.config import WorldConfig
+from world_sim.peer_gate import PeerGate
+from world_sim.radio import Radio
+from world_sim.swarm_step import SwarmStep
+from world_sim.world import World
 
 from caepso_ros.core.motion import clamp, inertia_weight
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import make_controller
+from launch_scripts.engine_inprocess import answer_step
 
 from sim_helpers import ScriptedWorld, drive, obs, share, window
 
 P = ControllerParams()
+REWARD_ONLY = ControllerParams(pso_reward_fitness=True)     # the ablation: the first fitness
 
 
 def draws(seed, robot_id, n):
@@ -64,8 +72,23 @@ def test_the_first_velocity_is_a_random_v0_within_vmax_seeded_per_robot():
     assert max(math.hypot(x - 250.5, y - 250.5) for x, y in world.trace) > 0.1
 
 
-def test_personal_best_is_the_position_of_the_best_reward():
+def test_personal_best_is_the_position_of_the_best_credit_plus_reward_newer_on_ties():
     ctrl = make_controller('pso', 0, P, 1)
+    ctrl.step(obs(0, 100.5, 100.5, credit=window(0.5)), [])             # 0.5 + 1 (positive area)
+    ctrl.step(obs(1, 101.5, 100.5, credit=window(3.0)), [])             # 3 + 1
+    assert (ctrl.best.x, ctrl.best.fitness) == (101.5, 4.0)
+    ctrl.step(obs(2, 102.5, 100.5, credit=window(3.0)), [])             # a tie: the newer wins
+    ctrl.step(obs(3, 103.5, 100.5, credit=window(2.0)), [])             # positive, but lower credit
+    assert (ctrl.best.x, ctrl.best.y, ctrl.best.fitness) == (102.5, 100.5, 4.0)
+    ctrl.step(obs(4, 104.5, 100.5, credit=window(0.0), collided=True), [])
+    assert ctrl.best.x == 102.5                                          # -5 at a collision
+    ctrl.step(obs(5, 105.5, 100.5, credit=window(1.0), rescued=(3,)), [])
+    assert (ctrl.best.x, ctrl.best.fitness) == (105.5, 12.0)            # 1 + 1 + 10
+
+
+def test_ablation_personal_best_is_the_position_of_the_best_reward():
+    # pso_reward_fitness: the first version's rule, the step reward alone and the first on ties
+    ctrl = make_controller('pso', 0, REWARD_ONLY, 1)
     ctrl.step(obs(0, 100.5, 100.5, credit=window(0.0)), [])
     ctrl.step(obs(1, 101.5, 100.5, credit=window(1.0)), [])
     ctrl.step(obs(2, 102.5, 100.5, credit=window(1.0)), [])             # a tie keeps the first
@@ -121,3 +144,101 @@ def test_pso_stagnates():
     ctrl = make_controller('pso', 0, P, 1)
     drive(ctrl, world, 500)
     assert math.hypot(world.x - 250.5, world.y - 250.5) < 5.0
+
+
+# -- the swarm: real World, radio and gate (the in-process engine's step) -----------------------
+A, B, C = (100.5, 100.5), (175.5, 100.5), (400.5, 400.5)   # A and B 75 px apart, C beyond comm_range
+
+
+def layout_swarm(params, steps, robots=(A, B, C)):
+    """Robots at `robots` in a World laid out with one survivor in A's area, three in B's and five
+    in C's, none within detection range of a start; noise 'none', so the perceived credit of an
+    area is its survivor count (every one of these areas is positive: the reward alone is the same
+    in all three). Returns (controllers, trace[step][robot] = (x, y), delivered[robot] = [(delivery
+    step, message)], positions of the senders at each step)."""
+    surv = [(115, 115)] + [(175, 115), (178, 112), (172, 118)] + [(410 + i, 415) for i in range(5)]
+    config = WorldConfig(noise='none', end_when_done=False, max_steps=steps)
+    world = World.from_layout(config, robots=list(robots), survivors=[(x, y, 0, 20000) for x, y in surv])
+    radio = Radio(world.config)
+    swarm = SwarmStep(world, radio)
+    gate = PeerGate(len(robots), config.size, config.grid)
+    ctrls = {i: make_controller('pso', i, params.with_(swarm_size=len(robots)), 7) for i in world.robot_ids}
+    delivered = {i: [] for i in ctrls}
+    checks = []
+
+    def deciding(i, ctrl):
+        def decide(o, inbox):
+            delivered[i].extend((o.step, m) for m in inbox)
+            cmd = ctrl.step(o, inbox)
+            checks.append((i, o.step, ctrl.best.social(o.step), (ctrl.best.x, ctrl.best.y)))
+            return cmd
+        return decide
+
+    steppers = {i: deciding(i, c) for i, c in ctrls.items()}
+    trace = [world.positions()]
+    for _ in range(steps):
+        assert answer_step(swarm, steppers, gate.check) is None
+        swarm.close()
+        trace.append(world.positions())
+    return ctrls, trace, delivered, checks
+
+
+def farthest(trace, i):
+    x0, y0 = trace[0][i]
+    return max(math.hypot(p[i][0] - x0, p[i][1] - y0) for p in trace)
+
+
+def test_p_and_g_move_over_the_credit_landscape_and_the_robot_leaves_its_start_disc():
+    ctrls, trace, _, _ = layout_swarm(P, 300)
+    a = ctrls[0]
+    # A heard B's better personal best (3 + 1 against its own 1 + 1) and went there: it left the
+    # disc it could see from its start, and its p moved into B's area on the way
+    assert farthest(trace, 0) > 50.0
+    assert (int(a.best.x) // 20, int(a.best.y) // 20) == (8, 5)
+    assert a.best.fitness == pytest.approx(4.0)
+    # it stays between its p and g, both in B's area: the swarm has converged there
+    assert all((int(x) // 20, int(y) // 20) == (8, 5) for x, y in (p[0] for p in trace[-50:]))
+    # and stagnated there: B, the best of its neighbourhood, and C, alone, barely moved
+    assert farthest(trace, 1) < P.detection_radius
+    assert farthest(trace, 2) < P.detection_radius
+
+
+def test_ablation_reward_fitness_keeps_p_and_g_at_the_start():
+    # the first version's behaviour: every area here is positive, so the reward is +1 everywhere,
+    # p stays at the first position and A never goes to B
+    ctrls, trace, _, _ = layout_swarm(REWARD_ONLY, 300)
+    for i in ctrls:
+        assert farthest(trace, i) < P.detection_radius
+        assert (ctrls[i].best.x, ctrls[i].best.y) == trace[0][i]
+
+
+def test_g_is_only_a_peer_best_that_the_radio_delivered_from_within_range():
+    steps = 300
+    ctrls, trace, delivered, checks = layout_swarm(P, steps)
+    comm = WorldConfig().comm_range
+    memory = P.share_period
+    # C has the best personal best of all (5 + 1) but is beyond comm_range of A and B: nobody
+    # heard it, and A's g was never C's
+    for i in (0, 1):
+        assert all(m.sender_id in (0, 1) for _, m in delivered[i])
+    for i in ctrls:
+        for t_del, m in delivered[i]:
+            # every copy came from a sender within comm_range at its send step (positions before
+            # that step's move)
+            sx, sy = trace[m.step][m.sender_id]
+            rx, ry = trace[m.step][i]
+            assert math.hypot(sx - rx, sy - ry) <= comm
+            assert t_del == m.step + 1
+    moved = 0
+    for i, t, g, own in checks:
+        if g != own:
+            # g is a peer's best, carried by a share the robot was delivered in the last
+            # share_period steps
+            heard = {(m.best_x, m.best_y) for d, m in delivered[i] if m.step >= t - memory and d <= t}
+            assert g in heard
+            moved += 1
+    assert moved > 0
+    # out of range of everyone, A does not move at all: nothing the radio does not deliver pulls it
+    ctrls, trace, delivered, _ = layout_swarm(P, steps, robots=(A, C))
+    assert delivered[0] == [] and delivered[1] == []
+    assert farthest(trace, 0) < P.detection_radius

@@ -156,9 +156,9 @@ class Controller:
 class PersonalBest:
     """Personal best (Eq. 3) and the best heard from peers (Eq. 4), SPEC 4.1.
 
-    p = the position of the best step reward so far (the first one on ties); g = the best of p and
-    the personal bests heard within the last share_period steps (ties: own first, then the lowest
-    sender id).
+    p = the position of the best fitness so far (the first one on ties, or with newer_on_ties the
+    latest); g = the best of p and the personal bests heard within the last share_period steps
+    (ties: own first, then the lowest sender id).
     """
 
     __slots__ = ('x', 'y', 'fitness', 'peers', 'memory')
@@ -169,10 +169,10 @@ class PersonalBest:
         self.peers = {}            # sender id -> (step, fitness, x, y)
         self.memory = memory
 
-    def update(self, x, y, fitness):
+    def update(self, x, y, fitness, newer_on_ties=False):
         """Keep (x, y) as the personal best when its fitness is strictly better (the first one
-        stands on ties, Eq. 3)."""
-        if fitness > self.fitness:
+        stands on ties, Eq. 3), or with newer_on_ties at least as good (the latest one wins)."""
+        if fitness > self.fitness or (newer_on_ties and fitness == self.fitness):
             self.x, self.y, self.fitness = x, y, fitness
 
     def hear(self, msg):

@@ -29,6 +29,12 @@ class ControllerParams:
     # swarm never moves (SPEC 4.1)
     random_initial_velocity: bool = doc(True, 'Basic PSO starts with V(0) ~ U(-vmax, vmax) per axis (false: V(0) = 0,'
                                               ' which never moves) [C true].')
+    # [C] basic PSO's fitness is the perceived credit of the robot's area plus the step's
+    # credit-assignment value, the newer position winning ties, so p and g move over the credit
+    # landscape (SPEC 4.1); True (ablation): the step's value alone, the first position standing on
+    # ties, which is the same almost everywhere, so p and g stay at the start
+    pso_reward_fitness: bool = doc(False, 'Basic PSO fitness is the step reward alone, first on ties (false: the '
+                                          'perceived area credit plus the step reward, newer on ties) [C false].')
     w1: float = doc(0.2, 'Eq. 2 initial inertia weight [P 0.2].')
     w2: float = doc(1.0, 'Eq. 2 final inertia weight [P 1.0].')
     c1: float = doc(0.5, 'Cognitive acceleration coefficient [P 0.5].')

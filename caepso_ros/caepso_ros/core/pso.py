@@ -3,10 +3,17 @@
 V(0) ~ U(-vmax, vmax) per axis (random_initial_velocity; with V(0) = 0 and p = g = x at the start
 every term stays 0 and the swarm never moves). V = w V + c1 r1 (p - x) + c2 r2 (g - x) with w by
 Eq. 2, r1, r2 ~ U(0, 1) per dimension, clamped to vmax [C]; x(t + 1) = x(t) + V (the world moves
-and clamps). The fitness is the credit-assignment reward of the step (SPEC 4.2 c); p is the
-position of the best reward so far (Eq. 3), g the best p among itself and the personal bests heard
-from peers within the last share_period steps (Eq. 4). No area logic, no obstacle avoidance, no
-help: it stagnates, which is the paper's finding [P].
+and clamps). The fitness of a position is the perceived (noisy) credit of the robot's area plus the
+credit-assignment value of the step (SPEC 4.1, 4.2 c): the credit ranks positions, so p and g move
+over the landscape the robot perceives, and the rewards add what the credits cannot say (a rescue
+here, a collision here). p is the position of the best fitness so far (Eq. 3), the newer one on
+ties: the fitness is flat over an area, and keeping the first point of a plateau would pull the
+robot back to where it entered it. g is the best p among itself and the personal bests heard from
+peers, which the radio delivers only from robots within comm_range, within the last share_period
+steps (Eq. 4). With pso_reward_fitness (the ablation, the first version) the fitness is the step's
+value alone, the first position standing on ties: it is the same almost everywhere, so p and g
+stay at the start. No area logic, no obstacle avoidance, no help: it converges on the best
+position its neighbourhood has found and stagnates there, which is the paper's finding [P].
 
 Every share_period steps it broadcasts a KnowledgeShare with expertness (R - P)/(R + P + 1), its
 personal best and fitness, and no cells.
@@ -19,8 +26,8 @@ from .motion import inertia_weight, pso_velocity
 
 
 class PSOController(Controller):
-    """Basic PSO (SPEC 4.1), the baseline the paper shows stagnating: Eq. 1-5 with the
-    credit-assignment reward as fitness, no area logic."""
+    """Basic PSO (SPEC 4.1), the baseline the paper shows stagnating: Eq. 1-5 with the perceived
+    area credit plus the credit-assignment reward as fitness, no area logic."""
     name = 'pso'
 
     def __init__(self, robot_id, params, seed, knowledge=None):
@@ -42,7 +49,8 @@ class PSOController(Controller):
                 if d.kind == SURVIVOR and d.survivor_type == obs.robot_type:
                     found = True
                     break
-        positive = obs.window_credit[WINDOW_CENTER] > 0.0
+        here = obs.window_credit[WINDOW_CENTER]
+        positive = here > 0.0
         reward = self.credit.update(len(obs.rescued_ids), positive, found, obs.collided)
         for msg in inbox:
             if isinstance(msg, KnowledgeShare):
@@ -51,7 +59,10 @@ class PSOController(Controller):
             elif msg.sender_id == self.robot_id:
                 self.rejected += 1
         b = self.best
-        b.update(obs.x, obs.y, reward)
+        if p.pso_reward_fitness:
+            b.update(obs.x, obs.y, reward)
+        else:
+            b.update(obs.x, obs.y, here + reward, newer_on_ties=True)
         gx, gy = b.social(t)
         w = inertia_weight(t, p.w1, p.w2, p.max_steps)
         v0x, v0y = obs.vx, obs.vy
