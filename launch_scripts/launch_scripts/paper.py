@@ -34,6 +34,7 @@ METHOD_LABEL = {'random': 'Random walk', 'linear': 'Linear sweep', 'pso': 'Basic
                 'aepso-randomties-areasuspend': 'AEPSO, random ties + per-area suspend',
                 'aepso-suspendrandom': 'AEPSO, suspend relocation at a random heading',
                 'pso-zerov': 'Basic PSO, V(0) = 0 (first version)',
+                'pso-rewardfitness': 'Basic PSO, fitness = step reward alone (first version)',
                 'aepso-ackexploit': 'AEPSO, help acked only when not exploiting (first version)',
                 'caepso+pk-ackexploit': 'CAEPSO + pk, help acked only when not exploiting (first version)',
                 'caepso+lk': 'CAEPSO + learned knowledge',
