@@ -101,16 +101,17 @@ def protocol(runs=20, train_seeds=None, new_seeds=None, max_steps=20000):
             sets[f'homogeneous-new-{noise}'] = (base, new_seeds, experiment.METHODS + extra, 'homogeneous')
     # ablations: CAEPSO + past knowledge minus one heuristic at a time, and the alternative [C]
     # readings (SPEC 4.1, 4.2 b, e, g), on the new placements
+    # on the first half of the new placements: two cores must run the protocol within an hour
+    half = new_seeds[:max(1, len(new_seeds) // 2)]
     base = SwarmSpec().with_world(scenario='homogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
-    sets['ablations-homogeneous-new'] = (base, new_seeds, experiment.ABLATIONS + LEARNED_ABLATIONS, 'homogeneous')
+    sets['ablations-homogeneous-new'] = (base, half, experiment.ABLATIONS + LEARNED_ABLATIONS, 'homogeneous')
     base = SwarmSpec().with_world(scenario='heterogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
-    sets['ablations-heterogeneous-new'] = (base, new_seeds, experiment.HELP_ABLATIONS, 'heterogeneous')
+    sets['ablations-heterogeneous-new'] = (base, half, experiment.HELP_ABLATIONS, 'heterogeneous')
     # shifts (SPEC 5.6): testing unlike training, the knowledge of the homogeneous default training.
     # The noise-weight shift has a target (at most 5 points lost, docs/results/README.md) and all the
     # runs; the others half of them (a full protocol on two cores must stay within an afternoon).
     # The other readings of Eq. 7 are shifts too: their sets above have every method.
     hom = SwarmSpec().with_world(scenario='homogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
-    half = new_seeds[:max(1, len(new_seeds) // 2)]
     sets['shift-noise-weights'] = (hom, new_seeds, SHIFT_METHODS, 'homogeneous', 'ab-shift',
                                    {s: shift_weights(s) for s in new_seeds})
     sets['shift-noise-illusion-sourced-random'] = (hom.with_world(noise='illusion-sourced-random'), half,
