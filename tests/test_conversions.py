@@ -52,8 +52,9 @@ def test_observation_bytes_read_back_as_the_observation():
         ours = conversions.observation_to_cdr(obs, STEP_NS)
         theirs = serialize_message(conversions.observation_to_msg(obs, STEP_NS))
         # the payload rclpy's publish puts on the wire ends with the last field; serialize_message
-        # may add up to 7 spare bytes (an empty float64[] sized as if aligned to 8)
-        assert len(theirs) - 8 < len(ours) <= len(theirs)
+        # may add up to 8 spare bytes (an empty float64[] sized as if aligned to 8, which moves the
+        # 8-aligned rng_seed after it by 8 more)
+        assert len(theirs) - 8 <= len(ours) <= len(theirs)
         # a bag of the world's observations reads back (rosbags refuses 4 or more spare bytes)
         assert store.deserialize_cdr(ours, 'caepso_msgs/msg/Observation').step == obs.step
         back = conversions.observation_from_msg(deserialize_message(ours, msgs.Observation))

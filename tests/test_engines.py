@@ -34,13 +34,13 @@ RUN_TIMEOUT = 180.0        # seconds for one distributed run before it counts as
 
 # controller, seed, world changes, with knowledge, event kinds that must occur
 CASES = [
-    ('random', 2, {}, False, {'rescued'}),
+    ('random', 1, {}, False, {'rescued'}),
     ('linear', 2, {}, False, {'rescued'}),
     ('pso', 8, {}, False, {'knowledge_share'}),       # a seed where PSO robots move at all
     ('aepso', 5, {}, False, {'rescued', 'area_choice', 'knowledge_share'}),
     ('caepso', 1, {}, False, {'rescued', 'area_choice', 'knowledge_share'}),
     ('caepso', 1, {}, True, {'rescued', 'area_choice', 'knowledge_share'}),
-    ('caepso', 5, {'scenario': 'heterogeneous'}, False,
+    ('caepso', 3, {'scenario': 'heterogeneous'}, False,
      {'rescued', 'area_choice', 'knowledge_share', 'help_request', 'help_ack'}),
 ]
 IDS = ['random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk', 'caepso-heterogeneous']

@@ -223,7 +223,7 @@ def world_node(context):
 @pytest.fixture
 def robot_node(context):
     node = RobotNode(robot_id=0, context=context, parameter_overrides=[
-        Parameter('swarm_size', value=ROBOTS), Parameter('controller', value='caepso'), Parameter('seed', value=3),
+        Parameter('swarm_size', value=ROBOTS), Parameter('controller', value='caepso'),
         Parameter('inbox_limit', value=4), Parameter('inbox_buffer', value=64)])
     quiet(node)
     yield node
@@ -340,7 +340,8 @@ def test_robot_observation_and_inbox_handlers_never_raise_and_count(robot_node, 
         assert (node.session.received - received) + counted == 1, (msg, d)
     assert node.session.buffer.size <= node.config.inbox_buffer
     assert all(len(v) <= node.config.inbox_limit * ROBOTS for v in node.session.buffer.steps.values())
-    mask = node.session.controller.mask()
+    # no controller before the first observation (it is built with the seed the world hands)
+    mask = node.session.controller.mask() if node.session.controller is not None else None
     if mask is not None:
         assert np.isfinite(mask[0]).all() and (mask[0] >= 0).all()
 
@@ -349,7 +350,7 @@ def test_robot_merges_hostile_cells_without_raising_its_mask(context, world_mode
     """Hostile shares used by the controller (they fill the announced inbox_count): huge values,
     claimed experts, observation and speculation flags; the mask values only ever fall."""
     node = RobotNode(robot_id=0, context=context, parameter_overrides=[
-        Parameter('swarm_size', value=ROBOTS), Parameter('controller', value='caepso'), Parameter('seed', value=3)])
+        Parameter('swarm_size', value=ROBOTS), Parameter('controller', value='caepso')])
     try:
         world = World(WorldConfig(seed=3, robots=ROBOTS, illusion_warmup=5))
         previous = None

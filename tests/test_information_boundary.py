@@ -12,6 +12,7 @@ time in every observation, with which a controller following it rescued every su
    survivors than the credit-blind random walk on the same seeds.
 """
 import math
+import time
 from dataclasses import fields
 
 import pytest
@@ -164,3 +165,157 @@ def test_the_probe_finds_a_leak_when_there_is_one(monkeypatch):
     probe = type('LeakProbe_leak', (LeakProbe,), {'field': 'window_obstacle_share', 'name': 'leakprobe'})
     monkeypatch.setitem(registry.CONTROLLERS, 'leakprobe', probe)
     assert rescued('leakprobe', seeds, steps) > base + 6
+
+
+# ---- the run seed never reaches a robot (SPEC 2.6) --------------------------------------------
+# World(WorldConfig(seed=...)) rebuilds every survivor from the run seed, so no integer a robot is
+# handed may be it, nor any other seed that gives the run's survivors. The probe collects every
+# integer a robot holds (its node's parameters as `ros2 param dump` gives them, every field of
+# every observation it gets, its controller's attributes after deciding them, digit runs of its
+# strings included) and tries each as a world seed.
+
+SEED_RUN = 4077        # not a default anywhere: a parameter equal to it would be a leak
+SEED_SPEC = SwarmSpec(controller='aepso', world_extra=(('join_timeout', 60.0),)).with_world(
+    seed=SEED_RUN, robots=2, max_steps=40, end_when_done=False)
+
+
+def _integers(value, out, seen, depth=0):
+    """Add every integer in value (recursively: containers, numpy arrays and generators, message
+    and dataclass fields, object attributes, digit runs of strings, integral floats) to out."""
+    import re
+    import numpy as np
+    if depth > 8 or id(value) in seen:
+        return
+    if isinstance(value, (bool, np.bool_)) or value is None:
+        return
+    if isinstance(value, (int, np.integer)):
+        out.add(int(value))
+        return
+    if isinstance(value, (float, np.floating)):
+        if math.isfinite(value) and float(value).is_integer():
+            out.add(int(value))
+        return
+    if isinstance(value, (str, bytes)):
+        text = value.decode(errors='replace') if isinstance(value, bytes) else value
+        out.update(int(d) for d in re.findall(r'\d+', text))
+        return
+    seen.add(id(value))
+    if isinstance(value, np.ndarray):
+        flat = np.unique(value.ravel()) if value.dtype.kind in 'iufb' else value.ravel()
+        for v in flat.tolist():
+            _integers(v, out, seen, depth + 1)
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            _integers(k, out, seen, depth + 1)
+            _integers(v, out, seen, depth + 1)
+    elif isinstance(value, (list, tuple, set, frozenset)) or type(value).__name__ == 'array':
+        for v in value:
+            _integers(v, out, seen, depth + 1)
+    elif isinstance(value, np.random.Generator):
+        _integers(value.bit_generator.state, out, seen, depth + 1)
+        _integers(value.bit_generator.seed_seq.entropy, out, seen, depth + 1)
+    elif hasattr(value, 'get_fields_and_field_types'):        # a ROS message
+        for name in value.get_fields_and_field_types():
+            _integers(getattr(value, name), out, seen, depth + 1)
+    elif hasattr(value, '__dict__') or hasattr(value, '__slots__'):
+        names = list(getattr(value, '__dict__', {}))
+        for cls in type(value).__mro__:
+            names += [s for s in getattr(cls, '__slots__', ()) if isinstance(s, str)]
+        for name in names:
+            _integers(getattr(value, name, None), out, seen, depth + 1)
+
+
+def _survivors(seed, config=SEED_SPEC.world):
+    from dataclasses import replace
+    return [(s.x, s.y, s.type) for s in World(replace(config, seed=seed)).survivors]
+
+
+def _rebuilders(integers):
+    """The integers that, as a world seed, give the run's survivors."""
+    truth = _survivors(SEED_RUN)
+    return sorted(v for v in integers if v >= 0 and _survivors(v) == truth)
+
+
+def test_the_seed_probe_finds_the_run_seed_when_a_robot_holds_it():
+    """The probe's power: a controller built with the run seed, as before SPEC 2.6's rule, holds
+    an integer that rebuilds the survivors."""
+    ctrl = registry.make_controller('aepso', 0, SEED_SPEC.controller_params(), SEED_RUN)
+    found = set()
+    _integers(ctrl, found, set())
+    assert _rebuilders(found) == [SEED_RUN]
+
+
+def test_two_robots_of_a_run_get_their_own_seeds_never_the_run_seed():
+    from caepso_common import rng
+    from launch_scripts.engine_inprocess import make_swarm
+    _, _, controllers = make_swarm(SEED_SPEC)
+    seeds = [controllers[i].seed for i in sorted(controllers)]
+    assert seeds == [rng.robot_seed(SEED_RUN, i) for i in sorted(controllers)]
+    assert len(set(seeds)) == len(seeds) and SEED_RUN not in seeds
+    found = set()
+    _integers(controllers, found, set())
+    assert SEED_RUN not in found and _rebuilders(found) == []
+
+
+def test_nothing_a_ros_robot_is_handed_rebuilds_the_world(tmp_path, context):
+    """Real processes (`ros2 run` command lines of the launchers): robot 0's parameters as
+    `ros2 param dump` prints them, then every observation robots 0 and 1 get in the whole run and
+    the robot's own session and controller driven with robot 0's: no integer rebuilds the world."""
+    import yaml
+    import helpers
+    from caepso_common import conversions, rng
+    from caepso_common.qos import LOCKSTEP_QOS
+    from caepso_msgs import msg as msgs
+    from caepso_ros.session import RobotSession
+    from swarm_harness import start_swarm, wait_exit
+    procs = start_swarm(helpers.spawn, SEED_SPEC, tmp_path, only=('robot_0', 'robot_1'))
+    node = rclpy_node(context)
+    got = {0: [], 1: []}
+    for i in got:
+        node.create_subscription(msgs.Observation, f'/robot_{i}/observation', got[i].append, LOCKSTEP_QOS)
+    try:
+        dumped = None
+        deadline = time.monotonic() + 60
+        while dumped is None and time.monotonic() < deadline:
+            tool = helpers.spawn(['ros2', 'param', 'dump', '--no-daemon', '--spin-time', '3', '/robot_0/robot'],
+                                 name='ros2-param-dump')
+            tool.wait(timeout=40)
+            text = tool.output()
+            if 'ros__parameters' in text:
+                dumped = yaml.safe_load(text[text.index('/robot_0/robot:'):])
+        assert dumped, 'ros2 param dump /robot_0/robot never answered'
+        assert 'seed' not in dumped['/robot_0/robot']['ros__parameters']
+        procs.update(start_swarm(helpers.spawn, SEED_SPEC, tmp_path, only=('world',)))
+        from rclpy.executors import SingleThreadedExecutor
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        wait_exit(procs, 120, spin=lambda: executor.spin_once(timeout_sec=0.05))
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.05)
+        executor.shutdown()
+    finally:
+        for p in procs.values():
+            helpers.stop(p)
+    assert all(got.values()) and any(o.done for o in got[0]), {i: len(v) for i, v in got.items()}
+    handed = {i: {o.rng_seed for o in got[i]} for i in got}
+    assert handed == {i: {rng.robot_seed(SEED_RUN, i)} for i in got}
+    assert handed[0] != handed[1] and SEED_RUN not in handed[0] | handed[1]
+    params = SEED_SPEC.controller_params()
+    session = RobotSession(0, 'aepso', params, None, inbox_limit=16, inbox_buffer=4096, rejoin_after=2.0,
+                           inbox_timeout=5.0, now=0.0)
+    for k, msg in enumerate(got[0]):
+        session.observe(conversions.observation_from_msg(msg), float(k))
+        if session.pending is not None:
+            session.decide()
+    assert session.decided >= SEED_SPEC.world.max_steps - 1
+    found = set()
+    _integers(dumped, found, set())
+    _integers(got, found, set())
+    _integers(session, found, set())
+    assert SEED_RUN not in found
+    assert _rebuilders(found) == [], 'a robot was handed a seed that rebuilds the survivors'
+
+
+def rclpy_node(context):
+    import rclpy
+    return rclpy.create_node('seed_probe', context=context)

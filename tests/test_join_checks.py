@@ -1,7 +1,8 @@
 """A distributed run never gives a result the request did not ask for (issue 14, items 2 and 6).
 
-Real world and robot processes over real DDS (swarm_harness): a robot started with another seed,
-map size or controller parameters is refused at its join; a second robot with the id of a live one
+Real world and robot processes over real DDS (swarm_harness): a robot started with another map
+size, max_steps or controller parameters is refused at its join (no robot has a seed to give: the
+world hands each its own); a second robot with the id of a live one
 makes the run fail; a robot whose controller raises makes the run fail (summary ended=failed, a
 one-line `failure`, the robot exits 1) instead of holding still while the rest is reported as a
 result; a robot refuses an observation for a step beyond its max_steps.
@@ -45,7 +46,6 @@ def with_params(ps, *params):
 
 
 MISCONFIGURED = {   # case: robot 1's parameter, the reason the world's refusal gives
-    'seed': ('seed:=99', 'seed=99 where the world has 1'),
     'size': ('size:=400', 'size=400 where the world has 500'),
     'max_steps': ('max_steps:=999', 'max_steps=999 where the world has 400'),
     'controller-parameter': ('w1:=0.3', 'config key'),
@@ -136,7 +136,7 @@ def test_a_robot_whose_controller_raises_fails_the_distributed_run(spawn, tmp_pa
 
 def test_a_robot_refuses_an_observation_beyond_its_max_steps(context):
     node = RobotNode(robot_id=0, context=context, parameter_overrides=[
-        Parameter('swarm_size', value=3), Parameter('controller', value='aepso'), Parameter('seed', value=1),
+        Parameter('swarm_size', value=3), Parameter('controller', value='aepso'),
         Parameter('max_steps', value=50)])
     try:
         world = World(WorldConfig(seed=1, robots=3, max_steps=50))

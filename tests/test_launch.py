@@ -130,7 +130,7 @@ def test_process_list_is_the_launchers(args):
     for i, proc in enumerate(procs[1:]):
         params = dict(proc.parameters)
         assert params['robot_id'] == i and params['controller'] == spec.controller
-        assert params['seed'] == spec.world.seed
+        assert 'seed' not in params    # the world hands each robot its own seed (SPEC 2.6)
         if spec.controller == 'caepso':    # '' too, so that a parameters file cannot add one
             assert params['knowledge_file'] == spec.knowledge_file
         # the world-derived values always, so that a parameters file cannot make them disagree
@@ -248,8 +248,9 @@ def test_swarm_yaml_is_written_from_the_parameter_classes():
     expected_robot = {f.name: getattr(ControllerParams(), f.name) for f in fields(ControllerParams)}
     expected_robot.update({f.name: getattr(RobotNodeParams(), f.name) for f in fields(RobotNodeParams)
                            if f.name != 'robot_id'})
-    # the values are the defaults (seed: 1, as caepso run uses, instead of the nodes' 0)
-    expected_world['seed'] = expected_robot['seed'] = 1
+    # the values are the defaults (seed: 1, as caepso run uses, instead of the world node's 0; a
+    # robot has no seed parameter: the world hands each robot its own)
+    expected_world['seed'] = 1
     assert world == expected_world
     assert robot == expected_robot
 

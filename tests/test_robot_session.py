@@ -14,7 +14,7 @@ REJOIN, TIMEOUT = 2.0, 5.0
 
 
 def session(robot_id=1, controller='random', limit=16, total=4096, now=0.0):
-    return RobotSession(robot_id, controller, ControllerParams(swarm_size=3), 7, None, inbox_limit=limit,
+    return RobotSession(robot_id, controller, ControllerParams(swarm_size=3), None, inbox_limit=limit,
                         inbox_buffer=total, rejoin_after=REJOIN, inbox_timeout=TIMEOUT, now=now)
 
 
@@ -153,3 +153,18 @@ def test_joins_go_out_until_heard_and_again_after_a_silence():
     assert s.join_due(t + REJOIN + 1.0) == (True, None)   # told once per silence
     s.observe(obs(2), t + 5.0)
     assert s.join_due(t + 5.1) == (False, None)
+
+
+def test_the_controller_is_built_with_the_seed_the_world_hands_and_another_seed_is_a_new_run():
+    s = session()
+    assert s.controller is None and s.seed is None        # no seed of its own: none before a run
+    assert s.observe(obs(0, rng_seed=11), 0.0).kind == 'accepted'
+    assert (s.seed, s.controller.seed) == (11, 11)
+    s.decide()
+    first = s.controller
+    assert s.observe(obs(1, rng_seed=11), 0.1).kind == 'accepted' and s.controller is first
+    s.decide()
+    # a world restarted with another run seed: a new run at once, whatever the step and silence
+    arrival = s.observe(obs(5, rng_seed=12), 0.2)
+    assert arrival.kind == 'new_run' and (s.seed, s.controller.seed, s.runs) == (12, 12, 2)
+    assert s.controller is not first and s.pending.step == 5

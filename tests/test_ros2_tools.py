@@ -205,7 +205,8 @@ def test_launch_with_params_file_and_arguments_that_win(domain, procs, tmp_path)
         lambda: until(domain, ['topic', 'echo', '--once', '--no-daemon', '/world/status'], r'robots_expected: 3'))
     assert (world['robots'], world['seed'], world['output_dir']) == (3, 2, str(out))   # the arguments
     assert (world['lockstep_timeout'], world['mode'], world['realtime_rate']) == (7.5, 'realtime', 5.0)  # the file's
-    assert (robot['controller'], robot['swarm_size'], robot['seed'], robot['mask_period']) == ('aepso', 3, 2, 77)
+    assert (robot['controller'], robot['swarm_size'], robot['mask_period']) == ('aepso', 3, 77)
+    assert 'seed' not in robot     # the world hands each robot its own seed (SPEC 2.6)
     assert robot['knowledge_file'] == ''    # aepso: none, whatever the file says
     assert not any(n.startswith('/robot_3') for n in nodes.split()), nodes
     assert 'robots_joined: 3' in status.string and 'state: 1' in status.string

@@ -85,6 +85,7 @@ def observation_to_msg(obs, step_ns):
     msg.inbox_count = obs.inbox_count
     msg.initial_map = array('d', obs.initial_map)
     msg.done = obs.done
+    msg.rng_seed = int(obs.rng_seed)
     return msg
 
 
@@ -101,7 +102,7 @@ def observation_from_msg(msg):
                                             survivor_type=d.survivor_type,
                                             elimination_step=d.elimination_step) for d in msg.detections),
         collided=msg.collided, rescued_ids=tuple(msg.rescued_ids), inbox_count=msg.inbox_count,
-        initial_map=tuple(msg.initial_map), done=msg.done)
+        initial_map=tuple(msg.initial_map), done=msg.done, rng_seed=msg.rng_seed)
 
 
 # ---- Command -----------------------------------------------------------------------------------
@@ -466,8 +467,9 @@ _FRAME_CDR = FRAME.encode() + b'\x00'
 assert len(_FRAME_CDR) == 4
 
 
-def observation_to_cdr(obs, step_ns, done=None):
-    """The serialized Observation of obs (done: instead of obs.done)."""
+def observation_to_cdr(obs, step_ns, done=None, rng_seed=None):
+    """The serialized Observation of obs (done, rng_seed: instead of obs.done, obs.rng_seed; the
+    world node gives each robot's seed here, since World.observe knows no robot's seed)."""
     ns = int(obs.step) * int(step_ns)
     w = _Cdr(_OBS_HEAD.pack(b'\x00\x01\x00\x00', ns // 1_000_000_000, ns % 1_000_000_000, 4, _FRAME_CDR,
                             obs.step, obs.robot_id, obs.robot_type,
@@ -487,10 +489,11 @@ def observation_to_cdr(obs, step_ns, done=None):
     w.put('<I', 4, n)
     if n:
         w.put(f'<{n}d', 8, *obs.initial_map)
-    # the payload ends with `done`, as rclpy's publish puts it on the wire. (serialize_message
+    # `done` and rng_seed close the payload, as rclpy's publish puts them on the wire. (serialize_message
     # sizes an empty float64[] as if it had aligned to 8 first and returns that many spare bytes
     # more; a bag reader such as rosbags refuses a message with 4 spare bytes: issue 17's bags.)
     w.put('<?', 1, bool(obs.done if done is None else done))
+    w.put('<Q', 8, int(obs.rng_seed if rng_seed is None else rng_seed))
     return bytes(w.buf)
 
 

@@ -1,13 +1,14 @@
 """What a robot tells the world when it joins, so that the world can refuse a robot that would not
-run the requested mission: another map, seed or swarm size, other controller parameters or
-knowledge, or a second robot with the id of a live one. Pure (no rclpy): used by the robot node,
+run the requested mission: another map or swarm size, other controller parameters or knowledge,
+or a second robot with the id of a live one. Pure (no rclpy): used by the robot node,
 the world node and the launcher (swarm.py), which must all compute the same thing.
 
-A robot sends (Join.msg) its parameters as name=value lines (seed, controller, every controller
+A robot sends (Join.msg) its parameters as name=value lines (controller, every controller
 parameter), the sha256 config key of those lines and of its knowledge file's content, and an
 instance name new at every start. The world compares the names it also has with its own values
-(generic: every WorldConfig field a robot parameter shares the name of, plus seed and
-swarm_size = robots), and, when the launcher gave it the expected key, the key.
+(generic: every WorldConfig field a robot parameter shares the name of, plus swarm_size = robots),
+and, when the launcher gave it the expected key, the key. No seed is among them: a robot never
+holds the run seed (the world hands it its own, rng.robot_seed, in its observations: SPEC 2.6).
 """
 import hashlib
 import itertools
@@ -31,9 +32,10 @@ def fmt(value):
     return str(value)
 
 
-def robot_parameters(seed, controller, params):
-    """name=value lines of what determines a robot's decisions (params: a mapping, e.g. asdict)."""
-    lines = [f'seed={fmt(seed)}', f'controller={controller}']
+def robot_parameters(controller, params):
+    """name=value lines of what determines a robot's decisions besides the seed the world hands it
+    (params: a mapping, e.g. asdict)."""
+    lines = [f'controller={controller}']
     lines += [f'{k}={fmt(v)}' for k, v in params.items()]
     return lines
 
@@ -61,9 +63,10 @@ def new_instance():
 
 
 def world_values(config):
-    """What the world knows that a robot must agree with: seed, swarm_size, every config field."""
+    """What the world knows that a robot must agree with: swarm_size and every config field but the
+    seed (the world assigns each robot its own, so it has none to check)."""
     from dataclasses import fields
-    values = {f.name: getattr(config, f.name) for f in fields(config)}
+    values = {f.name: getattr(config, f.name) for f in fields(config) if f.name != 'seed'}
     values['swarm_size'] = config.robots
     return values
 

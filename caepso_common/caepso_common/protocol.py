@@ -96,6 +96,7 @@ class Observation:
     inbox_count: int
     initial_map: Tuple[float, ...] = ()       # grid x grid noisy credits, row-major, at step 0 only
     done: bool = False
+    rng_seed: int = 0    # this robot's own seed (rng.robot_seed), set by the world node's transport
 
 
 @_fast_init

@@ -41,3 +41,8 @@ uint32 inbox_count
 float64[] initial_map
 # True in the last observation of a run: the robot must not answer and may exit.
 bool done
+# This robot's own random-stream seed, derived one way (sha256) from (run seed, robot id) by
+# caepso_common.rng.robot_seed: the robot builds its controller with it when a run starts for it
+# (step 0, a rejoin, or a seed it has not seen). The run seed itself, from which the world's
+# survivors could be rebuilt, never reaches a robot (SPEC 2.6).
+uint64 rng_seed

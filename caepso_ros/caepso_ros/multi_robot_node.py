@@ -5,7 +5,7 @@ Each id of `robot_ids` gets its own RobotNode in namespace /robot_<id>, exactly 
 can run as a handful of processes instead of 50 (an idle rclpy process costs 65-77 MB; see
 README "Faults and scale"). Every other parameter on the command line applies to all of them.
 
-  ros2 run caepso_ros robots --ros-args -p robot_ids:=[0,1,2] -p controller:=caepso -p seed:=1
+  ros2 run caepso_ros robots --ros-args -p robot_ids:=[0,1,2] -p controller:=caepso
 
 Do not give a namespace (-r __ns:=...): it would put every robot into the same one.
 The process ends when every robot got the world's done observation, or on SIGINT/SIGTERM.

@@ -25,7 +25,6 @@ class RobotNodeParams:
                               '(its scenario or robot_types); another value must be that type, or the world '
                               'refuses the join.')
     knowledge_file: str = doc('', 'Past-knowledge YAML of an AEPSO training phase (CAEPSO); "" for none.')
-    seed: int = doc(0, 'Run seed (the world\'s); the controller draws from (seed, robot id).')
     inbox_timeout: float = doc(5.0, 'Seconds to wait for announced inbox messages before deciding without them.')
     mask_period: int = doc(50, 'Steps between mask (OccupancyGrid) publications (>= 1).')
     state_period: int = doc(10, 'Steps between state messages (>= 1).')
@@ -56,7 +55,7 @@ class RobotNodeParams:
                          (math.isfinite(self.step_duration) and self.step_duration > 0, 'step_duration'),
                          (self.state_period >= 1, 'state_period'),
                          (self.path_period >= 1, 'path_period'), (self.path_length >= 1, 'path_length'),
-                         (self.seed >= 0, 'seed'), (self.executor in EXECUTORS, 'executor')):
+                         (self.executor in EXECUTORS, 'executor')):
             if not ok:
                 raise ValueError(f'invalid parameter {name}={getattr(self, name)!r}')
         return self

@@ -75,7 +75,7 @@ class RobotNode(Node):
         # KnowledgeError: one line with the path
         knowledge = load_knowledge(config.knowledge_file) if config.knowledge_file else None
         self.step_ns = config.step_ns
-        self.session = RobotSession(self.robot_id, self.controller_name, self.params, config.seed, knowledge,
+        self.session = RobotSession(self.robot_id, self.controller_name, self.params, knowledge,
                                     inbox_limit=config.inbox_limit, inbox_buffer=config.inbox_buffer,
                                     rejoin_after=config.rejoin_after, inbox_timeout=config.inbox_timeout,
                                     now=time.monotonic())
@@ -96,9 +96,9 @@ class RobotNode(Node):
         self.create_subscription(caepso_msg.Help, 'inbox/help',
                                  lambda msg: self._on_inbox(msg, conversions.help_from_msg), PEER_QOS)
         # the join says what determines this robot's decisions, so that the world can refuse a robot
-        # of another map, seed, swarm, parameters or knowledge, and which node it is (a second robot
-        # with a live robot's id is refused and fails the run)
-        parameters = joinkey.robot_parameters(config.seed, self.controller_name, asdict(self.params))
+        # of another map, swarm, parameters or knowledge, and which node it is (a second robot with
+        # a live robot's id is refused). No seed: the world hands each robot its own (SPEC 2.6)
+        parameters = joinkey.robot_parameters(self.controller_name, asdict(self.params))
         self._join_msg = caepso_msg.Join(
             robot_id=self.robot_id, controller=self.controller_name, robot_type=config.robot_type,
             instance=joinkey.new_instance(), parameters=parameters,
@@ -140,7 +140,7 @@ class RobotNode(Node):
                 publisher.publish(answer)
         elif arrival.kind in ('accepted', 'new_run'):
             if arrival.kind == 'new_run':
-                self.get_logger().info(f'observation of step 0 after {arrival.silence:.1f} s of silence '
+                self.get_logger().info(f'observation of step {msg.step} after {arrival.silence:.1f} s of silence '
                                        f'(expected step {arrival.expected}): a new run; controller rebuilt')
                 self.path.clear()
                 self._path_added = 0

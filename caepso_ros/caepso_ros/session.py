@@ -59,19 +59,25 @@ class Decision:
 class RobotSession:
     """One robot's run state between the transport and its controller (see the module docstring).
 
-    robot_id, controller_name, params (core.params.ControllerParams), seed and knowledge make the
-    controller (again for a new run); inbox_limit and inbox_buffer bound the InboxBuffer;
+    robot_id, controller_name, params (core.params.ControllerParams) and knowledge make the
+    controller, with the seed the world hands in the observation that starts a run for this robot
+    (its first one, a step 0 after a silence, or a seed not seen before: the robot never knows the
+    run seed, SPEC 2.6); until then `controller` is None. inbox_limit and inbox_buffer bound the InboxBuffer;
     rejoin_after (s) is the silence after which the robot rejoins and a step-0 observation is a
     new run; inbox_timeout (s) how long announced inbox messages are waited for. Times are the
     caller's monotonic seconds.
     """
 
-    def __init__(self, robot_id, controller_name, params, seed, knowledge, *, inbox_limit, inbox_buffer,
+    def __init__(self, robot_id, controller_name, params, knowledge, *, inbox_limit, inbox_buffer,
                  rejoin_after, inbox_timeout, now):
         self.robot_id, self.controller_name, self.params = robot_id, controller_name, params
-        self.seed, self.knowledge = seed, knowledge
+        self.knowledge = knowledge
         self.rejoin_after, self.inbox_timeout = rejoin_after, inbox_timeout
-        self.controller = make_controller(controller_name, robot_id, params, seed, knowledge=knowledge)
+        # a controller is built once now, and dropped, so that a knowledge file or parameters that
+        # do not fit are refused at start in one line, not at the first observation
+        make_controller(controller_name, robot_id, params, 0, knowledge=knowledge)
+        self.seed = None              # the seed of the run under way, as the world handed it
+        self.controller = None        # built by the observation that starts a run for this robot
         self.buffer = InboxBuffer(inbox_limit, inbox_buffer)
         self.next_step = 0
         self.pending = None           # the observation waiting for its inbox
@@ -134,7 +140,13 @@ class RobotSession:
             self.resent += 1
             return Arrival('again')
         arrival = Arrival('accepted')
-        if self.joined and obs.step < self.next_step:
+        if self.joined and obs.rng_seed != self.seed:
+            # another seed is another run (a world restarted with another run seed), whatever its
+            # step and however short the silence before it
+            arrival = Arrival('new_run', silence=now - self.last_obs, expected=self.next_step)
+            self.pending = None
+            self._new_run(obs.rng_seed)
+        elif self.joined and obs.step < self.next_step:
             silent = now - self.last_obs
             # a restarted world starts again at step 0; any other lower step is a replay of a step
             # already answered (transient local, or a slow world re-sending it), however long the
@@ -143,7 +155,10 @@ class RobotSession:
                 self.dropped['replay'] += 1
                 return Arrival('replay')
             arrival = Arrival('new_run', silence=silent, expected=self.next_step)
-            self._new_run()
+            self._new_run(obs.rng_seed)
+        if self.controller is None:
+            self.seed = obs.rng_seed
+            self.controller = self._make_controller()
         self.joined = True
         self.last_obs = now
         self._silence_told = False
@@ -152,9 +167,12 @@ class RobotSession:
         self.dropped['stale'] += self.buffer.purge_before(obs.step)
         return arrival
 
-    def _new_run(self):
-        self.controller = make_controller(self.controller_name, self.robot_id, self.params, self.seed,
-                                          knowledge=self.knowledge)
+    def _make_controller(self):
+        return make_controller(self.controller_name, self.robot_id, self.params, self.seed, knowledge=self.knowledge)
+
+    def _new_run(self, seed):
+        self.seed = seed
+        self.controller = self._make_controller()
         self.dropped['stale'] += self.buffer.clear()
         self.runs += 1
         self.next_step = 0

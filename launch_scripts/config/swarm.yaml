@@ -90,7 +90,7 @@
     output_dir: ''
     # sha256 config key every robot must join with (caepso_common.joinkey: its controller,
     # parameters and knowledge content; the launchers set it): a robot with another is refused.
-    # "": not checked (the seed and map parameters a robot sends still are).
+    # "": not checked (the map and swarm parameters a robot sends still are).
     robot_config_key: ''
     # Node name of a recorder (/caepso_recorder: caepso record; /rosbag2_recorder: ros2 bag
     # record) that must subscribe every swarm topic before step 0, so that a bag holds the whole
@@ -108,8 +108,6 @@
     # Past-knowledge YAML of an AEPSO training phase (CAEPSO); "" for none. (ros2 launch and
     # caepso run: "" = the bundled learned file, none = without.)
     knowledge_file: ''
-    # Run seed (the world's); the controller draws from (seed, robot id).
-    seed: 1
     # Seconds to wait for announced inbox messages before deciding without them.
     inbox_timeout: 5.0
     # Steps between mask (OccupancyGrid) publications (>= 1).

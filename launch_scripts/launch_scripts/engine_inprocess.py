@@ -7,6 +7,7 @@ for the same seed.
 """
 import time
 
+from caepso_common import rng
 from world_sim.peer_gate import PeerGate
 from world_sim.radio import Radio
 from world_sim.swarm_step import SwarmStep
@@ -41,7 +42,9 @@ def make_swarm(spec, knowledge=None, should_stop=None):
     for i in world.robot_ids:
         if should_stop is not None and should_stop():
             raise SetupInterrupted()
-        controllers[i] = make_controller(spec.controller, i, params, spec.world.seed, knowledge=knowledge)
+        # the seed a ROS robot is handed in its observations: never the run seed (SPEC 2.6)
+        controllers[i] = make_controller(spec.controller, i, params, rng.robot_seed(spec.world.seed, i),
+                                         knowledge=knowledge)
     return world, radio, controllers
 
 

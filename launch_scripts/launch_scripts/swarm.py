@@ -114,7 +114,7 @@ def world_parameters(spec, output_dir=''):
 
 def robot_config_key(spec):
     """The Join.config_key of every robot of spec (robot_node computes it from its parameters)."""
-    parameters = joinkey.robot_parameters(spec.world.seed, spec.controller, asdict(spec.controller_params()))
+    parameters = joinkey.robot_parameters(spec.controller, asdict(spec.controller_params()))
     knowledge = spec.knowledge_file if spec.controller == 'caepso' else ''
     return joinkey.config_key(parameters, joinkey.file_sha256(knowledge))
 
@@ -127,7 +127,8 @@ def robot_parameters(spec, robot_id=None):
     """Parameters of one robot node (robot_id None: those its process-mates share, without robot_id)."""
     p = spec.controller_params()
     params = [] if robot_id is None else [('robot_id', robot_id)]
-    params += [('controller', spec.controller), ('seed', spec.world.seed)]
+    # no seed: the world hands each robot its own in its observations (SPEC 2.6)
+    params += [('controller', spec.controller)]
     if spec.controller == 'caepso':
         # '' too: CAEPSO without past knowledge, whatever a parameters file given to the node says
         params.append(('knowledge_file', spec.knowledge_file))

@@ -14,13 +14,21 @@ FAIL_AT = int(os.environ.get('FAIL_AT_STEP', '40'))
 
 def build():
     node = RobotNode()
-    step = node.session.controller.step
+    # the session builds its controller when a run starts (with the seed the world hands it): the
+    # controller it builds is the one whose step fails
+    make = node.session._make_controller
 
-    def failing(obs, inbox):
-        if obs.step >= FAIL_AT:
-            raise OverflowError('int too large to convert to float (injected)')
-        return step(obs, inbox)
-    node.session.controller.step = failing
+    def make_failing():
+        controller = make()
+        step = controller.step
+
+        def failing(obs, inbox):
+            if obs.step >= FAIL_AT:
+                raise OverflowError('int too large to convert to float (injected)')
+            return step(obs, inbox)
+        controller.step = failing
+        return controller
+    node.session._make_controller = make_failing
     return node
 
 

@@ -34,7 +34,7 @@ class WorldNodeParams:
     output_dir: str = doc('', 'Directory for summary.json, events.jsonl, trajectories.npz ("": none).')
     robot_config_key: str = doc('', 'sha256 config key every robot must join with (caepso_common.joinkey: its '
                                     'controller, parameters and knowledge content; the launchers set it): a robot '
-                                    'with another is refused. "": not checked (the seed and map parameters a robot '
+                                    'with another is refused. "": not checked (the map and swarm parameters a robot '
                                     'sends still are).')
     wait_for_recorder: str = doc('', 'Node name of a recorder (/caepso_recorder: caepso record; /rosbag2_recorder: '
                                      'ros2 bag record) that must subscribe every swarm topic before step 0, so that '

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from caepso_msgs import msg as msgs
 
-from caepso_common import conversions, joinkey
+from caepso_common import conversions, joinkey, rng
 from caepso_common.ros_params import declare_dataclass, read_dataclass
 from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS
 
@@ -61,6 +61,9 @@ class WorldNode(Node):
         self.step_ns = self.params.step_ns
         self._world_values = joinkey.world_values(self.config)
         self.world = World(self.config)
+        # each robot's own seed, handed in its observations: the run seed, from which the world's
+        # survivors can be rebuilt, never leaves the world (SPEC 2.6)
+        self.robot_seeds = {i: rng.robot_seed(self.config.seed, i) for i in self.world.robot_ids}
         self.radio = Radio(self.config)
         self.swarm = SwarmStep(self.world, self.radio, self.params.lost_after, self.params.mode)
         self.recorder = self.swarm.recorder
@@ -290,7 +293,8 @@ class WorldNode(Node):
     def _publish_observation(self, i, inbox_count, done=False):
         # the CDR bytes rclpy would serialize (conversions.observation_to_cdr): publishing a
         # message object costs its conversion and serialization, about 50 µs, on every step
-        data = conversions.observation_to_cdr(self.swarm.observe(i, inbox_count), self.step_ns, done)
+        data = conversions.observation_to_cdr(self.swarm.observe(i, inbox_count), self.step_ns, done,
+                                              self.robot_seeds[i])
         self.silent.published(i, data)
         self.pub_obs[i].publish(data)
 
