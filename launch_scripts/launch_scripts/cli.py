@@ -552,8 +552,11 @@ def cmd_report(a):
                     s = json.load(f)
                 except ValueError as e:
                     raise ValueError(f'summary.json is truncated or not JSON ({e})') from None
-            if not isinstance(s, dict):
-                raise ValueError('summary.json is not a JSON object')
+            from .experiment import seal_problem, summary_problem
+            # the checks a batch makes before it reuses a run: no figure from a damaged summary
+            why = summary_problem(s) or (seal_problem(d, s) if isinstance(s, dict) and 'digest' in s else None)
+            if why:
+                raise ValueError(why)
             try:
                 save_trajectories(os.path.join(d, 'trajectories.npz'), os.path.join(d, 'trajectories.png'),
                                   title=f'{s.get("controller", "")}, seed {s.get("seed", "")}')

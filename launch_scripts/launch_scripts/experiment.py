@@ -7,11 +7,22 @@ summary.json is written last) and a rerun resumes where it stopped.
 A directory name does not say everything that determines a run (swarm size, knowledge, every
 parameter): each summary also holds the run's config key, a sha256 over the whole SwarmSpec
 (dataclasses.asdict: a field added later is in it without a change here), the controller
-parameters, the engine and the knowledge file's content. A saved run is reused only if its key is
-the one asked for; any other is run again in its place.
+parameters, the engine, the knowledge file's content and the code that decides a result (a hash
+of the installed sources, code_sha256: a result of older code is not this code's). A saved run is
+reused only if its key is the one asked for; any other is run again in its place.
+
+A saved summary is not trusted either: the batch seals a finished run (seal_run: the sha256 of its
+events.jsonl and trajectories.npz, and a digest over the summary itself), and a run is reused, or
+counted by a report, only if the seal holds and the summary is a well-formed one (summary_problem:
+types, 0 <= rescued <= survivors, finite numbers...). A run that fails either is run again, with
+one warning line. The digest has no secret: it finds an edited or damaged file, not a forger who
+recomputes it (docs/SECURITY.md).
 """
+import functools
 import hashlib
+import importlib.util
 import json
+import math
 import os
 import sys
 import time
@@ -62,6 +73,40 @@ ABLATIONS = ('caepso+pk', 'caepso+pk-leave', 'caepso+pk-speculation', 'caepso+pk
 # the help rule matters where types differ: heterogeneous ablations
 HELP_ABLATIONS = ('caepso+pk', 'caepso+pk-help', 'caepso+pk-ackexploit', 'aepso', 'aepso-ackexploit')
 SOFTWARE = 'caepso-ros2 0.1.0'
+# the code that decides a result: these packages whole, and the launch_scripts modules that build
+# and run a mission (the engines and the spec); plots, reports and the CLI change no figure
+RESULT_PACKAGES = ('caepso_common', 'world_sim', 'caepso_ros')
+RESULT_MODULES = ('launch_scripts.engine_inprocess', 'launch_scripts.engine_ros', 'launch_scripts.swarm',
+                  'launch_scripts.processes', 'launch_scripts.launch_args', 'launch_scripts.summary_from_messages')
+
+
+def sources_sha256(files):
+    """sha256 over (name, content sha256) of each (name, path), in name order."""
+    h = hashlib.sha256()
+    for name, path in sorted(files):
+        h.update(name.encode() + b'\0' + file_sha256(path).encode() + b'\n')
+    return h.hexdigest()
+
+
+def _package_sources(package):
+    """(package/relative path, path) of every .py file of an installed package (not imported)."""
+    spec = importlib.util.find_spec(package)
+    out = []
+    for root in (spec.submodule_search_locations or []):
+        for dirpath, dirnames, names in os.walk(root):
+            dirnames[:] = sorted(d for d in dirnames if d != '__pycache__')
+            out += [(f'{package}/{os.path.relpath(os.path.join(dirpath, n), root)}', os.path.join(dirpath, n))
+                    for n in names if n.endswith('.py')]
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def code_sha256():
+    """The hash of the installed sources that decide a result (RESULT_PACKAGES, RESULT_MODULES),
+    computed once per process: a change of code is another run key."""
+    files = [f for p in RESULT_PACKAGES for f in _package_sources(p)]
+    files += [(m, importlib.util.find_spec(m).origin) for m in RESULT_MODULES]
+    return sources_sha256(files)
 
 
 def parse_seeds(text):
@@ -97,12 +142,13 @@ class RunTask:
 def run_config(spec, engine='inprocess'):
     """Everything that determines a run, as plain data: the whole spec (generic, so fields added to
     WorldConfig, SwarmSpec or ControllerParams are in it), the controller parameters it yields, the
-    engine and the knowledge file's content hash (not its path: another file at the same path is
-    another run, the same file elsewhere the same run)."""
+    engine, the hash of the code (code_sha256) and the knowledge file's content hash (not its
+    path: another file at the same path is another run, the same file elsewhere the same run)."""
     config = asdict(spec)
     knowledge = config.pop('knowledge_file')
     used = knowledge if spec.controller == 'caepso' else ''
     config.update(controller_params=asdict(spec.controller_params()), engine=engine, software=SOFTWARE,
+                  code_sha256=code_sha256(),
                   knowledge_sha256=file_sha256(used) if used else '')
     return config
 
@@ -154,17 +200,100 @@ def saved_summary(out):
     return summary if isinstance(summary, dict) else None
 
 
-def finished_summary(out, config_key=None):
-    """The summary of a run directory if the run finished (ended 'done') and, given config_key,
-    was made with that configuration; else None. A run that was interrupted, whose swarm never
-    joined, or that was made with other parameters or knowledge, wrote a summary too: it is not
-    this run, and is run again."""
+SEALED_FILES = ('events.jsonl', 'trajectories.npz')   # the run's files its summary's seal covers
+COUNTS = ('rescued', 'survivors', 'eliminated', 'alive', 'steps_run', 'collisions', 'robots')
+
+
+def _digest(summary):
+    """sha256 of the summary's canonical JSON without its digest."""
+    body = {k: v for k, v in summary.items() if k != 'digest'}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, allow_nan=True).encode()).hexdigest()
+
+
+def seal_run(out, summary):
+    """The summary with its seal: the sha256 of each of SEALED_FILES in out, and a digest over the
+    whole (written last, in summary.json)."""
+    sealed = dict(summary, files_sha256={n: file_sha256(os.path.join(out, n)) for n in SEALED_FILES
+                                         if os.path.isfile(os.path.join(out, n))})
+    sealed['digest'] = _digest(sealed)
+    return sealed
+
+
+def seal_problem(out, summary):
+    """Why the seal of a saved run does not hold (one line), or None."""
+    if summary.get('digest') != _digest(summary):
+        return 'summary.json does not match its digest (edited or damaged)'
+    files = summary.get('files_sha256')
+    if not isinstance(files, dict) or sorted(files) != [n for n in SEALED_FILES if os.path.isfile(
+            os.path.join(out, n))] or not files:
+        return "the run's files are not those its summary was sealed with"
+    for name, sha in files.items():
+        if file_sha256(os.path.join(out, name)) != sha:
+            return f'{name} does not match the digest in summary.json (edited or damaged)'
+    return None
+
+
+def _is_count(v):
+    return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+
+def _is_finite(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def summary_problem(summary):
+    """Why a summary is not a well-formed summary of a run (one line), or None: every figure a
+    report takes has its type and range, so none is ever aggregated from a damaged file."""
+    if not isinstance(summary, dict):
+        return 'summary.json is not a JSON object'
+    for k in COUNTS:
+        if k in summary or k in ('rescued', 'survivors', 'eliminated', 'steps_run'):
+            if not _is_count(summary.get(k)):
+                return f'summary.json: {k}={summary.get(k)!r} is not a count (an integer >= 0)'
+    r, n, e = summary['rescued'], summary['survivors'], summary['eliminated']
+    if n < 1:
+        return f'summary.json: survivors={n}: a run has at least one survivor'
+    if r + e > n:
+        return f'summary.json: rescued {r} + eliminated {e} exceed the survivors ({n})'
+    if 'alive' in summary and summary['alive'] > n:
+        return f'summary.json: alive {summary["alive"]} exceed the survivors ({n})'
+    mapped = summary.get('mapped_fraction')
+    if not _is_finite(mapped) or not 0 <= mapped <= 1:
+        return f'summary.json: mapped_fraction={mapped!r} is not a fraction in [0, 1]'
+    steps = summary.get('rescue_steps', [])
+    if not isinstance(steps, list) or len(steps) != r or not all(
+            _is_count(x) and x <= summary['steps_run'] for x in steps):
+        return f'summary.json: rescue_steps is not one step in 0..steps_run for each of the {r} rescued'
+    for k in ('wall_s', 'steps_per_s'):
+        if k in summary and not _is_finite(summary[k]):
+            return f'summary.json: {k}={summary[k]!r} is not a finite number'
+    counts = summary.get('event_counts', {})
+    if not isinstance(counts, dict) or not all(isinstance(k, str) and _is_count(v) for k, v in counts.items()):
+        return 'summary.json: event_counts is not a mapping of event kind: count'
+    return None
+
+
+def saved_run_problem(out, config_key=None):
+    """(summary, why): the summary of a run directory if the run finished (ended 'done') and,
+    given config_key, was made with that configuration, sealed and well formed; else None and why
+    it is not reused (None for a run that is simply not there, did not finish or is another
+    configuration's: those are run again without a word)."""
     summary = saved_summary(out)
     if summary is None or summary.get('ended') != 'done':
-        return None
+        return None, None
     if config_key is not None and summary.get('config_key') != config_key:
-        return None
-    return summary
+        return None, None
+    why = summary_problem(summary) or (seal_problem(out, summary) if config_key is not None else None)
+    return (None, why) if why else (summary, None)
+
+
+def finished_summary(out, config_key=None):
+    """The summary of a run directory if the run finished (ended 'done') and, given config_key,
+    was made with that configuration (and its seal holds); else None. A run that was interrupted,
+    whose swarm never joined, or that was made with other parameters or knowledge, wrote a summary
+    too: it is not this run, and is run again; so is a summary that fails its checks
+    (saved_run_problem), which is never counted."""
+    return saved_run_problem(out, config_key)[0]
 
 
 class RunNotFinished(RuntimeError):
@@ -187,8 +316,9 @@ def _run_one(args):
         why = f': {summary["failure"]}' if summary.get('failure') else ''
         raise RunNotFinished(f'{task.key}: the run ended {summary.get("ended")!r} after {summary.get("steps_run")} '
                              f'steps{why} (see {out})')
-    # the key last, in the summary written last: a run that stops before this line is run again
-    summary['config_key'] = task.config_key
+    # the key and the seal last, in the summary written last: a run that stops before this line is
+    # run again
+    summary = seal_run(out, dict(summary, config_key=task.config_key))
     write_summary(out, summary)
     return task.key, summary, False
 
@@ -208,7 +338,13 @@ def run_batch(tasks, root, jobs=1, label='runs', quiet=False):
     if clash is not None:   # two configurations for one directory: never one result for both
         raise ValueError(f'{clash.key}: two different runs of this batch would share this directory')
     results, t0, done_new, failed = {}, time.monotonic(), 0, []
-    todo = [t for t in unique if finished_summary(os.path.join(root, t.key), t.config_key) is None]
+    todo = []
+    for t in unique:
+        summary, why = saved_run_problem(os.path.join(root, t.key), t.config_key)
+        if why is not None:   # a damaged or edited result: never counted, run again
+            print(f'{label}: warning: {os.path.join(root, t.key)}: {why}: running it again', file=sys.stderr)
+        if summary is None:
+            todo.append(t)
 
     def report(key, summary, cached):
         nonlocal done_new
