@@ -644,6 +644,7 @@ def _yaml_error(e):
 def read_metadata(bag):
     """metadata.yaml's rosbag2_bagfile_information, checked; BagError (one line) if it is not usable."""
     import yaml
+    from caepso_common.safe_yaml import safe_load
     path = os.path.join(bag, 'metadata.yaml')
     if not os.path.isdir(bag):
         raise BagError(f'{bag}: no such bag (a bag is a directory with metadata.yaml)')
@@ -657,7 +658,7 @@ def read_metadata(bag):
     if not text.strip():
         raise BagError(f'{bag}: metadata.yaml is empty')
     try:
-        doc = yaml.safe_load(text)
+        doc = safe_load(text)   # an alias bomb is refused as a YAMLError
     except yaml.YAMLError as e:
         raise BagError(f'{bag}: metadata.yaml is not valid YAML: {_yaml_error(e)}') from None
     info = doc.get('rosbag2_bagfile_information') if isinstance(doc, dict) else None

@@ -20,8 +20,8 @@ disagree.
 import re
 from dataclasses import fields
 
-import yaml
 
+from caepso_common.safe_yaml import safe_load
 from world_sim.config import WorldConfig
 
 from caepso_ros.core.params import ControllerParams
@@ -75,7 +75,7 @@ def _section_matches(key, node):
 def params_file_values(path):
     """({world parameter: value}, {robot parameter: value}) of a ROS parameters YAML file."""
     with open(path) as f:
-        doc = yaml.safe_load(f) or {}
+        doc = safe_load(f) or {}   # bounded alias expansion: a params file may come from anyone
     if not isinstance(doc, dict):
         raise ValueError(f'{path}: not a ROS parameters file (a mapping of node names)')
     world, robot = {}, {}

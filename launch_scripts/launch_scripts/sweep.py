@@ -300,9 +300,10 @@ def load_sweep(path, seeds=None):
     """The Sweep of a YAML file (SweepError, one line, for any problem); seeds (text, `caepso sweep
     --seeds`) in place of the file's."""
     import yaml
+    from caepso_common.safe_yaml import safe_load
     try:
         with open(path) as f:
-            data = yaml.safe_load(f)
+            data = safe_load(f)   # an alias bomb is a YAMLError line, before any walk of it
     except OSError as e:
         raise SweepError(f'{path}: cannot read: {e.strerror or e}') from None
     except yaml.YAMLError as e:

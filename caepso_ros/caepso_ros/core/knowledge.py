@@ -20,6 +20,8 @@ from operator import index as _as_index
 
 import yaml
 
+from caepso_common import safe_yaml
+
 FORMAT = 'caepso-past-knowledge'
 VERSION = 1
 N_DIRECTIONS = 8
@@ -254,7 +256,7 @@ def load_knowledge(path):
     if not text.strip():
         raise _err(path, 'empty file, expected a past-knowledge YAML mapping')
     try:
-        doc = yaml.safe_load(text)
+        doc = safe_yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise _err(path, _yaml_problem(exc)) from None
     except RecursionError:
@@ -395,7 +397,7 @@ def save_knowledge(path, knowledge):
         raise _err(path, f'cannot save: {exc}') from None
     # Self-check: what we write must load back as the same counts.
     try:
-        check = _from_document(path, yaml.safe_load(text))
+        check = _from_document(path, safe_yaml.safe_load(text))
     except (KnowledgeError, yaml.YAMLError) as exc:
         raise _err(path, f'cannot save: internal check failed: {exc}') from None
     if (check.a, check.b, check.c) != (knowledge.a, knowledge.b, knowledge.c):
@@ -449,7 +451,7 @@ def save_learned(path, knowledge):
     except (TypeError, ValueError, yaml.YAMLError) as exc:
         raise _err(path, f'cannot save: {exc}') from None
     text = learned.HEADER + body
-    check = _from_document(path, yaml.safe_load(text))
+    check = _from_document(path, safe_yaml.safe_load(text))
     if check.weights != knowledge.weights or check.threshold != knowledge.threshold:
         raise _err(path, 'cannot save: internal check failed: weights do not round-trip')
     _write_text_atomic(path, text)
