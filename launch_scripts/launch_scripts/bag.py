@@ -42,6 +42,7 @@ BAG/report):
                      obstacles, survivors, like the run's own
   trajectories.png   the trajectory figure (launch_scripts.plots), gaps drawn as straight lines
 """
+import errno
 import glob
 import importlib
 import json
@@ -126,6 +127,7 @@ def subscription_qos(profiles):
 # ---- writing: a rosbag2 bag as rosbag2 Jazzy writes it -------------------------------------------
 
 ROS_DISTRO = 'jazzy'   # the types are Jazzy's (typestore()); rosbag2 writes $ROS_DISTRO here
+CHUNK_SECONDS = 1.0    # a recording is on disk up to this long ago (bag_writer)
 
 
 def bag_writer(out):
@@ -142,6 +144,19 @@ def bag_writer(out):
                                               write_uint32, write_uint64)
 
     class JazzyMcapWriter(McapWriter):
+        # a chunk is closed and flushed to the file at least every CHUNK_SECONDS (rosbags closes
+        # one at 1 MiB only): a recorder killed mid-run leaves what it wrote up to then readable
+        _chunk_opened = None
+
+        def write(self, connection, timestamp, data):
+            super().write(connection, timestamp, data)
+            now = time.monotonic()
+            if self._chunk_opened is None:
+                self._chunk_opened = now
+            if self.chunk.msgs and now - self._chunk_opened >= CHUNK_SECONDS:
+                self.close_chunk()
+                self.bio.flush()
+
         def add_connection(self, connection, offered_qos_profiles):
             metadata = BytesIO()
             for key, value in (('offered_qos_profiles', offered_qos_profiles),
@@ -193,6 +208,7 @@ def bag_writer(out):
             write_uint64(rec, len(raw))
             self.chunks.append(rec)
             self.chunk = type(self.chunk)(2**63 - 1, 0, BytesIO(), defaultdict(list))
+            self._chunk_opened = time.monotonic()
 
         def close(self, version, metadata):
             super().close(version, _with_distro(metadata))
@@ -426,6 +442,12 @@ METADATA_VERSIONS = range(1, 10)   # what rosbags reads (rosbag2 Jazzy writes 9)
 # MCAP record opcodes (the ones read here; any other up to LAST_OPCODE, Data End, is skipped)
 HEADER, FOOTER, SCHEMA, CHANNEL, MESSAGE, CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
 LAST_OPCODE = 0x0F
+# the largest record, and the largest chunk once decompressed, read from a bag: its declared size is
+# checked before anything is read or decompressed, and one chunk at a time is held. rosbag2 closes a
+# chunk at 768 KiB and caepso record at 1 MiB (or a second); only a single message of more than
+# this (none of a swarm's is near) would need more.
+MAX_CHUNK_BYTES = 64 << 20
+MAX_METADATA_BYTES = 16 << 20   # metadata.yaml: some hundred bytes a topic
 
 
 @dataclass
@@ -483,15 +505,30 @@ def _string_map(b, o):
 
 
 def _decompress(compression, data, size):
+    """The chunk's data decompressed, never more than size + 1 bytes (size, already checked
+    against MAX_CHUNK_BYTES, is what the chunk declares: a frame that inflates past it is cut
+    there and found wrong by the length check, not decompressed whole)."""
     if compression == '':
         return bytes(data)
     if compression == 'zstd':
         from backports import zstd
-        return zstd.decompress(bytes(data))
+        return zstd.ZstdDecompressor().decompress(data, max_length=size + 1)
     if compression == 'lz4':
-        from lz4.frame import decompress
-        return decompress(bytes(data))
+        from lz4.frame import LZ4FrameDecompressor
+        return LZ4FrameDecompressor().decompress(bytes(data), max_length=size + 1)
     raise _Damaged(f'unknown chunk compression {compression!r}')
+
+
+def _open_inside(path):
+    """The storage file opened for reading, never through a symlink (O_NOFOLLOW: one put there
+    after the metadata check is refused too)."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+    except OSError as e:
+        if e.errno == errno.ELOOP:
+            raise _Damaged('it is a symbolic link: a bag is read from its own files only') from None
+        raise
+    return os.fdopen(fd, 'rb')
 
 
 class McapScan:
@@ -508,8 +545,10 @@ class McapScan:
         self.path = path
         self.schemas, self.channels = {}, {}   # id -> (name, encoding, data) / (topic, schema_id, encoding, metadata)
         self.messages = 0
+        self.counts = {}      # channel id -> messages
+        self.times = None     # (first, last) log time of the messages
         self.cut = None
-        with open(path, 'rb') as f:
+        with _open_inside(path) as f:
             size = os.fstat(f.fileno()).st_size
             if size == 0:
                 raise _Damaged('the file is empty')
@@ -542,6 +581,9 @@ class McapScan:
                     raise _Damaged('no MCAP header record')
                 first = False
                 body_at = pos + 9
+                if length > MAX_CHUNK_BYTES:
+                    raise _Damaged(f'a record of {length} bytes at byte {pos}: more than the {MAX_CHUNK_BYTES} '
+                                   'bytes this reader takes')
                 if body_at + length > size:
                     raise _Cut(pos)
                 body = mm[body_at:body_at + length]
@@ -591,6 +633,9 @@ class McapScan:
             if cid not in self.channels:
                 raise _Damaged(f'message at byte {pos} on an unknown channel {cid}')
             self.messages += 1
+            self.counts[cid] = self.counts.get(cid, 0) + 1
+            stamp = _u64(body, 6)
+            self.times = (min(self.times[0], stamp), max(self.times[1], stamp)) if self.times else (stamp, stamp)
             if yield_messages:
                 yield cid, _u64(body, 6), bytes(body[22:])
 
@@ -598,6 +643,9 @@ class McapScan:
         if len(body) < 40:
             raise _Damaged(f'chunk at byte {pos} is too short')
         size, crc = _u64(body, 16), _u32(body, 24)
+        if size > MAX_CHUNK_BYTES:
+            raise _Damaged(f'chunk at byte {pos} declares {size} bytes uncompressed, more than the '
+                           f'{MAX_CHUNK_BYTES} this reader decompresses')
         compression, o = _string(body, 28)
         n = _u64(body, o)
         if o + 8 + n != len(body):
@@ -626,13 +674,13 @@ class McapScan:
     def iter_messages(self):
         """(channel_id, log_time, data) in file order, up to the cut."""
         import mmap
-        with open(self.path, 'rb') as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        with _open_inside(self.path) as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mm:
             size = len(mm)
-            saved = (dict(self.schemas), dict(self.channels), self.messages, self.cut)
+            saved = (dict(self.schemas), dict(self.channels), self.messages, dict(self.counts), self.times, self.cut)
             try:
                 yield from self.records(mm, size, True)
             finally:
-                self.schemas, self.channels, self.messages, self.cut = saved
+                self.schemas, self.channels, self.messages, self.counts, self.times, self.cut = saved
 
 
 def _yaml_error(e):
@@ -650,9 +698,14 @@ def read_metadata(bag):
         raise BagError(f'{bag}: no such bag (a bag is a directory with metadata.yaml)')
     if not os.path.isfile(path):
         raise BagError(f'{bag}: not a rosbag2 bag (no metadata.yaml)')
+    if os.path.islink(path):
+        raise BagError(f'{bag}: metadata.yaml is a symbolic link: a bag is read from its own files only')
     try:
         with open(path, 'rb') as f:
-            text = f.read().decode('utf-8')
+            raw = f.read(MAX_METADATA_BYTES + 1)
+        if len(raw) > MAX_METADATA_BYTES:
+            raise BagError(f'{bag}: metadata.yaml is larger than {MAX_METADATA_BYTES} bytes: not a bag\'s')
+        text = raw.decode('utf-8')
     except (OSError, UnicodeDecodeError) as e:
         raise BagError(f'{bag}: metadata.yaml is unreadable ({e})') from None
     if not text.strip():
@@ -684,6 +737,8 @@ def read_metadata(bag):
         # a file of the bag, never one elsewhere (an absolute path or .. would read any file)
         if os.path.isabs(name) or os.path.normpath(name).startswith('..') or '/' in os.path.normpath(name):
             raise BagError(f'{bag}: metadata.yaml names {name!r}, which is not a file inside the bag')
+        if os.path.islink(os.path.join(bag, name)):
+            raise BagError(f'{bag}: {name} is a symbolic link: a bag is read from its own files only')
         if not os.path.isfile(os.path.join(bag, name)):
             raise BagError(f'{bag}: metadata.yaml names {name}, which is missing')
     topics = info.get('topics_with_message_count')
@@ -701,6 +756,7 @@ class Bag:
     def __init__(self, path, info, files, scans):
         from rosbags.rosbag2.metadata import parse_qos
         self.path, self.info, self.files, self.scans = path, info, files, scans
+        self.rebuilt = ''   # why metadata.yaml was rebuilt from the storage (open_bag), '' if it was read
         cut = [(f, s) for f, s in zip(files, scans) if not s.complete]
         self.truncated = (f'{os.path.basename(cut[0][0])} is truncated at byte {cut[0][1].cut} of '
                           f'{os.path.getsize(cut[0][0])} (the recording did not close it)') if cut else ''
@@ -708,7 +764,11 @@ class Bag:
         for t in info['topics_with_message_count']:
             meta = t['topic_metadata']
             try:
-                qos = parse_qos(meta.get('offered_qos_profiles') or [])
+                offered = meta.get('offered_qos_profiles') or []
+                if isinstance(offered, str):   # older bags, and MCAP channels: YAML in a string
+                    from caepso_common.safe_yaml import safe_load
+                    offered = safe_load(offered) or []
+                qos = parse_qos(offered)
             except Exception as e:
                 raise BagError(f'{path}: metadata.yaml: offered QoS of {meta["name"]} unreadable ({e})') from None
             self.topics[meta['name']] = TopicInfo(meta['name'], meta['type'], int(t.get('message_count') or 0),
@@ -721,7 +781,6 @@ class Bag:
                 if known is None or known.type != schema:
                     raise BagError(f'{path}: {os.path.basename(f)} holds {topic} ({schema}), which metadata.yaml '
                                    f'does not list: the file is not this bag\'s')
-        self._reader = None
         self._store = None
 
     def __enter__(self):
@@ -731,66 +790,74 @@ class Bag:
         self.close()
 
     def close(self):
-        """Close the storage reader if one is open; the Bag can be closed twice."""
-        if self._reader is not None:
-            self._reader.close()
-            self._reader = None
+        """Nothing stays open between reads (each messages() opens its files); here so that a Bag
+        is used as a context."""
+        pass
 
     def _typestore(self):
         """The types of the schemas the bag carries (as AnyReader builds them)."""
         if self._store is None:
             from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
             types = {}
-            for scan in self.scans:
-                for name, encoding, data in scan.schemas.values():
-                    if encoding == 'ros2msg':
-                        types.update(get_types_from_msg(data, name))
-                    elif encoding == 'ros2idl':
-                        sep = '=' * 80 + '\n'
-                        for part in (data.split(sep)[1:] if data.startswith(sep + 'IDL: ') else ['\n' + data]):
-                            types.update(get_types_from_idl(part.split('\n', 1)[1]))
-            self._store = get_typestore(Stores.EMPTY)
-            self._store.register(types)
+            try:
+                for scan in self.scans:
+                    for name, encoding, data in scan.schemas.values():
+                        if encoding == 'ros2msg':
+                            _add_types(types, get_types_from_msg(data, name))
+                        elif encoding == 'ros2idl':
+                            sep = '=' * 80 + '\n'
+                            for part in (data.split(sep)[1:] if data.startswith(sep + 'IDL: ') else ['\n' + data]):
+                                _add_types(types, get_types_from_idl(part.split('\n', 1)[1]))
+            except Exception as e:   # a schema that does not parse, or two of one name
+                raise BagError(f'{self.path}: damaged: its schemas do not define its types ({_one_line(e)})') from None
+            store = get_typestore(Stores.EMPTY)
+            try:
+                store.register(types)
+            except Exception as e:   # a forged schema: two definitions of one name, an unknown field type
+                raise BagError(f'{self.path}: damaged: its schemas do not define its types ({_one_line(e)})') from None
+            self._store = store
         return self._store
 
     def messages(self, topics=None):
-        """(topic, type, log_time_ns, raw) of every message (of `topics`), in time order.
+        """(topic, type, log_time_ns, raw) of every message (of `topics`), in file order (the order
+        its writer wrote them, which is time order for one writer), up to the cut of a truncated
+        file.
 
-        A complete bag is read with rosbags (time order across chunks); a truncated one by the scan,
-        in file order (one writer writes in arrival order), up to the cut.
+        Read by the scan, as open_bag checked it: one chunk decompressed at a time, its declared
+        size checked first (MAX_CHUNK_BYTES). rosbags' reader is not used: it trusts the summary
+        section's chunk index and holds every chunk of overlapping times at once.
         """
         wanted = None if topics is None else set(topics)
         try:
-            if not self.truncated:
-                from rosbags.highlevel import AnyReader
-                if self._reader is None:
-                    self._reader = AnyReader([Path(self.path)])
-                    self._reader.open()
-                conns = [c for c in self._reader.connections if wanted is None or c.topic in wanted]
-                if wanted is not None and not conns:
-                    return   # rosbags reads an empty connection list as "every message"
-                for conn, stamp, raw in self._reader.messages(connections=conns):
-                    yield conn.topic, conn.msgtype, stamp, raw
-            else:
-                for scan in self.scans:
-                    for cid, stamp, raw in scan.iter_messages():
-                        topic, sid, _, _ = scan.channels[cid]
-                        if wanted is None or topic in wanted:
-                            yield topic, scan.schemas[sid][0], stamp, raw
+            for scan in self.scans:
+                for cid, stamp, raw in scan.iter_messages():
+                    topic, sid, _, _ = scan.channels[cid]
+                    if wanted is None or topic in wanted:
+                        yield topic, scan.schemas[sid][0], stamp, raw
         except BagError:
             raise
-        except Exception as e:   # rosbags' reader errors, a record the scan did not expect
+        except _Damaged as e:
+            raise BagError(f'{self.path}: damaged: {e}') from None
+        except Exception as e:   # a record the scan did not expect
             raise BagError(f'{self.path}: damaged: {_one_line(e)}') from None
 
     def deserialize(self, raw, msgtype):
         """One message's CDR bytes decoded as msgtype; a message that does not decode is a BagError
         (the bag is damaged), not a crash."""
+        store = self._typestore()
         try:
-            if self._reader is not None:
-                return self._reader.deserialize(raw, msgtype)
-            return self._typestore().deserialize_cdr(raw, msgtype)
+            return store.deserialize_cdr(raw, msgtype)
         except Exception as e:
             raise BagError(f'{self.path}: damaged: a {msgtype} message does not decode ({_one_line(e)})') from None
+
+
+def _add_types(types, new):
+    """types updated with new; a name defined twice otherwise (a schema forged under another's
+    name, which every message of the first would be read as) is a BagError."""
+    for name, definition in new.items():
+        if name in types and types[name] != definition:
+            raise ValueError(f'two schemas define {name} differently: one is forged')
+        types[name] = definition
 
 
 def _one_line(e):
@@ -802,14 +869,32 @@ def open_bag(bag):
     """The one way report and play open a bag: every check, then a Bag. BagError: one line.
 
     Checks: the directory and metadata.yaml (present, not empty, YAML, rosbag2 version 1-9, MCAP
-    storage, uncompressed, files inside the bag and present, a topic list); each MCAP file
-    scanned record by record (magic, header, record sizes, chunk sizes, CRCs and contents, channels
-    and schemas) and matched against metadata.yaml. A file that stops before its footer (a
-    recording killed, a copy cut short) is read up to the last whole record: Bag.truncated says so.
+    storage, uncompressed, files inside the bag, present and not symbolic links, a topic list);
+    each MCAP file scanned record by record (magic, header, record sizes, chunk sizes, CRCs and
+    contents, channels and schemas) and matched against metadata.yaml. A file that stops before its
+    footer (a recording killed, a copy cut short) is read up to the last whole record:
+    Bag.truncated says so. A bag without metadata.yaml but with one MCAP file (a recorder killed
+    before it closed the bag) has its metadata rebuilt from that file, as `ros2 bag reindex` does:
+    Bag.rebuilt says so.
     """
     bag = str(bag)
+    orphan = _unindexed_storage(bag)
+    if orphan is not None:
+        files = [os.path.join(bag, orphan)]
+        scans = _scan_files(bag, files, expected_messages=True)
+        info = _rebuilt_metadata(scans, [orphan])
+        b = Bag(bag, info, files, scans)
+        b.rebuilt = (f'metadata.yaml is missing (the recorder did not close the bag): rebuilt from {orphan}, '
+                     f'{sum(s.messages for s in scans)} messages on {len(info["topics_with_message_count"])} topics')
+        return b
     info = read_metadata(bag)
     files = [os.path.join(bag, name) for name in info['relative_file_paths']]
+    scans = _scan_files(bag, files, any(t.get('message_count') for t in info['topics_with_message_count']))
+    return Bag(bag, info, files, scans)
+
+
+def _scan_files(bag, files, expected_messages):
+    """McapScan of each file, any problem a BagError line."""
     scans = []
     for f in files:
         try:
@@ -818,19 +903,57 @@ def open_bag(bag):
             raise BagError(f'{bag}: {os.path.basename(f)} is damaged: {e}') from None
         except OSError as e:
             raise BagError(f'{bag}: {os.path.basename(f)} is unreadable: {e.strerror or e}') from None
-        if not scans[-1].channels and scans[-1].cut is not None and scans[-1].messages == 0 and \
-                any(t.get('message_count') for t in info['topics_with_message_count']):
+        if not scans[-1].channels and scans[-1].cut is not None and scans[-1].messages == 0 and expected_messages:
             raise BagError(f'{bag}: {os.path.basename(f)} is truncated to {os.path.getsize(f)} bytes: '
                            f'nothing of the recording is left')
-    return Bag(bag, info, files, scans)
+    return scans
+
+
+def _unindexed_storage(bag):
+    """The name of the one MCAP file of a bag directory without metadata.yaml, or None (a bag
+    with its metadata, or a directory that is no bag); BagError if there are several (their order
+    is not known) or the one is a symbolic link."""
+    if not os.path.isdir(bag) or os.path.lexists(os.path.join(bag, 'metadata.yaml')):
+        return None
+    names = sorted(n for n in os.listdir(bag) if n.endswith('.mcap'))
+    if not names:
+        return None
+    if len(names) > 1:
+        raise BagError(f'{bag}: no metadata.yaml, and {len(names)} MCAP files whose order is not known: '
+                       'rebuild it with ros2 bag reindex')
+    if os.path.islink(os.path.join(bag, names[0])):
+        raise BagError(f'{bag}: {names[0]} is a symbolic link: a bag is read from its own files only')
+    return names[0]
+
+
+def _rebuilt_metadata(scans, names):
+    """rosbag2_bagfile_information of storage files as their scans found them: every channel a
+    topic (type from its schema, offered QoS and type hash from its metadata), with its messages."""
+    topics, first, last = {}, None, None
+    for scan in scans:
+        for cid, (topic, sid, encoding, meta) in scan.channels.items():
+            t = topics.setdefault(topic, {'topic_metadata': {
+                'name': topic, 'type': scan.schemas.get(sid, ('',))[0], 'serialization_format': encoding,
+                'offered_qos_profiles': meta.get('offered_qos_profiles', ''),
+                'type_description_hash': meta.get('topic_type_hash', '')}, 'message_count': 0})
+            t['message_count'] += scan.counts.get(cid, 0)
+        if scan.times:
+            first = scan.times[0] if first is None else min(first, scan.times[0])
+            last = scan.times[1] if last is None else max(last, scan.times[1])
+    return {'version': 9, 'storage_identifier': 'mcap', 'relative_file_paths': list(names),
+            'topics_with_message_count': list(topics.values()),
+            'message_count': sum(t['message_count'] for t in topics.values()),
+            'starting_time': {'nanoseconds_since_epoch': first or 0},
+            'duration': {'nanoseconds': (last or 0) - (first or 0)}}
 
 
 # ---- report -------------------------------------------------------------------------------------
 
 def is_bag(path):
-    """Whether path is a bag directory (it holds metadata.yaml): what `caepso report` tells from a
-    run directory."""
-    return os.path.isfile(os.path.join(path, 'metadata.yaml'))
+    """Whether path is a bag directory (it holds metadata.yaml, or an MCAP file without it: a
+    recording whose recorder was killed): what `caepso report` tells from a run directory."""
+    return os.path.isfile(os.path.join(path, 'metadata.yaml')) or (
+        os.path.isdir(path) and any(n.endswith('.mcap') for n in os.listdir(path)))
 
 
 def read_bag(bag):
@@ -844,6 +967,7 @@ def read_bag(bag):
     positions, sampled = {}, {}
     with open_bag(bag) as b:
         topics = [t for t in b.topics if t in feed or OBSERVATION.match(t) or PATH.match(t)]
+        _check_schemas(b, topics)
         for topic, msgtype, _, raw in b.messages(topics):
             msg = b.deserialize(raw, msgtype)
             try:
@@ -869,6 +993,26 @@ def read_bag(bag):
         for step, xy in poses.items():
             own.setdefault(step, xy)
     return run, positions, b
+
+
+def _check_schemas(b, topics):
+    """Each of these topics' types defined in the bag as this workspace defines it (the same RIHS01
+    hash of the whole definition): a schema forged under a swarm type's name would have its bytes
+    read as other fields. BagError naming the topic otherwise."""
+    installed = typestore()
+    for topic in topics:
+        msgtype = b.topics[topic].type
+        if msgtype not in installed.fielddefs:
+            continue   # not a type of ours: its messages are not read
+        try:
+            ours, theirs = installed.hash_rihs01(msgtype), b._typestore().hash_rihs01(msgtype)
+        except BagError:
+            raise
+        except Exception as e:
+            raise BagError(f'{b.path}: {topic}: its schema {msgtype} is incomplete ({_one_line(e)})') from None
+        if ours != theirs:
+            raise BagError(f'{b.path}: {topic}: its schema {msgtype} is not the definition this workspace has '
+                           '(forged, or another version of the message)')
 
 
 def trajectories(run, positions):
@@ -931,13 +1075,15 @@ def report(bag, out_dir=None):
                       title=f'bag {os.path.basename(os.path.abspath(bag))}, seed {d.get("seed", "?")}')
     write_atomic(os.path.join(out_dir, 'summary.json'), json.dumps(summary, indent=2, sort_keys=True) + '\n')
     problems = []
-    if b.truncated:
+    if b.rebuilt:
+        problems.append(b.rebuilt + (f'; {b.truncated}' if b.truncated else ''))
+    elif b.truncated:
         problems.append(b.truncated)
     for claim, why in run.claims():
         problems.append(f'a FINISHED status of step {claim["step"]} is not believed: {why}')
     if not run.finished:
         problems.append('the run does not finish in this bag; the summary covers what it holds')
-    return summary, out_dir, problems if not run.finished or b.truncated else []
+    return summary, out_dir, problems if not run.finished or b.truncated or b.rebuilt else []
 
 
 def report_command(a):

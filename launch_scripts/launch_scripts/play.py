@@ -108,8 +108,8 @@ def play(bag, rate=1.0, topics=(), regex='', exclude_regex='', clock=0.0, loop=F
     mapping = parse_remaps(remap)
     b = open_bag(bag)
     chosen = select_topics(b, topics, regex, exclude_regex, clock=bool(clock))
-    if b.truncated:
-        say(f'{bag}: {b.truncated}; playing what it holds')
+    if b.rebuilt or b.truncated:
+        say(f'{bag}: {"; ".join(x for x in (b.rebuilt, b.truncated) if x)}; playing what it holds')
     out_names = {}
     for t in chosen:
         out_names.setdefault(mapping.get(t, t), []).append(t)
