@@ -189,6 +189,65 @@ def remote_attempt(task, knowledge=None):
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+HANDSHAKE_SECONDS = 10        # a scheduler sends its handshake at once on accepting a connection
+HANDSHAKE_MAX_BYTES = 1 << 16  # it is some 60 bytes; a length past this is not Dask speaking
+
+
+def check_dask_handshake(address, timeout=HANDSHAKE_SECONDS):
+    """ValueError (one line) unless a Dask scheduler speaks at a tcp:// address: it must send, within
+    timeout, the handshake every Dask comm starts with (an 8-byte length, then msgpack frames of a
+    mapping with the peer's pickle protocol). Dask's client reads that length and allocates it
+    unchecked: a server of another protocol (an HTTP server's first bytes read as a length) ended in
+    a MemoryError of exabytes. Addresses of other schemes (tls://, ...) are left to Dask."""
+    import socket
+    import struct
+    import time
+    scheme, _, rest = address.rpartition('://')
+    if scheme not in ('', 'tcp'):
+        return
+    host, _, port = rest.rpartition(':')
+    host = host.strip('[]')
+    try:
+        port = int(port)
+    except ValueError:
+        raise ValueError(f'--scheduler {address}: not tcp://HOST:PORT') from None
+
+    def refuse(why):
+        return ValueError(f"--scheduler {address}: not a Dask scheduler ({why})")
+    deadline = time.monotonic() + timeout
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            def read(n):
+                data = b''
+                while len(data) < n:
+                    sock.settimeout(max(0.01, deadline - time.monotonic()))
+                    part = sock.recv(n - len(data))
+                    if not part:
+                        raise refuse(f'it closed the connection after {len(data)} bytes of a handshake')
+                    data += part
+                return data
+            try:
+                (n,) = struct.unpack('<Q', read(8))
+                if not 0 < n <= HANDSHAKE_MAX_BYTES:
+                    raise refuse(f'its first bytes are no Dask handshake length ({n})')
+                body = read(n)
+            except socket.timeout:
+                raise refuse(f'no Dask handshake within {timeout:g} s') from None
+    except ValueError:
+        raise
+    except OSError as e:
+        raise ValueError(f'--scheduler {address}: no Dask scheduler answers there ({e.strerror or e})') from None
+    try:
+        from distributed.protocol import loads
+        from distributed.protocol.utils import unpack_frames
+        frames, more = unpack_frames(body, partial=True)
+        info = loads(frames, deserialize=False) if not more else None
+    except Exception:
+        info = None
+    if not isinstance(info, dict) or 'pickle-protocol' not in info:
+        raise refuse('its handshake does not decode')
+
+
 class DaskExecutor:
     """Runs on a dask.distributed cluster: `address` tcp://HOST:PORT of a running scheduler, or
     'local' for a LocalCluster of `jobs` worker processes (one thread each: a mission is pure
@@ -206,6 +265,7 @@ class DaskExecutor:
                                         dashboard_address=None, silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
         else:
+            check_dask_handshake(address, min(timeout, HANDSHAKE_SECONDS))
             try:
                 self.client = Client(address, timeout=timeout)
             except (OSError, TimeoutError) as e:
