@@ -9,8 +9,16 @@ The figures are measured on this project's nodes (README "Faults and scale"; com
   in-process: 20 CAEPSO robots, 2000 steps, 33 MB peak          0.85 KB a robot and a step
                                                                 (events and trajectory kept)
 A size is refused when its estimate exceeds USABLE of the memory available now (MemAvailable).
+
+The map has its bound the same way (check_map, applied by WorldConfig.validate): the world keeps
+two flags a pixel (seen, free) and some 1.8 KB an area (its credits, noise and their pads), and a
+CAEPSO robot some 0.5 KB an area (measured: World alone at size 8000 with one area 96 MB, with
+area_size 20 377 MB, size 2000 / area_size 2 1628 MB; in-process CAEPSO, 5 robots, size 8000 /
+area_size 20, 850 MB against 449 MB for AEPSO). Unbounded, `size:=100000 area_size:=1` passed
+validation and then allocated 9.3 GiB.
 """
 import os
+import time
 
 MB = 1 << 20
 ROBOT_PROCESS_MB = 80.0
@@ -21,10 +29,27 @@ INPROCESS_BASE_MB = 40.0
 INPROCESS_ROBOT_MB = 0.4
 INPROCESS_ROBOT_STEP_MB = 0.85 / 1024
 USABLE = 0.8   # of MemAvailable: the rest for the system and whatever else runs
+MAP_PIXEL_BYTES = 2.0
+MAP_AREA_KB = 1.8
+ROBOT_AREA_KB = 0.5
+
+
+# (monotonic time, MB) of the last reading: a sweep validates thousands of points in a second,
+# each of which read the file
+_last_reading = [None, None]
 
 
 def available_mb():
-    """Memory available for new processes, MB: /proc/meminfo MemAvailable, else free pages."""
+    """Memory available for new processes, MB: /proc/meminfo MemAvailable, else free pages (read
+    at most every 0.5 s)."""
+    now = time.monotonic()
+    if _last_reading[0] is not None and now - _last_reading[0] < 0.5:
+        return _last_reading[1]
+    _last_reading[:] = [now, _read_available_mb()]
+    return _last_reading[1]
+
+
+def _read_available_mb():
     try:
         with open('/proc/meminfo') as f:
             for line in f:
@@ -92,3 +117,27 @@ def check(robots, engine='inprocess', max_steps=20000, robots_per_process=1, ava
     limit = _largest(lambda n: need(n) <= budget, robots)
     raise ValueError(f'{who}: {robots} robots need about {need(robots) / 1024:.1f} GB ({why}); this machine has '
                      f'{avail / 1024:.1f} GB available, {int(USABLE * 100)} % of it holds at most {limit} robots')
+
+
+def map_mb(size, area_size, robots=1):
+    """Estimated memory (MB) that a map of size px and area_size areas takes: the world's pixels
+    and areas, and each robot's areas (this module's docstring)."""
+    grid = size // max(1, area_size)
+    return (size * size * MAP_PIXEL_BYTES + grid * grid * 1024 * (MAP_AREA_KB + robots * ROBOT_AREA_KB)) / MB
+
+
+def check_map(size, area_size, robots=1, available=None):
+    """Raise ValueError (one line: the limit and why) if a map of this size and area size, with
+    this many robots, does not fit in USABLE of this machine's memory."""
+    avail = available_mb() if available is None else available
+    budget = USABLE * avail
+    if map_mb(size, area_size, robots) <= budget:
+        return
+    # the largest map side at this area size (a multiple of it) that fits
+    grids = _largest(lambda g: map_mb(g * area_size, area_size, robots) <= budget, max(1, size // max(1, area_size)))
+    raise ValueError(f'a map of {size} px with areas of {area_size} px needs about '
+                     f'{map_mb(size, area_size, robots) / 1024:.1f} GB ({MAP_PIXEL_BYTES:g} B a pixel, '
+                     f'{MAP_AREA_KB:g} KB an area, +{ROBOT_AREA_KB:g} KB an area a robot, {robots} '
+                     f'robot{"s" if robots != 1 else ""}); '
+                     f'this machine has {avail / 1024:.1f} GB available, {int(USABLE * 100)} % of it holds at most '
+                     f'size {grids * area_size} at this area_size')

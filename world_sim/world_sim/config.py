@@ -10,6 +10,8 @@ from typing import Tuple
 
 from caepso_common.fielddoc import doc
 
+from .capacity import check_map
+
 from .noise import MODES as NOISE_MODES   # one list of the modes, where they are implemented
 SCENARIOS = ('homogeneous', 'heterogeneous')
 STEP_MAX = 2**31 - 1     # any step count: messages carry steps as uint32, numpy draws them as int64
@@ -65,6 +67,11 @@ class WorldConfig:
         need(self.seed >= 0, 'seed', 'must be >= 0')
         need(self.area_size > 0, 'area_size', 'must be > 0')
         need(self.size > 0 and self.size % self.area_size == 0, 'size', 'must be a positive multiple of area_size')
+        try:   # the map's upper bound: what this machine's memory holds (capacity.check_map); the
+            # robots' own share is the swarm size's bound (capacity.check), not the map's
+            check_map(self.size, self.area_size)
+        except ValueError as e:
+            need(False, 'size', str(e))
         need(self.robots >= 1, 'robots', 'must be >= 1')
         need(self.survivors >= 1, 'survivors', 'must be >= 1')
         need(self.obstacles >= 0, 'obstacles', 'must be >= 0')
