@@ -73,6 +73,7 @@ ABLATIONS = ('caepso+pk', 'caepso+pk-leave', 'caepso+pk-speculation', 'caepso+pk
 # the help rule matters where types differ: heterogeneous ablations
 HELP_ABLATIONS = ('caepso+pk', 'caepso+pk-help', 'caepso+pk-ackexploit', 'aepso', 'aepso-ackexploit')
 SOFTWARE = 'caepso-ros2 0.1.0'
+MAX_SEEDS = 100_000   # seeds of one batch: 20000-step runs of a second each make a day of CPU
 # the code that decides a result: these packages whole, and the launch_scripts modules that build
 # and run a mission (the engines and the spec); plots, reports and the CLI change no figure
 RESULT_PACKAGES = ('caepso_common', 'world_sim', 'caepso_ros')
@@ -110,22 +111,37 @@ def code_sha256():
 
 
 def parse_seeds(text):
-    """'1-20' or '1,2,5' or '7' -> list of ints (one-line ValueError otherwise)."""
+    """'1-20' or '1,2,5' or '7' -> list of ints (one-line ValueError otherwise; at most MAX_SEEDS,
+    counted before any range is made: 0-100000000000 was a MemoryError)."""
     try:
         seeds = []
         for part in str(text).split(','):
             if '-' in part:
                 a, b = part.split('-', 1)
-                seeds.extend(range(int(a), int(b) + 1))
+                a, b = int(a), int(b)
+                if len(seeds) + max(0, b - a + 1) > MAX_SEEDS:
+                    raise OverflowError
+                seeds.extend(range(a, b + 1))
             else:
                 seeds.append(int(part))
+            if len(seeds) > MAX_SEEDS:
+                raise OverflowError
+    except OverflowError:
+        raise ValueError(f'invalid seeds {_short(text)}: more than {MAX_SEEDS} seeds '
+                         '(the most a batch takes)') from None
     except ValueError:
-        raise ValueError(f'invalid seeds {text!r}: use A-B or a comma-separated list of integers')
+        raise ValueError(f'invalid seeds {_short(text)}: use A-B or a comma-separated list of integers') from None
     if not seeds or min(seeds) < 0:
         raise ValueError(f'invalid seeds {text!r}: need at least one seed, all >= 0')
     if max(seeds) > SEED_MAX:
         raise ValueError(f'invalid seeds {text!r}: a seed must be <= {SEED_MAX} (a ROS int64 parameter)')
     return seeds
+
+
+def _short(text, n=60):
+    """repr of text, cut to n characters (a seed list can be a megabyte long)."""
+    r = repr(text)
+    return r if len(r) <= n else r[:n] + '...'
 
 
 @dataclass(frozen=True)

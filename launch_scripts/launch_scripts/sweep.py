@@ -48,6 +48,10 @@ METRICS = (('rescued_pct', 'rescued %'), ('time_to_rescue', 'time to rescue (ste
            ('eliminated', 'eliminated survivors'), ('mapped_pct', 'mapped %'))
 
 
+MAX_POINTS = 10_000   # points of one sweep (a grid counted before it is made): checked in a few seconds
+MAX_RUNS = 1_000_000   # points x methods x seeds
+
+
 class SweepError(ValueError):
     """One line: the file, where in it, and what is wrong."""
 
@@ -167,9 +171,12 @@ def _seeds(value, where):
         except ValueError as e:
             raise SweepError(f'{where}: seeds: {e}') from None
     elif isinstance(value, list) and value and all(isinstance(s, int) and not isinstance(s, bool) for s in value):
+        if len(value) > experiment.MAX_SEEDS:
+            raise SweepError(f'{where}: seeds: {len(value)} seeds, more than {experiment.MAX_SEEDS} (the most a '
+                             'batch takes)')
         seeds = value
     else:
-        raise SweepError(f'{where}: seeds={value!r}: use A-B, a,b,c or a list of integers')
+        raise SweepError(f'{where}: seeds={experiment._short(value)}: use A-B, a,b,c or a list of integers')
     if min(seeds) < 0 or max(seeds) > SEED_MAX:
         raise SweepError(f'{where}: seeds: every seed must be in 0..{SEED_MAX}')
     if len(set(seeds)) != len(seeds):
@@ -213,6 +220,8 @@ def sweep_from_mapping(data, where, base_dir='.', check_capacity=True):
     if not isinstance(methods, list) or not methods:
         raise SweepError(f'{where}: methods must be a non-empty list')
     for m in methods:
+        if not isinstance(m, str):
+            raise SweepError(f'{where}: methods: {experiment._short(m)} is not a method name')
         if m not in experiment.VARIANTS:
             raise SweepError(f'{where}: unknown method {m!r} (choose from {", ".join(experiment.VARIANTS)})')
         if experiment.VARIANTS[m][1] not in (False, True):   # another kind of knowledge file than `knowledge`
@@ -249,15 +258,21 @@ def sweep_from_mapping(data, where, base_dir='.', check_capacity=True):
         grid = _mapping(data['grid'], where, 'grid')
         if not grid:
             raise SweepError(f'{where}: grid is empty')
-        axes = []
+        axes, count = [], 1
         for k, values in grid.items():
             if not isinstance(values, list) or not values:
                 raise SweepError(f'{where}: grid: {k} must be a non-empty list of values')
+            count *= len(values)
+            if count > MAX_POINTS:   # counted before any point is made
+                raise SweepError(f'{where}: grid: more than {MAX_POINTS} points (the most a sweep takes)')
             axes.append([(k, _coerce(k, v, f'{where}: grid')) for v in values])
         points = [tuple(p) for p in itertools.product(*axes)]
     elif 'points' in data:
         if not isinstance(data['points'], list) or not data['points']:
             raise SweepError(f'{where}: points must be a non-empty list of mappings')
+        if len(data['points']) > MAX_POINTS:
+            raise SweepError(f'{where}: points: {len(data["points"])} points, more than {MAX_POINTS} '
+                             '(the most a sweep takes)')
         names = []
         for i, p in enumerate(data['points']):
             p = _mapping(p, where, f'points[{i}]')
@@ -279,21 +294,48 @@ def sweep_from_mapping(data, where, base_dir='.', check_capacity=True):
     if both is not None:
         raise SweepError(f'{where}: {both} is both in base and in grid')
     swept = tuple(k for k, _ in points[0])
-    names = [point_name(p) for p in points]
-    dup = next((n for n in names if names.count(n) > 1), None)
-    if dup is not None:
-        raise SweepError(f'{where}: the point {dup} is given twice')
+    runs = len(points) * len(methods) * len(seeds)
+    if runs > MAX_RUNS:
+        raise SweepError(f'{where}: {len(points)} points x {len(methods)} methods x {len(seeds)} seeds = {runs} runs, '
+                         f'more than {MAX_RUNS} (the most a sweep takes)')
+    seen = set()
+    for p in points:   # a set: linear (a count of each name was quadratic, 20 minutes at 10**6 points)
+        name = point_name(p)
+        if name in seen:
+            raise SweepError(f'{where}: the point {name} is given twice')
+        seen.add(name)
     sweep = Sweep(title, tuple(methods), seeds, engine, knowledge, tuple(sorted(base.items())), tuple(points), swept)
+    _check_points(sweep, where, engine, check_capacity)
+    return sweep
+
+
+def _check_points(sweep, where, engine, check_capacity):
+    """Every point's SwarmSpec validated (and its swarm size checked against this machine's
+    memory), each distinct check once, with a progress line on stderr while it takes more than a
+    second."""
+    import sys
+    import time
     from world_sim import capacity
-    for name, spec in sweep.point_specs():
+    t0 = last = time.monotonic()
+    checked, n = set(), len(sweep.points)
+    available = capacity.available_mb()   # once: reading it a point made the checks slow
+    base = dict(sweep.base)
+    for i, p in enumerate(sweep.points):
+        name, spec = point_name(p), point_spec(base, dict(p))
         try:
             spec.validate()
-            if check_capacity:
-                capacity.check(spec.world.robots, engine, spec.world.max_steps, spec.robots_per_process,
-                               who='caepso sweep')
+            need = (spec.world.robots, spec.world.max_steps, spec.robots_per_process)
+            if check_capacity and need not in checked:
+                capacity.check(need[0], engine, need[1], need[2], available=available, who='caepso sweep')
+                checked.add(need)
         except ValueError as e:
             raise SweepError(f'{where}: point {name}: {e}') from None
-    return sweep
+        now = time.monotonic()
+        if now - last >= 1.0:
+            last = now
+            print(f'\rchecking {where}: {i + 1}/{n} points, {now - t0:.0f} s   ', end='', file=sys.stderr, flush=True)
+    if last != t0:
+        print(file=sys.stderr)
 
 
 def load_sweep(path, seeds=None):
