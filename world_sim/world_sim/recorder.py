@@ -105,17 +105,44 @@ class RunRecorder:
 
     def write(self, out_dir, **summary_extra):
         """Write events.jsonl, trajectories.npz and, last, summary.json into out_dir (each
-        atomically), so that a summary.json there means a complete run."""
+        atomically), so that a summary.json there means a complete run.
+
+        An older summary.json goes first (it must never stand beside another run's files), and a
+        write that fails (a full disk) or is interrupted removes the files this call wrote: the
+        directory holds a whole run or none, never an events.jsonl without its summary."""
         os.makedirs(out_dir, exist_ok=True)
-        write_atomic(os.path.join(out_dir, 'events.jsonl'),
-                     ''.join(json.dumps(d, sort_keys=True) + '\n' for d in self.event_dicts()))
-        w = self.world
-        survivors = np.array([[s.x, s.y, s.type, s.elimination_step, s.state, s.rescued_by, s.end_step]
-                              for s in w.survivors], dtype=np.float64)
-        tmp = os.path.join(out_dir, f'.trajectories-{os.getpid()}.npz')
-        _replace_from_tmp(tmp, os.path.join(out_dir, 'trajectories.npz'), lambda: np.savez_compressed(
-            tmp, positions=self.positions, robot_ids=np.asarray(w.robot_ids), robot_types=np.asarray(w.robot_types),
-            obstacles=np.asarray(w.obstacles), survivors=survivors))
-        summary = self.summary(**summary_extra)
-        write_atomic(os.path.join(out_dir, 'summary.json'), json.dumps(summary, indent=2, sort_keys=True) + '\n')
+        names = ('events.jsonl', 'trajectories.npz', 'summary.json')
+        paths = [os.path.join(out_dir, n) for n in names]
+        _remove(paths[2])
+        written = []
+        try:
+            write_atomic(paths[0], ''.join(json.dumps(d, sort_keys=True) + '\n' for d in self.event_dicts()))
+            written.append(paths[0])
+            w = self.world
+            survivors = np.array([[s.x, s.y, s.type, s.elimination_step, s.state, s.rescued_by, s.end_step]
+                                  for s in w.survivors], dtype=np.float64)
+            tmp = os.path.join(out_dir, f'.trajectories-{os.getpid()}.npz')
+            _replace_from_tmp(tmp, paths[1], lambda: np.savez_compressed(
+                tmp, positions=self.positions, robot_ids=np.asarray(w.robot_ids),
+                robot_types=np.asarray(w.robot_types), obstacles=np.asarray(w.obstacles), survivors=survivors))
+            written.append(paths[1])
+            summary = self.summary(**summary_extra)
+            write_atomic(paths[2], json.dumps(summary, indent=2, sort_keys=True) + '\n')
+        except OSError as e:
+            for path in written:
+                _remove(path)
+            if e.filename is None:   # numpy's zip writer says which error, not which file
+                raise OSError(e.errno, e.strerror, out_dir) from None
+            raise
+        except BaseException:
+            for path in written:
+                _remove(path)
+            raise
         return summary
+
+
+def _remove(path):
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
