@@ -70,7 +70,7 @@ def test_test_into_a_folder_of_another_swarm_size_runs_again(tmp_path):
     ok(caepso('test', '--knowledge', k, '--runs', 1, '--steps', 300, '--jobs', 1, '--robots', 12, '--out', 'F',
               cwd=tmp_path))
     (fresh,) = summaries(tmp_path / 'F').values()
-    drop = ('wall_s', 'steps_per_s')
+    drop = ('wall_s', 'steps_per_s', 'digest')   # the digest covers the wall time too
     assert {k: v for k, v in again.items() if k not in drop} == {k: v for k, v in fresh.items() if k not in drop}
 
 
