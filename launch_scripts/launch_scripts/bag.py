@@ -758,8 +758,11 @@ class Bag:
         self.path, self.info, self.files, self.scans = path, info, files, scans
         self.rebuilt = ''   # why metadata.yaml was rebuilt from the storage (open_bag), '' if it was read
         cut = [(f, s) for f, s in zip(files, scans) if not s.complete]
-        self.truncated = (f'{os.path.basename(cut[0][0])} is truncated at byte {cut[0][1].cut} of '
-                          f'{os.path.getsize(cut[0][0])} (the recording did not close it)') if cut else ''
+        self.truncated = ''
+        if cut:
+            name, at, size = os.path.basename(cut[0][0]), cut[0][1].cut, os.path.getsize(cut[0][0])
+            self.truncated = (f'{name} ends at byte {size} without its footer' if at == size else
+                              f'{name} is truncated at byte {at} of {size}') + ' (the recording did not close it)'
         self.topics = {}
         for t in info['topics_with_message_count']:
             meta = t['topic_metadata']
@@ -1070,9 +1073,13 @@ def report(bag, out_dir=None):
                  ''.join(json.dumps(e, sort_keys=True) + '\n' for e in run.events()))
     traj = trajectories(run, positions)
     np.savez_compressed(os.path.join(out_dir, 'trajectories.npz'), **traj)
+    import warnings
     from .plots import save_trajectories
-    save_trajectories(dict(traj, positions=interpolated(traj['positions'])), os.path.join(out_dir, 'trajectories.png'),
-                      title=f'bag {os.path.basename(os.path.abspath(bag))}, seed {d.get("seed", "?")}')
+    with warnings.catch_warnings():   # a bag without positions draws no line, and matplotlib says so
+        warnings.simplefilter('ignore', UserWarning)
+        save_trajectories(dict(traj, positions=interpolated(traj['positions'])),
+                          os.path.join(out_dir, 'trajectories.png'),
+                          title=f'bag {os.path.basename(os.path.abspath(bag))}, seed {d.get("seed", "?")}')
     write_atomic(os.path.join(out_dir, 'summary.json'), json.dumps(summary, indent=2, sort_keys=True) + '\n')
     problems = []
     if b.rebuilt:
