@@ -23,6 +23,7 @@ class BoundedSafeLoader(yaml.SafeLoader):
     expansion (ComposerError, a YAMLError), before anything is constructed."""
 
     def compose_node(self, parent, index):
+        """SafeLoader.compose_node, counting the aliases (their bound is MAX_ALIASES)."""
         if self.check_event(AliasEvent):
             self._aliases = getattr(self, '_aliases', 0) + 1
             if self._aliases > MAX_ALIASES:
@@ -32,6 +33,7 @@ class BoundedSafeLoader(yaml.SafeLoader):
         return super().compose_node(parent, index)
 
     def compose_document(self):
+        """SafeLoader.compose_document, then the expansion check of the whole node graph."""
         self._aliases = 0
         node = super().compose_document()
         if node is not None:

@@ -31,9 +31,11 @@ them.
 
 `report` opens a bag with open_bag (every check of metadata.yaml and of each MCAP record first: a
 missing, damaged or foreign bag is one BagError line, exit 2; a file cut before its footer is read
-up to its last whole record and said to be truncated), reads it with rosbags (no ROS running),
-exits 0 for a finished run and 1 (`partial:`) for a bag without one, and writes into DIR (default
-BAG/report):
+up to its last whole record and said to be truncated; a bag without metadata.yaml, as a killed
+recorder leaves it, is rebuilt from its MCAP file and said to be), reads its messages by the same
+checked scan, one chunk at a time, and decodes them with rosbags' types from the bag's own schemas
+(no ROS running; a swarm topic's schema must be this workspace's definition), exits 0 for a
+finished run and 1 (`partial:`) for a bag without one, and writes into DIR (default BAG/report):
   summary.json       the keys of the run's summary.json that topics carry (summary_from_messages)
   events.jsonl       the run's event log, line for line as the world writes it
   trajectories.npz   positions[step, robot, 2] from /robot_<i>/observation, for steps without a
