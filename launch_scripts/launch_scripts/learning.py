@@ -30,10 +30,14 @@ def world_maps(world_config, seeds):
 
 def learned_training_key(world_config, seeds):
     """What a learned knowledge file was fitted from (the world apart from the seed, the seeds, the
-    feature definition): a file with another key is fitted again."""
+    feature definition, and the code that fits it: experiment.code_sha256 and this file):
+    a file with another key is fitted again."""
+    from caepso_common.joinkey import file_sha256
+    from .experiment import code_sha256
     text = json.dumps({'world': world_config.with_(seed=0).as_params(), 'seeds': list(seeds),
                        'features': learned.FEATURES, 'lambda': learned.RIDGE_LAMBDA,
-                       'validation_offset': VALIDATION_OFFSET}, sort_keys=True)
+                       'validation_offset': VALIDATION_OFFSET, 'code_sha256': code_sha256(),
+                       'fit_sha256': file_sha256(__file__)}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
