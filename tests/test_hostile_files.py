@@ -401,6 +401,53 @@ def test_a_killed_recording_of_a_real_run_reports_what_it_holds(recorded, tmp_pa
     assert 0 < s['steps_run'] <= recorded['summary']['steps_run']
 
 
+def _recorder_of(pid):
+    """The pid of the `caepso record` child of a `caepso run --record` process, or None."""
+    for entry in filter(str.isdigit, os.listdir('/proc')):
+        try:
+            stat = Path(f'/proc/{entry}/stat').read_text()
+            cmd = Path(f'/proc/{entry}/cmdline').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        if int(stat[stat.rfind(')') + 2:].split()[1]) == pid and b'record' in cmd[2:3]:
+            return int(entry)
+    return None
+
+
+@pytest.mark.timeout(240)
+def test_the_recorder_of_a_run_killed_mid_run_leaves_a_bag_read_as_partial(tmp_path):
+    """Case 7 as the issue tried it: SIGKILL of the recorder of `caepso run --engine ros --record`
+    mid-run. Before, the bag had no metadata.yaml and `caepso report` said "not a run or paper
+    directory"."""
+    from test_bags import free_domain
+    env = helpers.ros_env(ROS_DOMAIN_ID=str(free_domain()))
+    bag = tmp_path / 'bag'
+    run = subprocess.Popen([helpers.exe('launch_scripts', 'caepso'), 'run', '--engine', 'ros', '--robots', '2',
+                            '--steps', '5000', '--record', bag, '--out', tmp_path / 'run'], cwd=tmp_path, env=env,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 150
+        while time.monotonic() < deadline and run.poll() is None:   # stepping, and a chunk or more on disk
+            if (bag / 'bag.mcap').exists() and (bag / 'bag.mcap').stat().st_size > 200_000:
+                break
+            time.sleep(0.2)
+        recorder = _recorder_of(run.pid)
+        assert run.poll() is None and recorder is not None, run.communicate()
+        os.kill(recorder, signal.SIGKILL)
+        err = run.communicate(timeout=120)[1]
+    finally:
+        if run.poll() is None:
+            os.killpg(run.pid, signal.SIGKILL)
+            run.wait()
+    assert 'the recorder exited with status -9' in err, err
+    assert not (bag / 'metadata.yaml').exists()
+    rc, out, err, _, _ = caepso('report', bag, cwd=tmp_path)
+    assert rc == 1 and out.startswith('partial: rescued ') and 'Traceback' not in err, (out, err)
+    assert 'rebuilt from bag.mcap' in err and 'without its footer' in err
+    s = json.loads((bag / 'report' / 'summary.json').read_text())
+    assert 0 < s['steps_run'] < 5000 and 0 <= s['rescued'] <= s['survivors'] == 15
+
+
 # ---- 8: --scheduler that is not Dask ------------------------------------------------------------
 
 def _server(answer):
