@@ -375,7 +375,7 @@ def test_a_killed_recorders_bag_is_read_back_as_partial(tmp_path):
     rc, out, err, peak, _ = caepso('report', bag, cwd=tmp_path)
     assert rc == 1 and 'Traceback' not in err, (out, err)
     assert out.startswith('partial: rescued ')
-    assert 'metadata.yaml is missing' in err and 'rebuilt from bag.mcap' in err and 'without its footer' in err
+    assert 'metadata.yaml is missing' in err and 'rebuilt from bag.mcap' in err and 'its end, without a footer' in err
     s = json.loads((bag / 'report' / 'summary.json').read_text())
     # what was recorded up to the last flushed chunk (a second or more of the three), and only that
     from launch_scripts.bag import open_bag
@@ -443,7 +443,7 @@ def test_the_recorder_of_a_run_killed_mid_run_leaves_a_bag_read_as_partial(tmp_p
     assert not (bag / 'metadata.yaml').exists()
     rc, out, err, _, _ = caepso('report', bag, cwd=tmp_path)
     assert rc == 1 and out.startswith('partial: rescued ') and 'Traceback' not in err, (out, err)
-    assert 'rebuilt from bag.mcap' in err and 'without its footer' in err
+    assert 'rebuilt from bag.mcap' in err and 'its end, without a footer' in err
     s = json.loads((bag / 'report' / 'summary.json').read_text())
     assert 0 < s['steps_run'] < 5000 and 0 <= s['rescued'] <= s['survivors'] == 15
 

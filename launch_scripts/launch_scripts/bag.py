@@ -763,7 +763,7 @@ class Bag:
         self.truncated = ''
         if cut:
             name, at, size = os.path.basename(cut[0][0]), cut[0][1].cut, os.path.getsize(cut[0][0])
-            self.truncated = (f'{name} ends at byte {size} without its footer' if at == size else
+            self.truncated = (f'{name} is truncated at byte {size}, its end, without a footer' if at == size else
                               f'{name} is truncated at byte {at} of {size}') + ' (the recording did not close it)'
         self.topics = {}
         for t in info['topics_with_message_count']:
