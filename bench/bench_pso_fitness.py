@@ -109,7 +109,7 @@ def main(argv=None):
     plot_seeds = experiment.parse_seeds(a.plot_seeds) if a.plot_seeds else seeds[:1]
     drawn, mean_curves = [], {}
     for n, method in enumerate(a.methods.split(',')):
-        mapped, rescued, curves = [], [], []
+        mapped, rescued, curves, moved = [], [], [], []
         for seed in seeds:
             summary, recorder, curve = run(method, seed, a.scenario, a.steps, a.every, a.comm_range)
             m = 100.0 * summary['mapped_fraction']
@@ -117,14 +117,20 @@ def main(argv=None):
             mapped.append(m)
             rescued.append(r)
             curves.append(curve)
-            print(f'{method} {a.scenario} seed {seed}: mapped {m:.2f} % rescued {r:.1f} %', flush=True)
+            pos = recorder.positions
+            reach = ((pos - pos[0]) ** 2).sum(axis=-1).max(axis=0) ** 0.5
+            left = int((reach > recorder.world.config.detection_radius).sum())
+            moved.append((left, pos.shape[1]))
+            print(f'{method} {a.scenario} seed {seed}: mapped {m:.2f} % rescued {r:.1f} %, {left} of '
+                  f'{pos.shape[1]} robots left their start disc (farthest {reach.max():.0f} px)', flush=True)
             if a.plot and n == 0 and seed in plot_seeds:
                 drawn.append((recorder, f'{method}, {a.scenario}, seed {seed}, {a.steps} steps:\n'
                                         f'mapped {m:.2f} %, rescued {r:.0f} %'))
         (mm, mh), (rm, rh) = ci95(mapped), ci95(rescued)
         rc = '' if a.comm_range is None else f', comm_range {a.comm_range:g}'
         print(f'== {method} {a.scenario} seeds {a.seeds} ({len(seeds)} runs, {a.steps} steps{rc}): '
-              f'mapped {mm:.2f} +- {mh:.2f} %, rescued {rm:.1f} +- {rh:.1f} %')
+              f'mapped {mm:.2f} +- {mh:.2f} %, rescued {rm:.1f} +- {rh:.1f} %, '
+              f'{sum(k for k, _ in moved)} of {sum(n for _, n in moved)} robots left their start disc')
         steps = [s for s, _ in curves[0]]
         means = [100.0 * sum(c[j][1] for c in curves) / len(curves) for j in range(len(steps))]
         print('   mapped % over time: ' + ', '.join(f'{s}: {v:.2f}' for s, v in zip(steps, means)))
