@@ -72,14 +72,14 @@ def draw_run(ax, recorder, title):
     ax.legend(loc='lower right', fontsize=6)
 
 
-def figure(path, drawn, curves):
+def figure(path, drawn, curves, title=''):
     """drawn: [(recorder, title)] trajectory panels; curves: {label: [(step, mean mapped %)]}."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, len(drawn) + 1, figsize=(4.2 * (len(drawn) + 1), 4.4))
-    for ax, (recorder, title) in zip(axes, drawn):
-        draw_run(ax, recorder, title)
+    for ax, (recorder, panel) in zip(axes, drawn):
+        draw_run(ax, recorder, panel)
     ax = axes[-1]
     for label, curve in curves.items():
         ax.plot([c[0] for c in curve], [c[1] for c in curve], marker='.', label=label)
@@ -88,6 +88,8 @@ def figure(path, drawn, curves):
     ax.set_ylim(bottom=0)
     ax.set_title('Mapped % over time', fontsize=8)
     ax.legend(fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -104,6 +106,7 @@ def main(argv=None):
                     help='radio range, px (default the world\'s 100; 710 spans the map: Eq. 4 over the whole swarm)')
     ap.add_argument('--plot', default='', help='PNG: trajectories and mapped %% curves')
     ap.add_argument('--plot-seeds', default='', help='seeds to draw, e.g. 1001,1014 (default: the first)')
+    ap.add_argument('--plot-title', default='', help='a title over the figure (what the panels are)')
     a = ap.parse_args(argv)
     seeds = experiment.parse_seeds(a.seeds)
     plot_seeds = experiment.parse_seeds(a.plot_seeds) if a.plot_seeds else seeds[:1]
@@ -136,7 +139,7 @@ def main(argv=None):
         print('   mapped % over time: ' + ', '.join(f'{s}: {v:.2f}' for s, v in zip(steps, means)))
         mean_curves[f'{method} ({len(seeds)} seeds)'] = list(zip(steps, means))
     if a.plot:
-        figure(a.plot, drawn, mean_curves)
+        figure(a.plot, drawn, mean_curves, a.plot_title)
     return 0
 
 
