@@ -24,11 +24,13 @@ WINDOW = 40   # +- steps around an elimination the probe searches
 
 
 def parse_seeds(text):
+    """'A-B' or 'A' -> list of ints."""
     a, _, b = text.partition('-')
     return list(range(int(a), int(b or a) + 1))
 
 
 def inverse_scores(world, config):
+    """Precision and recall of the step-0 inverse of one world (and of its top-K areas)."""
     c0 = np.array(world.noisy_credit)
     t_hat = invert(c0, config.noise_a, config.noise_b, config.illusion_warmup)
     truth = np.array(world.true_credit) > 0
@@ -74,6 +76,7 @@ def timing_probe(config, steps):
 
 
 def main(argv=None):
+    """Print both measurements for every mode asked, then one JSON line."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--seeds', default='7001-7020')
     ap.add_argument('--modes', default='illusion,illusion-sourced,illusion-uncertain')

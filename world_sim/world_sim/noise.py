@@ -70,10 +70,12 @@ class NoNoise(NoiseMode):
     """none: robots perceive the true credits."""
 
     def reset(self, true_credit):
+        """Start a run with these true credits; returns the step-0 perception."""
         self.values = np.array(true_credit, dtype=np.float64)
         return self.values
 
     def step(self, true_credit, changed):
+        """One iteration with the current true credits (changed: a survivor went)."""
         if changed:
             self.values[...] = true_credit
         return self.values
@@ -84,6 +86,7 @@ class LiteralIllusion(NoiseMode):
     with_pack_term = True
 
     def reset(self, true_credit):
+        """Start a run with these true credits; returns the step-0 perception."""
         t = np.asarray(true_credit, dtype=np.float64)
         self.values = t.copy()
         self._recompute(t, self.with_pack_term)
@@ -93,6 +96,7 @@ class LiteralIllusion(NoiseMode):
         return self.values
 
     def step(self, true_credit, changed):
+        """One iteration with the current true credits (changed: a survivor went)."""
         if changed:
             self._recompute(true_credit, self.with_pack_term)
         self.values += self.increment
@@ -108,6 +112,7 @@ class RecomputedIllusion(NoiseMode):
     """illusion-recomputed: C = T + N + S from the current truth (no memory, no warm-up)."""
 
     def reset(self, true_credit):
+        """Start a run with these true credits; returns the step-0 perception."""
         t = np.asarray(true_credit, dtype=np.float64)
         self.values = t.copy()
         self._recompute(t)
@@ -115,6 +120,7 @@ class RecomputedIllusion(NoiseMode):
         return self.values
 
     def step(self, true_credit, changed):
+        """One iteration with the current true credits (changed: a survivor went)."""
         if changed:
             self._recompute(true_credit)
             np.add(true_credit, self.increment, out=self.values)
@@ -129,6 +135,7 @@ class SourcedIllusion(NoiseMode):
     eliminated. While no survivor goes it equals the literal recurrence (up to float rounding)."""
 
     def reset(self, true_credit):
+        """Start a run with these true credits; returns the step-0 perception."""
         t = np.asarray(true_credit, dtype=np.float64)
         self.values = t.copy()
         self._true = t.copy()
@@ -142,6 +149,7 @@ class SourcedIllusion(NoiseMode):
         self.values += self._true
 
     def step(self, true_credit, changed):
+        """One iteration with the current true credits (changed: a survivor went)."""
         self._k += 1
         if changed:
             self._true = np.array(true_credit, dtype=np.float64)
@@ -179,6 +187,7 @@ class UncertainIllusion(SourcedIllusion):
         self.increment = increment(true_credit, self._a_i, self._b_i, self.pack, with_pack_term)
 
     def reset(self, true_credit):
+        """Start a run with these true credits; returns the step-0 perception."""
         t = np.asarray(true_credit, dtype=np.float64)
         self._a_i, self._b_i = self._weights(t.shape)
         self._gone = np.zeros_like(t)      # R: the fading increments of gone survivors
@@ -191,6 +200,7 @@ class UncertainIllusion(SourcedIllusion):
         self.values += self._true
 
     def step(self, true_credit, changed):
+        """One iteration with the current true credits (changed: a survivor went)."""
         self._gone *= self.fade
         if changed:
             before = self.increment
@@ -221,6 +231,7 @@ class JitteredNoise:
 
     @property
     def increment(self):
+        """The inner mode's cached N + S."""
         return self.inner.increment
 
     def _jitter(self, clean):
@@ -241,9 +252,11 @@ class JitteredNoise:
         return self.values
 
     def reset(self, true_credit):
+        """Start a run with these true credits; returns the step-0 perception."""
         return self._jitter(self.inner.reset(true_credit))
 
     def step(self, true_credit, changed):
+        """One iteration with the current true credits (changed: a survivor went)."""
         return self._jitter(self.inner.step(true_credit, changed))
 
 
