@@ -11,22 +11,28 @@ Do not give a namespace (-r __ns:=...): it would put every robot into the same o
 The process ends when every robot got the world's done observation, or on SIGINT/SIGTERM.
 """
 import sys
+from dataclasses import fields
 
 from rclpy.node import Node
 
 from caepso_common.entry import build_or_exit, init_or_exit
-from caepso_common.ros_params import declare_dataclass, read_dataclass
+from caepso_common.ros_params import declare_dataclass, note_declared, read_dataclass, refuse_undeclared
 
-from .node_params import RobotsHostParams
+from .core.params import ControllerParams
+from .node_params import RobotNodeParams, RobotsHostParams
 from .robot_node import RobotNode, spin_robots
 
 
 def read_host_params(context=None):
     """robot_ids and executor (RobotsHostParams) from the command line, through a short-lived node
-    of their own."""
+    of their own. The command line's parameters reach the host and every robot node alike, so
+    each accepts what the other declares and a name neither has is refused (ValueError)."""
     host = Node('robots', context=context, automatically_declare_parameters_from_overrides=False)
     try:
-        return read_dataclass(host, RobotsHostParams, declare_dataclass(host, RobotsHostParams))
+        names = declare_dataclass(host, RobotsHostParams)
+        refuse_undeclared(host, declared=[f.name for cls in (RobotNodeParams, ControllerParams) for f in fields(cls)])
+        note_declared(names)
+        return read_dataclass(host, RobotsHostParams, names)
     finally:
         host.destroy_node()
 

@@ -23,25 +23,27 @@ class RobotNodeParams:
     controller: str = doc('caepso', 'Controller: ' + ', '.join(CONTROLLERS) + '.')
     robot_type: int = doc(-1, 'Robot type it declares when joining: -1 takes the type the world gives it '
                               '(its scenario or robot_types); another value must be that type, or the world '
-                              'refuses the join.')
+                              'refuses the join.', low=-1)
     knowledge_file: str = doc('', 'Past-knowledge YAML of an AEPSO training phase (CAEPSO); "" for none.')
-    seed: int = doc(0, 'Run seed (the world\'s); the controller draws from (seed, robot id).')
-    inbox_timeout: float = doc(5.0, 'Seconds to wait for announced inbox messages before deciding without them.')
-    mask_period: int = doc(50, 'Steps between mask (OccupancyGrid) publications (>= 1).')
-    state_period: int = doc(10, 'Steps between state messages (>= 1).')
-    path_period: int = doc(10, 'Steps between poses added to the path; it is published every 10 additions.')
-    path_length: int = doc(2000, 'Poses kept in the published path (>= 1).')
+    seed: int = doc(0, 'Run seed (the world\'s); the controller draws from (seed, robot id).', low=0)
+    inbox_timeout: float = doc(5.0, 'Seconds to wait for announced inbox messages before deciding without them.',
+                               low=0.0)
+    mask_period: int = doc(50, 'Steps between mask (OccupancyGrid) publications (>= 1).', low=1)
+    state_period: int = doc(10, 'Steps between state messages (>= 1).', low=1)
+    path_period: int = doc(10, 'Steps between poses added to the path; it is published every 10 additions.', low=1)
+    path_length: int = doc(2000, 'Poses kept in the published path (>= 1).', low=1)
     executor: str = doc('events', EXECUTOR_DOC)
     rejoin_after: float = doc(2.0, 'Seconds without a new observation after which the robot re-sends its join '
-                                   '(the world rejoins it, or a restarted world starts a new run with it) (> 0).')
+                                   '(the world rejoins it, or a restarted world starts a new run with it) (> 0).',
+                              low=0.0)
     inbox_limit: int = doc(16, 'Inbox messages kept per sender and delivery step; more are dropped and counted '
-                               '(an honest sender sends at most 2 a step) (>= 1).')
+                               '(an honest sender sends at most 2 a step) (>= 1).', low=1)
     inbox_buffer: int = doc(4096, 'Inbox messages held for steps not yet decided, all senders; more are dropped '
-                                  'and counted (>= 1).')
+                                  'and counted (>= 1).', low=1)
     step_duration: float = doc(0.1, 'Sim seconds per step, the world\'s step_duration: stamps of what the robot '
-                                    'publishes (> 0).')
+                                    'publishes (> 0).', low=0.0)
     mask_scale: float = doc(0.0, 'Mask value shown as 100 on the mask grid: 0 = the current maximum; > 0 a fixed '
-                                 'scale (values above it are shown as 100).')
+                                 'scale (values above it are shown as 100).', low=0.0)
 
     def validate(self):
         """self, or ValueError('invalid parameter NAME=VALUE...'); robot_id is checked against the

@@ -27,7 +27,7 @@ from caepso_msgs import msg as caepso_msg
 
 from caepso_common import conversions, joinkey
 from caepso_common.entry import build_or_exit, init_or_exit
-from caepso_common.ros_params import declare_dataclass, read_dataclass
+from caepso_common.ros_params import declare_dataclass, read_dataclass, seal
 from caepso_common.protocol import KnowledgeShare
 from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, peer_writer_qos
 from caepso_common.spin import close, ignore_signals, spin_until
@@ -68,6 +68,7 @@ class RobotNode(Node):
         self.wall = RosClock(clock_type=ClockType.STEADY_TIME)
         node_names = declare_dataclass(self, RobotNodeParams)
         controller_names = declare_dataclass(self, ControllerParams)
+        seal(self)   # a typo'd parameter: one line, before the robot joins
         self.params = read_dataclass(self, ControllerParams, controller_names)
         self.config = read_dataclass(self, RobotNodeParams, node_names).check_robot_id(self.params.swarm_size)
         config = self.config

@@ -20,16 +20,17 @@ class WorldNodeParams:
 
     mode: str = doc('lockstep', 'lockstep: a step advances when every robot answered it; realtime: fixed rate, '
                                 'robots act on the latest observation.')
-    lockstep_timeout: float = doc(5.0, 'Seconds (wall) a step waits for a robot before holding it still (> 0).')
-    lost_after: int = doc(10, 'Late steps in a row after which a robot is declared lost (>= 1).')
+    lockstep_timeout: float = doc(5.0, 'Seconds (wall) a step waits for a robot before holding it still (> 0).',
+                                  low=0.0)
+    lost_after: int = doc(10, 'Late steps in a row after which a robot is declared lost (>= 1).', low=1)
     gone_check_after: float = doc(1.0, 'Seconds a robot is waited for before the world checks whether its process '
                                        'is gone (a robot on this host whose process died is lost at once; 0: never '
-                                       'check).')
-    join_timeout: float = doc(0.0, 'Seconds to wait for all robots to join before giving up (0: forever).')
-    step_duration: float = doc(0.1, 'Sim time of one step in seconds, published on /clock (> 0).')
-    realtime_rate: float = doc(50.0, 'Steps per second in realtime mode (> 0).')
-    publish_period: int = doc(10, 'Steps between /world/area_credits and visualization messages (>= 1).')
-    status_period: int = doc(100, 'Steps between /world/status messages (>= 1).')
+                                       'check).', low=0.0)
+    join_timeout: float = doc(0.0, 'Seconds to wait for all robots to join before giving up (0: forever).', low=0.0)
+    step_duration: float = doc(0.1, 'Sim time of one step in seconds, published on /clock (> 0).', low=0.0)
+    realtime_rate: float = doc(50.0, 'Steps per second in realtime mode (> 0).', low=0.0)
+    publish_period: int = doc(10, 'Steps between /world/area_credits and visualization messages (>= 1).', low=1)
+    status_period: int = doc(100, 'Steps between /world/status messages (>= 1).', low=1)
     executor: str = doc('events', 'Executor: events (rclpy.experimental.EventsExecutor, fast) or single.')
     output_dir: str = doc('', 'Directory for summary.json, events.jsonl, trajectories.npz ("": none).')
     robot_config_key: str = doc('', 'sha256 config key every robot must join with (caepso_common.joinkey: its '

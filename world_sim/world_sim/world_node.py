@@ -19,7 +19,7 @@ from rosgraph_msgs.msg import Clock
 from caepso_msgs import msg as msgs
 
 from caepso_common import conversions, joinkey
-from caepso_common.ros_params import declare_dataclass, read_dataclass
+from caepso_common.ros_params import declare_dataclass, read_dataclass, seal
 from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS
 
 from . import capacity
@@ -56,6 +56,7 @@ class WorldNode(Node):
         world_names = declare_dataclass(self, WorldConfig)
         self.config = read_dataclass(self, WorldConfig, world_names)
         self.params = read_dataclass(self, WorldNodeParams, declare_dataclass(self, WorldNodeParams))
+        seal(self)   # a typo'd parameter: one line, before anything is published
         # a swarm this machine cannot hold is refused in one line, not after minutes of set-up
         capacity.check(self.config.robots, 'world', who='invalid parameter robots')
         self.step_ns = self.params.step_ns

@@ -15,6 +15,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from caepso_common import spin
 from caepso_common.entry import build_or_exit, init_or_exit
+from caepso_common.ros_params import seal
 
 from .world_node import WorldNode
 
@@ -40,10 +41,18 @@ def _wait_for_acks(node):
                 return
 
 
+def _world_and_radio():
+    """The world node; its radio node reads the same command line, so it accepts the world's
+    parameters and refuses a name neither declares."""
+    node = WorldNode()
+    seal(node.radio_node, declared=node._parameters)
+    return node
+
+
 def main(args=None):
     """The `world` executable: the world and radio nodes in one process until the run ends."""
     init_or_exit('world', args, signal_handler_options=SignalHandlerOptions.NO)
-    node = build_or_exit('world', WorldNode)
+    node = build_or_exit('world', _world_and_radio)
     received = []
 
     def on_signal(signum, frame):
