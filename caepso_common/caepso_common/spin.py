@@ -4,6 +4,12 @@ spin_once in a loop, never executor.spin(): EventsExecutor.spin() does not retur
 SIGTERM in this rclpy, while rclpy's signal handler shuts the context down, which ends the loop
 (/work/shared/ROS2_JAZZY_ON_PIP.md, "EventsExecutor and signals"). A process that outlives its
 parent keeps spinning and hangs CI, so every executable spins through here.
+
+handle_signals() is the SIGINT/SIGTERM handler of the node executables (entry.init_or_exit
+installs it before rclpy.init): during the set-up it raises KeyboardInterrupt, which ends the
+set-up in one line; once set_up_done() it only notes the signal, and spin_until ends at the next
+turn of its loop. A handler that raised there would raise inside whatever callback runs, which the
+executor logs as FATAL, and the context would be gone before the node says how it ended.
 """
 import signal
 import time
@@ -11,15 +17,42 @@ import time
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
+_RECEIVED = []                   # signals handle_signals() took
+_STATE = {'setting_up': True}
+
+
+def _on_signal(signum, frame):
+    _RECEIVED.append(signum)
+    if _STATE['setting_up']:
+        raise KeyboardInterrupt
+
+
+def handle_signals():
+    """SIGINT and SIGTERM: KeyboardInterrupt during the set-up, then a note spin_until ends on."""
+    _STATE['setting_up'] = True
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _on_signal)
+
+
+def set_up_done():
+    """From now on a signal ends spin_until instead of raising."""
+    _STATE['setting_up'] = False
+
+
+def signalled():
+    """Whether handle_signals() took a signal."""
+    return bool(_RECEIVED)
+
 
 def spin_until(executor, done=lambda: False, period=0.1, context=None):
-    """Spin until done() is true, rclpy shuts down (a signal) or Ctrl-C; True when done() ended it.
+    """Spin until done() is true, rclpy shuts down, a signal (handle_signals) or Ctrl-C; True when done()
+    ended it.
 
     done() is asked before each spin_once (after rclpy.ok()), so it may also do the caller's work
     between two spins. KeyboardInterrupt and ExternalShutdownException are the end, not errors.
     context: the executor's rclpy context (None: the default one, which init_or_exit starts)."""
     try:
-        while rclpy.ok(context=context):
+        while rclpy.ok(context=context) and not _RECEIVED:
             if done():
                 return True
             try:

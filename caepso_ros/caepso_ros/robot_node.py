@@ -236,15 +236,15 @@ def spin_robots(nodes, executor_kind='events'):
         # the launcher's SIGINT may come while the robot ends after its done observation
         ignore_signals()
         for node in nodes:
-            session, name = node.session, f'[robot {node.robot_id}]'
+            session, log = node.session, node.get_logger()
             if session.finished:
-                print(f'{name} run ended: robot {node.robot_id} exits '
-                      f'(the world ended the run at step {session.done_step})', flush=True)
+                log.info(f'run ended: robot {node.robot_id} exits '
+                         f'(the world ended the run at step {session.done_step})')
             else:
-                print(f'{name} interrupted: robot {node.robot_id} exits', flush=True)
-            print(f'{name} {session.stats_line()}', flush=True)
+                log.warning(f'interrupted: robot {node.robot_id} exits')
+            log.info(session.stats_line())
             if session.failure:
-                print(f'{name} failed: {session.failure}', flush=True)
+                log.error(f'failed: {session.failure}')
         close(executor, nodes)
 
 

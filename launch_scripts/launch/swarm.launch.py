@@ -10,9 +10,12 @@ launch_scripts.launch_args turns the arguments (and params_file) into the SwarmS
 is a `robot` node with namespace /robot_<id>. Each node gets params_file (when given), then its
 own values in a section named after it (launch_args.node_sections), so the arguments win over the
 file. record:=true starts `caepso record` and sets the world's wait_for_recorder. `ros2 launch -s`
-lists the arguments.
+lists the arguments; one it does not list is refused in one line and exit status 2 before anything
+starts (launch itself would keep it as a configuration nothing reads). Each process is labelled
+after what it runs (world, robot_0, robot_1, ..., record), so `[robot_0-3]` is robot 0.
 """
 import os
+import sys
 import shutil
 import tempfile
 from dataclasses import replace
@@ -26,8 +29,19 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from ament_index_python.packages import get_package_prefix
 
-from launch_scripts.launch_args import ARGS, node_sections, spec_from_arguments
+from launch_scripts.launch_args import ARGS, check_arguments, node_sections, spec_from_arguments
 from launch_scripts.swarm import RECORDER_NODE, process_list, swarm_topics
+
+
+def _check_arguments(context):
+    try:
+        check_arguments(context.argv)
+    except ValueError as e:
+        # an exception here is launch's multi-line "Caught exception in launch" and exit 1; a typo
+        # is bad input like a node's unknown parameter: one line, exit 2. Nothing has started yet.
+        print(f'swarm.launch.py: {e}', file=sys.stderr, flush=True)
+        os._exit(2)
+    return []
 
 
 def _nodes(context):
@@ -46,9 +60,10 @@ def _nodes(context):
         own = os.path.join(folder, f'{proc.name}.yaml')
         with open(own, 'w') as f:
             yaml.safe_dump(node_sections(proc, extra), f, sort_keys=False)
-        # no node name: the world process also holds the radio node, and a name would rename both
+        # no node name: the world process also holds the radio node, and a name would rename both;
+        # exec_name only labels the process (robot_0, not robot-3)
         actions.append(Node(package=proc.package, executable=proc.executable, namespace=proc.namespace or None,
-                            parameters=params_file + [own], output='screen'))
+                            exec_name=proc.name, parameters=params_file + [own], output='screen'))
     actions.append(RegisterEventHandler(OnShutdown(on_shutdown=lambda event, ctx: shutil.rmtree(folder, True))))
     return actions
 
@@ -63,5 +78,6 @@ def generate_launch_description():
     record = ExecuteProcess(
         cmd=[os.path.join(get_package_prefix('launch_scripts'), 'lib', 'launch_scripts', 'caepso'), 'record',
              '-o', LaunchConfiguration('bag'), '--topics', swarm_topics()],
-        condition=IfCondition(LaunchConfiguration('record')), output='screen')
-    return LaunchDescription(args + [record, OpaqueFunction(function=_nodes)])
+        name='record', condition=IfCondition(LaunchConfiguration('record')), output='screen')
+    return LaunchDescription(args + [OpaqueFunction(function=_check_arguments), record,
+                                     OpaqueFunction(function=_nodes)])

@@ -17,6 +17,7 @@ reach the nodes too; the process list's own values come after it in a section na
 node itself (node_sections), which rcl applies after the file's sections, so the two never
 disagree.
 """
+import difflib
 import re
 from dataclasses import fields
 
@@ -70,6 +71,18 @@ def _section_matches(key, node):
                          f'wildcard (* or **); rcl refuses the file (e.g. /**/robot, /*/robot)')
     rx = ''.join('(/[^/]+)*' if t == '**' else '/[^/]+' if t == '*' else '/' + re.escape(t) for t in tokens)
     return re.fullmatch(rx, node) is not None
+
+
+def check_arguments(argv):
+    """ValueError (one line) when argv (`name:=value` strings, as ros2 launch passes them) names an
+    argument ARGS does not declare: launch would keep it as a configuration nothing reads."""
+    given = [a.split(':=', 1)[0] for a in argv or () if ':=' in a]
+    unknown = [name for name in given if name not in ARGS]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], list(ARGS), n=1)
+        hint = f' (did you mean {close[0]}?)' if close else ''
+        raise ValueError(f'unknown launch argument {unknown[0]}{hint}: swarm.launch.py takes '
+                         f'{", ".join(ARGS)} (`ros2 launch -s launch_scripts swarm.launch.py` describes them)')
 
 
 def params_file_values(path):

@@ -21,7 +21,6 @@ publisher (another process speaking as the world). docs/SECURITY.md says what th
 import json
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass
 
@@ -31,7 +30,7 @@ from caepso_msgs import msg as caepso_msg
 
 from caepso_common.entry import build_or_exit, init_or_exit
 from caepso_common.fielddoc import doc
-from caepso_common.ros_params import declare_dataclass, read_dataclass
+from caepso_common.ros_params import declare_dataclass, read_dataclass, seal
 from caepso_common.spin import close, spin_until
 from world_sim.recorder import write_atomic
 from caepso_common.qos import LATCHED_QOS, PEER_QOS
@@ -45,7 +44,7 @@ class MonitorParams:
 
     output: str = doc('', 'File to write the final summary to as JSON ("": print only).')
     exit_on_finish: bool = doc(True, 'Exit once the run is FINISHED and its final messages are in.')
-    drain: float = doc(2.0, 'Seconds to wait after FINISHED for the final ground truth and radio stats.')
+    drain: float = doc(2.0, 'Seconds to wait after FINISHED for the final ground truth and radio stats.', low=0.0)
 
     def validate(self):
         """self, or ValueError naming a bad parameter in one line."""
@@ -60,6 +59,7 @@ class MonitorNode(Node):
     def __init__(self, **kwargs):
         super().__init__('monitor', **kwargs)
         params = read_dataclass(self, MonitorParams, declare_dataclass(self, MonitorParams))
+        seal(self)
         self.output, self.exit_on_finish, self.drain = params.output, params.exit_on_finish, params.drain
         self.dropped = 0          # messages it could not read (anyone on the domain may publish)
         self.run = from_messages.RunSummary()
@@ -108,7 +108,7 @@ class MonitorNode(Node):
         line = self.run.status_line()
         if line != self._last_line:
             self._last_line = line
-            print(line, flush=True)
+            self.get_logger().info(line)
 
     def _check_finish(self):
         """Track whether the end is believed now (a later message can take the belief back)."""
@@ -118,7 +118,7 @@ class MonitorNode(Node):
             line = self.run.status_line()
             if line != self._last_line:
                 self._last_line = line
-                print(line, flush=True)
+                self.get_logger().info(line)
         elif not finished and self.finished_at is not None:
             self.finished_at = None
             self.get_logger().warning('the FINISHED status is contradicted by later messages: still watching')
@@ -147,22 +147,21 @@ class MonitorNode(Node):
 
     def finish(self):
         """Print the summary and write it to `output` (if set); returns it."""
-        s = self.run.summary()
+        s, log = self.run.summary(), self.get_logger()
         if not self.run.finished:
-            print('monitor: the run did not finish while watched; the summary covers what was seen',
-                  file=sys.stderr, flush=True)
-        print(f'summary: rescued {s.get("rescued")}/{s.get("survivors")}, eliminated {s.get("eliminated")}, '
-              f'alive {s.get("alive")}, steps {s.get("steps_run")}, collisions {s.get("collisions")}', flush=True)
-        print(json.dumps(s, sort_keys=True), flush=True)
+            log.warning('the run did not finish while watched; the summary covers what was seen')
+        log.info(f'summary: rescued {s.get("rescued")}/{s.get("survivors")}, eliminated {s.get("eliminated")}, '
+                 f'alive {s.get("alive")}, steps {s.get("steps_run")}, collisions {s.get("collisions")}')
+        log.info(json.dumps(s, sort_keys=True))
         if self.dropped:
-            print(f'monitor: {self.dropped} unreadable messages dropped', file=sys.stderr, flush=True)
+            log.warning(f'{self.dropped} unreadable messages dropped')
         if self.output:
             try:
                 os.makedirs(os.path.dirname(os.path.abspath(self.output)), exist_ok=True)
                 write_atomic(self.output, json.dumps(s, indent=2, sort_keys=True) + '\n')
-                print(f'summary written to {self.output}', flush=True)
+                log.info(f'summary written to {self.output}')
             except OSError as e:
-                print(f'monitor: cannot write the summary to {self.output}: {e}', file=sys.stderr, flush=True)
+                log.error(f'cannot write the summary to {self.output}: {e}')
         return s
 
 
