@@ -1,10 +1,16 @@
 """What people, recorders and RViz watch of the world (not the robots): /world/ground_truth,
-/world/area_credits, /world/markers and the two credit maps, all latched.
+/world/area_credits, /world/markers and the two credit maps, all latched; and the robots' poses
+(pose_topics: /tf and /robot_<i>/pose, streams), every step.
 
 Nobody's step should wait for them, so during a run they are built only for a subscriber
 (only_watched): one skipped for want of a subscriber is marked stale, and publish_stale() sends the
 current one to a subscriber that comes later (a latched topic's late subscriber gets the current
 state). At the start and the end of a run they are published whatever.
+
+A latched topic that goes stale gets a new publisher, whose history is empty: the old one's
+history would hand a late subscriber the last copy published, stamped long before /clock
+(`ros2 topic echo --once /world/markers` showed 315 s with /clock at 337 s), before publish_stale
+sends the current one. So a new subscriber's first message is always of the current step.
 """
 from nav_msgs.msg import OccupancyGrid
 from visualization_msgs.msg import MarkerArray
@@ -14,20 +20,28 @@ from caepso_common import conversions
 from caepso_common.qos import LATCHED_QOS
 
 from . import visualization
+from .pose_topics import PoseTopics
+
+# stale-able group -> (attribute, message type, topic) of its latched publishers
+_GROUPS = {'truth': (('pub_truth', msgs.GroundTruth, '/world/ground_truth'),),
+           'credits': (('pub_credits', msgs.AreaCredits, '/world/area_credits'),),
+           'viz': (('pub_markers', MarkerArray, '/world/markers'),
+                   ('pub_true_map', OccupancyGrid, '/world/true_credit_map'),
+                   ('pub_noisy_map', OccupancyGrid, '/world/noisy_credit_map'))}
 
 
 class WatchTopics:
     """The watch publishers of a world node (see the module docstring)."""
 
     def __init__(self, node, world, step_ns):
+        self.node = node
         self.world = world
         self.step_ns = step_ns
-        self.pub_truth = node.create_publisher(msgs.GroundTruth, '/world/ground_truth', LATCHED_QOS)
-        self.pub_credits = node.create_publisher(msgs.AreaCredits, '/world/area_credits', LATCHED_QOS)
-        self.pub_markers = node.create_publisher(MarkerArray, '/world/markers', LATCHED_QOS)
-        self.pub_true_map = node.create_publisher(OccupancyGrid, '/world/true_credit_map', LATCHED_QOS)
-        self.pub_noisy_map = node.create_publisher(OccupancyGrid, '/world/noisy_credit_map', LATCHED_QOS)
+        for group in _GROUPS.values():
+            for attr, msg_type, topic in group:
+                setattr(self, attr, node.create_publisher(msg_type, topic, LATCHED_QOS))
         self._viz_pubs = (self.pub_markers, self.pub_true_map, self.pub_noisy_map)
+        self.poses = PoseTopics(node, world, step_ns)
         self._markers = visualization.WorldMarkers(world.size, world.area_size, world.description()['obstacles'])
         self.stale = set()            # topics skipped for want of a subscriber
         self.truth_version = -1       # world.truth_version last published
@@ -35,10 +49,19 @@ class WatchTopics:
     def _watched(self, name, pubs, only_watched):
         """False (and `name` marked stale) if only_watched and none of pubs has a subscriber."""
         if only_watched and not any(p.get_subscription_count() for p in pubs):
+            if name not in self.stale:
+                self._forget(name)
             self.stale.add(name)
             return False
         self.stale.discard(name)
         return True
+
+    def _forget(self, name):
+        """New publishers for a group going stale: nothing old for a late subscriber (module docstring)."""
+        for attr, msg_type, topic in _GROUPS[name]:
+            self.node.destroy_publisher(getattr(self, attr))
+            setattr(self, attr, self.node.create_publisher(msg_type, topic, LATCHED_QOS))
+        self._viz_pubs = (self.pub_markers, self.pub_true_map, self.pub_noisy_map)
 
     def publish_truth(self, only_watched=False):
         """/world/ground_truth of the current step."""
@@ -62,7 +85,9 @@ class WatchTopics:
         self.pub_noisy_map.publish(conversions.area_grid(world.noisy_credit, world.area_size, stamp))
 
     def publish_step(self, step, publish_period):
-        """What a step publishes: the truth when it changed, credits and maps every publish_period."""
+        """What a step publishes: the poses, the truth when it changed, credits and maps every
+        publish_period."""
+        self.poses.publish()
         if self.world.truth_version != self.truth_version:
             self.publish_truth(only_watched=True)
         if step % publish_period == 0:
@@ -71,6 +96,7 @@ class WatchTopics:
 
     def publish_all(self):
         """Everything, subscribers or not (the end of a run)."""
+        self.poses.publish(only_watched=False)
         self.publish_truth()
         self.publish_credits()
         self.publish_visualization()
