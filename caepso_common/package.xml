@@ -9,14 +9,20 @@
   <maintainer email="maintainers@caepso-ros2.org">caepso-ros2 maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- what its modules import (rosdep keys) -->
   <depend>rclpy</depend>
-  <depend>caepso_msgs</depend>
   <depend>rcl_interfaces</depend>
-  <depend>geometry_msgs</depend>
   <depend>builtin_interfaces</depend>
+  <depend>geometry_msgs</depend>
+  <depend>nav_msgs</depend>
+  <depend>caepso_msgs</depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
+  <!-- what its tests in test/ need (the shared helpers in the repository's tests/ too) -->
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

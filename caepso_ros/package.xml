@@ -8,19 +8,22 @@
   <maintainer email="maintainers@caepso-ros2.org">caepso-ros2 maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- what its modules import (rosdep keys) -->
   <depend>rclpy</depend>
-  <depend>caepso_msgs</depend>
-  <depend>caepso_common</depend>
-  <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>nav_msgs</depend>
-  <depend>visualization_msgs</depend>
-  <depend>rosgraph_msgs</depend>
-  <depend>builtin_interfaces</depend>
+  <depend>caepso_msgs</depend>
+  <depend>caepso_common</depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
+  <!-- what its tests in test/ need (the shared helpers in the repository's tests/ too) -->
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-timeout</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <!-- the controller tests drive a scripted world (tests/sim_helpers.py): tests only, the
+       robot's code never imports world_sim (launch_scripts/test/test_import_graph.py) -->
+  <test_depend>world_sim</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

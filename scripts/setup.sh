@@ -47,7 +47,8 @@ flock 9
 log() { printf '[setup] %s\n' "$*" >&2; }
 die() { printf '[setup] ERROR: %s\n' "$*" >&2; exit 1; }
 
-if [[ "${ROS_DISTRO:-}" == jazzy ]]; then MODE=system; else MODE=wheels; fi
+# a shell that sourced ./activate in wheels mode has ROS_DISTRO=jazzy too (CAEPSO_ROS_FROM_WHEELS)
+if [[ "${ROS_DISTRO:-}" == jazzy && -z "${CAEPSO_ROS_FROM_WHEELS:-}" ]]; then MODE=system; else MODE=wheels; fi
 if [[ -n "${ROS_DISTRO:-}" && "$ROS_DISTRO" != jazzy ]]; then
   die "ROS_DISTRO=$ROS_DISTRO is sourced; this project needs Jazzy (or nothing sourced: PyPI wheels)"
 fi

@@ -8,7 +8,6 @@ from caepso_common import grid
 from caepso_common.protocol import (HELP_ACK, HELP_REQUEST, OBSTACLE, SURVIVOR, AreaChoice, Command,
                                     Detection, Help, KnowledgeShare, MaskCell, Observation)
 
-from caepso_ros.core.eliminations import KnownSurvivors
 from world_sim.config import WorldConfig
 from world_sim.radio import Radio
 from world_sim.swarm_step import SwarmStep
@@ -48,6 +47,8 @@ def window(center=0.0, near=None, far=None, default=0.0, row=12, col=12, off=-1.
 def known(step=0, row=12, col=12, near=None, far=None, center=0, area_size=20):
     """A KnownSurvivors holding, for each window cell given (near direction / far number ->
     steps left), one detected survivor in that area with that elimination time."""
+    # imported here: the world's own tests (world_sim/test) use this module without caepso_ros
+    from caepso_ros.core.eliminations import KnownSurvivors
     k = KnownSurvivors(area_size, 25, 5.0)
     cells = [(grid.WINDOW_CENTER, center)] if center else []
     cells += [(grid.NEAR_WINDOW_INDEX[d - 1], v) for d, v in (near or {}).items()]

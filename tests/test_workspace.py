@@ -40,17 +40,18 @@ BUILD_TYPES = {
     'launch_scripts': 'ament_python',
 }
 
-COMMON_DEPENDS = {'rclpy', 'caepso_msgs', 'std_msgs', 'geometry_msgs', 'nav_msgs',
-                  'visualization_msgs', 'rosgraph_msgs', 'builtin_interfaces', 'python3-numpy',
-                  'python3-yaml'}
+# the least each manifest must declare; that it declares exactly what its modules import is
+# test_ros_conventions.py's check
 REQUIRED_DEPENDS = {
     'caepso_msgs': {'std_msgs', 'geometry_msgs', 'rosidl_default_runtime'},
     'caepso_common': {'rclpy', 'caepso_msgs', 'rcl_interfaces', 'geometry_msgs', 'builtin_interfaces',
-                      'python3-numpy'},
-    'world_sim': COMMON_DEPENDS | {'caepso_common'},
-    'caepso_ros': COMMON_DEPENDS | {'caepso_common'},
+                      'python3-numpy', 'python3-yaml'},
+    'world_sim': {'rclpy', 'caepso_msgs', 'caepso_common', 'geometry_msgs', 'nav_msgs', 'visualization_msgs',
+                  'rosgraph_msgs', 'tf2_msgs', 'python3-numpy'},
+    'caepso_ros': {'rclpy', 'caepso_msgs', 'caepso_common', 'geometry_msgs', 'nav_msgs', 'python3-numpy',
+                   'python3-yaml'},
     'launch_scripts': {'rclpy', 'caepso_msgs', 'caepso_common', 'world_sim', 'caepso_ros', 'launch', 'launch_ros',
-                       'ros2bag', 'python3-numpy', 'python3-yaml', 'python3-matplotlib'},
+                       'python3-numpy', 'python3-yaml', 'python3-matplotlib'},
 }
 
 
