@@ -20,8 +20,8 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'robot = caepso_ros.robot_node:main',
-            'robots = caepso_ros.multi_robot_node:main',
+            'robot = caepso_ros.executables:robot',
+            'robots = caepso_ros.executables:robots',
         ],
     },
 )

@@ -38,8 +38,8 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'caepso = launch_scripts.cli:main',
-            'monitor = launch_scripts.monitor:main',
+            'caepso = launch_scripts.executables:caepso',
+            'monitor = launch_scripts.executables:monitor',
         ],
     },
 )

@@ -20,7 +20,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'world = world_sim.world_process:main',
+            'world = world_sim.executables:world',
         ],
     },
 )
