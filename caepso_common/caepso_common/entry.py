@@ -21,9 +21,11 @@ from rclpy.signals import SignalHandlerOptions
 
 from . import spin
 from .ros_params import remember_argv
+from .start import ignore_signals
 
 
 def _interrupted(prog):
+    ignore_signals()   # the launcher's own SIGINT follows the terminal's
     print(f'{prog}: interrupted during set-up', file=sys.stderr)
     rclpy.try_shutdown()
     sys.exit(130)
