@@ -39,6 +39,9 @@ BUILD_INPUTS := $(wildcard $(foreach d,$(PKG_DIRS),$(d)/package.xml $(d)/setup.p
 IN_ENV := . $(ROOT)/activate &&
 PYTEST := $(IN_ENV) python -m pytest
 PYTEST_ARGS ?=
+# every test folder once: each package's test/ (what `colcon test` runs for it), and tests/ for
+# anything still there (its helpers are shared by all)
+TEST_DIRS := $(wildcard caepso_common/test world_sim/test caepso_ros/test launch_scripts/test) tests
 CAEPSO_RUN ?= caepso run --engine ros --controller caepso
 
 .PHONY: setup deps build tools test test-quick test-long run bench bench-speed freeze clean distclean
@@ -73,17 +76,17 @@ build: $(DEPS_STAMP)
 
 # -m "": no marker filter (pytest.ini deselects the long tests by default, for quick runs)
 test: setup
-	$(PYTEST) -q -m "" tests $(PYTEST_ARGS)
+	$(PYTEST) -q -m "" $(TEST_DIRS) $(PYTEST_ARGS)
 
 test-quick: setup
-	$(PYTEST) -q tests $(PYTEST_ARGS)
+	$(PYTEST) -q $(TEST_DIRS) $(PYTEST_ARGS)
 
 # pytest exits 5 when it selects no test: that is fine here (no long test yet). Selection is
 # checked first, quietly, so that the last pytest summary of CI is a run that executed tests.
 test-long: setup
-	@rc=0; $(PYTEST) --collect-only -q -m long tests >/dev/null 2>&1 || rc=$$?; \
+	@rc=0; $(PYTEST) --collect-only -q -m long $(TEST_DIRS) >/dev/null 2>&1 || rc=$$?; \
 	  if [ $$rc -eq 5 ]; then echo "test-long: no test is marked long yet, nothing to run"; exit 0; fi; \
-	  rc=0; $(PYTEST) -q -m long tests $(PYTEST_ARGS) || rc=$$?; \
+	  rc=0; $(PYTEST) -q -m long $(TEST_DIRS) $(PYTEST_ARGS) || rc=$$?; \
 	  if [ $$rc -eq 5 ]; then echo "test-long: no long tests selected"; exit 0; fi; exit $$rc
 
 run: setup

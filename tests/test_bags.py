@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 import yaml
 
+import helpers
 from helpers import exe, spawn, stop, wait_for_output
 
 from launch_scripts.cli import bundled_knowledge
@@ -110,7 +111,7 @@ def monitor_cmd(output):
     return [exe('launch_scripts', 'monitor'), '--ros-args', '-p', f'output:={output}']
 
 
-FAKE_STATUS = Path(__file__).resolve().parent / 'nodes' / 'fake_status.py'
+FAKE_STATUS = helpers.ROOT / 'tests' / 'nodes' / 'fake_status.py'
 FAKE_AFTER = 300   # the hostile's fake FINISHED comes once the world is at this step
 
 

@@ -14,7 +14,6 @@ See docs/SECURITY.md for what this does not protect against.
 """
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -40,7 +39,7 @@ from world_sim.world_node import WorldNode
 
 pytestmark = pytest.mark.timeout(300)
 
-NODES = Path(__file__).resolve().parent / 'nodes'
+NODES = helpers.ROOT / 'tests' / 'nodes'
 FLOOD = NODES / 'hostile_flood.py'
 ROBOTS = 3
 FUZZ = settings(max_examples=300, deadline=None,

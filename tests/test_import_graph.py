@@ -8,13 +8,14 @@ import made through a third module.
 import ast
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 from catkin_pkg.package import parse_package
 
-ROOT = Path(__file__).resolve().parents[1]
+import helpers
+
+ROOT = helpers.ROOT
 
 # package: top-level modules it must never import
 FORBIDDEN = {

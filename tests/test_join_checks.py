@@ -24,7 +24,7 @@ from world_sim.world import World
 
 pytestmark = pytest.mark.timeout(240)
 
-NODES = Path(__file__).parent / 'nodes'
+NODES = helpers.ROOT / 'tests' / 'nodes'
 
 
 def spec_of(max_steps=400, **extra):

@@ -26,10 +26,17 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-# the packages' sources (launch/*.launch.py and setup.py included), the tests and the benchmarks
-PATHS = ['caepso_common', 'world_sim', 'caepso_ros', 'launch_scripts', 'tests', 'bench']
+import helpers
+
+ROOT = helpers.ROOT
+# the packages' sources (launch/*.launch.py and setup.py included, their test/ folders too), the
+# shared test helpers and session set-up, and the benchmarks
+PATHS = ['caepso_common', 'world_sim', 'caepso_ros', 'launch_scripts', 'tests', 'bench'] + \
+    [f for f in ('conftest.py',) if (ROOT / f).is_file()]
 EXCLUDE = ['bench/barrier.py']
+# each package's tests: held to the rules of tests/ (below), not of its modules
+TEST_DIRS = [f'{p}/test' for p in ('caepso_common', 'world_sim', 'caepso_ros', 'launch_scripts')
+             if (ROOT / p / 'test').is_dir()]
 DOCSTRING_CODES = ['D100', 'D101', 'D102', 'D103', 'D104', 'D106', 'D419']
 
 pytestmark = pytest.mark.timeout(120)
@@ -56,6 +63,8 @@ def sources(*paths):
     name starts with '.' or '_')."""
     out = set()
     for p in paths:
+        if (ROOT / p).is_file():
+            out.add(p)
         for f in (ROOT / p).rglob('*.py'):
             rel = f.relative_to(ROOT)
             if not any(part[0] in '._' for part in rel.parts[:-1]) and str(rel) not in EXCLUDE:
@@ -82,16 +91,19 @@ def test_flake8():
     assert rc == 0, findings(out)
 
 
-SCRIPTS = ['tests', 'bench']   # held to every docstring rule but D103 (see above)
+# held to every docstring rule but D103 (see above)
+SCRIPTS = ['tests', 'bench'] + [p for p in PATHS if p == 'conftest.py'] + TEST_DIRS
 
 
 @pytest.mark.parametrize('paths, codes', [
-    ([p for p in PATHS if p not in SCRIPTS], DOCSTRING_CODES),
+    ([p for p in PATHS if p not in SCRIPTS], DOCSTRING_CODES),   # TEST_DIRS excluded below
     (SCRIPTS, [c for c in DOCSTRING_CODES if c != 'D103']),
 ], ids=['packages', 'tests-and-bench'])
 def test_pep257(paths, codes):
     # --select=...: with a space, its nargs='+' would take the paths as codes
+    excluded = EXCLUDE + [d for d in TEST_DIRS if d not in paths]
     rc, out = run([tool('ament_pep257'), '--select=' + ','.join(codes), *paths,
-                   '--exclude', *EXCLUDE])
-    assert checked(r'^checking (\S+\.py)$', out) == sources(*paths), out
+                   '--exclude', *excluded])
+    want = {f for f in sources(*paths) if not any(f.startswith(d + '/') for d in excluded)}
+    assert checked(r'^checking (\S+\.py)$', out) == want, out
     assert rc == 0, findings(out)

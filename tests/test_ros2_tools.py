@@ -25,7 +25,7 @@ import yaml
 import helpers
 from helpers import spawn, stop, wait_for_output
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = helpers.ROOT
 
 
 @pytest.fixture(scope='module', autouse=True)

@@ -9,7 +9,6 @@ A hostile process (tests/nodes/hostile_peer.py) publishes garbage on a robot's t
 import json
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,7 +19,7 @@ import helpers
 from caepso_msgs import msg as m
 from caepso_common.qos import LATCHED_QOS
 
-NODES = Path(__file__).resolve().parent / 'nodes'
+NODES = helpers.ROOT / 'tests' / 'nodes'
 STANDIN = NODES / 'standin_robot.py'
 HOSTILE = NODES / 'hostile_peer.py'
 RUN_TIMEOUT = 45.0    # one whole run, discovery included; a healthy one takes a few seconds
