@@ -27,9 +27,10 @@ from caepso_msgs import msg as caepso_msg
 
 from caepso_common import conversions, joinkey
 from caepso_common.entry import build_or_exit, init_or_exit
+from caepso_common.latched import FreshLatched
 from caepso_common.ros_params import declare_dataclass, read_dataclass, seal
 from caepso_common.protocol import KnowledgeShare
-from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, peer_writer_qos
+from caepso_common.qos import LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, peer_writer_qos
 from caepso_common.spin import close, ignore_signals, spin_until
 
 from . import watch
@@ -89,8 +90,8 @@ class RobotNode(Node):
         self.pub_knowledge = self.create_publisher(caepso_msg.KnowledgeShare, 'outbox/knowledge', peer_writer_qos())
         self.pub_help = self.create_publisher(caepso_msg.Help, 'outbox/help', peer_writer_qos())
         self.pub_state = self.create_publisher(caepso_msg.RobotState, 'state', STREAM_QOS)
-        self.pub_mask = self.create_publisher(OccupancyGrid, 'mask', LATCHED_QOS)
-        self.pub_path = self.create_publisher(Path, 'path', LATCHED_QOS)
+        self.pub_mask = FreshLatched(self, OccupancyGrid, 'mask')   # never an old copy for a late subscriber
+        self.pub_path = FreshLatched(self, Path, 'path')
         self.create_subscription(caepso_msg.Observation, 'observation', self._on_observation, LOCKSTEP_QOS)
         self.create_subscription(caepso_msg.KnowledgeShare, 'inbox/knowledge', self._on_knowledge_raw, PEER_QOS,
                                  raw=True)
@@ -215,9 +216,14 @@ class RobotNode(Node):
         if step % config.path_period == 0:
             self.path.append(watch.pose_msg(obs.x, obs.y, stamp))   # a deque of path_length: the oldest goes
             self._path_added += 1
-            if self._path_added % 10 == 0 and self.pub_path.get_subscription_count():
-                self.pub_path.publish(watch.path_msg(self.path, stamp))
-        if step % config.mask_period == 0 and self.pub_mask.get_subscription_count():
+            if self._path_added % 10 == 0:
+                if self.pub_path.watched():
+                    self.pub_path.publish(watch.path_msg(self.path, stamp))
+                else:
+                    self.pub_path.skipped()
+        if step % config.mask_period == 0 and not self.pub_mask.watched():
+            self.pub_mask.skipped()
+        elif step % config.mask_period == 0:
             mask = self.session.controller.mask()
             if mask is not None:
                 self.pub_mask.publish(conversions.area_grid(mask[0], self.params.area_size, stamp,
