@@ -34,13 +34,13 @@ RUN_TIMEOUT = 180.0        # seconds for one distributed run before it counts as
 
 # controller, seed, world changes, with knowledge, event kinds that must occur
 CASES = [
-    ('random', 2, {}, False, {'rescued'}),
+    ('random', 1, {}, False, {'rescued'}),
     ('linear', 2, {}, False, {'rescued'}),
     ('pso', 8, {}, False, {'knowledge_share'}),       # a seed where PSO robots move at all
     ('aepso', 5, {}, False, {'rescued', 'area_choice', 'knowledge_share'}),
     ('caepso', 1, {}, False, {'rescued', 'area_choice', 'knowledge_share'}),
     ('caepso', 1, {}, True, {'rescued', 'area_choice', 'knowledge_share'}),
-    ('caepso', 5, {'scenario': 'heterogeneous'}, False,
+    ('caepso', 3, {'scenario': 'heterogeneous'}, False,
      {'rescued', 'area_choice', 'knowledge_share', 'help_request', 'help_ack'}),
 ]
 IDS = ['random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk', 'caepso-heterogeneous']
@@ -65,8 +65,8 @@ def knowledge_file(tmp_path_factory):
 
 
 # A distributed run equals the in-process one only if no robot is ever late: a lockstep_timeout
-# beyond RUN_TIMEOUT makes lateness impossible, however loaded the machine (the default 5 s is not:
-# issue 14). A test that wants lateness sets its own.
+# beyond RUN_TIMEOUT makes lateness impossible, however loaded the machine (the default 5 s is not,
+# on a loaded machine). A test that wants lateness sets its own.
 NEVER_LATE = (('lockstep_timeout', 1000.0),)
 
 

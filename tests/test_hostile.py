@@ -222,7 +222,7 @@ def world_node(context):
 @pytest.fixture
 def robot_node(context):
     node = RobotNode(robot_id=0, context=context, parameter_overrides=[
-        Parameter('swarm_size', value=ROBOTS), Parameter('controller', value='caepso'), Parameter('seed', value=3),
+        Parameter('swarm_size', value=ROBOTS), Parameter('controller', value='caepso'),
         Parameter('inbox_limit', value=4), Parameter('inbox_buffer', value=64)])
     quiet(node)
     yield node
@@ -339,7 +339,8 @@ def test_robot_observation_and_inbox_handlers_never_raise_and_count(robot_node, 
         assert (node.session.received - received) + counted == 1, (msg, d)
     assert node.session.buffer.size <= node.config.inbox_buffer
     assert all(len(v) <= node.config.inbox_limit * ROBOTS for v in node.session.buffer.steps.values())
-    mask = node.session.controller.mask()
+    # no controller before the first observation (it is built with the seed the world hands)
+    mask = node.session.controller.mask() if node.session.controller is not None else None
     if mask is not None:
         assert np.isfinite(mask[0]).all() and (mask[0] >= 0).all()
 
@@ -348,7 +349,7 @@ def test_robot_merges_hostile_cells_without_raising_its_mask(context, world_mode
     """Hostile shares used by the controller (they fill the announced inbox_count): huge values,
     claimed experts, observation and speculation flags; the mask values only ever fall."""
     node = RobotNode(robot_id=0, context=context, parameter_overrides=[
-        Parameter('swarm_size', value=ROBOTS), Parameter('controller', value='caepso'), Parameter('seed', value=3)])
+        Parameter('swarm_size', value=ROBOTS), Parameter('controller', value='caepso')])
     try:
         world = World(WorldConfig(seed=3, robots=ROBOTS, illusion_warmup=5))
         previous = None
@@ -505,14 +506,14 @@ def test_outbox_attack_is_refused_and_the_mission_is_the_in_process_one(spawn, t
     steps, robots = 400, 3
     # a lockstep timeout beyond the test's own (180 s): a late robot changes the run, and under the
     # flood on a loaded machine a step can wait tens of seconds; this test is about the hostile
-    # messages, so lateness must be impossible, not merely unlikely (issue 14)
+    # messages, so lateness must be impossible, not merely unlikely
     spec = SwarmSpec(controller='caepso',
                      world_extra=(('join_timeout', 60.0), ('lockstep_timeout', 1000.0))).with_world(
         seed=1, robots=robots, max_steps=steps)
     procs = start_swarm(spawn, spec, tmp_path, only=('world',))
     # 20 bursts a second (360 messages/s) and one per step: more than the world's command readers
-    # keep (KEEP_LAST 10) between two takes, so honest commands are pushed out of the history
-    # (issue 16); the world asks a robot again for a missing answer (docs/SECURITY.md), so the run
+    # keep (KEEP_LAST 10) between two takes, so honest commands are pushed out of the history;
+    # the world asks a robot again for a missing answer (docs/SECURITY.md), so the run
     # must still be the in-process one
     flood = spawn(flood_cmd('outbox', robots, period=0.05), name='flood')
     # the robots only once the flood reaches the world and the radio (the world steps only when

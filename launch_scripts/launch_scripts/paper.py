@@ -32,8 +32,12 @@ METHOD_LABEL = {'random': 'Random walk', 'linear': 'Linear sweep', 'pso': 'Basic
                 'caepso+pk-help': 'CAEPSO + pk, without help requests',
                 'aepso-randomties': 'AEPSO, random area-choice ties',
                 'aepso-randomties-areasuspend': 'AEPSO, random ties + per-area suspend',
-                'aepso-suspendrandom': 'AEPSO, suspend relocation at a random heading',
+                'aepso-suspendrandom': 'AEPSO, every suspend relocation at a random heading',
+                'aepso-suspendcentre': 'AEPSO, every suspend relocation towards the centre (earlier default)',
+                'oracle': 'Oracle (knows the noise model: Eq. 7 inverse)',
+                'oracle-ring': 'Oracle (knows the noise model: ring filter)',
                 'pso-zerov': 'Basic PSO, V(0) = 0 (first version)',
+                'pso-rewardfitness': 'Basic PSO, fitness = step reward alone (first version)',
                 'aepso-ackexploit': 'AEPSO, help acked only when not exploiting (first version)',
                 'caepso+pk-ackexploit': 'CAEPSO + pk, help acked only when not exploiting (first version)',
                 'caepso+lk': 'CAEPSO + learned knowledge',
@@ -42,8 +46,11 @@ METHOD_LABEL = {'random': 'Random walk', 'linear': 'Linear sweep', 'pso': 'Basic
 # the methods of a shift set: CAEPSO without knowledge and with each kind. The credit-blind linear
 # sweep only where its runs differ from the homogeneous-new set's (another swarm size): the noise
 # does not change them
-SHIFT_METHODS = ('caepso', 'caepso+pk', 'caepso+lk')
-# the shift of the noise weights (issue 12): Eq. 7's a and b drawn per run, each from this range
+SHIFT_METHODS = ('caepso', 'caepso+pk', 'caepso+lk', 'oracle')
+# the deterministic readings of Eq. 7 (SPEC 2.3), each a set of its own beside the default: under
+# both the step-0 map is an exact code of the truth, which their oracle rows show
+NAMED_NOISES = ('illusion-sourced', 'illusion')
+# the shift of the noise weights: Eq. 7's a and b drawn per run, each from this range
 # (training: a = b = 0.125)
 SHIFT_AB = (0.05, 0.2)
 LEARNED_ABLATIONS = ('caepso+lk', 'caepso+lk-speculation', 'caepso+lk-threshold0')
@@ -87,23 +94,24 @@ def protocol(runs=20, train_seeds=None, new_seeds=None, max_steps=20000):
         sets[f'{scen}-new'] = (base, new_seeds, experiment.METHODS, scen)
     # the other readings of Eq. 7 (SPEC 2.3), with the knowledge trained under the default; under
     # the literal recurrence speculation can never fire, which its ablation shows
-    for noise in ('illusion', 'illusion-recomputed'):
+    for noise in NAMED_NOISES:
         if noise != DEFAULT_NOISE:
             base = SwarmSpec().with_world(scenario='homogeneous', noise=noise, max_steps=max_steps)
             extra = ('caepso+pk-speculation',) if noise == 'illusion' else ()
             sets[f'homogeneous-new-{noise}'] = (base, new_seeds, experiment.METHODS + extra, 'homogeneous')
     # ablations: CAEPSO + past knowledge minus one heuristic at a time, and the alternative [C]
     # readings (SPEC 4.1, 4.2 b, e, g), on the new placements
-    base = SwarmSpec().with_world(scenario='homogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
-    sets['ablations-homogeneous-new'] = (base, new_seeds, experiment.ABLATIONS + LEARNED_ABLATIONS, 'homogeneous')
-    base = SwarmSpec().with_world(scenario='heterogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
-    sets['ablations-heterogeneous-new'] = (base, new_seeds, experiment.HELP_ABLATIONS, 'heterogeneous')
-    # shifts (SPEC 5.6): testing unlike training, the knowledge of the homogeneous default training.
-    # The noise-weight shift has a target (issue 12) and all the runs; the others half of them (a
-    # full protocol on two cores must stay within an afternoon). The other readings of Eq. 7 are
-    # shifts too: their sets above have every method.
-    hom = SwarmSpec().with_world(scenario='homogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
+    # on the first half of the new placements: two cores must run the protocol within an hour
     half = new_seeds[:max(1, len(new_seeds) // 2)]
+    base = SwarmSpec().with_world(scenario='homogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
+    sets['ablations-homogeneous-new'] = (base, half, experiment.ABLATIONS + LEARNED_ABLATIONS, 'homogeneous')
+    base = SwarmSpec().with_world(scenario='heterogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
+    sets['ablations-heterogeneous-new'] = (base, half, experiment.HELP_ABLATIONS, 'heterogeneous')
+    # shifts (SPEC 5.6): testing unlike training, the knowledge of the homogeneous default training.
+    # The noise-weight shift has a target (at most 5 points lost, docs/results/README.md) and all the
+    # runs; the others half of them (a full protocol on two cores must stay within an afternoon).
+    # The other readings of Eq. 7 are shifts too: their sets above have every method.
+    hom = SwarmSpec().with_world(scenario='homogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
     sets['shift-noise-weights'] = (hom, new_seeds, SHIFT_METHODS, 'homogeneous', 'ab-shift',
                                    {s: shift_weights(s) for s in new_seeds})
     sets['shift-noise-illusion-sourced-random'] = (hom.with_world(noise='illusion-sourced-random'), half,
@@ -266,15 +274,19 @@ def write_report(out):
             by_method.setdefault(m, []).append(t)
         what = describe_set(s)
         lines += [f'## {name} ({what}, seeds {s["seeds"][0]}-{s["seeds"][-1]})', '',
-                  '| method | rescued % (95 % CI) | paper | time to rescue (95 % CI) | eliminated | mapped % | '
-                  'collisions | steps | knowledge msgs | help requests / acks |',
-                  '|---|---|---|---|---|---|---|---|---|---|']
+                  '| method | rescued % (95 % CI) | paper | time to rescue (95 % CI) | gap to oracle: rescued pp / '
+                  'time | eliminated | mapped % | collisions | steps | knowledge msgs | help requests / acks |',
+                  '|---|---|---|---|---|---|---|---|---|---|---|']
         curves = {}
+        # the reference every method is reported against (SPEC 4.7): the oracle of this set
+        oracle = _load_done(out, by_method['oracle']) if 'oracle' in by_method else []
+        ref = (mean(100.0 * x['rescued'] / x['survivors'] for x in oracle),
+               mean(time_to_rescue(x, max_steps) for x in oracle)) if oracle else None
         for m in s['methods']:
             sums = _load_done(out, by_method[m])
             paper = '' if name.startswith('shift-') else PAPER.get((s['scenario'], m), '')
             if not sums:
-                lines.append(f'| {METHOD_LABEL[m]} | not run yet | {paper} | | | | | | | |')
+                lines.append(f'| {METHOD_LABEL[m]} | not run yet | {paper} | | | | | | | | |')
                 continue
             label = METHOD_LABEL[m] + ('' if len(sums) == len(s['seeds'])
                                        else f' ({len(sums)} of {len(s["seeds"])} runs)')
@@ -282,8 +294,9 @@ def write_report(out):
             mu, hw = ci95(resc)
             tmu, thw = ci95([time_to_rescue(x, max_steps) for x in sums])
             ev = [x.get('event_counts', {}) for x in sums]
+            gap = '' if ref is None else f'{mu - ref[0]:+.1f} / {tmu - ref[1]:+.0f}'
             lines.append(
-                f'| {label} | {mu:.1f} ± {hw:.1f} | {paper} | {tmu:.0f} ± {thw:.0f} | '
+                f'| {label} | {mu:.1f} ± {hw:.1f} | {paper} | {tmu:.0f} ± {thw:.0f} | {gap} | '
                 f'{mean(x["eliminated"] for x in sums):.1f} | {100 * mean(x["mapped_fraction"] for x in sums):.1f} | '
                 f'{mean(x["collisions"] for x in sums):.0f} | {mean(x["steps_run"] for x in sums):.0f} | '
                 f'{mean(e.get("knowledge_share", 0) for e in ev):.0f} | '

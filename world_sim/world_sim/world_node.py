@@ -7,7 +7,7 @@ the join rules' (admission). This node owns the clocks and the topics: it publis
 observations and inbox deliveries, feeds the answers DDS brings to the swarm step, closes the step
 when it is ready or its deadline passed, and asks a silent robot again.
 
-Topics (see the README's topic table): /clock, /world/description, /world/status, /world/events,
+Topics (see the topic table of docs/INTERFACES.md): /clock, /world/description, /world/status, /world/events,
 /robot_<i>/observation; the watch topics of watch_topics.WatchTopics; the radio's (radio_node). It
 listens to /robot_<i>/join and /robot_<i>/command.
 """
@@ -18,7 +18,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from caepso_msgs import msg as msgs
 
-from caepso_common import conversions, joinkey
+from caepso_common import conversions, joinkey, rng
 from caepso_common.ros_params import declare_dataclass, read_dataclass, seal
 from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS
 
@@ -62,6 +62,9 @@ class WorldNode(Node):
         self.step_ns = self.params.step_ns
         self._world_values = joinkey.world_values(self.config)
         self.world = World(self.config)
+        # each robot's own seed, handed in its observations: the run seed, from which the world's
+        # survivors can be rebuilt, never leaves the world (SPEC 2.6)
+        self.robot_seeds = {i: rng.robot_seed(self.config.seed, i) for i in self.world.robot_ids}
         self.radio = Radio(self.config)
         self.swarm = SwarmStep(self.world, self.radio, self.params.lost_after, self.params.mode)
         self.recorder = self.swarm.recorder
@@ -291,7 +294,8 @@ class WorldNode(Node):
     def _publish_observation(self, i, inbox_count, done=False):
         # the CDR bytes rclpy would serialize (conversions.observation_to_cdr): publishing a
         # message object costs its conversion and serialization, about 50 µs, on every step
-        data = conversions.observation_to_cdr(self.swarm.observe(i, inbox_count), self.step_ns, done)
+        data = conversions.observation_to_cdr(self.swarm.observe(i, inbox_count), self.step_ns, done,
+                                              self.robot_seeds[i])
         self.silent.published(i, data)
         self.pub_obs[i].publish(data)
 
