@@ -2,9 +2,10 @@
 README.md, CONTRIBUTING.md, bench/README.md and docs/*.md points at a file that exists, and the
 README stays an entrance (at most 250 lines) with the rest in docs/."""
 import re
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+import helpers
+
+ROOT = helpers.ROOT
 README_MAX_LINES = 250
 # [text](target) and ![alt](target); a target ends at whitespace or ')' (an optional "title" follows)
 LINK = re.compile(r'!?\[[^\]]*\]\(\s*<?([^)\s>]+)>?(?:\s+"[^"]*")?\s*\)')
