@@ -23,6 +23,7 @@ class FreshLatched:
         return self._pub.get_subscription_count() > 0
 
     def publish(self, msg):
+        """Publish msg (the history now holds it)."""
         self._pub.publish(msg)
         self._holds = True
 
@@ -34,4 +35,5 @@ class FreshLatched:
             self._holds = False
 
     def get_subscription_count(self):
+        """The publisher's matched subscribers, as rclpy's Publisher says."""
         return self._pub.get_subscription_count()

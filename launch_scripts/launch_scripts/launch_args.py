@@ -10,7 +10,7 @@ section ('/world', '/**', ...) gives the WorldConfig values, its robot section (
 (a wildcard is a whole name), and a key rcl would refuse is refused here too. The arguments
 robots, controller, scenario, seed, noise, mode and knowledge_file are empty by default: given,
 they win over the file; empty, the file's value is used, else the default of `caepso run`
-(5 caepso robots, homogeneous, seed 1, illusion-sourced, lockstep, the bundled knowledge file;
+(5 caepso robots, homogeneous, seed 1, WorldConfig's noise, lockstep, the bundled knowledge file;
 knowledge_file:=none for CAEPSO without it). The file is also passed to every node, so parameters
 that are not part of the spec (lockstep_timeout, publish_period, inbox_timeout, mask_period, ...)
 reach the nodes too; the process list's own values come after it in a section named after the
@@ -24,21 +24,22 @@ from dataclasses import fields
 import yaml
 
 from world_sim.config import WorldConfig
+from world_sim.noise import MODES as NOISE_MODES
 
 from caepso_ros.core.params import ControllerParams
+from caepso_ros.core.registry import CONTROLLERS
 
 from .swarm import WORLD_DERIVED, SwarmSpec
 
 # name: (default, description), in the order `ros2 launch -s` shows them
 ARGS = {
     'robots': ('', 'number of robots (empty: params_file, else 5)'),
-    'controller': ('', 'random, linear, pso, aepso or caepso (empty: params_file, else caepso)'),
+    'controller': ('', ', '.join(CONTROLLERS) + ' (empty: params_file, else caepso)'),
     'scenario': ('', 'homogeneous or heterogeneous (empty: params_file, else homogeneous)'),
     'knowledge_file': ('', 'past-knowledge YAML for caepso (empty: params_file, else the bundled file; '
                            'none: no past knowledge)'),
     'seed': ('', 'run seed (empty: params_file, else 1)'),
-    'noise': ('', 'illusion, illusion-sourced, illusion-recomputed, relational, random or none (empty: '
-                  'params_file, else illusion-sourced)'),
+    'noise': ('', ', '.join(NOISE_MODES) + f' (empty: params_file, else {WorldConfig().noise})'),
     'mode': ('', 'lockstep or realtime (empty: params_file, else lockstep)'),
     'params_file': ('', 'ROS parameters YAML (e.g. config/swarm.yaml): the rest of the world and robot '
                         'parameters; the arguments above, when given, win over it'),
@@ -49,7 +50,7 @@ ARGS = {
     'output_dir': ('', 'where the world writes summary.json, events.jsonl, trajectories.npz'),
 }
 # what an empty argument means when params_file does not set it either (those of `caepso run`)
-DEFAULTS = {'robots': 5, 'controller': 'caepso', 'scenario': 'homogeneous', 'seed': 1, 'noise': 'illusion-sourced',
+DEFAULTS = {'robots': 5, 'controller': 'caepso', 'scenario': 'homogeneous', 'seed': 1, 'noise': WorldConfig().noise,
             'mode': 'lockstep'}
 
 WORLD_NODE, ROBOT_NODE = '/world', '/robot_0/robot'
