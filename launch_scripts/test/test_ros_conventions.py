@@ -5,7 +5,8 @@
 - `-p comm_range:=100` (an integer for a double) starts a world; `ros2 param describe` shows a
   range; use_sim_time is read-only like every other parameter.
 - /tf names every robot's frame, /robot_<i>/pose is a PoseStamped in map, a latched marker array is
-  of the current step; Ctrl-C mid-run and at start-up ends every process without a traceback.
+  of the current step; Ctrl-C mid-run and at start-up ends every process without a traceback; the
+  robots' last lines reach /rosout with a severity; launch labels the processes after the robots.
 - `. ./activate` sets ROS_DISTRO, ROS_VERSION, ROS_PYTHON_VERSION; a LICENSE; each package.xml
   declares what its modules import, and nothing else.
 - `colcon test` runs a package's tests and `colcon test-result --all` counts them.
@@ -149,10 +150,18 @@ def test_tf_and_poses_at_sim_time_current_markers_and_ctrl_c_mid_run(tmp_path):
         assert m, markers[-2000:]
         # publish_period is 10 steps (1 s of sim time): the copy is at most that much behind
         assert int(m.group(1)) + int(m.group(2)) * 1e-9 >= before - 1.0, (markers[:300], before)
+        rosout = spawn(['ros2', 'topic', 'echo', '/rosout'], name='rosout')
+        wait_for_output(rosout, 'msg:', timeout=60)
     finally:
         os.killpg(launch.pid, signal.SIGINT)    # what Ctrl-C in its terminal sends
         launch.wait(timeout=60)
+    # the robots' last lines reach /rosout, with their severity (30: WARN for an interrupted robot)
+    wait_for_output(rosout, r'name: robot_\d\.robot\s+msg: .*robot \d exits', timeout=30, regex=True)
+    stop(rosout)
+    assert re.search(r"level: (20|30)\s+name: robot_\d\.robot\s+msg: '?(interrupted|run ended): robot \d exits",
+                     rosout.output()), rosout.output()[-3000:]
     out = launch.output()
+    assert re.search(r'\[robot_0-\d+\] ', out) and re.search(r'\[robot_1-\d+\] ', out), 'labels after the ids'
     assert launch.returncode == 0, out[-4000:]
     no_crash(out)
     assert 'process has died' not in out, out[-4000:]
