@@ -21,8 +21,8 @@ import difflib
 import re
 from dataclasses import fields
 
-import yaml
 
+from caepso_common.safe_yaml import safe_load
 from world_sim.config import WorldConfig
 from world_sim.noise import MODES as NOISE_MODES
 
@@ -89,7 +89,7 @@ def check_arguments(argv):
 def params_file_values(path):
     """({world parameter: value}, {robot parameter: value}) of a ROS parameters YAML file."""
     with open(path) as f:
-        doc = yaml.safe_load(f) or {}
+        doc = safe_load(f) or {}   # bounded alias expansion: a params file may come from anyone
     if not isinstance(doc, dict):
         raise ValueError(f'{path}: not a ROS parameters file (a mapping of node names)')
     world, robot = {}, {}
