@@ -11,7 +11,7 @@ Fixtures:
     ros_env   dict: the environment for a ROS subprocess (a copy; change it freely)
     spawn     spawn(cmd, env=None, name=None, cwd=None) like helpers.spawn, but every process it
               started is stopped when the test ends
-    recorded  (session) the recorded mission of tests/test_bags.py, shared with test_monitor.py
+    recorded  (session) the recorded mission of launch_scripts/test/test_bags.py, shared with test_monitor.py
               and test_play.py
 """
 

@@ -3,7 +3,7 @@
   . ./activate && python bench/bench_radio_loss.py [--seeds 1001-1020] [--loss 0,0.1,0.3] [--jobs 2]
 
 Each run is the in-process engine, which gives the distributed run's events exactly for the same
-seed and loss (tests/test_faults.py proves it at 30 % loss), at a fraction of the time. Prints,
+seed and loss (launch_scripts/test/test_faults.py proves it at 30 % loss), at a fraction of the time. Prints,
 per loss level, the rescued % (mean and 95 % CI over the seeds), eliminated survivors, radio
 copies sent / lost / delivered and mean steps.
 """

@@ -1,7 +1,7 @@
 """Helpers for tests that start ROS 2 processes: a per-run ROS environment and safe subprocesses.
 
 Every pytest run gets its own ROS_DOMAIN_ID (so parallel runs and CI never hear each other) and
-its own ROS_LOG_DIR / ROS_HOME in a temporary folder (tests/conftest.py calls setup_session()).
+its own ROS_LOG_DIR / ROS_HOME in a temporary folder (conftest.py calls setup_session()).
 Processes started with spawn() get that environment, run in their own process group, write their
 output to a log file, and are ended by stop(): SIGINT, then SIGTERM, then SIGKILL, each to the
 whole group, because an rclpy process may ignore a signal (EventsExecutor.spin) or livelock in

@@ -13,5 +13,5 @@ entry        rclpy start-up and shutdown of a node's process (one clear line on 
 spin         the one spin-until-the-end loop of every executable, and its teardown
 
 No module here imports world_sim or caepso_ros: both depend on this package, neither on the
-other (tests/test_import_graph.py keeps it so).
+other (launch_scripts/test/test_import_graph.py keeps it so).
 """

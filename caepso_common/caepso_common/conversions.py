@@ -232,7 +232,8 @@ def events_to_msg(step, events, step_ns):
 # ---- What the world publishes about itself -----------------------------------------------------
 # Built from the model's own state (world_sim.world.World) and its config: what people, recorders and
 # RViz watch. /world/ground_truth and the elimination field of /world/area_credits are the true state:
-# no robot subscribes to them (docs/SPEC.md, the information boundary; tests/test_information_boundary.py).
+# no robot subscribes to them (docs/SPEC.md, the information boundary;
+# launch_scripts/test/test_information_boundary.py).
 
 def world_description_to_msg(world, config, step_ns):
     """The latched /world/description of a run: map, grid, noise, robots and their start, obstacles,
@@ -347,7 +348,7 @@ def peek_after_header(data, fmt):
 # one pass; rclpy publishes bytes as they are and a raw subscription hands them over.
 # knowledge_from_cdr returns None for anything it does not recognise exactly, and the caller
 # then takes rclpy's own path (deserialize_message), so a message that path accepts or refuses is
-# accepted or refused the same way. tests/test_conversions.py checks both against rclpy.
+# accepted or refused the same way. launch_scripts/test/test_conversions.py checks both against rclpy.
 _CDR_LE = b'\x00\x01'
 _CELL = 16       # from the second cell on, a MaskCell is 16 bytes: index at -6, value, flag at +8
 
@@ -443,7 +444,7 @@ def knowledge_from_cdr(data):
 # rclpy's publish converts a message to C and serializes it: for an Observation that is some 50 µs
 # of the world's step per robot, against 10 µs to publish bytes (measured). observation_to_cdr
 # writes the bytes rclpy would write for observation_to_msg(obs) (XCDR1 little endian; padding
-# zeroed); tests/test_conversions.py checks that rclpy reads them back as the observation.
+# zeroed); launch_scripts/test/test_conversions.py checks that rclpy reads them back as the observation.
 
 class _Cdr:
     """A little-endian CDR payload written field by field, aligned as Fast CDR aligns."""

@@ -18,7 +18,7 @@ from dataclasses import MISSING, dataclass, field, fields
 from typing import List, Optional, Tuple
 
 # The codes below are the .msg constants, kept as plain ints because this core imports no ROS
-# package; tests/test_msg_constants.py fails if one differs from its generated message class.
+# package; launch_scripts/test/test_msg_constants.py fails if one differs from its generated message class.
 
 # Behaviours (RobotCommand constants).
 EXPLORE, EXPLOIT, BOUNDARY, HELP, SWEEP = 0, 1, 2, 3, 4

@@ -8,7 +8,7 @@ for the step just answered, and both from a restarted world (an observation of s
 silence), and counts every message it refuses or does not use, by reason (DROP_REASONS).
 
 The node (robot_node.RobotNode) only converts messages, publishes what the session decided and
-logs what it reports; tests drive the session with no ROS at all (tests/test_robot_session.py).
+logs what it reports; tests drive the session with no ROS at all (caepso_ros/test/test_robot_session.py).
 The decisions live here, not in the node, so that they are tested without a ROS graph.
 """
 import math

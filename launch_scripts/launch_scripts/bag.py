@@ -305,7 +305,7 @@ def _make_recorder_node(writer, store, pattern, say):
                 profiles = [i.qos_profile for i in infos]
                 msgdef, _ = self.store.generate_msgdef(type_name, ros_version=2)
                 # the hash the publishers advertise, as rosbag2 records it; the local definition's
-                # otherwise. Both are RIHS01 of the same .msg, so they agree (tests/test_bags.py)
+                # otherwise. Both are RIHS01 of the same .msg, so they agree (launch_scripts/test/test_bags.py)
                 rihs01 = _topic_type_hash(infos, say, topic) or self.store.hash_rihs01(type_name)
                 conn = self.writer.add_connection(topic, type_name, msgdef=msgdef, rihs01=rihs01,
                                                   offered_qos_profiles=[offered_qos(p) for p in profiles])

@@ -1,6 +1,6 @@
 """config/swarm.yaml, written from the parameter dataclasses: every parameter is documented once, on
 its field (caepso_common.fielddoc), and the file a user copies says the same as
-`ros2 param describe` (tests/test_launch.py checks that the committed file is this output).
+`ros2 param describe` (launch_scripts/test/test_launch.py checks that the committed file is this output).
 
   python -m launch_scripts.params_file > launch_scripts/config/swarm.yaml    # after changing a field
 """

@@ -33,7 +33,7 @@ from caepso_common import rng as rng_mod
 from .config import STEP_MAX
 from .noise import make_noise
 
-ALIVE, RESCUED, ELIMINATED = 0, 1, 2           # SurvivorState constants (tests/test_msg_constants.py)
+ALIVE, RESCUED, ELIMINATED = 0, 1, 2           # SurvivorState constants (launch_scripts/test/test_msg_constants.py)
 
 _EPS = 1e-9
 _CELL_INDEX_MAX_ENTRIES = 2_000_000            # above this a near-point index scans all points
