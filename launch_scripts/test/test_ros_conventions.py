@@ -151,7 +151,9 @@ def test_tf_and_poses_at_sim_time_current_markers_and_ctrl_c_mid_run(tmp_path):
         # publish_period is 10 steps (1 s of sim time): the copy is at most that much behind
         assert int(m.group(1)) + int(m.group(2)) * 1e-9 >= before - 1.0, (markers[:300], before)
         rosout = spawn(['ros2', 'topic', 'echo', '/rosout'], name='rosout')
-        wait_for_output(rosout, 'msg:', timeout=60)
+        # subscribed once the graph says so (the nodes may log nothing more until they end)
+        ros2_until(['topic', 'info', '/rosout'], 'Subscription count: 1')
+        time.sleep(1.0)   # the graph is one side; the publishers match it a moment later
     finally:
         os.killpg(launch.pid, signal.SIGINT)    # what Ctrl-C in its terminal sends
         launch.wait(timeout=60)
