@@ -72,14 +72,14 @@ def draw_run(ax, recorder, title):
     ax.legend(loc='lower right', fontsize=6)
 
 
-def figure(path, drawn, curves):
+def figure(path, drawn, curves, title=''):
     """drawn: [(recorder, title)] trajectory panels; curves: {label: [(step, mean mapped %)]}."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, len(drawn) + 1, figsize=(4.2 * (len(drawn) + 1), 4.4))
-    for ax, (recorder, title) in zip(axes, drawn):
-        draw_run(ax, recorder, title)
+    for ax, (recorder, panel) in zip(axes, drawn):
+        draw_run(ax, recorder, panel)
     ax = axes[-1]
     for label, curve in curves.items():
         ax.plot([c[0] for c in curve], [c[1] for c in curve], marker='.', label=label)
@@ -88,6 +88,8 @@ def figure(path, drawn, curves):
     ax.set_ylim(bottom=0)
     ax.set_title('Mapped % over time', fontsize=8)
     ax.legend(fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -104,12 +106,13 @@ def main(argv=None):
                     help='radio range, px (default the world\'s 100; 710 spans the map: Eq. 4 over the whole swarm)')
     ap.add_argument('--plot', default='', help='PNG: trajectories and mapped %% curves')
     ap.add_argument('--plot-seeds', default='', help='seeds to draw, e.g. 1001,1014 (default: the first)')
+    ap.add_argument('--plot-title', default='', help='a title over the figure (what the panels are)')
     a = ap.parse_args(argv)
     seeds = experiment.parse_seeds(a.seeds)
     plot_seeds = experiment.parse_seeds(a.plot_seeds) if a.plot_seeds else seeds[:1]
     drawn, mean_curves = [], {}
     for n, method in enumerate(a.methods.split(',')):
-        mapped, rescued, curves = [], [], []
+        mapped, rescued, curves, moved = [], [], [], []
         for seed in seeds:
             summary, recorder, curve = run(method, seed, a.scenario, a.steps, a.every, a.comm_range)
             m = 100.0 * summary['mapped_fraction']
@@ -117,20 +120,26 @@ def main(argv=None):
             mapped.append(m)
             rescued.append(r)
             curves.append(curve)
-            print(f'{method} {a.scenario} seed {seed}: mapped {m:.2f} % rescued {r:.1f} %', flush=True)
+            pos = recorder.positions
+            reach = ((pos - pos[0]) ** 2).sum(axis=-1).max(axis=0) ** 0.5
+            left = int((reach > recorder.world.config.detection_radius).sum())
+            moved.append((left, pos.shape[1]))
+            print(f'{method} {a.scenario} seed {seed}: mapped {m:.2f} % rescued {r:.1f} %, {left} of '
+                  f'{pos.shape[1]} robots left their start disc (farthest {reach.max():.0f} px)', flush=True)
             if a.plot and n == 0 and seed in plot_seeds:
                 drawn.append((recorder, f'{method}, {a.scenario}, seed {seed}, {a.steps} steps:\n'
                                         f'mapped {m:.2f} %, rescued {r:.0f} %'))
         (mm, mh), (rm, rh) = ci95(mapped), ci95(rescued)
         rc = '' if a.comm_range is None else f', comm_range {a.comm_range:g}'
         print(f'== {method} {a.scenario} seeds {a.seeds} ({len(seeds)} runs, {a.steps} steps{rc}): '
-              f'mapped {mm:.2f} +- {mh:.2f} %, rescued {rm:.1f} +- {rh:.1f} %')
+              f'mapped {mm:.2f} +- {mh:.2f} %, rescued {rm:.1f} +- {rh:.1f} %, '
+              f'{sum(k for k, _ in moved)} of {sum(n for _, n in moved)} robots left their start disc')
         steps = [s for s, _ in curves[0]]
         means = [100.0 * sum(c[j][1] for c in curves) / len(curves) for j in range(len(steps))]
         print('   mapped % over time: ' + ', '.join(f'{s}: {v:.2f}' for s, v in zip(steps, means)))
         mean_curves[f'{method} ({len(seeds)} seeds)'] = list(zip(steps, means))
     if a.plot:
-        figure(a.plot, drawn, mean_curves)
+        figure(a.plot, drawn, mean_curves, a.plot_title)
     return 0
 
 
