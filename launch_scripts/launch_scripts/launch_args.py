@@ -10,34 +10,36 @@ section ('/world', '/**', ...) gives the WorldConfig values, its robot section (
 (a wildcard is a whole name), and a key rcl would refuse is refused here too. The arguments
 robots, controller, scenario, seed, noise, mode and knowledge_file are empty by default: given,
 they win over the file; empty, the file's value is used, else the default of `caepso run`
-(5 caepso robots, homogeneous, seed 1, illusion-sourced, lockstep, the bundled knowledge file;
+(5 caepso robots, homogeneous, seed 1, WorldConfig's noise, lockstep, the bundled knowledge file;
 knowledge_file:=none for CAEPSO without it). The file is also passed to every node, so parameters
 that are not part of the spec (lockstep_timeout, publish_period, inbox_timeout, mask_period, ...)
 reach the nodes too; the process list's own values come after it in a section named after the
 node itself (node_sections), which rcl applies after the file's sections, so the two never
 disagree.
 """
+import difflib
 import re
 from dataclasses import fields
 
 
 from caepso_common.safe_yaml import safe_load
 from world_sim.config import WorldConfig
+from world_sim.noise import MODES as NOISE_MODES
 
 from caepso_ros.core.params import ControllerParams
+from caepso_ros.core.registry import CONTROLLERS
 
 from .swarm import WORLD_DERIVED, SwarmSpec
 
 # name: (default, description), in the order `ros2 launch -s` shows them
 ARGS = {
     'robots': ('', 'number of robots (empty: params_file, else 5)'),
-    'controller': ('', 'random, linear, pso, aepso or caepso (empty: params_file, else caepso)'),
+    'controller': ('', ', '.join(CONTROLLERS) + ' (empty: params_file, else caepso)'),
     'scenario': ('', 'homogeneous or heterogeneous (empty: params_file, else homogeneous)'),
     'knowledge_file': ('', 'past-knowledge YAML for caepso (empty: params_file, else the bundled file; '
                            'none: no past knowledge)'),
     'seed': ('', 'run seed (empty: params_file, else 1)'),
-    'noise': ('', 'illusion, illusion-sourced, illusion-recomputed, relational, random or none (empty: '
-                  'params_file, else illusion-sourced)'),
+    'noise': ('', ', '.join(NOISE_MODES) + f' (empty: params_file, else {WorldConfig().noise})'),
     'mode': ('', 'lockstep or realtime (empty: params_file, else lockstep)'),
     'params_file': ('', 'ROS parameters YAML (e.g. config/swarm.yaml): the rest of the world and robot '
                         'parameters; the arguments above, when given, win over it'),
@@ -48,7 +50,7 @@ ARGS = {
     'output_dir': ('', 'where the world writes summary.json, events.jsonl, trajectories.npz'),
 }
 # what an empty argument means when params_file does not set it either (those of `caepso run`)
-DEFAULTS = {'robots': 5, 'controller': 'caepso', 'scenario': 'homogeneous', 'seed': 1, 'noise': 'illusion-sourced',
+DEFAULTS = {'robots': 5, 'controller': 'caepso', 'scenario': 'homogeneous', 'seed': 1, 'noise': WorldConfig().noise,
             'mode': 'lockstep'}
 
 WORLD_NODE, ROBOT_NODE = '/world', '/robot_0/robot'
@@ -70,6 +72,18 @@ def _section_matches(key, node):
                          f'wildcard (* or **); rcl refuses the file (e.g. /**/robot, /*/robot)')
     rx = ''.join('(/[^/]+)*' if t == '**' else '/[^/]+' if t == '*' else '/' + re.escape(t) for t in tokens)
     return re.fullmatch(rx, node) is not None
+
+
+def check_arguments(argv):
+    """ValueError (one line) when argv (`name:=value` strings, as ros2 launch passes them) names an
+    argument ARGS does not declare: launch would keep it as a configuration nothing reads."""
+    given = [a.split(':=', 1)[0] for a in argv or () if ':=' in a]
+    unknown = [name for name in given if name not in ARGS]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], list(ARGS), n=1)
+        hint = f' (did you mean {close[0]}?)' if close else ''
+        raise ValueError(f'unknown launch argument {unknown[0]}{hint}: swarm.launch.py takes '
+                         f'{", ".join(ARGS)} (`ros2 launch -s launch_scripts swarm.launch.py` describes them)')
 
 
 def params_file_values(path):
