@@ -2,8 +2,8 @@
 
 Real world and robot processes over real DDS (swarm_harness): a robot started with another map
 size, max_steps or controller parameters is refused at its join (no robot has a seed to give: the
-world hands each its own); a second robot with the id of a live one
-makes the run fail; a robot whose controller raises makes the run fail (summary ended=failed, a
+world hands each its own); a second robot with the id of a live one is refused (exit 2) and the run
+goes on; a robot whose controller raises makes the run fail (summary ended=failed, a
 one-line `failure`, the robot exits 1) instead of holding still while the rest is reported as a
 result; a robot refuses an observation for a step beyond its max_steps.
 """
@@ -89,8 +89,8 @@ def test_a_robot_of_another_configuration_is_refused(misconfigured_runs, case):
     assert f'robot 1 join refused: {why}' in log
 
 
-def test_a_second_robot_with_a_live_robots_id_fails_the_run(spawn, tmp_path):
-    spec = spec_of(max_steps=100000)
+def test_a_second_robot_with_a_live_robots_id_is_refused_and_the_run_goes_on(spawn, tmp_path):
+    spec = spec_of(max_steps=600)
     procs = start_swarm(spawn, spec, tmp_path)
     deadline = time.monotonic() + 60
     while True:   # running: the progress file of the world says so
@@ -101,22 +101,26 @@ def test_a_second_robot_with_a_live_robots_id_fails_the_run(spawn, tmp_path):
             pass
         assert time.monotonic() < deadline, procs['world'].output()[-3000:]
         time.sleep(0.1)
-    procs['robot_1_again'] = spawn(command(process_spec(spec, 'robot_1')), name='robot_1_again')
-    wait_exit({'world': procs['world']}, 60)
+    again = spawn(command(process_spec(spec, 'robot_1')), name='robot_1_again')
+    assert again.wait(60) == 2, again.output()[-2000:]      # refused, in one line of its own
+    assert 'the world refused this robot: join refused: a second live robot 1' in again.output()
+    codes = wait_exit(procs, 120)
     s = summary_of(tmp_path)
-    assert s['ended'] == 'failed', s            # before: the run went on with both
-    assert s['failure'].startswith('two robots joined as robot 1'), s['failure']
-    assert 0 < s['steps_run'] < 100000
+    assert s['ended'] == 'done' and s['steps_run'] == 600, s     # before: ended failed
+    assert codes == {n: 0 for n in procs}, codes
+    assert s['rejected']['join'] >= 1 and 'failure' not in s
 
 
-def test_two_robots_started_with_one_id_fail_the_run(spawn, tmp_path):
-    spec = spec_of(max_steps=100000)
+def test_two_robots_started_with_one_id_run_as_one(spawn, tmp_path):
+    spec = spec_of(max_steps=300)
     procs = start_swarm(spawn, spec, tmp_path)
-    procs['robot_1_twin'] = spawn(command(process_spec(spec, 'robot_1')), name='robot_1_twin')
-    wait_exit({'world': procs['world']}, 60)
+    twin = spawn(command(process_spec(spec, 'robot_1')), name='robot_1_twin')
+    codes = wait_exit({**procs, 'twin': twin}, 120)
     s = summary_of(tmp_path)
-    assert s['ended'] == 'failed', s            # before: one run, with two robot 1
-    assert s['failure'].startswith('two robots joined as robot 1'), s['failure']
+    assert s['ended'] == 'done' and s['steps_run'] == 300, s     # before: ended failed
+    # whichever joined first is robot 1; the other is refused (exit 2) and the run goes on
+    assert sorted([codes['robot_1'], codes['twin']]) == [0, 2], codes
+    assert [c for n, c in codes.items() if n not in ('robot_1', 'twin')] == [0] * 3, codes
 
 
 def test_a_robot_whose_controller_raises_fails_the_distributed_run(spawn, tmp_path):

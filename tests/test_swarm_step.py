@@ -118,3 +118,48 @@ def test_realtime_applies_the_latest_command_and_routes_what_was_sent_since_the_
 def test_an_unknown_mode_is_one_line():
     with pytest.raises(ValueError, match='invalid mode'):
         swarm(mode='fast')
+
+
+def test_a_robot_that_leaves_is_lost_when_its_step_closes_answered_or_not():
+    s = swarm()
+    assert s.leave(1) and not s.leave(1)             # once
+    assert s.ready() is False                        # robots 0 and 2 are still waited for
+    answer_all(s, skip=(1,))
+    assert s.ready()
+    r = s.close()
+    assert (r.lost, r.gone, r.late) == ((1,), (1,), (1,)) and s.lost == {1}
+    # an answered robot that then leaves: its answer stands, and it is lost all the same
+    answer_all(s)
+    assert s.leave(2)
+    r = s.close()
+    assert (r.lost, r.late) == ((2,), ()) and s.lost == {1, 2}
+    assert s.late_losses == {}                       # leaving costs no deadline: not counted
+
+
+def test_realtime_loses_only_robots_that_leave_and_takes_them_back():
+    s = swarm('realtime')
+    s.add_command(0, *move(s, 0))
+    assert s.leave(0) and not s.leave(0)
+    r = s.close()
+    assert r.lost == (0,) and s.lost == {0} and s.active() == [1, 2]
+    assert s.rejoin(0)
+    r = s.close()
+    assert r.rejoined == (0,) and s.active() == [0, 1, 2]
+    x0 = s.world.positions()[0][0]
+    s.close()
+    assert s.world.positions()[0][0] == x0           # its command from before it left is gone
+
+
+def test_a_robot_lost_after_late_steps_more_than_rejoin_limit_times_stays_lost():
+    config = WorldConfig(seed=4, robots=3, robot_start=START)
+    s = SwarmStep(World(config), Radio(config), lost_after=1, rejoin_limit=1)
+    for k in range(2):
+        answer_all(s, skip=(1,))
+        r = s.close()
+        assert r.lost == (1,)
+        if k == 0:
+            assert s.rejoin(1)
+            answer_all(s)             # robot 1 is taken back when this step closes
+            assert s.close().rejoined == (1,)
+    assert s.late_losses == {1: 2} and s.given_up == {1}
+    assert not s.rejoin(1) and s.lost == {1}

@@ -281,14 +281,16 @@ def area_credits_to_msg(world, step_ns):
     return msg
 
 
-def world_status_to_msg(world, step_ns, state, joined, expected, steps_per_s, late, lost):
-    """/world/status: the run's state (a WorldStatus constant), who joined, is late or lost, counts
-    of survivors and the step rate."""
+def world_status_to_msg(world, step_ns, state, joined, expected, steps_per_s, late, lost, missing=(),
+                        refused=()):
+    """/world/status: the run's state (a WorldStatus constant), who joined, is missing, late or
+    lost, the joins refused lately ("instance<TAB>reason" lines), counts of survivors and the step
+    rate."""
     s = world.summary()
     msg = msgs.WorldStatus(step=world.step, state=state, robots_joined=joined, robots_expected=expected,
                            survivors=s['survivors'], rescued=s['rescued'], eliminated=s['eliminated'],
                            alive=s['alive'], steps_per_s=float(steps_per_s), robots_late=list(late),
-                           robots_lost=sorted(lost))
+                           robots_lost=sorted(lost), robots_missing=list(missing), refused=list(refused))
     _header(msg.header, world.step, step_ns)
     return msg
 

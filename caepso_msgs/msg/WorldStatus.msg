@@ -23,3 +23,9 @@ float64 steps_per_s
 int32[] robots_late
 # Robots declared lost (silent for lost_after steps).
 int32[] robots_lost
+# Ids the world still waits for before step 0 (not joined, or their topics not matched yet).
+int32[] robots_missing
+# Joins refused lately (the newest 16), each "instance<TAB>reason": a robot that finds its own
+# instance here exits with that line (a second live robot with a taken id, another configuration);
+# the run goes on.
+string[] refused

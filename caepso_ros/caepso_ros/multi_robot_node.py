@@ -8,11 +8,13 @@ README "Faults and scale"). Every other parameter on the command line applies to
   ros2 run caepso_ros robots --ros-args -p robot_ids:=[0,1,2] -p controller:=caepso
 
 Do not give a namespace (-r __ns:=...): it would put every robot into the same one.
-The process ends when every robot got the world's done observation, or on SIGINT/SIGTERM.
+The process ends when every robot got the world's done observation or was refused, or on SIGINT
+or SIGTERM (each robot tells the world it leaves).
 """
 import sys
 
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from caepso_common.entry import build_or_exit, init_or_exit
 from caepso_common.ros_params import declare_dataclass, read_dataclass
@@ -34,13 +36,16 @@ def read_host_params(context=None):
 def main(args=None):
     """Entry point of `robots`: several robot nodes in one process (one executor), for swarms too
     large for a process per robot."""
-    init_or_exit('robots', args)
+    # spin_robots handles SIGINT/SIGTERM, so that the robots can say they leave
+    init_or_exit('robots', args, signal_handler_options=SignalHandlerOptions.NO)
 
     def build():
         host = read_host_params()
         return [RobotNode(robot_id=i) for i in host.robot_ids], host.executor
     nodes, executor = build_or_exit('robots', build)   # a bad parameter or file: one line, exit 2
-    spin_robots(nodes, executor)
+    refused = spin_robots(nodes, executor)
+    if refused:
+        sys.exit(2)   # a robot was refused by the world (its one line is in the log)
     if any(node.session.failure for node in nodes):
         sys.exit(1)   # a controller failed: the run is failed (the world says so in its summary)
 

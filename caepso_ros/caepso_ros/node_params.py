@@ -5,6 +5,7 @@ caepso_common.ros_params.declare_dataclass, so `ros2 param describe /robot_0/rob
 text written here. Pure: no rclpy.
 """
 import math
+import re
 from dataclasses import dataclass
 
 from caepso_common.fielddoc import doc
@@ -19,7 +20,8 @@ EXECUTOR_DOC = 'Executor: events (fast) or single.'
 class RobotNodeParams:
     """How one robot node joins, waits, publishes and is spun; validate() names a bad one in one line."""
 
-    robot_id: int = doc(-1, 'Robot id, 0..swarm_size-1; must match the namespace /robot_<id>.')
+    robot_id: int = doc(-1, 'Robot id, 0..swarm_size-1: given alone it puts the node in /robot_<id>; -1 takes it '
+                            'from the namespace /robot_<id>; both given must agree.')
     controller: str = doc('caepso', 'Controller: ' + ', '.join(CONTROLLERS) + '.')
     robot_type: int = doc(-1, 'Robot type it declares when joining: -1 takes the type the world gives it '
                               '(its scenario or robot_types); another value must be that type, or the world '
@@ -87,3 +89,29 @@ class RobotsHostParams:
         if self.executor not in EXECUTORS:
             raise ValueError(f'invalid parameter executor={self.executor!r}')
         return self
+
+
+_ROBOT_NS = re.compile(r'^/robot_(0|[1-9][0-9]{0,8})$')
+
+
+def resolve_robot_id(namespace, robot_id):
+    """(robot id, namespace) of a robot node by the one rule for its id: the namespace /robot_<id>
+    alone gives the id, robot_id alone gives the namespace, both must agree; ValueError (one line)
+    otherwise. Why one rule: the world talks to robot i on /robot_<i>/ only, and a robot whose two
+    ids disagree would join for ever under one and be dropped under the other."""
+    hit = _ROBOT_NS.match(namespace or '/')
+    if robot_id < -1:
+        raise ValueError(f'invalid parameter robot_id={robot_id}: a robot id >= 0, or -1 to take it from the '
+                         f'namespace /robot_<id>')
+    if namespace in ('', '/', None):
+        if robot_id < 0:
+            raise ValueError('no robot id: give -p robot_id:=N or the namespace -r __ns:=/robot_N')
+        return robot_id, f'/robot_{robot_id}'
+    if not hit:
+        raise ValueError(f'namespace {namespace} is not /robot_<id>: the world talks to robot N on /robot_N only '
+                         f'(give -r __ns:=/robot_N or -p robot_id:=N alone)')
+    from_ns = int(hit.group(1))
+    if robot_id >= 0 and robot_id != from_ns:
+        raise ValueError(f'namespace {namespace} and robot_id {robot_id} disagree: give one of them '
+                         f'(-r __ns:=/robot_N or -p robot_id:=N)')
+    return from_ns, namespace

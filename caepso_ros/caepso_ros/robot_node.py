@@ -8,9 +8,18 @@ Every topic name is relative, so the namespace places the robot:
   publishes   join, command, outbox/knowledge, outbox/help, state, mask (nav_msgs/OccupancyGrid),
               path (nav_msgs/Path)
 
-  ros2 run caepso_ros robot --ros-args -r __ns:=/robot_3 -p robot_id:=3 -p controller:=caepso \
+  ros2 run caepso_ros robot --ros-args -r __ns:=/robot_3 -p controller:=caepso \
       -p knowledge_file:=knowledge.yaml
+
+One rule for the id (node_params.resolve_robot_id): the namespace /robot_3 alone makes robot 3,
+`-p robot_id:=3` alone puts it in /robot_3, both must agree (else one line, exit 2).
+
+A robot that ends (SIGINT, SIGTERM, the run's end) tells the world it leaves (Join.leaving): the
+world loses it at once instead of waiting out its deadlines, and the same command started again
+rejoins. A robot the world refuses (a second live robot with a taken id, another configuration)
+reads why on /world/status, says it in one line and exits 2.
 """
+import signal
 import sys
 import time
 from collections import deque
@@ -19,9 +28,11 @@ from dataclasses import asdict
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.clock import Clock as RosClock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
 from nav_msgs.msg import OccupancyGrid, Path
 from caepso_msgs import msg as caepso_msg
 
@@ -30,13 +41,23 @@ from caepso_common.entry import build_or_exit, init_or_exit
 from caepso_common.ros_params import declare_dataclass, read_dataclass
 from caepso_common.protocol import KnowledgeShare
 from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, peer_writer_qos
-from caepso_common.spin import close, ignore_signals, spin_until
+from caepso_common.spin import close, ignore_signals, spin_for, spin_until
 
 from . import watch
 from .core.knowledge import load_knowledge
 from .core.params import ControllerParams
-from .node_params import RobotNodeParams
+from .node_params import RobotNodeParams, resolve_robot_id
 from .session import RobotSession
+
+LEAVE_ACK_TIMEOUT = 1.0    # s a leaving robot waits for the world to have its leave message
+
+
+class MovedTo(Exception):
+    """The command line's robot id belongs in another namespace: the node is built again there."""
+
+    def __init__(self, node, robot_id):
+        super().__init__(f'robot {robot_id}')
+        self.node, self.robot_id = node, robot_id
 
 
 class RobotNode(Node):
@@ -69,8 +90,12 @@ class RobotNode(Node):
         node_names = declare_dataclass(self, RobotNodeParams)
         controller_names = declare_dataclass(self, ControllerParams)
         self.params = read_dataclass(self, ControllerParams, controller_names)
-        self.config = read_dataclass(self, RobotNodeParams, node_names).check_robot_id(self.params.swarm_size)
-        config = self.config
+        self.config = read_dataclass(self, RobotNodeParams, node_names)
+        if robot_id is None:
+            rid, ns = resolve_robot_id(self.get_namespace(), self.config.robot_id)   # ValueError: one line
+            if rid != self.config.robot_id or ns != self.get_namespace():
+                raise MovedTo(self, rid)
+        config = self.config.check_robot_id(self.params.swarm_size)
         self.robot_id, self.controller_name = config.robot_id, config.controller
         # KnowledgeError: one line with the path
         knowledge = load_knowledge(config.knowledge_file) if config.knowledge_file else None
@@ -103,12 +128,35 @@ class RobotNode(Node):
             robot_id=self.robot_id, controller=self.controller_name, robot_type=config.robot_type,
             instance=joinkey.new_instance(), parameters=parameters,
             config_key=joinkey.config_key(parameters, joinkey.file_sha256(config.knowledge_file)))
+        self.refused = None       # why the world refused this robot (it then exits 2)
+        self.create_subscription(caepso_msg.WorldStatus, '/world/status', self._on_status, LATCHED_QOS)
         self.create_timer(0.5, self._tick, clock=self.wall)
         self._tick()
         self.get_logger().info(f'robot {self.robot_id} ({self.controller_name}) joining'
                                + (f' with knowledge {config.knowledge_file}' if knowledge else ''))
 
-    # ---- joining, silence, timeouts -----------------------------------------------------------
+    # ---- joining, leaving, silence, timeouts --------------------------------------------------
+    def _on_status(self, msg):
+        """The world's status: does it name this instance among the joins it refused?"""
+        if self.refused is not None:
+            return
+        mine = self._join_msg.instance
+        for line in msg.refused:
+            instance, _, why = str(line).partition('\t')
+            if instance == mine:
+                self.refused = why or 'refused'
+                self.get_logger().error(f'the world refused this robot: {self.refused}')
+                return
+
+    def leave(self):
+        """Tell the world this instance leaves (it then loses it at once, and a restart rejoins),
+        and give the message up to LEAVE_ACK_TIMEOUT to reach it."""
+        msg = caepso_msg.Join(robot_id=self._join_msg.robot_id, controller=self._join_msg.controller,
+                              robot_type=self._join_msg.robot_type, instance=self._join_msg.instance,
+                              leaving=True)
+        self.pub_join.publish(msg)
+        return self.pub_join
+
     def _tick(self):
         now = time.monotonic()
         due, silence = self.session.join_due(now)
@@ -224,34 +272,77 @@ class RobotNode(Node):
 
 
 def spin_robots(nodes, executor_kind='events'):
-    """Spin robot nodes in one executor until every one got its done observation, or a signal;
-    each node then says how it ended and what it dropped."""
+    """Spin robot nodes in one executor until every one got its done observation or was refused,
+    or a signal (SIGINT, SIGTERM: handled here, so that the robots can still say they leave; a
+    second signal leaves at once); each node then tells the world it leaves and says how it ended
+    and what it dropped. Returns True when a robot was refused (the caller exits 2)."""
     executor = EventsExecutor() if executor_kind == 'events' else SingleThreadedExecutor()
     for node in nodes:
         executor.add_node(node)
+    received = []
+
+    def on_signal(signum, frame):
+        received.append(signum)
+        if len(received) > 1:
+            raise KeyboardInterrupt
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
     try:
-        spin_until(executor, lambda: all(node.session.finished for node in nodes))
+        spin_until(executor, lambda: bool(received)
+                   or all(node.session.finished or node.refused is not None for node in nodes))
     finally:
         # the launcher's SIGINT may come while the robot ends after its done observation
         ignore_signals()
+        leaving = []
+        for node in nodes:
+            if node.refused is None:
+                try:
+                    leaving.append(node.leave())
+                except Exception:   # noqa: BLE001 - the context may be gone: leave without a word
+                    pass
+        if leaving and len(received) < 2:
+            try:
+                spin_for(executor, 0.05)
+                end = time.monotonic() + LEAVE_ACK_TIMEOUT
+                for pub in leaving:
+                    pub.wait_for_all_acked(Duration(seconds=max(0.0, end - time.monotonic())))
+            except Exception:   # noqa: BLE001 - as above
+                pass
         for node in nodes:
             session, name = node.session, f'[robot {node.robot_id}]'
+            if node.refused is not None:
+                continue          # its one line was logged when it read the refusal
             if session.finished:
                 print(f'{name} run ended: robot {node.robot_id} exits '
                       f'(the world ended the run at step {session.done_step})', flush=True)
             else:
-                print(f'{name} interrupted: robot {node.robot_id} exits', flush=True)
+                print(f'{name} interrupted: robot {node.robot_id} told the world it leaves, and exits', flush=True)
             print(f'{name} {session.stats_line()}', flush=True)
             if session.failure:
                 print(f'{name} failed: {session.failure}', flush=True)
         close(executor, nodes)
+    return any(node.refused is not None for node in nodes)
+
+
+def build_robot():
+    """The `robot` executable's node, by the one rule for its id: built again in /robot_<id> when
+    the command line gives robot_id alone (or the namespace alone)."""
+    try:
+        return RobotNode()
+    except MovedTo as moved:
+        moved.node.destroy_node()
+        return RobotNode(robot_id=moved.robot_id)
 
 
 def main(args=None):
     """The `robot` executable: one robot node in its own process until the world ends the run."""
-    init_or_exit('robot', args)
-    node = build_or_exit('robot', RobotNode)   # a bad parameter or knowledge file: one line, exit 2
-    spin_robots([node], node.config.executor)
+    # rclpy's own handler would shut the context down on SIGINT/SIGTERM before the robot could
+    # say it leaves: spin_robots handles both
+    init_or_exit('robot', args, signal_handler_options=SignalHandlerOptions.NO)
+    node = build_or_exit('robot', build_robot)   # a bad parameter or knowledge file: one line, exit 2
+    if spin_robots([node], node.config.executor):
+        sys.exit(2)   # refused by the world (its one line is in the log)
     if node.session.failure:
         sys.exit(1)   # its controller failed: the run is failed (the world says so in its summary)
 

@@ -71,6 +71,11 @@
     lockstep_timeout: 5.0
     # Late steps in a row after which a robot is declared lost (>= 1).
     lost_after: 10
+    # Times in one run a robot lost after lost_after late steps may join again; lost once more,
+    # it stays lost for the rest of the run (a deaf robot costs at most (rejoin_limit + 1) x
+    # lost_after deadlines). A robot that left or whose process died is not counted: it costs no
+    # deadlines (>= 0).
+    rejoin_limit: 2
     # Seconds a robot is waited for before the world checks whether its process is gone (a robot
     # on this host whose process died is lost at once; 0: never check).
     gone_check_after: 1.0

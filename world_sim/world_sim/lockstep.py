@@ -58,6 +58,15 @@ class StepBarrier:
         self.gone.add(robot_id)
         return True
 
+    def leave(self, robot_id):
+        """A robot that left (it said so, or another instance took its id): the step no longer
+        waits for it, and it is lost when the step closes, answered or not (an answer it sent
+        stands for this step). False for a robot not waited for."""
+        if robot_id not in self.active:
+            return False
+        self.gone.add(robot_id)
+        return True
+
     def answered(self, robot_id):
         """Whether this robot's command and every outbox message it announced have arrived."""
         return (robot_id in self.commands

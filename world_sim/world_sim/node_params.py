@@ -22,6 +22,10 @@ class WorldNodeParams:
                                 'robots act on the latest observation.')
     lockstep_timeout: float = doc(5.0, 'Seconds (wall) a step waits for a robot before holding it still (> 0).')
     lost_after: int = doc(10, 'Late steps in a row after which a robot is declared lost (>= 1).')
+    rejoin_limit: int = doc(2, 'Times in one run a robot lost after lost_after late steps may join again; lost '
+                               'once more, it stays lost for the rest of the run (a deaf robot costs at most '
+                               '(rejoin_limit + 1) x lost_after deadlines). A robot that left or whose process '
+                               'died is not counted: it costs no deadlines (>= 0).')
     gone_check_after: float = doc(1.0, 'Seconds a robot is waited for before the world checks whether its process '
                                        'is gone (a robot on this host whose process died is lost at once; 0: never '
                                        'check).')
@@ -57,6 +61,7 @@ class WorldNodeParams:
                   (self.executor in EXECUTORS, 'executor', f'must be one of {", ".join(EXECUTORS)}'),
                   (self.lockstep_timeout > 0, 'lockstep_timeout', 'must be > 0'),
                   (self.lost_after >= 1, 'lost_after', 'must be >= 1'),
+                  (self.rejoin_limit >= 0, 'rejoin_limit', 'must be >= 0'),
                   (self.join_timeout >= 0, 'join_timeout', 'must be >= 0'),
                   (math.isfinite(self.gone_check_after) and self.gone_check_after >= 0, 'gone_check_after',
                    'must be a finite number >= 0'),

@@ -13,6 +13,7 @@ deadlines as before. A spoofing peer can at worst keep a dead robot "alive" (by 
 'robot' in its namespace), never make a live one dead.
 """
 import os
+import socket
 
 _EPROSIMA = b'\x01\x0f'     # Fast DDS's vendor id at the start of its GUIDs: the layout above
 
@@ -42,6 +43,28 @@ def pid_bits_alive(low16):
     return False
 
 
+def pid_alive(pid):
+    """Whether process pid exists and is not a zombie (a stopped process is alive)."""
+    try:
+        with open(f'/proc/{int(pid)}/stat') as f:
+            state = f.read().rsplit(')', 1)[1].split()[0]
+    except (OSError, IndexError, ValueError):
+        return False
+    return state not in ('Z', 'X')
+
+
+def instance_gone(instance, host=None):
+    """True when a robot instance (caepso_common.joinkey.new_instance: host/pid/time/count) names
+    this host and a process that no longer runs; False for a live one, and for anything uncertain
+    (another host, another form): only an instance known dead is ever taken for gone."""
+    parts = str(instance or '').split('/')
+    if len(parts) < 2 or not parts[1].isdigit():
+        return False
+    if parts[0] != (host or socket.gethostname()):
+        return False
+    return not pid_alive(int(parts[1]))
+
+
 class ProcessLiveness:
     """Asks a node's graph view whether robot i's process is gone (rules in the module docstring)."""
 
@@ -59,8 +82,13 @@ class ProcessLiveness:
                     self._host = hp[0]
         return self._host
 
-    def robot_gone(self, robot_id):
-        """True only if robot robot_id's command writers are all held by local processes that are gone."""
+    def robot_gone(self, robot_id, instance=None):
+        """True only if robot robot_id's instance (its Join.instance) names a local process that is
+        gone, or its command writers are all held by local processes that are gone. The instance
+        is asked first: a robot that exits cleanly takes its writers with it, which leaves the
+        writers' test with no evidence either way."""
+        if instance and instance_gone(instance):
+            return True
         host = self._host_id()
         if host is None:
             return False

@@ -4,7 +4,10 @@ Two things, each checked from the world node's tick:
 - ask again: the step's observation (the bytes already sent, not a new observe(), which could draw
   noise) is re-published to each silent robot after REASK_PERIOD, and at that period after;
 - gone: a robot still silent after gone_check_after s (or already late) whose process is gone
-  (process_liveness) is given up at once instead of after lost_after late steps.
+  (process_liveness) is given up at once instead of after lost_after late steps. In realtime mode,
+  where nothing waits for a robot, a robot whose last command is gone_check_after s old and whose
+  process is gone leaves the run (tick_realtime): without it a dead realtime robot stays in the
+  swarm, held at its last command, for the rest of the run.
 """
 import time
 
@@ -30,6 +33,7 @@ class SilentRobots:
         self.observations = {}        # robot id -> the serialized observation of the step under way
         self._published = None        # when the step under way was published (monotonic)
         self._reasked = self._gone_checked = 0.0
+        self._heard = {}              # realtime: robot id -> when its last command came (monotonic)
 
     def published(self, robot_id, data):
         """Robot robot_id was sent this observation (serialized) for the step under way."""
@@ -60,10 +64,40 @@ class SilentRobots:
             return False
         self._gone_checked = now
         for i in candidates:
-            if node.liveness.robot_gone(i) and swarm.give_up(i):
+            if node.liveness.robot_gone(i, node.instances.get(i)) and swarm.give_up(i):
                 node.get_logger().warning(f'step {node.world.step}: the process of robot {i} is gone: '
                                           f'lost now, not after {node.params.lost_after} late steps')
         return bool(swarm.barrier.gone)
+
+    def step_published_at(self):
+        """When the step under way was published (monotonic; now if none was)."""
+        return self._published if self._published is not None else time.monotonic()
+
+    def heard_at(self, robot_id):
+        """When robot robot_id's last command came (realtime; monotonic; now if none did)."""
+        return self._heard.get(robot_id, time.monotonic())
+
+    def heard(self, robot_id, now=None):
+        """Robot robot_id sent a command (realtime: the measure of its silence)."""
+        self._heard[robot_id] = time.monotonic() if now is None else now
+
+    def tick_realtime(self):
+        """Realtime mode: robots silent for gone_check_after s whose process is gone leave the run
+        (lost when the step closes); returns their ids."""
+        node, swarm = self.node, self.node.swarm
+        after = node.params.gone_check_after
+        now = time.monotonic()
+        if not after or now - self._gone_checked < GONE_CHECK_PERIOD:
+            return []
+        self._gone_checked = now
+        gone = []
+        for i in swarm.active():
+            silent = now - self._heard.setdefault(i, now)
+            if silent >= after and node.liveness.robot_gone(i, node.instances.get(i)) and swarm.leave(i):
+                gone.append(i)
+                node.get_logger().warning(f'step {node.world.step}: the process of robot {i} is gone '
+                                          f'({silent:.1f} s after its last command): lost now')
+        return gone
 
     def _reask(self):
         now = time.monotonic()

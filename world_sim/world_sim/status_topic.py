@@ -1,8 +1,8 @@
 """/world/status (latched) and its copy for the launcher, progress.json in the output directory.
 
-The world publishes its status when the run's state changes, when a robot joins before the start
-or is lost or back, and every status_period steps; the launcher (engine_ros) shows progress.json as
-its progress line without joining the graph.
+The world publishes its status when the run's state changes, when a robot joins or drops out
+before the start, is lost or back, when a join is refused, and every status_period steps; the
+launcher (engine_ros) shows progress.json as its progress line without joining the graph.
 """
 import json
 import os
@@ -36,8 +36,9 @@ class StatusTopic:
         dt = now - self._t
         rate = (node.world.step - self._step) / dt if dt > 0 else 0.0
         self._t, self._step = now, node.world.step
+        missing = node.missing() if state == msgs.WorldStatus.WAITING else ()
         msg = conversions.world_status_to_msg(node.world, node.step_ns, state, len(node.joined), node.config.robots,
-                                              rate, node.late_now, node.swarm.lost)
+                                              rate, node.late_now, node.swarm.lost, missing, node.refused)
         self.pub.publish(msg)
         out = node.params.output_dir
         if out:

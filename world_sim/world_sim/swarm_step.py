@@ -11,7 +11,11 @@ the clock, the transport and the logs stay in the node, so one rule set makes bo
 Realtime mode (the world node's `mode: realtime`) does not wait: each step applies every robot's
 latest command (it stays in force until the robot sends another) and routes what robots sent since
 the previous step, restamped to this step, since a realtime robot answers whichever observation it
-last had.
+last had. A realtime robot is lost only by leave(): it said it leaves, or its process is gone.
+
+A lost robot joins again through rejoin(); one lost after lost_after late steps more than
+rejoin_limit times in a run stays lost (a deaf robot, which sends its joins but never hears its
+observations, would otherwise cost lost_after deadlines again and again for the whole run).
 """
 from dataclasses import replace
 from typing import NamedTuple, Tuple
@@ -38,13 +42,17 @@ class StepResult(NamedTuple):
 class SwarmStep:
     """The world, its radio and the barrier of the step under way (see the module docstring)."""
 
-    def __init__(self, world, radio, lost_after=10, mode='lockstep'):
+    def __init__(self, world, radio, lost_after=10, mode='lockstep', rejoin_limit=None):
         if mode not in MODES:
             raise ValueError(f'invalid mode {mode!r}: must be lockstep or realtime')
         self.world = world
         self.radio = radio
         self.mode = mode
+        self.rejoin_limit = rejoin_limit   # None: no limit
         self.barrier = StepBarrier(world.robot_ids, lost_after)
+        self.late_losses = {}       # robot id -> times lost after lost_after late steps this run
+        self.given_up = set()       # lost more than rejoin_limit times: never taken back
+        self._leaving = set()       # realtime: robots to lose when the step closes
         self.recorder = RunRecorder(world)
         self._rejoining = set()     # lost robots that joined again: active from the next step
         self._latest = {}           # realtime: robot id -> its latest command
@@ -116,10 +124,23 @@ class SwarmStep:
         False if it is not waited for or has answered."""
         return self.barrier.give_up(robot_id)
 
+    def leave(self, robot_id):
+        """Robot robot_id left (it said so, its process is gone, or a new instance took its id): it
+        is lost when the step under way closes, with no deadline waited for. False if it is not
+        active (lost already, or leaving)."""
+        if self.mode == 'realtime':
+            if robot_id not in self.barrier.active or robot_id in self._leaving:
+                return False
+            self._leaving.add(robot_id)
+            return True
+        if robot_id in self.barrier.gone:
+            return False
+        return self.barrier.leave(robot_id)
+
     def rejoin(self, robot_id):
         """A lost robot joined again: it is waited for from the step after the one under way (whose
-        traffic is already routed). False if it is not lost or already coming back."""
-        if robot_id not in self.barrier.lost or robot_id in self._rejoining:
+        traffic is already routed). False if it is not lost, already coming back, or given up."""
+        if robot_id not in self.barrier.lost or robot_id in self._rejoining or robot_id in self.given_up:
             return False
         self._rejoining.add(robot_id)
         return True
@@ -136,10 +157,23 @@ class SwarmStep:
                           key=lambda pair: (pair[0], pair[1].step, pair[1].seq))
             self._sent = {}
             pairs = [(i, replace(msg, step=step)) for i, msg in sent if msg.step <= step]
-            late, lost, gone = [], [], ()
+            late, lost = [], sorted(self._leaving & self.barrier.active)
+            gone = tuple(lost)
+            self._leaving.clear()
+            for i in lost:
+                self.barrier.active.discard(i)
+                self.barrier.lost.add(i)
+                self._latest.pop(i, None)      # a robot back later acts on its new commands only
+                commands[i] = None
+                pairs = [(j, msg) for j, msg in pairs if j != i]
         else:
             gone = tuple(sorted(self.barrier.gone))
             commands, pairs, late, lost = self.barrier.close()
+        for i in lost:
+            if i not in gone:
+                self.late_losses[i] = self.late_losses.get(i, 0) + 1
+                if self.rejoin_limit is not None and self.late_losses[i] > self.rejoin_limit:
+                    self.given_up.add(i)
         events = [Event(step=step, kind='robot_late', robot_id=i) for i in late]
         for i in lost:
             world.mark_lost(i)

@@ -12,6 +12,7 @@ Topics (see the README's topic table): /clock, /world/description, /world/status
 listens to /robot_<i>/join and /robot_<i>/command.
 """
 import time
+from collections import deque
 
 from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
@@ -28,7 +29,7 @@ from .command_reader import checked_command, read_command_bytes
 from .config import WorldConfig
 from .log_limit import warn_limited
 from .node_params import WorldNodeParams
-from .process_liveness import ProcessLiveness
+from .process_liveness import ProcessLiveness, instance_gone
 from .radio import Radio
 from .radio_node import RadioNode
 from .recorder_wait import RecorderWait
@@ -43,6 +44,14 @@ from .world import World
 # (the world's view of its endpoints can be the dead process's, not yet expired), so its first
 # answer may take longer than a step's deadline (CI saw that one step late with a 0.5 s timeout)
 REJOIN_GRACE = 5.0
+# s between two looks, before step 0, at whether the joined robots' processes still run
+JOINED_CHECK_PERIOD = 0.5
+# s the world waits before step 0 after refusing a join: the refused process reads its refusal and
+# exits, and must not be running when the first observations go out on the id it shares
+REFUSED_SETTLE = 3.0
+# s between two "waiting for robots [...]" lines before step 0
+WAITING_LOG_PERIOD = 5.0
+REFUSED_KEPT = 16        # refusals named on /world/status
 
 
 class WorldNode(Node):
@@ -65,10 +74,18 @@ class WorldNode(Node):
         # survivors can be rebuilt, never leaves the world (SPEC 2.6)
         self.robot_seeds = {i: rng.robot_seed(self.config.seed, i) for i in self.world.robot_ids}
         self.radio = Radio(self.config)
-        self.swarm = SwarmStep(self.world, self.radio, self.params.lost_after, self.params.mode)
+        self.swarm = SwarmStep(self.world, self.radio, self.params.lost_after, self.params.mode,
+                               rejoin_limit=self.params.rejoin_limit)
         self.recorder = self.swarm.recorder
         self.joined = {}              # robot id -> the controller it joined with
         self.instances = {}           # robot id -> the instance (Join.instance) it runs with
+        self.left = set()             # instances that said they leave
+        self.refused = deque(maxlen=REFUSED_KEPT)   # "instance<TAB>reason" of joins refused (/world/status)
+        self._told = set()            # (instance, kind) of refusals already logged: one line each
+        self._refused_at = None       # when a join was last refused (before step 0: REFUSED_SETTLE)
+        self._given_up_told = set()   # robots told once that they stay lost (rejoin_limit)
+        self._why_lost = {}           # robot id -> why it is lost now (its step's log line)
+        self._joined_checked = self._waiting_logged = 0.0
         self.started = self.finished = False
         self.interrupted = False
         self.ended = None             # why the run ended, once it has
@@ -78,7 +95,8 @@ class WorldNode(Node):
         # dropped without being hostile: commands of another step (a late robot, a restarted
         # robot answering replayed observations), duplicate answers, and what arrives before the
         # run starts (the transient-local history of a robot that served a previous world)
-        self.ignored = {'command_stale': 0, 'command_duplicate': 0, 'outbox_duplicate': 0, 'before_start': 0}
+        self.ignored = {'command_stale': 0, 'command_duplicate': 0, 'outbox_duplicate': 0, 'before_start': 0,
+                        'leave_other': 0}
         self.late_now = []           # late in the last step closed (/world/status)
         self._rejoin_grace = False    # the next step's deadline is REJOIN_GRACE (a robot rejoined)
         self._t_created = time.monotonic()
@@ -122,23 +140,28 @@ class WorldNode(Node):
         """The lockstep barrier of the step under way (the swarm step's)."""
         return self.swarm.barrier
 
-    # ---- joining ---------------------------------------------------------------------------
+    # ---- joining and leaving -----------------------------------------------------------------
     def _on_join(self, robot_id, msg):
+        if self.finished:
+            return          # a robot that starts now gets the run's done observation (latched)
+        if msg.leaving:
+            self._on_leave(robot_id, msg)
+            return
+        known = self.instances.get(robot_id)
+        newcomer = bool(msg.instance and known and msg.instance != known)
         refusal = join_refusal(
             robot_id, msg, self.world.robot_types[robot_id], self._world_values, self.params.robot_config_key,
-            self.instances.get(robot_id),
-            not self.finished and robot_id not in self.swarm.lost
-            and (self.started or self.sub_join[robot_id].get_publisher_count() > 1),
-            self.config.scenario)
+            newcomer and self._instance_alive(robot_id, known), self.config.scenario)
         if refusal is not None:
-            self.rejected['join'] += 1
-            if refusal.kind == 'claims':
-                self.get_logger().warning(refusal.text)
-            elif refusal.kind == 'duplicate':
-                self.fail(refusal.text)
-            else:
-                self.get_logger().error(refusal.text, throttle_duration_sec=5.0)
+            self._refuse(robot_id, msg, refusal)
             return
+        if newcomer:
+            # the instance it replaces left or is gone: a restart, which takes its place
+            self.get_logger().info(f'robot {robot_id} restarted (instance {msg.instance[:80]}): its previous '
+                                   f'instance is gone')
+            if self.running and self.swarm.leave(robot_id):
+                self._why_lost[robot_id] = 'its previous instance is gone: a new one joins'
+                self._maybe_advance()
         if msg.instance:
             self.instances[robot_id] = msg.instance
         if robot_id not in self.joined:
@@ -147,9 +170,92 @@ class WorldNode(Node):
             if not self.started:
                 self.status.publish(msgs.WorldStatus.WAITING)   # robots_joined: whoever debugs a hang reads it
         self.recorder_wait.joined(robot_id)
-        if self.running and self.swarm.rejoin(robot_id):
-            self.get_logger().info(f'robot {robot_id} joins again during step {self.world.step}: '
-                                   f'taking part from step {self.world.step + 1}')
+        if self.running and robot_id in self.swarm.lost:
+            if self.swarm.rejoin(robot_id):
+                self.get_logger().info(f'robot {robot_id} joins again during step {self.world.step}: '
+                                       f'taking part from step {self.world.step + 1}')
+            elif robot_id in self.swarm.given_up and robot_id not in self._given_up_told:
+                self._given_up_told.add(robot_id)
+                self.get_logger().warning(
+                    f'robot {robot_id} was lost {self.swarm.late_losses[robot_id]} times after '
+                    f'{self.params.lost_after} late steps: it stays lost for the rest of the run '
+                    f'(rejoin_limit {self.params.rejoin_limit})')
+
+    def _instance_alive(self, robot_id, instance):
+        """Whether the instance robot_id runs with may still be alive (a newcomer is then a second
+        robot): not if it said it leaves or names a local process that is gone; else, for an
+        instance on another host, alive unless the run lost it or, before step 0, unless it is the
+        only writer on the join topic."""
+        if instance in self.left or instance_gone(instance):
+            return False
+        if self.started:
+            return robot_id not in self.swarm.lost
+        return self.sub_join[robot_id].get_publisher_count() > 1
+
+    def _refuse(self, robot_id, msg, refusal):
+        """A refused join: counted, told to the robot (/world/status refused), logged once per
+        instance and reason; the run goes on."""
+        self.rejected['join'] += 1
+        instance = str(msg.instance or '')[:120]
+        if refusal.kind == 'claims' or not instance:
+            warn_limited(self, refusal.text)
+            return
+        self._refused_at = time.monotonic()
+        if (instance, refusal.kind) in self._told:
+            return
+        if len(self._told) > 10000:
+            self._told.clear()
+        self._told.add((instance, refusal.kind))
+        self.get_logger().error(refusal.text)
+        self.refused.append(f'{instance}\t{refusal.text}')
+        self.status.publish(msgs.WorldStatus.WAITING if not self.started else
+                            msgs.WorldStatus.FINISHED if self.finished else msgs.WorldStatus.RUNNING)
+
+    def _on_leave(self, robot_id, msg):
+        """A robot instance says it leaves (SIGINT, SIGTERM, its normal end): lost at once."""
+        if not msg.instance or msg.instance != self.instances.get(robot_id):
+            self.ignored['leave_other'] += 1     # an old instance's, or a stranger's
+            return
+        if msg.instance in self.left:
+            return                          # it says so more than once
+        self.left.add(msg.instance)
+        if not self.started:
+            self._drop_joined(robot_id, 'left')
+            return
+        if self.swarm.leave(robot_id):
+            if self.params.mode == 'lockstep':
+                waited = time.monotonic() - self.silent.step_published_at()
+                self._why_lost[robot_id] = (f'left (it said so) during step {self.world.step}: lost now, after '
+                                            f'the step waited {waited:.3f} s for it')
+            else:
+                since = time.monotonic() - self.silent.heard_at(robot_id)
+                self._why_lost[robot_id] = (f'left (it said so) at step {self.world.step}: lost now, {since:.3f} s '
+                                            f'after its last command')
+            self.get_logger().warning(f'robot {robot_id} {self._why_lost[robot_id]}')
+            self._why_lost[robot_id] = None      # said: the step's close says nothing more
+            self._maybe_advance()
+
+    def _drop_joined(self, robot_id, why):
+        """Before step 0: robot_id's instance left or is gone, so it no longer counts as joined."""
+        self.joined.pop(robot_id, None)
+        self.instances.pop(robot_id, None)
+        self.get_logger().warning(f'robot {robot_id} {why} before step 0: no longer counted as joined; '
+                                  f'waiting for robot {robot_id} again')
+        self.status.publish(msgs.WorldStatus.WAITING)
+
+    def _check_joined(self):
+        """Before step 0: a joined robot whose process is gone drops out of the count."""
+        now = time.monotonic()
+        if now - self._joined_checked < JOINED_CHECK_PERIOD:
+            return
+        self._joined_checked = now
+        for i in sorted(self.joined):
+            if self.liveness.robot_gone(i, self.instances.get(i)):
+                self._drop_joined(i, 'is gone (its process ended)')
+
+    def missing(self):
+        """Ids the world still waits for before step 0 (not joined, or not matched yet)."""
+        return [i for i in self.world.robot_ids if not self._robot_ready(i)]
 
     def _robot_ready(self, i):
         """Joined, and every topic between the robot and the world and radio matched."""
@@ -160,22 +266,35 @@ class WorldNode(Node):
         if self.finished:
             return
         if not self.started:
-            if all(self._robot_ready(i) for i in self.world.robot_ids) and self.recorder_wait.ready():
+            self._check_joined()
+            now = time.monotonic()
+            settled = self._refused_at is None or now - self._refused_at >= REFUSED_SETTLE
+            missing = self.missing()
+            if not missing and settled and self.recorder_wait.ready():
                 self._start()
-            elif self.params.join_timeout and time.monotonic() - self._t_created > self.params.join_timeout:
-                missing = [i for i in self.world.robot_ids if not self._robot_ready(i)]
+            elif self.params.join_timeout and now - self._t_created > self.params.join_timeout:
                 self.get_logger().error(f'robots {missing} did not join within {self.params.join_timeout} s')
                 self._finish('join timeout')
+            elif missing and now - self._waiting_logged >= WAITING_LOG_PERIOD:
+                self._waiting_logged = now
+                self.get_logger().info(f'waiting for robots {missing} to join ({len(self.joined)} of '
+                                       f'{self.config.robots} joined)')
+                self.status.publish(msgs.WorldStatus.WAITING)
             return
         if self.watch.stale:
             self.watch.publish_stale()
-        if self.params.mode == 'realtime' or self._step_deadline is None:
+        if self.params.mode == 'realtime':
+            if self.silent.tick_realtime():
+                pass    # lost when the step closes (the realtime timer)
+            return
+        if self._step_deadline is None:
             return
         if self.silent.tick():
             self._maybe_advance()
         if not self.finished and time.monotonic() > self._step_deadline:
             self.late_now = self.swarm.missing()
-            self.get_logger().warning(f'step {self.world.step}: robots {self.late_now} late, held still')
+            self.get_logger().warning(f'step {self.world.step}: robots {self.late_now} late, held still',
+                                      throttle_duration_sec=1.0)
             self._advance()
 
     def _start(self):
@@ -218,6 +337,8 @@ class WorldNode(Node):
             warn_limited(self, f'command on /robot_{robot_id}/command dropped: {why}')
             return
         verdict = self.swarm.add_command(robot_id, cmd, msg.outbox_count)
+        if self.params.mode == 'realtime':
+            self.silent.heard(robot_id)
         if verdict == 'taken':
             if self.params.mode == 'lockstep':
                 self._maybe_advance()
@@ -244,6 +365,8 @@ class WorldNode(Node):
 
     # ---- stepping ----------------------------------------------------------------------------
     def _maybe_advance(self):
+        if self.params.mode != 'lockstep' or not self.running:
+            return      # realtime steps on its timer; before step 0 there is no step to close
         if self.swarm.ready():
             self.late_now = sorted(self.barrier.gone)
             self._advance()
@@ -254,6 +377,11 @@ class WorldNode(Node):
             return
         result = self.swarm.close()
         for i in result.lost:
+            if i in self._why_lost:
+                why = self._why_lost.pop(i)
+                if why:
+                    self.get_logger().warning(f'robot {i} lost: {why}')
+                continue
             why = '(its process is gone)' if i in result.gone else f'after {self.params.lost_after} late steps'
             self.get_logger().warning(f'robot {i} lost {why}')
         for i in result.rejoined:
