@@ -26,7 +26,7 @@ from world_sim.recorder import write_atomic
 from .engine_inprocess import run_inprocess
 from .swarm import SEED_MAX, SwarmSpec
 
-METHODS = ('random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk', 'caepso+lk')
+METHODS = ('random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk', 'caepso+lk', 'oracle', 'oracle-ring')
 # Every method and variant a batch can run: name -> (controller, uses past knowledge, overrides of
 # ControllerParams). The variants are the ablations of the report: CAEPSO + past knowledge minus
 # one heuristic at a time, and AEPSO under the alternative [C] readings of SPEC 4.2 b and g.
@@ -37,17 +37,23 @@ VARIANTS = {
     'aepso': ('aepso', False, ()),
     'caepso': ('caepso', False, ()),
     'caepso+pk': ('caepso', True, ()),
+    # the reference that knows the noise model (SPEC 4.7): the Eq. 7 inverse, and the ring filter
+    'oracle': ('oracle', False, ()),
+    'oracle-ring': ('oracle', False, (('oracle_decoder', 'ring'),)),
     'caepso+pk-leave': ('caepso', True, (('leave_force', False),)),
     'caepso+pk-speculation': ('caepso', True, (('speculation', False),)),
     'caepso+pk-sharing': ('caepso', True, (('share_period', 10 ** 9),)),
     'caepso+pk-help': ('caepso', True, (('help_enabled', False),)),
     'aepso-randomties': ('aepso', False, (('choice_ties_random', True),)),
     'aepso-randomties-areasuspend': ('aepso', False, (('choice_ties_random', True), ('suspend_per_area', True))),
-    # the first version's readings of three [C] choices (issue 9.2), kept as ablations
-    'aepso-suspendrandom': ('aepso', False, (('suspend_relocation_random', True),)),
+    # other readings of the [C] choices, kept as ablations so the report shows what each choice is worth
+    'aepso-suspendrandom': ('aepso', False, (('suspend_relocation', 'random'),)),
+    'aepso-suspendcentre': ('aepso', False, (('suspend_relocation', 'centre'),)),
     'pso-zerov': ('pso', False, (('random_initial_velocity', False),)),
     'aepso-ackexploit': ('aepso', False, (('help_ack_on_evidence', False),)),
     'caepso+pk-ackexploit': ('caepso', True, (('help_ack_on_evidence', False),)),
+    # basic PSO's first fitness, the step reward alone (flat almost everywhere: p and g never move)
+    'pso-rewardfitness': ('pso', False, (('pso_reward_fitness', True),)),
     # CAEPSO with the learned knowledge (SPEC 4.5) instead of the paper's counts; its speculation
     # (the online re-scoring of the current area) ablated
     'caepso+lk': ('caepso', 'learned', ()),
@@ -58,7 +64,7 @@ VARIANTS = {
 }
 ABLATIONS = ('caepso+pk', 'caepso+pk-leave', 'caepso+pk-speculation', 'caepso+pk-sharing', 'caepso+pk-help',
              'caepso', 'aepso', 'aepso-randomties', 'aepso-randomties-areasuspend', 'aepso-suspendrandom',
-             'pso', 'pso-zerov')
+             'aepso-suspendcentre', 'pso', 'pso-zerov', 'pso-rewardfitness')
 # the help rule matters where types differ: heterogeneous ablations
 HELP_ABLATIONS = ('caepso+pk', 'caepso+pk-help', 'caepso+pk-ackexploit', 'aepso', 'aepso-ackexploit')
 SOFTWARE = 'caepso-ros2 0.1.0'

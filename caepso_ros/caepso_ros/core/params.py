@@ -12,6 +12,9 @@ from dataclasses import dataclass, fields, replace
 from caepso_common.fielddoc import doc
 
 
+SUSPEND_RELOCATIONS = ('text', 'centre', 'random')
+
+
 @dataclass(frozen=True)
 class ControllerParams:
     """Every parameter of a robot's controller, with its default and where it comes from ([P]
@@ -29,6 +32,12 @@ class ControllerParams:
     # swarm never moves (SPEC 4.1)
     random_initial_velocity: bool = doc(True, 'Basic PSO starts with V(0) ~ U(-vmax, vmax) per axis (false: V(0) = 0,'
                                               ' which never moves) [C true].')
+    # [C] basic PSO's fitness is the perceived credit of the robot's area plus the step's
+    # credit-assignment value, the newer position winning ties, so p and g move over the credit
+    # landscape (SPEC 4.1); True (ablation): the step's value alone, the first position standing on
+    # ties, which is the same almost everywhere, so p and g stay at the start
+    pso_reward_fitness: bool = doc(False, 'Basic PSO fitness is the step reward alone, first on ties (false: the '
+                                          'perceived area credit plus the step reward, newer on ties) [C false].')
     w1: float = doc(0.2, 'Eq. 2 initial inertia weight [P 0.2].')
     w2: float = doc(1.0, 'Eq. 2 final inertia weight [P 1.0].')
     c1: float = doc(0.5, 'Cognitive acceleration coefficient [P 0.5].')
@@ -52,11 +61,14 @@ class ControllerParams:
     boundary_margin: float = doc(10.0, 'Distance to the border (px) that triggers the boundary condition [C 10].')
     boundary_steps: int = doc(25, 'Steps a boundary relocation keeps its heading [C 25].')
     boundary_angle_deg: float = doc(45.0, 'Max angle (deg) between the relocation heading and the centre [C 45].')
-    # [C] False (paper, Algorithm 2: a suspend "uses the boundary condition", whose relocation heads
-    # for the middle): the suspend relocation heads within boundary_angle_deg of the centre; True: a
-    # uniformly random heading (ablation, SPEC 4.2 g)
-    suspend_relocation_random: bool = doc(False, 'A suspend relocation takes a uniformly random heading (false: '
-                                                 'towards the middle, as the boundary condition) [C false].')
+    # [C] how a suspend relocates (SPEC 4.2 g). 'text', the paper's words: the boundary condition is
+    # for robots "too close to the boundary", which relocate "somewhere in the middle ... by
+    # selecting an ad hoc direction", and the heuristic "solves the lack of diversity": a suspended
+    # robot near the border heads for the middle, an interior one takes a seeded random heading.
+    # 'centre': every suspend heads for the middle (ablation: it bunches idle robots); 'random':
+    # every suspend takes a random heading (ablation)
+    suspend_relocation: str = doc('text', 'How a suspend relocates: text (near the border towards the middle, '
+                                          'elsewhere a random heading), centre or random [C text].')
     # [C] the boundary condition applies to free-heading motion only (random exploration, PSO
     # drift), not to a robot that exploits an edge area or travels to a chosen one
     boundary_free_only: bool = doc(True, 'Boundary condition only for free-heading motion, not for exploiting or '
@@ -82,7 +94,7 @@ class ControllerParams:
     # elimination is sooner)
     help_deadline: int = doc(1000, 'A help request expires this many steps after it is made [C 1000].')
     # [C] a capable receiver acknowledges unless it detects a survivor of its own to rescue or
-    # cannot reach the target by the deadline; False (the first version's rule, an ablation): unless
+    # cannot reach the target by the deadline; False (a literal reading of SPEC, an ablation): unless
     # it is exploiting an area (SPEC 4.2 e)
     help_ack_on_evidence: bool = doc(True, 'Acknowledge help unless rescuing a detected survivor or unable to reach '
                                            'the target by the deadline (false: unless exploiting) [C true].')
@@ -104,6 +116,15 @@ class ControllerParams:
     # -- baselines (SPEC 4.6) ---------------------------------------------------------------------
     random_heading_period: int = doc(50, 'Random baseline: steps between new headings [C 50].')
     lane_spacing: float = doc(10.0, 'Linear baseline: px between sweep lanes [C 10].')
+    # -- the oracle reference (SPEC 4.7): what only it is given, the noise model and the scenario --
+    oracle_decoder: str = doc('inverse', 'Oracle: how it scores areas from the step-0 map: inverse (solve Eq. 7 '
+                                         'with the nominal constants) or ring (a matched filter of the ring).')
+    oracle_noise: str = doc('illusion-uncertain', 'Oracle: the noise mode of the run.')
+    oracle_noise_a: float = doc(0.125, 'Oracle: the nominal Eq. 7 weight a of the run.')
+    oracle_noise_b: float = doc(0.125, 'Oracle: the nominal Eq. 7 weight b of the run.')
+    oracle_warmup: int = doc(100, 'Oracle: the noise steps run before step 0.')
+    oracle_type_count: int = doc(1, 'Oracle: robot types of the scenario (robot i has type i mod this).')
+    oracle_survivors: int = doc(15, 'Oracle: survivors placed (the ring decoder\'s number of targets).')
 
     @property
     def grid(self):
@@ -129,6 +150,8 @@ class ControllerParams:
             v = getattr(self, f.name)
             if isinstance(f.default, bool):
                 need(isinstance(v, bool), f.name, 'must be true or false')
+            elif isinstance(f.default, str):
+                need(isinstance(v, str), f.name, 'must be a string')
             elif isinstance(f.default, int):
                 need(integer(f.name), f.name, 'must be an integer')
             else:
@@ -157,6 +180,12 @@ class ControllerParams:
              'must be in (0, detection_radius]')
         need(0 < self.leave_cut < 1, 'leave_cut', 'must be in (0, 1)')
         need(self.lane_spacing > 0, 'lane_spacing', 'must be > 0')
+        need(self.suspend_relocation in SUSPEND_RELOCATIONS, 'suspend_relocation',
+             f'must be one of {", ".join(SUSPEND_RELOCATIONS)}')
+        need(self.oracle_decoder in ('inverse', 'ring'), 'oracle_decoder', 'must be inverse or ring')
+        for name in ('oracle_noise_a', 'oracle_noise_b', 'oracle_warmup', 'oracle_survivors'):
+            need(getattr(self, name) >= 0, name, 'must be >= 0')
+        need(self.oracle_type_count >= 1, 'oracle_type_count', 'must be >= 1')
         return self
 
     def with_(self, **changes):
