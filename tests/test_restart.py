@@ -159,6 +159,30 @@ def test_a_leaving_robot_costs_at_most_1_s_and_a_restarted_one_finishes_the_run(
     assert 'run failed' not in world.output()
 
 
+def test_a_killed_realtime_robot_is_lost_by_the_process_check_and_its_restart_rejoins(spawn, tmp_path):
+    """Realtime mode waits for nobody, so a robot that vanishes without a word (SIGKILL) is found
+    by the process check: lost within gone_check_after (1 s) and a check period of the kill, not
+    held at its last command for the rest of the run; started again, it rejoins."""
+    spec = spec_of('realtime', max_steps=900)
+    procs = {'world': spawn(ros2_run(spec, 'world') + ['-p', f'output_dir:={tmp_path}'], name='world')}
+    for i in range(3):
+        procs[f'robot_{i}'] = spawn(ros2_run(spec, f'robot_{i}'), name=f'robot_{i}')
+    world = procs['world']
+    wait_step(procs, tmp_path, 100)
+    killed = procs.pop('robot_1')
+    t_kill = send(killed, signal.SIGKILL)
+    t_lost, _, text = wait_line(world, r'the process of robot 1 is gone', 30, after=t_kill - 0.5)
+    print(f'\nrealtime SIGKILL: lost {t_lost - t_kill:.2f} s after the kill; world: "{text}"')
+    assert t_lost - t_kill <= 1.0 + 1.0, text     # gone_check_after 1 s, checked every 0.25 s
+    killed.wait(20)
+    procs['robot_1'] = spawn(ros2_run(spec, 'robot_1'), name='robot_1_again')
+    wait_line(world, r'robot 1 rejoined', 60, after=t_lost)
+    codes = wait_exit(procs, 200)
+    assert codes == {n: 0 for n in procs}, {n: procs[n].output()[-2000:] for n, c in codes.items() if c}
+    summary, _, _ = read_run(tmp_path)
+    assert summary['ended'] == 'done' and summary['robots_lost'] == [], summary
+
+
 @pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
 def test_a_robot_dead_before_step_0_drops_out_and_its_restart_runs(spawn, tmp_path, mode):
     """Robot 2 joins, is SIGKILLed while the world waits for robot 1: the world counts it out

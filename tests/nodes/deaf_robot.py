@@ -1,5 +1,5 @@
 """A `robot` that sends but never hears: the real RobotNode and command line, its observations
-dropped on arrival, as a robot whose reader never gets them would (issue 22's 40-robot run under
+dropped on arrival, as a robot whose reader never gets them would (seen in a 40-robot run under
 load). It keeps sending its join, so the world loses it, takes it back, loses it again ...
 
   python deaf_robot.py --ros-args -r __ns:=/robot_1 -p robot_id:=1 ...
