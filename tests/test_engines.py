@@ -40,7 +40,7 @@ CASES = [
     ('aepso', 5, {}, False, {'rescued', 'area_choice', 'knowledge_share'}),
     ('caepso', 1, {}, False, {'rescued', 'area_choice', 'knowledge_share'}),
     ('caepso', 1, {}, True, {'rescued', 'area_choice', 'knowledge_share'}),
-    ('caepso', 3, {'scenario': 'heterogeneous'}, False,
+    ('caepso', 1, {'scenario': 'heterogeneous'}, False,
      {'rescued', 'area_choice', 'knowledge_share', 'help_request', 'help_ack'}),
 ]
 IDS = ['random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk', 'caepso-heterogeneous']

@@ -90,7 +90,7 @@ def test_a_robot_of_another_configuration_is_refused(misconfigured_runs, case):
 
 
 def test_a_second_robot_with_a_live_robots_id_is_refused_and_the_run_goes_on(spawn, tmp_path):
-    spec = spec_of(max_steps=600)
+    spec = spec_of(max_steps=6000)    # 20-40 s here: the second robot starts and is refused meanwhile
     procs = start_swarm(spawn, spec, tmp_path)
     deadline = time.monotonic() + 60
     while True:   # running: the progress file of the world says so
@@ -106,7 +106,7 @@ def test_a_second_robot_with_a_live_robots_id_is_refused_and_the_run_goes_on(spa
     assert 'the world refused this robot: join refused: a second live robot 1' in again.output()
     codes = wait_exit(procs, 120)
     s = summary_of(tmp_path)
-    assert s['ended'] == 'done' and s['steps_run'] == 600, s     # before: ended failed
+    assert s['ended'] == 'done' and s['steps_run'] == 6000, s     # before: ended failed
     assert codes == {n: 0 for n in procs}, codes
     assert s['rejected']['join'] >= 1 and 'failure' not in s
 
