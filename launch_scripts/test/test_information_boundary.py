@@ -380,7 +380,9 @@ def test_nothing_a_ros_robot_is_handed_rebuilds_the_world(tmp_path, context):
         session.observe(conversions.observation_from_msg(msg), float(k))
         if session.pending is not None:
             session.decide()
-    assert session.decided >= SEED_SPEC.world.max_steps - 1
+    # a replay has no inbox: a step that announced peer messages waits them out, so not every step
+    # is decided; the controller must still have run most of the mission
+    assert session.decided >= SEED_SPEC.world.max_steps // 2, session.decided
     found = set()
     _integers(dumped, found, set())
     _integers(got, found, set())
