@@ -11,14 +11,14 @@
 format: caepso-past-knowledge
 version: 1
 directions:
-  1: {a: 17, b: 12802, c: 0}
-  2: {a: 23, b: 594, c: 0}
-  3: {a: 59, b: 466, c: 2}
-  4: {a: 14, b: 384, c: 0}
-  5: {a: 15, b: 343, c: 0}
-  6: {a: 13, b: 304, c: 0}
-  7: {a: 29, b: 435, c: 0}
-  8: {a: 16, b: 11, c: 0}
+  1: {a: 54, b: 912, c: 5}
+  2: {a: 73, b: 853, c: 1}
+  3: {a: 74, b: 834, c: 6}
+  4: {a: 99, b: 971, c: 4}
+  5: {a: 62, b: 802, c: 4}
+  6: {a: 72, b: 829, c: 0}
+  7: {a: 72, b: 733, c: 1}
+  8: {a: 72, b: 806, c: 1}
 provenance:
   controller: aepso
   controller_params:
@@ -44,6 +44,14 @@ provenance:
     max_steps: '20000'
     observe_fraction: '0.95'
     obstacle_clearance: '0.5'
+    oracle_decoder: inverse
+    oracle_noise: illusion-uncertain
+    oracle_noise_a: '0.125'
+    oracle_noise_b: '0.125'
+    oracle_survivors: '15'
+    oracle_type_count: '1'
+    oracle_warmup: '100'
+    pso_reward_fitness: 'False'
     punish_collision: '5.0'
     punish_idle: '1.0'
     punish_suspend: '1.0'
@@ -57,7 +65,7 @@ provenance:
     stagnation_speed: '0.001'
     suspend_on_observation: 'True'
     suspend_per_area: 'False'
-    suspend_relocation_random: 'False'
+    suspend_relocation: text
     swarm_size: '5'
     t_idle: '100'
     t_leave: '100'
@@ -68,9 +76,9 @@ provenance:
     w1: '0.2'
     w2: '1.0'
   engine: inprocess
-  noise: illusion-sourced
+  noise: illusion-uncertain
   phase: training
-  runs: 20
+  runs: 10
   scenario: heterogeneous
   seeds:
   - 1
@@ -83,18 +91,8 @@ provenance:
   - 8
   - 9
   - 10
-  - 11
-  - 12
-  - 13
-  - 14
-  - 15
-  - 16
-  - 17
-  - 18
-  - 19
-  - 20
   software: caepso-ros2 0.1.0
-  training_key: aa99a6ddc74926499a0c619f63dd5c25c5827d8eef7e6fa87347b1269837b79b
+  training_key: 408537d8d570367af8be3a97c03bfa197ae880fb3c1094d2401022b434544230
   world:
     area_size: '20'
     comm_range: '100.0'
@@ -104,9 +102,12 @@ provenance:
     end_when_done: 'True'
     illusion_warmup: '100'
     max_steps: '20000'
-    noise: illusion-sourced
+    noise: illusion-uncertain
     noise_a: '0.125'
     noise_b: '0.125'
+    noise_fade_steps: '200.0'
+    noise_jitter_sigma: '0.25'
+    noise_weight_sigma: '0.5'
     obstacle_clearance: '0.5'
     obstacles: '50'
     radio_delay: '0'

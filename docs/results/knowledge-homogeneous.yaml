@@ -11,14 +11,14 @@
 format: caepso-past-knowledge
 version: 1
 directions:
-  1: {a: 35, b: 12663, c: 0}
-  2: {a: 20, b: 542, c: 0}
-  3: {a: 56, b: 427, c: 2}
-  4: {a: 14, b: 376, c: 0}
-  5: {a: 26, b: 546, c: 0}
-  6: {a: 51, b: 399, c: 0}
-  7: {a: 47, b: 491, c: 0}
-  8: {a: 12, b: 29, c: 0}
+  1: {a: 28, b: 1159, c: 1}
+  2: {a: 39, b: 743, c: 0}
+  3: {a: 31, b: 698, c: 0}
+  4: {a: 49, b: 946, c: 0}
+  5: {a: 35, b: 842, c: 0}
+  6: {a: 64, b: 761, c: 0}
+  7: {a: 33, b: 720, c: 1}
+  8: {a: 51, b: 749, c: 0}
 provenance:
   controller: aepso
   controller_params:
@@ -44,6 +44,14 @@ provenance:
     max_steps: '20000'
     observe_fraction: '0.95'
     obstacle_clearance: '0.5'
+    oracle_decoder: inverse
+    oracle_noise: illusion-uncertain
+    oracle_noise_a: '0.125'
+    oracle_noise_b: '0.125'
+    oracle_survivors: '15'
+    oracle_type_count: '1'
+    oracle_warmup: '100'
+    pso_reward_fitness: 'False'
     punish_collision: '5.0'
     punish_idle: '1.0'
     punish_suspend: '1.0'
@@ -57,7 +65,7 @@ provenance:
     stagnation_speed: '0.001'
     suspend_on_observation: 'True'
     suspend_per_area: 'False'
-    suspend_relocation_random: 'False'
+    suspend_relocation: text
     swarm_size: '5'
     t_idle: '100'
     t_leave: '100'
@@ -68,9 +76,9 @@ provenance:
     w1: '0.2'
     w2: '1.0'
   engine: inprocess
-  noise: illusion-sourced
+  noise: illusion-uncertain
   phase: training
-  runs: 20
+  runs: 10
   scenario: homogeneous
   seeds:
   - 1
@@ -83,18 +91,8 @@ provenance:
   - 8
   - 9
   - 10
-  - 11
-  - 12
-  - 13
-  - 14
-  - 15
-  - 16
-  - 17
-  - 18
-  - 19
-  - 20
   software: caepso-ros2 0.1.0
-  training_key: b36192958fa1606ae2bd755b165a0deb6a4d882e55a4fa7355bbf9501f22f251
+  training_key: d60f6805379041367a7e1915a0735c46a114aca0d41c37c3b27967d284e0373f
   world:
     area_size: '20'
     comm_range: '100.0'
@@ -104,9 +102,12 @@ provenance:
     end_when_done: 'True'
     illusion_warmup: '100'
     max_steps: '20000'
-    noise: illusion-sourced
+    noise: illusion-uncertain
     noise_a: '0.125'
     noise_b: '0.125'
+    noise_fade_steps: '200.0'
+    noise_jitter_sigma: '0.25'
+    noise_weight_sigma: '0.5'
     obstacle_clearance: '0.5'
     obstacles: '50'
     radio_delay: '0'

@@ -25,9 +25,10 @@ from caepso_ros.core.registry import CONTROLLERS
 from .swarm import SEED_MAX, SwarmSpec
 
 # the bundled knowledge of `caepso run` and the launch file: the learned kind (SPEC 4.5), which
-# changes what CAEPSO does; the paper's direction counts (aepso-illusion-homogeneous.yaml) stay
-# beside it, selectable by --knowledge
-DEFAULT_KNOWLEDGE = 'learned-illusion-sourced-homogeneous.yaml'
+# changes what CAEPSO does, trained under the default noise; the model trained under
+# illusion-sourced and the paper's direction counts (aepso-illusion-homogeneous.yaml) stay beside it,
+# selectable by --knowledge
+DEFAULT_KNOWLEDGE = 'learned-illusion-uncertain-homogeneous.yaml'
 PAST_KNOWLEDGE = 'aepso-illusion-homogeneous.yaml'
 
 

@@ -61,6 +61,7 @@ ROBOT_TOPICS = {
     'state': 'caepso_msgs/msg/RobotState',
     'mask': 'nav_msgs/msg/OccupancyGrid',
     'path': 'nav_msgs/msg/Path',
+    'pose': 'geometry_msgs/msg/PoseStamped',   # the world's, in the robot's namespace
 }
 
 

@@ -7,8 +7,8 @@ inflates to a gigabyte, a forged schema, a symlinked storage file, a killed reco
 machine, and a full disk. Each must end in one clear line (or, for the killed recorder, a partial
 report, exit 1) and never print or write a wrong figure. Where the fault was one of time or memory,
 the command runs as a user runs it, in its own process, and its peak memory (its own rusage, from
-wait4) and its wall time are bounded: generously, so that a loaded machine never fails them (the
-faults were gigabytes and hours), and never as a claim of speed.
+its wrapper's RUSAGE_CHILDREN) and its wall time are bounded: generously, so that a loaded machine
+never fails them (the faults were gigabytes and hours), and never as a claim of speed.
 """
 import json
 import os
@@ -40,27 +40,38 @@ SLOW = 120      # seconds: the faults took minutes to hours; a check takes a sec
 BIG = 400 * MB  # bytes of peak memory: the faults took gigabytes; caepso itself some 60-150 MB
 
 
+# The command runs under a small wrapper that reports its children's peak RSS: a child forked
+# straight from pytest starts with pytest's resident pages in its high-water mark (hundreds of MB
+# late in a full run), while the wrapper, a fresh interpreter, forks the command small.
+_PEAK = ('import resource, subprocess, sys\n'
+         'rc = subprocess.call(sys.argv[2:])\n'
+         'open(sys.argv[1], "w").write(str(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss))\n'
+         'sys.exit(rc if rc >= 0 else 128 - rc)\n')
+
+
 def bounded(args, cwd, env=None, timeout=SLOW):
     """Run a command in its own process; (exit code, stdout, stderr, peak RSS bytes, seconds),
-    the peak from the process's own rusage (wait4). A run past timeout is killed and fails."""
+    the peak from the command's own rusage (its wrapper's RUSAGE_CHILDREN). A run past timeout is
+    killed and fails."""
     out, err = tempfile.TemporaryFile(), tempfile.TemporaryFile()
+    fd, peak_file = tempfile.mkstemp(prefix='peak-')
+    os.close(fd)
     t0 = time.monotonic()
-    p = subprocess.Popen([str(a) for a in args], cwd=cwd, env=env or helpers.ros_env(), stdout=out, stderr=err,
-                         start_new_session=True)
-    while True:
-        pid, status, usage = os.wait4(p.pid, os.WNOHANG)
-        if pid:
-            break
-        if time.monotonic() - t0 > timeout:
-            os.killpg(p.pid, signal.SIGKILL)
-            os.wait4(p.pid, 0)
-            pytest.fail(f'{args[:3]} still running after {timeout} s')
-        time.sleep(0.05)
-    p.returncode = os.waitstatus_to_exitcode(status)
+    p = subprocess.Popen([sys.executable, '-c', _PEAK, peak_file] + [str(a) for a in args], cwd=cwd,
+                         env=env or helpers.ros_env(), stdout=out, stderr=err, start_new_session=True)
+    try:
+        p.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait()
+        pytest.fail(f'{args[:3]} still running after {timeout} s')
     seconds = time.monotonic() - t0
+    with open(peak_file) as f:
+        text = f.read().strip()
+    os.unlink(peak_file)
     out.seek(0)
     err.seek(0)
-    return p.returncode, out.read().decode(), err.read().decode(), usage.ru_maxrss * 1024, seconds
+    return p.returncode, out.read().decode(), err.read().decode(), int(text or 0) * 1024, seconds
 
 
 def caepso(*args, cwd, env=None, timeout=SLOW):

@@ -29,7 +29,7 @@ from launch_scripts.swarm import SwarmSpec
 
 pytestmark = pytest.mark.timeout(300)
 
-NODES = Path(__file__).parent / 'nodes'
+NODES = helpers.ROOT / 'tests' / 'nodes'
 # rclpy's console line: [LEVEL] [wall time] [logger]: text
 LOG_LINE = re.compile(r'^\[(\w+)\] \[(\d+\.\d+)\] \[([^\]]+)\]: (.*)$')
 

@@ -234,7 +234,7 @@ def test_launch_default_knowledge_and_record(domain, procs, tmp_path):
     knowledge, _ = at_once(lambda: param(domain, '/robot_1/robot', 'knowledge_file'),
                            lambda: (wait_for_output(launch, 'subscribes every swarm topic', timeout=60),
                                     wait_for_output(launch, 'running', timeout=30)))
-    assert knowledge.endswith('learned-illusion-sourced-homogeneous.yaml') and os.path.isfile(knowledge)
+    assert knowledge.endswith('learned-illusion-uncertain-homogeneous.yaml') and os.path.isfile(knowledge)
     time.sleep(2.0)
     launch.send_signal(2)
     launch.wait(timeout=40)
