@@ -5,6 +5,8 @@ find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/AreaChoice.msg"
@@ -24,7 +26,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/WorldEvent.msg"
   "msg/WorldEvents.msg"
   "msg/WorldStatus.msg"
-  DEPENDENCIES std_msgs geometry_msgs
+  "action/RunMission.action"
+  DEPENDENCIES std_msgs geometry_msgs action_msgs builtin_interfaces
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -31,7 +31,8 @@ def observations(seed=3):
     out = list(first)
     for n in range(60):
         o = first[n % len(first)]
-        out.append(replace(o, step=rng.randrange(1, 20000), initial_map=o.initial_map if n % 7 == 0 else (),
+        out.append(replace(o, step=rng.randrange(1, 20000), run_steps=rng.choice((0, 20000, 2 ** 32 - 1)),
+                           initial_map=o.initial_map if n % 7 == 0 else (),
                            x=o.x + rng.random(), vx=rng.uniform(-1, 1), vy=-0.0, collided=n % 3 == 0,
                            inbox_count=rng.randrange(12), done=n % 11 == 0,
                            rescued_ids=tuple(rng.randrange(15) for _ in range(n % 4)),

@@ -86,6 +86,7 @@ def observation_to_msg(obs, step_ns):
     msg.initial_map = array('d', obs.initial_map)
     msg.done = obs.done
     msg.rng_seed = int(obs.rng_seed)
+    msg.run_steps = int(obs.run_steps)
     return msg
 
 
@@ -102,7 +103,8 @@ def observation_from_msg(msg):
                                             survivor_type=d.survivor_type,
                                             elimination_step=d.elimination_step) for d in msg.detections),
         collided=msg.collided, rescued_ids=tuple(msg.rescued_ids), inbox_count=msg.inbox_count,
-        initial_map=tuple(msg.initial_map), done=msg.done, rng_seed=msg.rng_seed)
+        initial_map=tuple(msg.initial_map), done=msg.done, rng_seed=msg.rng_seed,
+        run_steps=msg.run_steps)
 
 
 # ---- Command -----------------------------------------------------------------------------------
@@ -467,9 +469,10 @@ _FRAME_CDR = FRAME.encode() + b'\x00'
 assert len(_FRAME_CDR) == 4
 
 
-def observation_to_cdr(obs, step_ns, done=None, rng_seed=None):
-    """The serialized Observation of obs (done, rng_seed: instead of obs.done, obs.rng_seed; the
-    world node gives each robot's seed here, since World.observe knows no robot's seed)."""
+def observation_to_cdr(obs, step_ns, done=None, rng_seed=None, run_steps=None):
+    """The serialized Observation of obs (done, rng_seed, run_steps: instead of obs.done,
+    obs.rng_seed, obs.run_steps; the world node gives each robot's seed and the run's length here,
+    since World.observe knows no robot's seed)."""
     ns = int(obs.step) * int(step_ns)
     w = _Cdr(_OBS_HEAD.pack(b'\x00\x01\x00\x00', ns // 1_000_000_000, ns % 1_000_000_000, 4, _FRAME_CDR,
                             obs.step, obs.robot_id, obs.robot_type,
@@ -494,6 +497,7 @@ def observation_to_cdr(obs, step_ns, done=None, rng_seed=None):
     # more; a bag reader such as rosbags refuses a message with 4 spare bytes, so a bag would not read.)
     w.put('<?', 1, bool(obs.done if done is None else done))
     w.put('<Q', 8, int(obs.rng_seed if rng_seed is None else rng_seed))
+    w.put('<I', 4, int(obs.run_steps if run_steps is None else run_steps))
     return bytes(w.buf)
 
 

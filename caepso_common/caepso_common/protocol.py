@@ -97,6 +97,7 @@ class Observation:
     initial_map: Tuple[float, ...] = ()       # grid x grid noisy credits, row-major, at step 0 only
     done: bool = False
     rng_seed: int = 0    # this robot's own seed (rng.robot_seed), set by the world node's transport
+    run_steps: int = 0   # the run's max_steps, set by the world node's transport (0: the robot's own)
 
 
 @_fast_init

@@ -46,3 +46,7 @@ bool done
 # (step 0, a rejoin, or a seed it has not seen). The run seed itself, from which the world's
 # survivors could be rebuilt, never reaches a robot (SPEC 2.6).
 uint64 rng_seed
+# Steps of the run under way (its max_steps): the robot builds its controller with it when a run
+# starts for it (Eq. 2's maxiter), so that a mission of another length (RunMission) needs no
+# restarted robot; 0: the robot's own max_steps parameter.
+uint32 run_steps
