@@ -168,3 +168,30 @@ def test_the_controller_is_built_with_the_seed_the_world_hands_and_another_seed_
     arrival = s.observe(obs(5, rng_seed=12), 0.2)
     assert arrival.kind == 'new_run' and (s.seed, s.controller.seed, s.runs) == (12, 12, 2)
     assert s.controller is not first and s.pending.step == 5
+
+
+def test_after_the_end_of_a_run_the_next_observation_starts_a_new_run_even_with_the_same_seed():
+    """A world that stays up (missions by action) ends a run with a done observation and starts the
+    next at step 0 at once, possibly with the same seed: a new run from scratch, never a replay of
+    the step answered last, and the controller built with the mission's length."""
+    s = session()
+    assert s.observe(obs(0, rng_seed=11, run_steps=300), 0.0).kind == 'accepted'
+    assert s.controller.params.max_steps == 300
+    s.decide()
+    first = s.controller
+    assert s.observe(obs(1, rng_seed=11, done=True), 0.1).kind == 'done' and s.finished
+    arrival = s.observe(obs(0, rng_seed=11, run_steps=40), 0.15)        # well inside rejoin_after
+    assert arrival.kind == 'new_run' and not s.finished and s.runs == 2
+    assert s.controller is not first and s.controller.seed == 11 and s.controller.params.max_steps == 40
+    assert s.ready() and s.decide().command.step == 0
+    # the same observation again is still a replay of the step answered, within the new run
+    assert s.observe(obs(0, rng_seed=11, run_steps=40), 0.2).kind == 'again'
+
+
+def test_run_steps_bounds_the_observed_step_and_zero_keeps_the_robots_own_max_steps():
+    s = session()
+    assert s.observe(obs(25000, rng_seed=3, run_steps=30000), 0.0).kind == 'accepted'
+    assert s.controller.params.max_steps == 30000
+    t = session()
+    assert t.observe(obs(25000, rng_seed=3), 0.0).kind == 'invalid'     # the parameter's 20000
+    assert t.observe(obs(0, rng_seed=3), 0.1).kind == 'accepted' and t.controller.params.max_steps == 20000

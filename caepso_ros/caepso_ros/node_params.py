@@ -41,6 +41,8 @@ class RobotNodeParams:
                                     'publishes (> 0).')
     mask_scale: float = doc(0.0, 'Mask value shown as 100 on the mask grid: 0 = the current maximum; > 0 a fixed '
                                  'scale (values above it are shown as 100).')
+    stay_up: bool = doc(False, 'Stay up when the world ends a run and take part in its next one (a world that '
+                               'runs missions by action, missions:=action); false: exit at the end of the run.')
 
     def validate(self):
         """self, or ValueError('invalid parameter NAME=VALUE...'); robot_id is checked against the

@@ -230,7 +230,8 @@ def spin_robots(nodes, executor_kind='events'):
     for node in nodes:
         executor.add_node(node)
     try:
-        spin_until(executor, lambda: all(node.session.finished for node in nodes))
+        # a robot that stays up (missions by action) ends only by a signal
+        spin_until(executor, lambda: all(node.session.finished and not node.config.stay_up for node in nodes))
     finally:
         # the launcher's SIGINT may come while the robot ends after its done observation
         ignore_signals()

@@ -12,7 +12,7 @@ logs what it reports; tests drive the session with no ROS at all (tests/test_rob
 The decisions live here, not in the node, so that they are tested without a ROS graph.
 """
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Optional
 
 from caepso_common import validation
@@ -78,6 +78,7 @@ class RobotSession:
         make_controller(controller_name, robot_id, params, 0, knowledge=knowledge)
         self.seed = None              # the seed of the run under way, as the world handed it
         self.controller = None        # built by the observation that starts a run for this robot
+        self.run_steps = 0            # the run's max_steps as the world handed it (0: params.max_steps)
         self.buffer = InboxBuffer(inbox_limit, inbox_buffer)
         self.next_step = 0
         self.pending = None           # the observation waiting for its inbox
@@ -120,13 +121,22 @@ class RobotSession:
     # ---- observations ------------------------------------------------------------------------
     def observe(self, obs, now):
         """Take an observation for this robot (a protocol.Observation); returns an Arrival."""
-        why = check_observation(obs, self.robot_id, self.params.size, self.params.grid, self.params.max_steps)
+        why = check_observation(obs, self.robot_id, self.params.size, self.params.grid,
+                                obs.run_steps or self.params.max_steps)
         if why:
             self.dropped['invalid'] += 1
             return Arrival('invalid', why)
         if obs.done:
             self.finished, self.done_step = True, obs.step
             return Arrival('done')
+        after_done = self.finished
+        if after_done:
+            # the first observation after the world ended a run starts its next one (a world that
+            # stays up for missions), whatever its step and seed: nothing of the last run is
+            # replayed or answered again
+            self.finished, self.pending, self.answered = False, None, None
+        # the run's length, which a controller is built with (Eq. 2's maxiter): a mission sets it
+        self.run_steps = obs.run_steps
         if self.joined and self.pending is not None and obs.step == self.pending.step:
             self.last_obs = now       # asked again while deciding: the same observation
             self.dropped['replay'] += 1
@@ -140,7 +150,7 @@ class RobotSession:
             self.resent += 1
             return Arrival('again')
         arrival = Arrival('accepted')
-        if self.joined and obs.rng_seed != self.seed:
+        if self.joined and (obs.rng_seed != self.seed or after_done):
             # another seed is another run (a world restarted with another run seed), whatever its
             # step and however short the silence before it
             arrival = Arrival('new_run', silence=now - self.last_obs, expected=self.next_step)
@@ -168,7 +178,8 @@ class RobotSession:
         return arrival
 
     def _make_controller(self):
-        return make_controller(self.controller_name, self.robot_id, self.params, self.seed, knowledge=self.knowledge)
+        params = replace(self.params, max_steps=self.run_steps) if self.run_steps else self.params
+        return make_controller(self.controller_name, self.robot_id, params, self.seed, knowledge=self.knowledge)
 
     def _new_run(self, seed):
         self.seed = seed
