@@ -27,7 +27,7 @@ PURE = [ROOT / 'caepso_ros' / 'caepso_ros' / 'core', ROOT / 'world_sim' / 'world
         ROOT / 'world_sim' / 'world_sim' / 'noise.py', ROOT / 'world_sim' / 'world_sim' / 'radio.py',
         ROOT / 'world_sim' / 'world_sim' / 'lockstep.py', ROOT / 'caepso_common' / 'caepso_common' / 'protocol.py',
         ROOT / 'caepso_common' / 'caepso_common' / 'grid.py', ROOT / 'caepso_common' / 'caepso_common' / 'rng.py',
-        ROOT / 'caepso_common' / 'caepso_common' / 'validation.py']
+        ROOT / 'caepso_common' / 'caepso_common' / 'validation.py', ROOT / 'world_sim' / 'world_sim' / 'mission.py']
 
 
 def imported_roots(path):

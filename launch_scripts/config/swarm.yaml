@@ -38,9 +38,9 @@
     obstacle_clearance: 0.5
     # Speed limit, px/step [C 1].
     vmax: 1.0
-    # Noise on area credits: illusion, illusion-sourced, illusion-recomputed, relational,
-    # random, none, illusion-sourced-random (SPEC 2).
-    noise: illusion-sourced
+    # Noise on area credits: illusion-uncertain, illusion-sourced, illusion, illusion-
+    # recomputed, relational, random, none, illusion-sourced-random (SPEC 2).
+    noise: illusion-uncertain
     # Eq. 7 near-neighbour weight a [P 0.125].
     noise_a: 0.125
     # Eq. 7 pack weight b [P 0.125].
@@ -49,6 +49,15 @@
     illusion_warmup: 100
     # Amplitude s of the random noise mode [C 0.25].
     random_noise_s: 0.25
+    # illusion-uncertain: log-normal spread of the per-area weights a_i, b_i, drawn per run
+    # around a and b [C 0.5] (SPEC 2.3).
+    noise_weight_sigma: 0.5
+    # illusion-uncertain: time constant (steps) with which a gone survivor's share of the
+    # illusion fades (0: at once) [C 200].
+    noise_fade_steps: 200.0
+    # illusion-uncertain: log-normal spread of the multiplicative jitter drawn afresh every step
+    # for every area [C 0.25].
+    noise_jitter_sigma: 0.25
     # Robot/survivor types: homogeneous, heterogeneous [C] (SPEC 5.1).
     scenario: homogeneous
     # Explicit robot types by id (empty: from the scenario).
@@ -96,11 +105,17 @@
     # record) that must subscribe every swarm topic before step 0, so that a bag holds the whole
     # run, joins included ("": start without waiting).
     wait_for_recorder: ''
+    # one: run one mission when every robot joined, then exit; action: stay up and run a mission
+    # for each goal of the /world/run_mission action (caepso_msgs/RunMission), each in its own
+    # folder mission-<n> under output_dir.
+    missions: one
+    # Seconds (wall) between the feedback messages of a mission run by action (> 0).
+    feedback_period: 0.5
 
 /**/robot:        # every robot node (/robot_<id>/robot); rcl wildcards are whole names
   ros__parameters:
     # ---- the robot node (caepso_ros/node_params.py)
-    # Controller: random, linear, pso, aepso, caepso.
+    # Controller: random, linear, pso, aepso, caepso, oracle.
     controller: caepso
     # Robot type it declares when joining: -1 takes the type the world gives it (its scenario or
     # robot_types); another value must be that type, or the world refuses the join.
@@ -134,6 +149,9 @@
     # Mask value shown as 100 on the mask grid: 0 = the current maximum; > 0 a fixed scale
     # (values above it are shown as 100).
     mask_scale: 0.0
+    # Stay up when the world ends a run and take part in its next one (a world that runs
+    # missions by action, missions:=action); false: exit at the end of the run.
+    stay_up: false
     # ---- its controller (caepso_ros/core/params.py)
     # Map side in px; must equal the world's. (The launchers give every robot the world's
     # value.)
@@ -188,9 +206,9 @@
     boundary_steps: 25
     # Max angle (deg) between the relocation heading and the centre [C 45].
     boundary_angle_deg: 45.0
-    # A suspend relocation takes a uniformly random heading (false: towards the middle, as the
-    # boundary condition) [C false].
-    suspend_relocation_random: false
+    # How a suspend relocates: text (near the border towards the middle, elsewhere a random
+    # heading), centre or random [C text].
+    suspend_relocation: text
     # Boundary condition only for free-heading motion, not for exploiting or travelling [C
     # true].
     boundary_free_only: true
@@ -239,3 +257,18 @@
     random_heading_period: 50
     # Linear baseline: px between sweep lanes [C 10].
     lane_spacing: 10.0
+    # Oracle: how it scores areas from the step-0 map: inverse (solve Eq. 7 with the nominal
+    # constants) or ring (a matched filter of the ring).
+    oracle_decoder: inverse
+    # Oracle: the noise mode of the run.
+    oracle_noise: illusion-uncertain
+    # Oracle: the nominal Eq. 7 weight a of the run.
+    oracle_noise_a: 0.125
+    # Oracle: the nominal Eq. 7 weight b of the run.
+    oracle_noise_b: 0.125
+    # Oracle: the noise steps run before step 0.
+    oracle_warmup: 100
+    # Oracle: robot types of the scenario (robot i has type i mod this).
+    oracle_type_count: 1
+    # Oracle: survivors placed (the ring decoder's number of targets).
+    oracle_survivors: 15

@@ -26,7 +26,7 @@ from world_sim.config import WorldConfig
 
 from caepso_ros.core.params import ControllerParams
 
-from .swarm import WORLD_DERIVED, SwarmSpec
+from .swarm import WORLD_DERIVED, SwarmSpec, serving_missions
 
 # name: (default, description), in the order `ros2 launch -s` shows them
 ARGS = {
@@ -46,6 +46,8 @@ ARGS = {
     'bag': ('swarm_bag', 'bag directory when record:=true'),
     'use_sim_time': ('false', 'robots follow /clock (the world publishes it and always runs on steady time)'),
     'output_dir': ('', 'where the world writes summary.json, events.jsonl, trajectories.npz'),
+    'missions': ('one', 'one: run one mission and exit; action: the world and robots stay up and the world runs '
+                        'a mission for each goal of /world/run_mission (caepso_msgs/action/RunMission)'),
 }
 # what an empty argument means when params_file does not set it either (those of `caepso run`)
 DEFAULTS = {'robots': 5, 'controller': 'caepso', 'scenario': 'homogeneous', 'seed': 1, 'noise': 'illusion-sourced',
@@ -112,6 +114,10 @@ def spec_from_arguments(values):
     overrides = tuple(sorted((k, val) for k, val in robot.items() if k in cnames))
     spec = SwarmSpec(controller=controller, knowledge_file=knowledge, mode=pick('mode', world),
                      robot_overrides=overrides).with_world(**changes)
+    if v['missions'] not in ('one', 'action'):
+        raise ValueError(f"invalid argument missions:={v['missions']}: must be one or action")
+    if v['missions'] == 'action':
+        spec = serving_missions(spec)
     return spec.validate(), v['output_dir']
 
 

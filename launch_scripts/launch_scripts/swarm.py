@@ -102,6 +102,13 @@ class SwarmSpec:
         return replace(self, world=replace(self.world, **changes))
 
 
+def serving_missions(spec):
+    """spec as a graph that stays up: the world serves /world/run_mission (missions:=action) and the
+    robots outlive the end of each run and take part in the next (stay_up)."""
+    return replace(spec, world_extra=spec.world_extra + (('missions', 'action'),),
+                   robot_extra=spec.robot_extra + (('stay_up', True),))
+
+
 def world_parameters(spec, output_dir=''):
     """The world node's (name, value) parameters for this spec, with its robot_config_key and, if
     given, the output directory."""

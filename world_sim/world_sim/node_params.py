@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from caepso_common.fielddoc import doc
 
 MODES = ('lockstep', 'realtime')
+MISSIONS = ('one', 'action')
 EXECUTORS = ('events', 'single')
 
 
@@ -39,6 +40,10 @@ class WorldNodeParams:
     wait_for_recorder: str = doc('', 'Node name of a recorder (/caepso_recorder: caepso record; /rosbag2_recorder: '
                                      'ros2 bag record) that must subscribe every swarm topic before step 0, so that '
                                      'a bag holds the whole run, joins included ("": start without waiting).')
+    missions: str = doc('one', 'one: run one mission when every robot joined, then exit; action: stay up and run '
+                               'a mission for each goal of the /world/run_mission action (caepso_msgs/RunMission), '
+                               'each in its own folder mission-<n> under output_dir.')
+    feedback_period: float = doc(0.5, 'Seconds (wall) between the feedback messages of a mission run by action (> 0).')
 
     @property
     def step_ns(self):
@@ -54,6 +59,9 @@ class WorldNodeParams:
     def validate(self):
         """Check every value; returns self, or raises ValueError with one line naming the parameter."""
         checks = ((self.mode in MODES, 'mode', f'must be one of {", ".join(MODES)}'),
+                  (self.missions in MISSIONS, 'missions', f'must be one of {", ".join(MISSIONS)}'),
+                  (math.isfinite(self.feedback_period) and self.feedback_period > 0, 'feedback_period',
+                   'must be a finite number > 0'),
                   (self.executor in EXECUTORS, 'executor', f'must be one of {", ".join(EXECUTORS)}'),
                   (self.lockstep_timeout > 0, 'lockstep_timeout', 'must be > 0'),
                   (self.lost_after >= 1, 'lost_after', 'must be >= 1'),

@@ -28,6 +28,12 @@ class WatchTopics:
         self.pub_true_map = node.create_publisher(OccupancyGrid, '/world/true_credit_map', LATCHED_QOS)
         self.pub_noisy_map = node.create_publisher(OccupancyGrid, '/world/noisy_credit_map', LATCHED_QOS)
         self._viz_pubs = (self.pub_markers, self.pub_true_map, self.pub_noisy_map)
+        self.set_world(world)
+
+    def set_world(self, world):
+        """Watch this world from now on (the next run of a world node that stays up): its obstacles
+        are its own, and nothing of the last run is stale."""
+        self.world = world
         self._markers = visualization.WorldMarkers(world.size, world.area_size, world.description()['obstacles'])
         self.stale = set()            # topics skipped for want of a subscriber
         self.truth_version = -1       # world.truth_version last published

@@ -12,6 +12,7 @@ Topics (see the topic table of docs/INTERFACES.md): /clock, /world/description, 
 listens to /robot_<i>/join and /robot_<i>/command.
 """
 import time
+from dataclasses import replace
 
 from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
@@ -27,6 +28,7 @@ from .admission import join_refusal
 from .command_reader import checked_command, read_command_bytes
 from .config import WorldConfig
 from .log_limit import warn_limited
+from .mission_server import MissionServer
 from .node_params import WorldNodeParams
 from .process_liveness import ProcessLiveness
 from .radio import Radio
@@ -59,32 +61,14 @@ class WorldNode(Node):
         # a swarm this machine cannot hold is refused in one line, not after minutes of set-up
         capacity.check(self.config.robots, 'world', who='invalid parameter robots')
         self.step_ns = self.params.step_ns
+        # what a robot joins for is the graph's configuration, whichever mission runs on it
         self._world_values = joinkey.world_values(self.config)
-        self.world = World(self.config)
-        # each robot's own seed, handed in its observations: the run seed, from which the world's
-        # survivors can be rebuilt, never leaves the world (SPEC 2.6)
-        self.robot_seeds = {i: rng.robot_seed(self.config.seed, i) for i in self.world.robot_ids}
-        self.radio = Radio(self.config)
-        self.swarm = SwarmStep(self.world, self.radio, self.params.lost_after, self.params.mode)
-        self.recorder = self.swarm.recorder
         self.joined = {}              # robot id -> the controller it joined with
         self.instances = {}           # robot id -> the instance (Join.instance) it runs with
-        self.started = self.finished = False
-        self.interrupted = False
-        self.ended = None             # why the run ended, once it has
-        self.failure = None           # why the run failed (ended 'failed'): one line, in the summary
-        self.output_written = False   # summary.json and the rest (or the summary) are written
-        self.rejected = {'command': 0, 'join': 0}
-        # dropped without being hostile: commands of another step (a late robot, a restarted
-        # robot answering replayed observations), duplicate answers, and what arrives before the
-        # run starts (the transient-local history of a robot that served a previous world)
-        self.ignored = {'command_stale': 0, 'command_duplicate': 0, 'outbox_duplicate': 0, 'before_start': 0}
-        self.late_now = []           # late in the last step closed (/world/status)
-        self._rejoin_grace = False    # the next step's deadline is REJOIN_GRACE (a robot rejoined)
-        self._t_created = time.monotonic()
-        self._t_start = self._step_deadline = None
+        self.on_finish = None         # called with the summary when a run ends (mission_server)
+        self._realtime_timer = None
+        self._new_run_state()
         self.liveness = ProcessLiveness(self)
-        self.silent = SilentRobots(self)
         self.recorder_wait = RecorderWait(self, self.params.recorder_node, self.world.robot_ids)
 
         self.pub_clock = self.create_publisher(Clock, '/clock', STREAM_QOS)
@@ -108,9 +92,62 @@ class WorldNode(Node):
         self.watch.publish_truth()
         self.status.publish(msgs.WorldStatus.WAITING)
         self.create_timer(0.05, self._tick, clock=self.wall)
+        self.base_output_dir = self.params.output_dir   # missions write in folders under it
+        self.missions = None
+        if self.params.missions == 'action':
+            self.missions = MissionServer(self, self.config)
+            self.idle()   # until the first goal
         self.get_logger().info(
             f'world ready: seed {self.config.seed}, {self.config.robots} robots, noise {self.config.noise}, '
             f'{self.params.mode}; waiting for robots to join')
+
+    def _new_run_state(self):
+        """Everything one run owns, from new: the world of self.config, its radio and swarm step,
+        the end flags and counters, the step's clocks."""
+        self.world = World(self.config)
+        # each robot's own seed, handed in its observations: the run seed, from which the world's
+        # survivors can be rebuilt, never leaves the world (SPEC 2.6)
+        self.robot_seeds = {i: rng.robot_seed(self.config.seed, i) for i in self.world.robot_ids}
+        self.radio = Radio(self.config)
+        self.swarm = SwarmStep(self.world, self.radio, self.params.lost_after, self.params.mode)
+        self.recorder = self.swarm.recorder
+        self.started = self.finished = False
+        self.interrupted = False
+        self.ended = None             # why the run ended, once it has
+        self.failure = None           # why the run failed (ended 'failed'): one line, in the summary
+        self.output_written = False   # summary.json and the rest (or the summary) are written
+        self.rejected = {'command': 0, 'join': 0}
+        # dropped without being hostile: commands of another step (a late robot, a restarted
+        # robot answering replayed observations), duplicate answers, and what arrives before the
+        # run starts (the transient-local history of a robot that served a previous world)
+        self.ignored = {'command_stale': 0, 'command_duplicate': 0, 'outbox_duplicate': 0, 'before_start': 0}
+        self.late_now = []           # late in the last step closed (/world/status)
+        self._rejoin_grace = False    # the next step's deadline is REJOIN_GRACE (a robot rejoined)
+        self._t_created = time.monotonic()
+        self._t_start = self._step_deadline = None
+        self.silent = SilentRobots(self)
+
+    def new_run(self, config, output_dir):
+        """Make the world ready to run config from step 0 (a mission of a world that stays up): a
+        run's state from new, as a restarted world process would have it, with the joins, topics and
+        subscriptions kept; it starts when every robot is ready (_tick), output in output_dir."""
+        if self._realtime_timer is not None:
+            self.destroy_timer(self._realtime_timer)
+            self._realtime_timer = None
+        self.config = config
+        self.params = replace(self.params, output_dir=output_dir)
+        self._new_run_state()
+        self.radio_node.radio = self.radio
+        self.watch.set_world(self.world)
+        self.pub_description.publish(conversions.world_description_to_msg(self.world, self.config, self.step_ns))
+        self.watch.publish_truth()
+        self.status.publish(msgs.WorldStatus.WAITING)
+
+    def idle(self):
+        """No run under way, none to start (a world serving missions between two): nothing to
+        write, robots' commands and joins taken as between runs."""
+        self.started = self.finished = self.output_written = True
+        self.ended = 'idle'
 
     @property
     def running(self):
@@ -185,7 +222,7 @@ class WorldNode(Node):
         self.get_logger().info(f'all {len(self.joined)} robots joined: running')
         self.status.publish(msgs.WorldStatus.RUNNING)
         if self.params.mode == 'realtime':
-            self.create_timer(1.0 / self.params.realtime_rate, self._advance, clock=self.wall)
+            self._realtime_timer = self.create_timer(1.0 / self.params.realtime_rate, self._advance, clock=self.wall)
         self._publish_step()
 
     # ---- arrivals ----------------------------------------------------------------------------
@@ -294,11 +331,18 @@ class WorldNode(Node):
         # the CDR bytes rclpy would serialize (conversions.observation_to_cdr): publishing a
         # message object costs its conversion and serialization, about 50 µs, on every step
         data = conversions.observation_to_cdr(self.swarm.observe(i, inbox_count), self.step_ns, done,
-                                              self.robot_seeds[i])
+                                              self.robot_seeds[i], self.config.max_steps)
         self.silent.published(i, data)
         self.pub_obs[i].publish(data)
 
     # ---- the end -----------------------------------------------------------------------------
+    def interrupt(self):
+        """End the run under way as interrupted (a signal, a cancelled mission), its output written."""
+        if self.finished:
+            return
+        self.interrupted = True
+        self._finish('interrupted')
+
     def fail(self, why):
         """End the run as failed (ended 'failed', `failure` in the summary): no result from it."""
         if self.finished:
@@ -320,6 +364,8 @@ class WorldNode(Node):
         self.get_logger().info(
             f'run finished ({why}) at step {self.world.step}: rescued {summary["rescued"]}/'
             f'{summary["survivors"]}, eliminated {summary["eliminated"]}, {wall:.1f} s')
+        if self.on_finish is not None:
+            self.on_finish(summary)
 
     def write_output(self, why='interrupted'):
         """Write the run's files (summary.json last) however it ended; why is the summary's `ended`."""

@@ -58,12 +58,12 @@ def main(args=None):
     executor.add_node(node)
     executor.add_node(node.radio_node)
     try:
-        spin.spin_until(executor, lambda: node.finished or bool(received))
+        # a world serving missions by action ends only by a signal
+        spin.spin_until(executor, lambda: (node.finished and node.missions is None) or bool(received))
         if received and not node.finished and len(received) < 2:
-            node.interrupted = True
             node.get_logger().warning(f'{signal.Signals(received[0]).name} at step {node.world.step}: ending the run '
                                       f'(robots are told it ended, output written)')
-            node._finish('interrupted')
+            node.interrupt()
         # a reliable publisher that exits at once loses what was not acknowledged yet (a recorder or
         # monitor then misses the end of the run); a second signal leaves at once (spin_until
         # takes its KeyboardInterrupt as the end of the spin)
