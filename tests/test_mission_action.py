@@ -122,7 +122,8 @@ def test_goals_sent_with_ros2_action_each_equal_the_inprocess_run_and_a_cancel_k
         assert result_value(text, 'ended') == 'done' and result_value(text, 'output_dir') == str(folder), text
         assert int(result_value(text, 'steps')) == steps
         reference = tmp_path / f'inprocess-{n}'
-        summary = run_inprocess(graph.spec.with_world(seed=seed, max_steps=steps), out_dir=str(reference))
+        run_inprocess(graph.spec.with_world(seed=seed, max_steps=steps), out_dir=str(reference))
+        summary = json.loads((reference / 'summary.json').read_text())
         assert events(folder) == events(reference), f'mission {n} (seed {seed}) differs from the in-process run'
         assert int(result_value(text, 'rescued')) == summary['rescued']
         assert int(result_value(text, 'eliminated')) == summary['eliminated']
@@ -134,8 +135,10 @@ def test_goals_sent_with_ros2_action_each_equal_the_inprocess_run_and_a_cancel_k
     assert 'Goal was rejected' in other, other
     wait_for_output(graph.launch, 'RunMission goal rejected: mission 4 is under way', timeout=10)
     os.killpg(long.pid, signal.SIGINT)
-    text = finished(long, 120)
-    assert 'Goal canceled' in text or 'CANCELED' in text, text
+    # the tool sends the cancel on Ctrl-C; its context is shut down by then, so it may not hear
+    # the answer (it prints "Exception while canceling goal: None"): the world's side says it
+    assert 'Canceling goal' in finished(long, 120)
+    wait_for_output(graph.launch, 'mission 4 cancelled at step', timeout=30)
     folder = graph.out / 'mission-4'
     with open(folder / 'summary.json') as f:
         summary = json.load(f)
