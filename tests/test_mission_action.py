@@ -149,3 +149,30 @@ def test_goals_sent_with_ros2_action_each_equal_the_inprocess_run_and_a_cancel_k
     text = finished(send_goal(graph, dict(seed=6, max_steps=40), name='goal-after'), 300)
     assert 'Goal finished with status: SUCCEEDED' in text, text
     assert graph.launch.poll() is None
+
+
+def test_a_robot_that_joins_between_missions_takes_part_in_the_next(tmp_path):
+    """Robot 2's process is stopped after mission 1 and a new one started: mission 2 runs with it,
+    and equals the in-process run of its seed (the new robot starts a run at the world's step 0)."""
+    from launch_scripts.swarm import SwarmSpec, serving_missions
+    from swarm_harness import command, process_spec, start_swarm
+    helpers.require_ros2_tools()
+    spec = SwarmSpec(controller='aepso', world_extra=(('lockstep_timeout', 1000.0),)).with_world(robots=3, seed=1)
+    graph_spec, out = serving_missions(spec), tmp_path / 'out'
+    procs = start_swarm(spawn, graph_spec, out)
+    graph = SimpleNamespace(env={})
+    try:
+        wait_for_output(procs['world'], 'robot 2 joined', timeout=120)
+        text = finished(send_goal(graph, dict(seed=5, max_steps=60), name='goal-1'), 300)
+        assert 'Goal finished with status: SUCCEEDED' in text, text
+        stop(procs['robot_2'])
+        procs['robot_2'] = spawn(command(process_spec(graph_spec, 'robot_2')), name='robot_2-again')
+        wait_for_output(procs['robot_2'], 'joining', timeout=60)
+        text = finished(send_goal(graph, dict(seed=6, max_steps=80), name='goal-2'), 300)
+        assert 'Goal finished with status: SUCCEEDED' in text, text
+        assert procs['world'].output().count('all 3 robots joined: running') == 2
+    finally:
+        for p in procs.values():
+            stop(p)
+    run_inprocess(spec.with_world(seed=6, max_steps=80), out_dir=str(tmp_path / 'inprocess'))
+    assert events(out / 'mission-2') == events(tmp_path / 'inprocess')
