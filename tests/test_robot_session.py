@@ -195,3 +195,14 @@ def test_run_steps_bounds_the_observed_step_and_zero_keeps_the_robots_own_max_st
     t = session()
     assert t.observe(obs(25000, rng_seed=3), 0.0).kind == 'invalid'     # the parameter's 20000
     assert t.observe(obs(0, rng_seed=3), 0.1).kind == 'accepted' and t.controller.params.max_steps == 20000
+
+
+def test_a_controller_failure_fails_its_run_only_not_the_next_mission():
+    s = session()
+    s.observe(obs(0, rng_seed=4), 0.0)
+    s.controller.step = lambda o, inbox: 1 / 0
+    assert s.decide().failure and s.failure
+    assert s.observe(obs(1, rng_seed=4, done=True), 0.1).kind == 'done'
+    assert s.observe(obs(0, rng_seed=4), 0.2).kind == 'new_run' and s.failure is None
+    decision = s.decide()
+    assert decision.failure is None and s.failure is None

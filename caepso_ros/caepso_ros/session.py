@@ -133,8 +133,8 @@ class RobotSession:
         if after_done:
             # the first observation after the world ended a run starts its next one (a world that
             # stays up for missions), whatever its step and seed: nothing of the last run is
-            # replayed or answered again
-            self.finished, self.pending, self.answered = False, None, None
+            # replayed or answered again, and a controller failure was that run's (it failed)
+            self.finished, self.pending, self.answered, self.failure = False, None, None, None
         # the run's length, which a controller is built with (Eq. 2's maxiter): a mission sets it
         self.run_steps = obs.run_steps
         if self.joined and self.pending is not None and obs.step == self.pending.step:
