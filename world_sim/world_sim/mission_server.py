@@ -75,6 +75,7 @@ class MissionServer:
         try:
             summary = await self._done
         finally:
+            node.idle()
             node.destroy_timer(self._feedback)
             node.on_finish = None
             self.goal, self._done, self._feedback = None, None, None

@@ -162,10 +162,11 @@ class WorldNode(Node):
         self.status.publish(msgs.WorldStatus.WAITING)
 
     def idle(self):
-        """No run under way, none to start (a world serving missions between two): nothing to
-        write, robots' commands and joins taken as between runs."""
-        self.started = self.finished = self.output_written = True
-        self.ended = 'idle'
+        """No run under way, none to start (a world serving missions, before its first and between
+        two): nothing to write, no step, and joins and leaves taken as before a run's step 0, so that
+        a robot that comes, goes or restarts now is counted for the next mission."""
+        self.started = False
+        self.finished = self.output_written = True
 
     @property
     def running(self):
@@ -179,7 +180,7 @@ class WorldNode(Node):
 
     # ---- joining and leaving -----------------------------------------------------------------
     def _on_join(self, robot_id, msg):
-        if self.finished:
+        if self.finished and self.missions is None:
             return          # a robot that starts now gets the run's done observation (latched)
         if msg.leaving:
             self._on_leave(robot_id, msg)
