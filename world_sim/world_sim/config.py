@@ -21,36 +21,38 @@ STEP_MAX = 2**31 - 1     # any step count: messages carry steps as uint32, numpy
 class WorldConfig:
     """Every parameter of the world and the radio, with its default and its source ([P] paper, [C]
     our interpretation); one frozen object per run, checked by validate()."""
-    seed: int = doc(0, 'Run seed: placement and every world-side random draw derive from it (>= 0).')
-    size: int = doc(500, 'Map side in px, 1 px = 1 m [P 500].')
-    area_size: int = doc(20, 'Area side in px [P 20]; the grid has size/area_size areas per side.')
-    robots: int = doc(5, 'Number of robots the world waits for; ids 0..robots-1 [P 5].')
-    survivors: int = doc(15, 'Survivors placed at random [P 15].')
-    obstacles: int = doc(50, 'Obstacles placed at random [P 50].')
-    elimination_min: int = doc(5000, 'Earliest elimination step of a survivor [P 5000].')
-    elimination_max: int = doc(20000, 'Latest elimination step of a survivor [P 20000].')
-    max_steps: int = doc(20000, 'Steps of a run at most [P 20000].')
-    detection_radius: float = doc(5.0, 'Detection and rescue radius, px [P 5].')
-    obstacle_clearance: float = doc(0.5, 'A move passing closer than this (px) to an obstacle is blocked [C 0.5].')
-    vmax: float = doc(1.0, 'Speed limit, px/step [C 1].')
+    seed: int = doc(0, 'Run seed: placement and every world-side random draw derive from it (>= 0).', low=0)
+    size: int = doc(500, 'Map side in px, 1 px = 1 m [P 500].', low=1)
+    area_size: int = doc(20, 'Area side in px [P 20]; the grid has size/area_size areas per side.', low=1)
+    robots: int = doc(5, 'Number of robots the world waits for; ids 0..robots-1 [P 5].', low=1)
+    survivors: int = doc(15, 'Survivors placed at random [P 15].', low=1)
+    obstacles: int = doc(50, 'Obstacles placed at random [P 50].', low=0)
+    elimination_min: int = doc(5000, 'Earliest elimination step of a survivor [P 5000].', low=0, high=STEP_MAX)
+    elimination_max: int = doc(20000, 'Latest elimination step of a survivor [P 20000].', low=0, high=STEP_MAX)
+    max_steps: int = doc(20000, 'Steps of a run at most [P 20000].', low=1, high=STEP_MAX)
+    detection_radius: float = doc(5.0, 'Detection and rescue radius, px [P 5].', low=0.0)
+    obstacle_clearance: float = doc(0.5, 'A move passing closer than this (px) to an obstacle is blocked [C 0.5].',
+                                    low=0.0)
+    vmax: float = doc(1.0, 'Speed limit, px/step [C 1].', low=0.0)
     noise: str = doc('illusion-uncertain', 'Noise on area credits: ' + ', '.join(NOISE_MODES) + ' (SPEC 2).')
-    noise_a: float = doc(0.125, 'Eq. 7 near-neighbour weight a [P 0.125].')
-    noise_b: float = doc(0.125, 'Eq. 7 pack weight b [P 0.125].')
-    illusion_warmup: int = doc(100, 'Noise steps run before step 0 [C 100].')
-    random_noise_s: float = doc(0.25, 'Amplitude s of the random noise mode [C 0.25].')
+    noise_a: float = doc(0.125, 'Eq. 7 near-neighbour weight a [P 0.125].', low=0.0)
+    noise_b: float = doc(0.125, 'Eq. 7 pack weight b [P 0.125].', low=0.0)
+    illusion_warmup: int = doc(100, 'Noise steps run before step 0 [C 100].', low=0, high=STEP_MAX)
+    random_noise_s: float = doc(0.25, 'Amplitude s of the random noise mode [C 0.25].', low=0.0)
     noise_weight_sigma: float = doc(0.5, 'illusion-uncertain: log-normal spread of the per-area weights a_i, b_i, '
-                                         'drawn per run around a and b [C 0.5] (SPEC 2.3).')
+                                         'drawn per run around a and b [C 0.5] (SPEC 2.3).', low=0.0)
     noise_fade_steps: float = doc(200.0, 'illusion-uncertain: time constant (steps) with which a gone survivor\'s '
-                                         'share of the illusion fades (0: at once) [C 200].')
+                                         'share of the illusion fades (0: at once) [C 200].', low=0.0)
     noise_jitter_sigma: float = doc(0.25, 'illusion-uncertain: log-normal spread of the multiplicative jitter drawn '
-                                          'afresh every step for every area [C 0.25].')
+                                          'afresh every step for every area [C 0.25].', low=0.0)
     scenario: str = doc('homogeneous', 'Robot/survivor types: homogeneous, heterogeneous [C] (SPEC 5.1).')
     robot_types: Tuple[int, ...] = doc((), 'Explicit robot types by id (empty: from the scenario).')
     robot_start: Tuple[float, ...] = doc((), 'Explicit start poses [x0, y0, x1, y1, ...] in px (empty: random from '
                                              'the seed).')
-    comm_range: float = doc(100.0, 'Radio range R_c in px [C 100]: messages reach robots within it (SPEC 4.2 d).')
-    radio_loss: float = doc(0.0, 'Probability that the radio loses one delivered copy, 0..1.')
-    radio_delay: int = doc(0, 'Extra steps before a message is delivered (0: next step).')
+    comm_range: float = doc(100.0, 'Radio range R_c in px [C 100]: messages reach robots within it (SPEC 4.2 d).',
+                            low=0.0)
+    radio_loss: float = doc(0.0, 'Probability that the radio loses one delivered copy, 0..1.', low=0.0, high=1.0)
+    radio_delay: int = doc(0, 'Extra steps before a message is delivered (0: next step).', low=0, high=STEP_MAX)
     end_when_done: bool = doc(True, 'End the run early when no survivor is left to rescue [C].')
 
     @property
