@@ -111,6 +111,7 @@ def events(folder):
         return [json.loads(line) for line in f]
 
 
+@pytest.mark.timeout(900)
 def test_goals_sent_with_ros2_action_each_equal_the_inprocess_run_and_a_cancel_keeps_the_files(graph, tmp_path):
     wait_for_output(graph.launch, 'robot 2 joined', timeout=120)
     missions = [(5, STEPS), (6, STEPS + 30), (5, STEPS)]     # the first seed again: nothing carried over
@@ -151,6 +152,7 @@ def test_goals_sent_with_ros2_action_each_equal_the_inprocess_run_and_a_cancel_k
     assert graph.launch.poll() is None
 
 
+@pytest.mark.timeout(900)
 def test_a_robot_that_joins_between_missions_takes_part_in_the_next(tmp_path):
     """Robot 2's process is stopped after mission 1 and a new one started: mission 2 runs with it,
     and equals the in-process run of its seed (the new robot starts a run at the world's step 0)."""
