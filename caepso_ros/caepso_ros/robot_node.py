@@ -296,8 +296,10 @@ def spin_robots(nodes, executor_kind='events'):
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, on_signal)
     try:
+        # a robot that stays up (missions by action) ends only by a signal or a refusal
         spin_until(executor, lambda: bool(received)
-                   or all(node.session.finished or node.refused is not None for node in nodes))
+                   or all((node.session.finished and not node.config.stay_up) or node.refused is not None
+                          for node in nodes))
     finally:
         # the launcher's SIGINT may come while the robot ends after its done observation
         ignore_signals()

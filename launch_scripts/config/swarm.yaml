@@ -110,6 +110,12 @@
     # record) that must subscribe every swarm topic before step 0, so that a bag holds the whole
     # run, joins included ("": start without waiting).
     wait_for_recorder: ''
+    # one: run one mission when every robot joined, then exit; action: stay up and run a mission
+    # for each goal of the /world/run_mission action (caepso_msgs/RunMission), each in its own
+    # folder mission-<n> under output_dir.
+    missions: one
+    # Seconds (wall) between the feedback messages of a mission run by action (> 0).
+    feedback_period: 0.5
 
 /**/robot:        # every robot node (/robot_<id>/robot); rcl wildcards are whole names
   ros__parameters:
@@ -148,6 +154,9 @@
     # Mask value shown as 100 on the mask grid: 0 = the current maximum; > 0 a fixed scale
     # (values above it are shown as 100).
     mask_scale: 0.0
+    # Stay up when the world ends a run and take part in its next one (a world that runs
+    # missions by action, missions:=action); false: exit at the end of the run.
+    stay_up: false
     # ---- its controller (caepso_ros/core/params.py)
     # Map side in px; must equal the world's. (The launchers give every robot the world's
     # value.)

@@ -42,6 +42,15 @@ class WatchTopics:
                 setattr(self, attr, node.create_publisher(msg_type, topic, LATCHED_QOS))
         self._viz_pubs = (self.pub_markers, self.pub_true_map, self.pub_noisy_map)
         self.poses = PoseTopics(node, world, step_ns)
+        self.set_world(world)
+
+    def set_world(self, world):
+        """Watch this world from now on (the next run of a world node that stays up): its obstacles
+        are its own, and nothing of the last run is stale; the poses start again from its start."""
+        self.world = world
+        self.poses.world = world
+        self.poses._last = {}
+        self.poses._yaw = {i: 0.0 for i in world.robot_ids}
         self._markers = visualization.WorldMarkers(world.size, world.area_size, world.description()['obstacles'])
         self.stale = set()            # topics skipped for want of a subscriber
         self.truth_version = -1       # world.truth_version last published
