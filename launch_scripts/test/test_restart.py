@@ -245,18 +245,20 @@ def test_a_deaf_robot_is_given_up_after_rejoin_limit_rejoins(spawn, tmp_path):
     steps, rejoined, lost again ... rejoin_limit times, then it stays lost with one warning and the
     run ends. Its cost is bounded: (rejoin_limit + 1) losses, each lost_after deadlines (the first
     step after a rejoin waits the rejoin grace instead of one deadline)."""
-    timeout, lost_after, limit = 0.5, 3, 2
-    spec = spec_of(max_steps=300, lockstep_timeout=timeout, lost_after=lost_after, rejoin_limit=limit,
+    # steps enough that the run outlasts every loss and rejoin however fast the two good robots are:
+    # while the deaf one is lost the others run at full speed, and it rejoins only after a silence
+    timeout, lost_after, limit, steps = 0.5, 3, 2, 20000
+    spec = spec_of(max_steps=steps, lockstep_timeout=timeout, lost_after=lost_after, rejoin_limit=limit,
                    gone_check_after=0.0)
     procs = start_swarm(spawn, spec, tmp_path, only=('world', 'robot_0', 'robot_2'))
     ps = process_spec(spec, 'robot_1')
     procs['robot_1'] = spawn([sys.executable, str(NODES / 'deaf_robot.py')] + ps.ros_args(), name='deaf_robot_1')
     world = procs.pop('world')
-    assert world.wait(240) == 0, world.output()[-3000:]
+    assert world.wait(280) == 0, world.output()[-3000:]
     for p in procs.values():
         helpers.stop(p)
     summary, events, _ = read_run(tmp_path)
-    assert summary['ended'] == 'done' and summary['steps_run'] == 300, summary
+    assert summary['ended'] == 'done' and summary['steps_run'] == steps, summary
     losses = [e for e in events if e['kind'] == 'robot_lost' and e['robot_id'] == 1]
     rejoins = [e for e in events if e['kind'] == 'robot_joined' and e['robot_id'] == 1]
     assert len(losses) == limit + 1 and len(rejoins) == limit, (losses, rejoins)

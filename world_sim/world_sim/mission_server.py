@@ -72,6 +72,8 @@ class MissionServer:
                                f'{config.scenario}, noise {config.noise}' + (f', output {out}' if out else ''))
         self._last = (time.monotonic(), 0)
         self._feedback = node.create_timer(node.params.feedback_period, self._publish_feedback, clock=node.wall)
+        # one feedback at once: a mission shorter than feedback_period still gives its client one
+        self._publish_feedback(starting=True)
         try:
             summary = await self._done
         finally:
@@ -88,9 +90,9 @@ class MissionServer:
             goal_handle.abort()
         return result
 
-    def _publish_feedback(self):
+    def _publish_feedback(self, starting=False):
         node = self.node
-        if self.goal is None or not node.running:
+        if self.goal is None or not (node.running or starting):
             return
         now, step = time.monotonic(), node.world.step
         t, last = self._last
