@@ -431,7 +431,9 @@ def test_signal_to_caepso_run_ros_stops_every_process(spawn, tmp_path, sig):
     _wait_progress(proc, out, 200)
     assert len(marked_processes(marker)) >= 6, 'the launcher, the world and 5 robots'
     os.kill(proc.pid, sig)        # the launcher only, as `kill PID` or Ctrl-C would (children have own sessions)
-    rc = wait_exit({'caepso': proc}, 30)['caepso']
+    # each robot now says it leaves and waits up to a second for the world to hear it: on a loaded
+    # machine the whole stop took longer than 30 s once a full suite had run; the bound is a hang check
+    rc = wait_exit({'caepso': proc}, 60)['caepso']
     _assert_interrupted_run(out, marker, proc, rc, 130 if sig == signal.SIGINT else 143)
     assert 'caepso: interrupted; finished runs and results written so far are kept' in proc.output()
 
