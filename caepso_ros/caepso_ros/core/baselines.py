@@ -43,7 +43,10 @@ def _found(obs):
 
 
 class _Baseline(Controller):
-    def _book(self, obs):
+    def _book(self, obs, inbox):
+        """The step's credit bookkeeping, and the inbox screened (a baseline reads no message)."""
+        if inbox:
+            self._screen(inbox)
         self.outbox.reset(obs.step)
         self.credit.update(len(obs.rescued_ids), obs.window_credit[WINDOW_CENTER] > 0.0, _found(obs),
                            obs.collided)
@@ -71,9 +74,7 @@ class RandomController(_Baseline):
         kept off obstacles."""
         if obs.done:
             return self._hold(obs)
-        self._book(obs)
-        if inbox:
-            self._screen(inbox)
+        self._book(obs, inbox)
         p = self.params
         t = obs.step
         if t >= self.next_draw:
@@ -143,9 +144,7 @@ class LinearController(_Baseline):
         """One decision: vmax towards the waypoint, the next one once it is reached."""
         if obs.done:
             return self._hold(obs)
-        self._book(obs)
-        if inbox:
-            self._screen(inbox)
+        self._book(obs, inbox)
         p = self.params
         x, y = obs.x, obs.y
         if self.end is None:

@@ -107,9 +107,7 @@ class OracleController(_Baseline):
         """One decision: towards the current waypoint of the current area at vmax."""
         if obs.done:
             return self._hold(obs)
-        self._book(obs)
-        if inbox:
-            self._screen(inbox)
+        self._book(obs, inbox)
         if self.queue is None:
             self._plan(obs)
         x, y = obs.x, obs.y
