@@ -13,7 +13,7 @@ observation (with which a controller following it rescues every survivor):
 """
 import math
 import time
-from dataclasses import fields
+from dataclasses import fields, replace
 
 import numpy as np
 import pytest
@@ -88,7 +88,7 @@ class LeakProbe(RandomController):
         detected survivor; else the random walk."""
         if obs.done:
             return self._hold(obs)
-        self._book(obs)
+        self._book(obs, inbox)
         p = self.params
         obst = _obstacles(obs)
         surv = [(d.x, d.y) for d in obs.detections
@@ -129,7 +129,10 @@ def rescued(controller, seeds, steps):
     total = 0
     for seed in seeds:
         spec = SwarmSpec(controller=controller).with_world(seed=seed, max_steps=steps)
-        total += run_inprocess(spec)[0]['rescued']
+        summary = run_inprocess(spec)[0]
+        # a probe that crashed rescues nobody: that would pass the no-leak test and fail the power test
+        assert summary['ended'] == 'done', summary.get('failure')
+        total += summary['rescued']
     return total
 
 
@@ -158,9 +161,9 @@ def test_the_probe_finds_a_leak_when_there_is_one(monkeypatch):
         truth = tuple(float(self.true_credit[o.area_row + dr, o.area_col + dc])
                       if 0 <= o.area_row + dr < g and 0 <= o.area_col + dc < g else -1.0
                       for dr, dc in grid.WINDOW_OFFSETS)
-        return protocol.Observation(o.step, o.robot_id, o.robot_type, o.x, o.y, o.vx, o.vy,
-                                    o.area_row, o.area_col, o.window_credit, truth, o.detections,
-                                    o.collided, o.rescued_ids, o.inbox_count, o.initial_map, o.done)
+        # replace(), not a field-by-field copy: a copy that forgot a field added later (the
+        # robot's seed, the run's length) would test a broken robot instead of a leak
+        return replace(o, window_obstacle_share=truth)
 
     monkeypatch.setattr(World, 'observe', leaky)
     probe = type('LeakProbe_leak', (LeakProbe,), {'field': 'window_obstacle_share', 'name': 'leakprobe'})

@@ -158,9 +158,9 @@ def test_tf_and_poses_at_sim_time_current_markers_and_ctrl_c_mid_run(tmp_path):
         os.killpg(launch.pid, signal.SIGINT)    # what Ctrl-C in its terminal sends
         launch.wait(timeout=60)
     # the robots' last lines reach /rosout, with their severity (30: WARN for an interrupted robot)
-    wait_for_output(rosout, r'name: robot_\d\.robot\s+msg: .*robot \d exits', timeout=30, regex=True)
+    wait_for_output(rosout, r'name: robot_\d\.robot\s+msg: .*robot \d\b.*exits', timeout=30, regex=True)
     stop(rosout)
-    assert re.search(r"level: (20|30)\s+name: robot_\d\.robot\s+msg: '?(interrupted|run ended): robot \d exits",
+    assert re.search(r"level: (20|30)\s+name: robot_\d\.robot\s+msg: '?(interrupted|run ended): robot \d\b[^\n]*exits",
                      rosout.output()), rosout.output()[-3000:]
     out = launch.output()
     assert re.search(r'\[robot_0-\d+\] ', out) and re.search(r'\[robot_1-\d+\] ', out), 'labels after the ids'
@@ -168,7 +168,7 @@ def test_tf_and_poses_at_sim_time_current_markers_and_ctrl_c_mid_run(tmp_path):
     no_crash(out)
     assert 'process has died' not in out, out[-4000:]
     for i in range(2):   # each says how it ended, through its logger: ended by the world, or interrupted
-        assert re.search(rf'\[robot_{i}\.robot\]: (run ended|interrupted): robot {i} exits', out), out[-4000:]
+        assert re.search(rf'\[robot_{i}\.robot\]: (run ended|interrupted): robot {i}\b[^\n]*exits', out), out[-4000:]
 
 
 def _node_pids(group):
@@ -186,6 +186,18 @@ def _node_pids(group):
             except OSError:
                 continue
     return pids
+
+
+def _past_python_start_up(pid):
+    """True once the process runs this project's code: caepso_common.start.run catches SIGTERM
+    first thing (Python itself never does), so the kernel lists it as caught or, later, ignored."""
+    try:
+        status = Path(f'/proc/{pid}/status').read_text()
+    except OSError:
+        return True   # gone already
+    masks = {k: int(v, 16) for k, v in (line.split(':\t') for line in status.splitlines() if line.startswith(('SigCgt', 'SigIgn')))}
+    sigterm = 1 << (signal.SIGTERM - 1)
+    return bool((masks.get('SigCgt', 0) | masks.get('SigIgn', 0)) & sigterm)
 
 
 def _loading_rclpy(pid):
@@ -207,11 +219,11 @@ def test_ctrl_c_during_start_up_ends_every_node_without_a_traceback():
         end = time.monotonic() + 60
         while time.monotonic() < end:
             pids = _node_pids(launch.pid)
-            if len(pids) == 4 and any(_loading_rclpy(p) for p in pids):
+            if len(pids) == 4 and all(map(_past_python_start_up, pids)) and any(map(_loading_rclpy, pids)):
                 break
             time.sleep(0.01)
         else:
-            pytest.fail(f'the 4 nodes never loaded rclpy:\n{launch.output()[-3000:]}')
+            pytest.fail(f'the 4 nodes never got past start-up with one loading rclpy:\n{launch.output()[-3000:]}')
     finally:
         os.killpg(launch.pid, signal.SIGINT)
         launch.wait(timeout=60)
