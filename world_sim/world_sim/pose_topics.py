@@ -13,11 +13,18 @@ axes point where the robot went; it is 0 until it first moves.
 
 Both are streams (reliable, volatile, as tf2 publishes /tf): a late subscriber gets the next step,
 never an old one. They are built only while someone subscribes: nobody's step waits for them.
+
+tf2_msgs comes with every ROS 2 install from apt, but not with the PyPI wheels alone (this
+workspace's set-up builds it from ../shared/ros2-upstream): without it the world publishes no /tf,
+says so once, and runs on; the poses are still on /robot_<i>/pose.
 """
 import math
 
 from geometry_msgs.msg import PoseStamped, TransformStamped
-from tf2_msgs.msg import TFMessage
+try:
+    from tf2_msgs.msg import TFMessage
+except ImportError:   # wheels without the upstream interfaces: no /tf (the docstring)
+    TFMessage = None
 
 from caepso_common import conversions
 from caepso_common.qos import STREAM_QOS
@@ -33,7 +40,9 @@ class PoseTopics:
 
     def __init__(self, node, world, step_ns):
         self.world, self.step_ns = world, step_ns
-        self.pub_tf = node.create_publisher(TFMessage, '/tf', STREAM_QOS)
+        self.pub_tf = node.create_publisher(TFMessage, '/tf', STREAM_QOS) if TFMessage else None
+        if TFMessage is None:
+            node.get_logger().warning('tf2_msgs is not installed: no /tf (poses on /robot_<i>/pose)')
         self.pub_pose = {i: node.create_publisher(PoseStamped, f'/robot_{i}/pose', STREAM_QOS)
                          for i in world.robot_ids}
         self._last = {}                               # robot id -> (x, y) last published
@@ -48,7 +57,7 @@ class PoseTopics:
 
     def publish(self, only_watched=True):
         """The current step's poses (only for subscribers when only_watched)."""
-        tf_watched = self.pub_tf.get_subscription_count() > 0
+        tf_watched = self.pub_tf is not None and self.pub_tf.get_subscription_count() > 0
         watched = [i for i, p in self.pub_pose.items() if p.get_subscription_count()]
         positions = self.world.positions()
         self._headings(positions)
@@ -59,7 +68,7 @@ class PoseTopics:
         for i in sorted(positions):
             x, y = float(positions[i][0]), float(positions[i][1])
             qz, qw = math.sin(self._yaw[i] / 2), math.cos(self._yaw[i] / 2)
-            if tf_watched or not only_watched:
+            if self.pub_tf is not None and (tf_watched or not only_watched):
                 t = TransformStamped()
                 t.header.stamp, t.header.frame_id, t.child_frame_id = stamp, conversions.FRAME, child_frame(i)
                 t.transform.translation.x, t.transform.translation.y = x, y
