@@ -1,10 +1,10 @@
-"""Basic PSO's fitness, measured: mapped % and rescued % of `pso` (perceived area credit plus the
-step reward) and of its ablation `pso-rewardfitness` (the step reward alone) on the same seeds,
-with the mapped % from step 0 every --every steps (the stagnation: it rises, then flattens), and
+"""Basic PSO's fitness, measured: mapped % and rescued % of `pso` (perceived credit plus the step
+reward of every position it perceives) and of its ablations `pso-areafitness` (its own area only)
+and `pso-rewardfitness` (the step reward alone) on the same seeds, with the mapped % from step 0 every --every steps (the stagnation: it rises, then flattens), and
 --comm-range for another radio range (710 px spans the map: Eq. 4's g over the whole swarm).
 
     python bench/bench_pso_fitness.py --seeds 1-20 --scenario homogeneous [--steps 20000]
-        [--methods pso,pso-rewardfitness] [--plot docs/results/figures/pso-trajectories.png
+        [--methods pso,pso-areafitness,pso-rewardfitness] [--plot docs/results/figures/pso-trajectories.png
         --plot-seeds 1001,1014]
 
 One in-process mission at a time (the machine is shared). Prints one line per run and, per method,
@@ -101,7 +101,7 @@ def main(argv=None):
     ap.add_argument('--scenario', default='homogeneous', choices=('homogeneous', 'heterogeneous'))
     ap.add_argument('--steps', type=int, default=20000)
     ap.add_argument('--every', type=int, default=1000, help='steps between mapped %% samples')
-    ap.add_argument('--methods', default='pso,pso-rewardfitness')
+    ap.add_argument('--methods', default='pso,pso-areafitness,pso-rewardfitness')
     ap.add_argument('--comm-range', type=float, default=None,
                     help='radio range, px (default the world\'s 100; 710 spans the map: Eq. 4 over the whole swarm)')
     ap.add_argument('--plot', default='', help='PNG: trajectories and mapped %% curves')

@@ -4,6 +4,7 @@ import math
 
 import pytest
 
+from caepso_common import grid
 from caepso_common import rng as rng_mod
 from caepso_common.protocol import KnowledgeShare
 from world_sim.config import WorldConfig
@@ -20,7 +21,8 @@ from launch_scripts.engine_inprocess import answer_step
 from sim_helpers import ScriptedWorld, drive, obs, share, window
 
 P = ControllerParams()
-REWARD_ONLY = ControllerParams(pso_reward_fitness=True)     # the ablation: the first fitness
+REWARD_ONLY = ControllerParams(pso_fitness='reward')     # the ablation: the first fitness
+AREA_ONLY = ControllerParams(pso_fitness='area')         # the ablation: its own area only
 
 
 def draws(seed, robot_id, n):
@@ -86,8 +88,49 @@ def test_personal_best_is_the_position_of_the_best_credit_plus_reward_newer_on_t
     assert (ctrl.best.x, ctrl.best.fitness) == (105.5, 12.0)            # 1 + 1 + 10
 
 
+def test_a_perceived_window_area_better_than_where_the_robot_stands_becomes_p_at_its_centre():
+    ctrl = make_controller('pso', 0, P, 1)
+    # at area (5, 5); near direction 1's area has credit 3 (fitness 3 + 1), the robot's own 0.5 + 1
+    ctrl.step(obs(0, 100.5, 100.5, credit=window(0.5, near={1: 3.0}, row=5, col=5)), [])
+    k = grid.NEAR_WINDOW_INDEX[0]
+    dr, dc = grid.WINDOW_OFFSETS[k]
+    a = P.area_size
+    assert (ctrl.best.x, ctrl.best.y, ctrl.best.fitness) == ((5 + dc + 0.5) * a, (5 + dr + 0.5) * a, 4.0)
+    # an equal area elsewhere does not take p from it (strictly better only); the robot's own
+    # position does, on a tie: it stands on the plateau
+    ctrl.step(obs(1, 100.5, 100.5, credit=window(0.5, near={5: 3.0}, row=5, col=5)), [])
+    assert ctrl.best.fitness == 4.0 and (ctrl.best.x, ctrl.best.y) == ((5 + dc + 0.5) * a, (5 + dr + 0.5) * a)
+    ctrl.step(obs(2, 101.5, 100.5, credit=window(3.0, row=5, col=5)), [])
+    assert (ctrl.best.x, ctrl.best.y) == (101.5, 100.5)
+
+
+def test_off_map_window_areas_are_no_position():
+    ctrl = make_controller('pso', 0, P, 1)
+    # at the corner area (0, 0): 16 of the 25 are off the map (-1), the rest 0; the own area wins
+    ctrl.step(obs(0, 10.5, 10.5, credit=window(0.0, row=0, col=0)), [])
+    assert (ctrl.best.x, ctrl.best.y) == (10.5, 10.5)
+
+
+def test_it_climbs_the_perceived_credits_to_a_local_top_and_stagnates_there():
+    # a ramp of credits rising towards area (10, 16), zero beyond: the robot starts in (10, 10)
+    credit = [0.0] * 625
+    for c in range(10, 17):
+        credit[10 * 25 + c] = 0.5 * (c - 9)
+    world = ScriptedWorld(credit, start=(10 * 20 + 10.5, 10 * 20 + 10.5))
+    drive(make_controller('pso', 0, P, 1), world, 3000)
+    top = (16 * 20 + 10.0, 10 * 20 + 10.0)
+    end = world.trace[-1]
+    assert grid.area_of(*end) == (10, 16), end            # it reached the top area ...
+    late = world.trace[-500:]                              # ... and stays near it
+    assert max(math.hypot(x - top[0], y - top[1]) for x, y in late) < 20
+    # the ablation that evaluates only its own position never leaves its start area
+    world = ScriptedWorld(credit, start=(10 * 20 + 10.5, 10 * 20 + 10.5))
+    drive(make_controller('pso', 0, AREA_ONLY, 1), world, 3000)
+    assert {grid.area_of(x, y) for x, y in world.trace} == {(10, 10)}
+
+
 def test_ablation_personal_best_is_the_position_of_the_best_reward():
-    # pso_reward_fitness: the first version's rule, the step reward alone and the first on ties
+    # pso_fitness=reward: the first version's rule, the step reward alone and the first on ties
     ctrl = make_controller('pso', 0, REWARD_ONLY, 1)
     ctrl.step(obs(0, 100.5, 100.5, credit=window(0.0)), [])
     ctrl.step(obs(1, 101.5, 100.5, credit=window(1.0)), [])

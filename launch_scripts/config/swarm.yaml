@@ -177,9 +177,9 @@
     # Basic PSO starts with V(0) ~ U(-vmax, vmax) per axis (false: V(0) = 0, which never moves)
     # [C true].
     random_initial_velocity: true
-    # Basic PSO fitness is the step reward alone, first on ties (false: the perceived area
-    # credit plus the step reward, newer on ties) [C false].
-    pso_reward_fitness: false
+    # Basic PSO fitness: window (own area and the perceived window areas, credit plus reward),
+    # area (own area only) or reward (the step reward alone) [C window].
+    pso_fitness: window
     # Eq. 2 initial inertia weight [P 0.2].
     w1: 0.2
     # Eq. 2 final inertia weight [P 1.0].

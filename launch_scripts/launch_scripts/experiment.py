@@ -63,8 +63,11 @@ VARIANTS = {
     'pso-zerov': ('pso', False, (('random_initial_velocity', False),)),
     'aepso-ackexploit': ('aepso', False, (('help_ack_on_evidence', False),)),
     'caepso+pk-ackexploit': ('caepso', True, (('help_ack_on_evidence', False),)),
-    # basic PSO's first fitness, the step reward alone (flat almost everywhere: p and g never move)
-    'pso-rewardfitness': ('pso', False, (('pso_reward_fitness', True),)),
+    # basic PSO's earlier fitnesses: its own area's credit plus reward only (p follows x, a robot
+    # with no better peer in range stays near its start), and the first one, the step reward alone
+    # (flat almost everywhere: p and g never move)
+    'pso-areafitness': ('pso', False, (('pso_fitness', 'area'),)),
+    'pso-rewardfitness': ('pso', False, (('pso_fitness', 'reward'),)),
     # CAEPSO with the learned knowledge (SPEC 4.5) instead of the paper's counts; its speculation
     # (the online re-scoring of the current area) ablated
     'caepso+lk': ('caepso', 'learned', ()),
@@ -75,7 +78,7 @@ VARIANTS = {
 }
 ABLATIONS = ('caepso+pk', 'caepso+pk-leave', 'caepso+pk-speculation', 'caepso+pk-sharing', 'caepso+pk-help',
              'caepso', 'aepso', 'aepso-randomties', 'aepso-randomties-areasuspend', 'aepso-suspendrandom',
-             'aepso-suspendcentre', 'pso', 'pso-zerov', 'pso-rewardfitness')
+             'aepso-suspendcentre', 'pso', 'pso-zerov', 'pso-areafitness', 'pso-rewardfitness')
 # the help rule matters where types differ: heterogeneous ablations
 HELP_ABLATIONS = ('caepso+pk', 'caepso+pk-help', 'caepso+pk-ackexploit', 'aepso', 'aepso-ackexploit')
 SOFTWARE = 'caepso-ros2 0.1.0'

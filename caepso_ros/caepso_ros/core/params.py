@@ -13,6 +13,7 @@ from caepso_common.fielddoc import doc
 
 
 SUSPEND_RELOCATIONS = ('text', 'centre', 'random')
+PSO_FITNESSES = ('window', 'area', 'reward')
 
 
 @dataclass(frozen=True)
@@ -32,12 +33,14 @@ class ControllerParams:
     # swarm never moves (SPEC 4.1)
     random_initial_velocity: bool = doc(True, 'Basic PSO starts with V(0) ~ U(-vmax, vmax) per axis (false: V(0) = 0,'
                                               ' which never moves) [C true].')
-    # [C] basic PSO's fitness is the perceived credit of the robot's area plus the step's
-    # credit-assignment value, the newer position winning ties, so p and g move over the credit
-    # landscape (SPEC 4.1); True (ablation): the step's value alone, the first position standing on
-    # ties, which is the same almost everywhere, so p and g stay at the start
-    pso_reward_fitness: bool = doc(False, 'Basic PSO fitness is the step reward alone, first on ties (false: the '
-                                          'perceived area credit plus the step reward, newer on ties) [C false].')
+    # [C] basic PSO's fitness (SPEC 4.1): window, the perceived credit plus the step's value of
+    # every position the robot evaluates, its own and the centres of the window areas it perceives,
+    # so p climbs the credit landscape it sees and stops at a local top; area (ablation): its own
+    # position only, the newer winning ties, which moves p only as far as the robot drifts; reward
+    # (ablation, the first version): the step's value alone, first on ties, flat almost everywhere
+    pso_fitness: str = doc('window', 'Basic PSO fitness: window (own area and the perceived window areas, '
+                                     'credit plus reward), area (own area only) or reward (the step '
+                                     'reward alone) [C window].')
     w1: float = doc(0.2, 'Eq. 2 initial inertia weight [P 0.2].')
     w2: float = doc(1.0, 'Eq. 2 final inertia weight [P 1.0].')
     c1: float = doc(0.5, 'Cognitive acceleration coefficient [P 0.5].')
@@ -182,6 +185,7 @@ class ControllerParams:
         need(self.lane_spacing > 0, 'lane_spacing', 'must be > 0')
         need(self.suspend_relocation in SUSPEND_RELOCATIONS, 'suspend_relocation',
              f'must be one of {", ".join(SUSPEND_RELOCATIONS)}')
+        need(self.pso_fitness in PSO_FITNESSES, 'pso_fitness', f'must be one of {", ".join(PSO_FITNESSES)}')
         need(self.oracle_decoder in ('inverse', 'ring'), 'oracle_decoder', 'must be inverse or ring')
         for name in ('oracle_noise_a', 'oracle_noise_b', 'oracle_warmup', 'oracle_survivors'):
             need(getattr(self, name) >= 0, name, 'must be >= 0')

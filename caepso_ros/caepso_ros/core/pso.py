@@ -3,22 +3,26 @@
 V(0) ~ U(-vmax, vmax) per axis (random_initial_velocity; with V(0) = 0 and p = g = x at the start
 every term stays 0 and the swarm never moves). V = w V + c1 r1 (p - x) + c2 r2 (g - x) with w by
 Eq. 2, r1, r2 ~ U(0, 1) per dimension, clamped to vmax [C]; x(t + 1) = x(t) + V (the world moves
-and clamps). The fitness of a position is the perceived (noisy) credit of the robot's area plus the
-credit-assignment value of the step (SPEC 4.1, 4.2 c): the credit ranks positions, so p and g move
-over the landscape the robot perceives, and the rewards add what the credits cannot say (a rescue
-here, a collision here). p is the position of the best fitness so far (Eq. 3), the newer one on
-ties: the fitness is flat over an area, and keeping the first point of a plateau would pull the
-robot back to where it entered it. g is the best p among itself and the personal bests heard from
-peers, which the radio delivers only from robots within comm_range, within the last share_period
-steps (Eq. 4). With pso_reward_fitness (the ablation, the first version) the fitness is the step's
-value alone, the first position standing on ties: it is the same almost everywhere, so p and g
-stay at the start. No area logic, no obstacle avoidance, no help: it converges on the best
+and clamps). The fitness of a position is its perceived (noisy) credit plus the credit-assignment
+value of the step (SPEC 4.1, 4.2 c), and a robot evaluates every position it perceives: its own
+(credit plus the step's whole value: a rescue here, a collision here) and the centre of each window
+area (credit plus reward_positive where the credit is positive, what the robot would be paid
+there). p is the best evaluated so far (Eq. 3): the robot's own position on ties (the credit is flat
+over an area, and the first point of a plateau as p would pull the robot back to where it entered
+it), a window area only when strictly better. So p climbs the credit landscape the robot sees,
+moves the robot by Eq. 1, and stops where no perceived area beats where it stands: a local top of
+the noisy credits, the stagnation the paper shows. g is the best p among itself and the personal
+bests heard from peers, which the radio delivers only from robots within comm_range, within the last
+share_period steps (Eq. 4). Ablations (pso_fitness): area, the robot's own position only (p follows
+x, and a robot with no better peer in range stops within a pixel or two of its start, w being 0.2
+then); reward, the first version, the step's value alone with the first position on ties (the same
+almost everywhere, so p and g stay at the start). No area logic, no obstacle avoidance, no help: it converges on the best
 position its neighbourhood has found and stagnates there, which is the paper's finding [P].
 
 Every share_period steps it broadcasts a KnowledgeShare with expertness (R - P)/(R + P + 1), its
 personal best and fitness, and no cells.
 """
-from caepso_common.grid import WINDOW_CENTER
+from caepso_common.grid import WINDOW_CENTER, WINDOW_OFFSETS
 from caepso_common.protocol import EXPLOIT, EXPLORE, SURVIVOR, KnowledgeShare
 
 from .base import Controller, PersonalBest
@@ -27,7 +31,8 @@ from .motion import inertia_weight, pso_velocity
 
 class PSOController(Controller):
     """Basic PSO (SPEC 4.1), the baseline the paper shows stagnating: Eq. 1-5 with the perceived
-    area credit plus the credit-assignment reward as fitness, no area logic."""
+    credit plus the credit-assignment reward of the positions it perceives as fitness, no area
+    logic."""
     name = 'pso'
 
     def __init__(self, robot_id, params, seed, knowledge=None):
@@ -59,10 +64,12 @@ class PSOController(Controller):
             elif msg.sender_id == self.robot_id:
                 self.rejected += 1
         b = self.best
-        if p.pso_reward_fitness:
+        if p.pso_fitness == 'reward':
             b.update(obs.x, obs.y, reward)
         else:
             b.update(obs.x, obs.y, here + reward, newer_on_ties=True)
+            if p.pso_fitness == 'window':
+                self._evaluate_window(obs)
         gx, gy = b.social(t)
         w = inertia_weight(t, p.w1, p.w2, p.max_steps)
         v0x, v0y = obs.vx, obs.vy
@@ -79,3 +86,17 @@ class PSOController(Controller):
         if t % p.share_period == 0:
             self.outbox.share(self.expertness, b.x, b.y, b.fitness)
         return self._command(obs, vx, vy, EXPLOIT if positive else EXPLORE)
+
+    def _evaluate_window(self, obs):
+        """The perceived window areas as candidate personal bests, at their centres: credit plus
+        what being there pays (reward_positive in a positive area); off-map areas (-1) are no
+        position. Strictly better only, in WINDOW_OFFSETS order (the first of equal areas)."""
+        a = self.params.area_size
+        paid = self.params.reward_positive
+        update = self.best.update
+        row, col = obs.area_row, obs.area_col
+        for k, c in enumerate(obs.window_credit):
+            if k == WINDOW_CENTER or c < 0.0:
+                continue
+            dr, dc = WINDOW_OFFSETS[k]
+            update((col + dc + 0.5) * a, (row + dr + 0.5) * a, c + paid if c > 0.0 else c)
