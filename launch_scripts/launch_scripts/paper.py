@@ -37,6 +37,7 @@ METHOD_LABEL = {'random': 'Random walk', 'linear': 'Linear sweep', 'pso': 'Basic
                 'oracle': 'Oracle (knows the noise model: Eq. 7 inverse)',
                 'oracle-ring': 'Oracle (knows the noise model: ring filter)',
                 'pso-zerov': 'Basic PSO, V(0) = 0 (first version)',
+                'pso-areafitness': 'Basic PSO, fitness of its own area only (second version)',
                 'pso-rewardfitness': 'Basic PSO, fitness = step reward alone (first version)',
                 'aepso-ackexploit': 'AEPSO, help acked only when not exploiting (first version)',
                 'caepso+pk-ackexploit': 'CAEPSO + pk, help acked only when not exploiting (first version)',
@@ -104,9 +105,12 @@ def protocol(runs=20, train_seeds=None, new_seeds=None, max_steps=20000):
     # on the first half of the new placements: two cores must run the protocol within an hour
     half = new_seeds[:max(1, len(new_seeds) // 2)]
     base = SwarmSpec().with_world(scenario='homogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
-    sets['ablations-homogeneous-new'] = (base, half, experiment.ABLATIONS + LEARNED_ABLATIONS, 'homogeneous')
+    # each with the oracle, the ceiling its gap column is measured against (its runs are the
+    # homogeneous-new and heterogeneous-new sets' own: the same world, seed and method)
+    sets['ablations-homogeneous-new'] = (base, half, experiment.ABLATIONS + LEARNED_ABLATIONS + ('oracle',),
+                                         'homogeneous')
     base = SwarmSpec().with_world(scenario='heterogeneous', noise=DEFAULT_NOISE, max_steps=max_steps)
-    sets['ablations-heterogeneous-new'] = (base, half, experiment.HELP_ABLATIONS, 'heterogeneous')
+    sets['ablations-heterogeneous-new'] = (base, half, experiment.HELP_ABLATIONS + ('oracle',), 'heterogeneous')
     # shifts (SPEC 5.6): testing unlike training, the knowledge of the homogeneous default training.
     # The noise-weight shift has a target (at most 5 points lost, docs/results/README.md) and all the
     # runs; the others half of them (a full protocol on two cores must stay within an afternoon).
@@ -119,7 +123,8 @@ def protocol(runs=20, train_seeds=None, new_seeds=None, max_steps=20000):
     sets['shift-robots-10'] = (hom.with_world(robots=10), half, ('linear',) + SHIFT_METHODS, 'homogeneous',
                                'robots10', {})
     het = hom.with_world(scenario='heterogeneous')
-    sets['shift-heterogeneous'] = (het, half, ('caepso+pk', 'caepso+lk'), 'homogeneous', 'hom-knowledge', {})
+    sets['shift-heterogeneous'] = (het, half, ('caepso+pk', 'caepso+lk', 'oracle'), 'homogeneous', 'hom-knowledge',
+                                   {})
     return train_seeds, sets
 
 
