@@ -1,7 +1,8 @@
 """Basic PSO's fitness, measured: mapped % and rescued % of `pso` (perceived credit plus the step
 reward of every position it perceives) and of its ablations `pso-areafitness` (its own area only)
-and `pso-rewardfitness` (the step reward alone) on the same seeds, with the mapped % from step 0 every --every steps (the stagnation: it rises, then flattens), and
---comm-range for another radio range (710 px spans the map: Eq. 4's g over the whole swarm).
+and `pso-rewardfitness` (the step reward alone) on the same seeds, with the mapped % from step 0
+every --every steps (the stagnation: it rises, then flattens), and --comm-range for another radio
+range (710 px spans the map: Eq. 4's g over the whole swarm).
 
     python bench/bench_pso_fitness.py --seeds 1-20 --scenario homogeneous [--steps 20000]
         [--methods pso,pso-areafitness,pso-rewardfitness] [--plot docs/results/figures/pso-trajectories.png

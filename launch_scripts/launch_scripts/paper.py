@@ -37,7 +37,7 @@ METHOD_LABEL = {'random': 'Random walk', 'linear': 'Linear sweep', 'pso': 'Basic
                 'oracle': 'Oracle (knows the noise model: Eq. 7 inverse)',
                 'oracle-ring': 'Oracle (knows the noise model: ring filter)',
                 'pso-zerov': 'Basic PSO, V(0) = 0 (first version)',
-                'pso-areafitness': 'Basic PSO, fitness of its own area only (second version)',
+                'pso-areafitness': 'Basic PSO, fitness = own area alone (second version)',
                 'pso-rewardfitness': 'Basic PSO, fitness = step reward alone (first version)',
                 'aepso-ackexploit': 'AEPSO, help acked only when not exploiting (first version)',
                 'caepso+pk-ackexploit': 'CAEPSO + pk, help acked only when not exploiting (first version)',

@@ -195,7 +195,8 @@ def _past_python_start_up(pid):
         status = Path(f'/proc/{pid}/status').read_text()
     except OSError:
         return True   # gone already
-    masks = {k: int(v, 16) for k, v in (line.split(':\t') for line in status.splitlines() if line.startswith(('SigCgt', 'SigIgn')))}
+    lines = [line.split(':\t') for line in status.splitlines() if line.startswith(('SigCgt', 'SigIgn'))]
+    masks = {k: int(v, 16) for k, v in lines}
     sigterm = 1 << (signal.SIGTERM - 1)
     return bool((masks.get('SigCgt', 0) | masks.get('SigIgn', 0)) & sigterm)
 
