@@ -11,14 +11,14 @@
 format: caepso-past-knowledge
 version: 1
 directions:
-  1: {a: 54, b: 912, c: 5}
-  2: {a: 73, b: 853, c: 1}
-  3: {a: 74, b: 834, c: 6}
-  4: {a: 99, b: 971, c: 4}
-  5: {a: 62, b: 802, c: 4}
-  6: {a: 72, b: 829, c: 0}
-  7: {a: 72, b: 733, c: 1}
-  8: {a: 72, b: 806, c: 1}
+  1: {a: 103, b: 2017, c: 5}
+  2: {a: 132, b: 1769, c: 1}
+  3: {a: 133, b: 1562, c: 6}
+  4: {a: 168, b: 1906, c: 5}
+  5: {a: 122, b: 1574, c: 4}
+  6: {a: 142, b: 1739, c: 0}
+  7: {a: 133, b: 1553, c: 1}
+  8: {a: 151, b: 1700, c: 1}
 provenance:
   controller: aepso
   controller_params:
@@ -51,7 +51,7 @@ provenance:
     oracle_survivors: '15'
     oracle_type_count: '1'
     oracle_warmup: '100'
-    pso_reward_fitness: 'False'
+    pso_fitness: window
     punish_collision: '5.0'
     punish_idle: '1.0'
     punish_suspend: '1.0'
@@ -78,7 +78,7 @@ provenance:
   engine: inprocess
   noise: illusion-uncertain
   phase: training
-  runs: 10
+  runs: 20
   scenario: heterogeneous
   seeds:
   - 1
@@ -91,8 +91,18 @@ provenance:
   - 8
   - 9
   - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   software: caepso-ros2 0.1.0
-  training_key: 408537d8d570367af8be3a97c03bfa197ae880fb3c1094d2401022b434544230
+  training_key: e65577b872226161dde2e08a0ed90a7494d68f6d9c63b1e792657220bdc1c774
   world:
     area_size: '20'
     comm_range: '100.0'

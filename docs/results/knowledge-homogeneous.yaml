@@ -11,14 +11,14 @@
 format: caepso-past-knowledge
 version: 1
 directions:
-  1: {a: 28, b: 1159, c: 1}
-  2: {a: 39, b: 743, c: 0}
-  3: {a: 31, b: 698, c: 0}
-  4: {a: 49, b: 946, c: 0}
-  5: {a: 35, b: 842, c: 0}
-  6: {a: 64, b: 761, c: 0}
-  7: {a: 33, b: 720, c: 1}
-  8: {a: 51, b: 749, c: 0}
+  1: {a: 52, b: 2210, c: 1}
+  2: {a: 79, b: 1528, c: 0}
+  3: {a: 60, b: 1347, c: 0}
+  4: {a: 86, b: 1833, c: 0}
+  5: {a: 63, b: 1445, c: 4}
+  6: {a: 102, b: 1447, c: 0}
+  7: {a: 56, b: 1340, c: 1}
+  8: {a: 99, b: 1477, c: 0}
 provenance:
   controller: aepso
   controller_params:
@@ -51,7 +51,7 @@ provenance:
     oracle_survivors: '15'
     oracle_type_count: '1'
     oracle_warmup: '100'
-    pso_reward_fitness: 'False'
+    pso_fitness: window
     punish_collision: '5.0'
     punish_idle: '1.0'
     punish_suspend: '1.0'
@@ -78,7 +78,7 @@ provenance:
   engine: inprocess
   noise: illusion-uncertain
   phase: training
-  runs: 10
+  runs: 20
   scenario: homogeneous
   seeds:
   - 1
@@ -91,8 +91,18 @@ provenance:
   - 8
   - 9
   - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
   software: caepso-ros2 0.1.0
-  training_key: d60f6805379041367a7e1915a0735c46a114aca0d41c37c3b27967d284e0373f
+  training_key: ba5a3be5d804ce2a532cd473a5ed74fdde87ce8a6272460de6df9b5d4d346e8e
   world:
     area_size: '20'
     comm_range: '100.0'
