@@ -1,4 +1,4 @@
-"""Basic PSO (SPEC 4.1): Eq. 1 with Eq. 2, personal best by perceived credit plus reward (the
+"""Basic PSO (SPEC 4.1): Eq. 1 with Eq. 2, personal best by perceived credit plus reward over the positions it perceives (the
 step reward alone in the ablation), g from the peers the radio delivers, sharing."""
 import math
 
@@ -63,7 +63,7 @@ def test_the_first_velocity_is_a_random_v0_within_vmax_seeded_per_robot():
         w = inertia_weight(0, P.w1, P.w2, P.max_steps)
         assert (cmd.vx, cmd.vy) == pytest.approx(clamp(w * v0[0], w * v0[1], P.vmax))
         assert (cmd.vx, cmd.vy) != (0.0, 0.0)
-    # the ablation: V(0) = 0 and the swarm never moves
+    # the ablation: V(0) = 0 on a map of equal credits (no perceived area beats its own) never moves
     frozen = ControllerParams(random_initial_velocity=False)
     world = ScriptedWorld([0.0] * 625, start=(250.5, 250.5))
     drive(make_controller('pso', 0, frozen, 1), world, 200)

@@ -174,8 +174,8 @@
     # Robots in the swarm (ids 0..swarm_size-1): linear strips, id checks. (The launchers give
     # every robot the world's value.)
     swarm_size: 5
-    # Basic PSO starts with V(0) ~ U(-vmax, vmax) per axis (false: V(0) = 0, which never moves)
-    # [C true].
+    # Basic PSO starts with V(0) ~ U(-vmax, vmax) per axis (false: V(0) = 0, still until a
+    # perceived area beats its own) [C true].
     random_initial_velocity: true
     # Basic PSO fitness: window (own area and the perceived window areas, credit plus reward),
     # area (own area only) or reward (the step reward alone) [C window].

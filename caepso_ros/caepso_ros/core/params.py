@@ -29,10 +29,10 @@ class ControllerParams:
     swarm_size: int = doc(5, 'Robots in the swarm (ids 0..swarm_size-1): linear strips, id checks.')
     # -- PSO, Eq. 1 and 2 (as printed: w rises from w1 to w2) ----------------------------------
     # [C] basic PSO starts with V(0) ~ U(-vmax, vmax) per axis, seeded per robot (the standard PSO
-    # start); False (ablation): V(0) = 0, with which p = g = x keep every term of Eq. 1 at 0 and the
-    # swarm never moves (SPEC 4.1)
+    # start); False (ablation): V(0) = 0, with which p = g = x keep every term of Eq. 1 at 0 until
+    # the robot perceives an area better than its own (SPEC 4.1)
     random_initial_velocity: bool = doc(True, 'Basic PSO starts with V(0) ~ U(-vmax, vmax) per axis (false: V(0) = 0,'
-                                              ' which never moves) [C true].')
+                                              ' still until a perceived area beats its own) [C true].')
     # [C] basic PSO's fitness (SPEC 4.1): window, the perceived credit plus the step's value of
     # every position the robot evaluates, its own and the centres of the window areas it perceives,
     # so p climbs the credit landscape it sees and stops at a local top; area (ablation): its own

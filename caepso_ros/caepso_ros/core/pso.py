@@ -1,7 +1,7 @@
 """Basic PSO (SPEC 4.1; paper Eq. 1-5): the baseline that stagnates.
 
 V(0) ~ U(-vmax, vmax) per axis (random_initial_velocity; with V(0) = 0 and p = g = x at the start
-every term stays 0 and the swarm never moves). V = w V + c1 r1 (p - x) + c2 r2 (g - x) with w by
+every term stays 0 until a perceived area beats the robot's own). V = w V + c1 r1 (p - x) + c2 r2 (g - x) with w by
 Eq. 2, r1, r2 ~ U(0, 1) per dimension, clamped to vmax [C]; x(t + 1) = x(t) + V (the world moves
 and clamps). The fitness of a position is its perceived (noisy) credit plus the credit-assignment
 value of the step (SPEC 4.1, 4.2 c), and a robot evaluates every position it perceives: its own
@@ -16,8 +16,9 @@ bests heard from peers, which the radio delivers only from robots within comm_ra
 share_period steps (Eq. 4). Ablations (pso_fitness): area, the robot's own position only (p follows
 x, and a robot with no better peer in range stops within a pixel or two of its start, w being 0.2
 then); reward, the first version, the step's value alone with the first position on ties (the same
-almost everywhere, so p and g stay at the start). No area logic, no obstacle avoidance, no help: it converges on the best
-position its neighbourhood has found and stagnates there, which is the paper's finding [P].
+almost everywhere, so p and g stay at the start). No area logic, no obstacle avoidance, no help: it
+converges on the best position its neighbourhood has found and stagnates there, which is the
+paper's finding [P].
 
 Every share_period steps it broadcasts a KnowledgeShare with expertness (R - P)/(R + P + 1), its
 personal best and fitness, and no cells.
