@@ -1,5 +1,6 @@
-"""Basic PSO (SPEC 4.1): Eq. 1 with Eq. 2, personal best by perceived credit plus reward over the positions it perceives (the
-step reward alone in the ablation), g from the peers the radio delivers, sharing."""
+"""Basic PSO (SPEC 4.1): Eq. 1 with Eq. 2, personal best by perceived credit plus reward over the
+positions it perceives (its own area only, or the step reward alone, in the ablations), g from the
+peers the radio delivers, sharing."""
 import math
 
 import pytest
