@@ -9,7 +9,7 @@ docs/DESIGN.md) of --steps steps (end_when_done off, so every run has the same l
   world us/step  the rest of the loop per robot-step (observe, radio, apply)
   run s          CPU time of the whole run (process time, so other load does not count)
 and the mission result (rescued / survivors, mapped fraction) as a sanity check. Without
-world_sim.world, controllers are driven by synthetic observations (a kinematic robot on a fixed
+world_sim.core.world, controllers are driven by synthetic observations (a kinematic robot on a fixed
 random credit map). A Python speed calibration (a 1000-iteration add loop) is printed first so
 figures from different machines can be compared.
 """
@@ -24,9 +24,9 @@ from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import CONTROLLERS, make_controller
 
 try:
-    from world_sim.config import WorldConfig
-    from world_sim.radio import Radio
-    from world_sim.world import World
+    from world_sim.core.config import WorldConfig
+    from world_sim.core.radio import Radio
+    from world_sim.core.world import World
 except ImportError:          # the world model is written by someone else; bench without it
     World = None
 
@@ -106,7 +106,7 @@ def main():
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--noise', default='illusion-sourced')
     ap.add_argument('--controllers', default=','.join(CONTROLLERS))
-    ap.add_argument('--synthetic', action='store_true', help='ignore world_sim.world')
+    ap.add_argument('--synthetic', action='store_true', help='ignore world_sim.core.world')
     args = ap.parse_args()
     print(f'python calibration: {calibration():.1f} us per 1000-iteration add loop '
           f'(~30 on a typical 2020s desktop)')

@@ -15,8 +15,8 @@ mapped % over time of every method.
 import argparse
 import sys
 
-from world_sim.peer_gate import PeerGate
-from world_sim.swarm_step import SwarmStep
+from world_sim.core.peer_gate import PeerGate
+from world_sim.core.swarm_step import SwarmStep
 
 from launch_scripts import experiment
 from launch_scripts.engine_inprocess import answer_step, controller_failure, make_swarm

@@ -11,9 +11,9 @@ import argparse
 import time
 
 from caepso_common import protocol
-from world_sim.config import WorldConfig
+from world_sim.core.config import WorldConfig
 from caepso_common.rng import CONTROLLER, make_rng
-from world_sim.world import World
+from world_sim.core.world import World
 
 
 def commands(seed, robots, steps):

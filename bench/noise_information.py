@@ -17,8 +17,8 @@ import json
 import numpy as np
 
 from caepso_common.illusion import invert
-from world_sim.config import WorldConfig
-from world_sim.world import ELIMINATED, World
+from world_sim.core.config import WorldConfig
+from world_sim.core.world import ELIMINATED, World
 
 WINDOW = 40   # +- steps around an elimination the probe searches
 

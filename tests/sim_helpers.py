@@ -8,10 +8,10 @@ from caepso_common import grid
 from caepso_common.protocol import (HELP_ACK, HELP_REQUEST, OBSTACLE, SURVIVOR, AreaChoice, Command,
                                     Detection, Help, KnowledgeShare, MaskCell, Observation)
 
-from world_sim.config import WorldConfig
-from world_sim.radio import Radio
-from world_sim.swarm_step import SwarmStep
-from world_sim.world import World
+from world_sim.core.config import WorldConfig
+from world_sim.core.radio import Radio
+from world_sim.core.swarm_step import SwarmStep
+from world_sim.core.world import World
 
 G = grid.GRID
 

@@ -232,7 +232,7 @@ def events_to_msg(step, events, step_ns):
 
 
 # ---- What the world publishes about itself -----------------------------------------------------
-# Built from the model's own state (world_sim.world.World) and its config: what people, recorders and
+# Built from the model's own state (world_sim.core.world.World) and its config: what people, recorders and
 # RViz watch. /world/ground_truth and the elimination field of /world/area_credits are the true state:
 # no robot subscribes to them (docs/SPEC.md, the information boundary;
 # launch_scripts/test/test_information_boundary.py).
@@ -299,7 +299,7 @@ def world_status_to_msg(world, step_ns, state, joined, expected, steps_per_s, la
 
 
 def radio_stats_to_msg(counters, step, step_ns):
-    """/radio/stats: the radio's counters (world_sim.radio.Radio.counters) at a step."""
+    """/radio/stats: the radio's counters (world_sim.core.radio.Radio.counters) at a step."""
     msg = msgs.RadioStats(step=step, delivered=counters['delivered'], out_of_range=counters['out_of_range'],
                           lost=counters['lost'], rejected_spoofed=counters['rejected_spoofed'],
                           rejected_malformed=counters['rejected_malformed'],

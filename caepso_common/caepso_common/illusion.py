@@ -1,6 +1,6 @@
 """Eq. 7's illusion operator (SPEC 2.2) and its exact inverse. Pure: numpy only.
 
-One home for the operator: the world's noise modes (world_sim.noise) build the credits robots
+One home for the operator: the world's noise modes (world_sim.core.noise) build the credits robots
 perceive from it, and the oracle reference method (caepso_ros.core.oracle) inverts it. The inverse
 is what makes the literal and the sourced readings of Eq. 7 no uncertainty at all: their step-0 map
 is C = M T with M = I + k (a A + (b / 8) P) well conditioned, so knowing a, b and k gives T back

@@ -7,11 +7,11 @@ import pytest
 from caepso_common import grid
 from caepso_common import rng as rng_mod
 from caepso_common.protocol import KnowledgeShare
-from world_sim.config import WorldConfig
-from world_sim.peer_gate import PeerGate
-from world_sim.radio import Radio
-from world_sim.swarm_step import SwarmStep
-from world_sim.world import World
+from world_sim.core.config import WorldConfig
+from world_sim.core.peer_gate import PeerGate
+from world_sim.core.radio import Radio
+from world_sim.core.swarm_step import SwarmStep
+from world_sim.core.world import World
 
 from caepso_ros.core.motion import clamp, inertia_weight
 from caepso_ros.core.params import ControllerParams

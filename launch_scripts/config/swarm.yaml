@@ -13,7 +13,7 @@
 
 /world:
   ros__parameters:
-    # ---- the simulated world and radio (world_sim/config.py)
+    # ---- the simulated world and radio (world_sim/core/config.py)
     # Run seed: placement and every world-side random draw derive from it (>= 0).
     seed: 1
     # Map side in px, 1 px = 1 m [P 500].

@@ -17,7 +17,7 @@ import os
 import sys
 import time
 
-from world_sim.config import NOISE_MODES, SCENARIOS, WorldConfig
+from world_sim.core.config import NOISE_MODES, SCENARIOS, WorldConfig
 
 from caepso_ros.core.knowledge import KnowledgeError
 from caepso_ros.core.registry import CONTROLLERS
@@ -336,7 +336,7 @@ def cmd_run(a):
         raise UsageError(f'caepso run: --record {a.record}: exists already (a bag is written into a new directory)')
     # checked before anything is created (a bad ROS_DOMAIN_ID left an empty run directory behind)
     domain, source = run_domain(a.domain) if a.engine == 'ros' else (None, None)
-    from world_sim import capacity
+    from world_sim.core import capacity
     capacity.check(a.robots, a.engine, a.steps, spec.robots_per_process, who='caepso run')
     from .experiment import run_config_key
     key = run_config_key(spec, a.engine)
@@ -347,7 +347,7 @@ def cmd_run(a):
     # the directory is this configuration's from now on, whatever the run leaves: a ros run stopped
     # by Ctrl-C or a failure has the world's summary.json without config_key (written below only
     # for a run that returns), and the same command must be able to run it again
-    from world_sim.recorder import write_atomic
+    from world_sim.core.recorder import write_atomic
     write_atomic(os.path.join(out, RUN_KEY_FILE), key + '\n')
     print(f'caepso run: {a.engine} engine, {a.robots} {a.controller} robots'
           f'{f" with {kind} knowledge" if knowledge else ""}, {a.scenario}, noise {a.noise}, seed {a.seed}, '
@@ -464,7 +464,7 @@ def cmd_train(a):
               f'{q["precision"]:.3f}, recall {q["recall"]:.3f}')
         print(f'knowledge written to {a.out}')
         return 0
-    from world_sim import capacity
+    from world_sim.core import capacity
     capacity.check(a.robots, 'inprocess', a.steps, who='caepso train')
     with executor(a) as jobs:
         k = train(base, seeds, a.out, a.work, jobs)
@@ -489,7 +489,7 @@ def cmd_test(a):
     seeds = _seeds(a.seeds, list(range(1001, 1001 + a.runs)))
     base = SwarmSpec().with_world(scenario=a.scenario, noise=a.noise, robots=a.robots, max_steps=a.steps)
     base.validate()
-    from world_sim import capacity
+    from world_sim.core import capacity
     capacity.check(a.robots, 'inprocess', a.steps, who='caepso test')
     with executor(a) as jobs:
         res = test(base, seeds, a.knowledge, a.out, jobs, methods)

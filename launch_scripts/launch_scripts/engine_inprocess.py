@@ -1,6 +1,6 @@
 """The in-process engine: the world, the radio and every robot's controller in one Python process.
 
-It drives the swarm step the world node drives (world_sim.swarm_step: same model, barrier, radio
+It drives the swarm step the world node drives (world_sim.core.swarm_step: same model, barrier, radio
 rule and recording) with the same controllers and the same gate on peer messages, every answer at
 once and without DDS, so a batch of runs is fast and its results equal those of the `ros` engine
 for the same seed.
@@ -8,10 +8,10 @@ for the same seed.
 import time
 
 from caepso_common import rng
-from world_sim.peer_gate import PeerGate
-from world_sim.radio import Radio
-from world_sim.swarm_step import SwarmStep
-from world_sim.world import World
+from world_sim.core.peer_gate import PeerGate
+from world_sim.core.radio import Radio
+from world_sim.core.swarm_step import SwarmStep
+from world_sim.core.world import World
 
 from caepso_ros.core.knowledge import load_knowledge
 from caepso_ros.core.registry import make_controller

@@ -23,8 +23,8 @@ from dataclasses import fields
 
 
 from caepso_common.safe_yaml import safe_load
-from world_sim.config import WorldConfig
-from world_sim.noise import MODES as NOISE_MODES
+from world_sim.core.config import WorldConfig
+from world_sim.core.noise import MODES as NOISE_MODES
 
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import CONTROLLERS

@@ -11,7 +11,7 @@ import json
 from caepso_ros.core import learned
 from caepso_ros.core.knowledge import load_knowledge, save_learned
 
-from world_sim.world import World
+from world_sim.core.world import World
 
 # Held-out worlds for the threshold and the quality figures: seeds used by no protocol set
 # (training 1-20, testing 1001-1020, the checks of tests 2001+, 5001+).

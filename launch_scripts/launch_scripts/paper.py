@@ -13,8 +13,8 @@ import math
 import os
 from statistics import mean, stdev
 
-from world_sim.config import WorldConfig
-from world_sim.recorder import write_atomic
+from world_sim.core.config import WorldConfig
+from world_sim.core.recorder import write_atomic
 
 from caepso_ros.core.knowledge import as_table, load_knowledge
 

@@ -12,7 +12,7 @@ import yaml
 from caepso_common.fielddoc import doc_of
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.node_params import RobotNodeParams
-from world_sim.config import WorldConfig
+from world_sim.core.config import WorldConfig
 from world_sim.node_params import WorldNodeParams
 
 from .swarm import WORLD_DERIVED
@@ -64,7 +64,7 @@ def params_file():
              '/**:', '  ros__parameters:',
              '    # The protocol runs on steady time; stamps are the sim time of the step.',
              '    use_sim_time: false', '',
-             '/world:', '  ros__parameters:', '    # ---- the simulated world and radio (world_sim/config.py)']
+             '/world:', '  ros__parameters:', '    # ---- the simulated world and radio (world_sim/core/config.py)']
     lines += _lines(WorldConfig)
     lines += ['    # ---- how the world node runs the protocol (world_sim/node_params.py)']
     lines += _lines(WorldNodeParams)

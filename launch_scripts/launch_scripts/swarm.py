@@ -10,7 +10,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Tuple
 
 from caepso_common import joinkey
-from world_sim.config import WorldConfig
+from world_sim.core.config import WorldConfig
 
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import CONTROLLERS

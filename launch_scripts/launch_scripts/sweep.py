@@ -12,7 +12,7 @@ The YAML file (docs/OPERATIONS.md "Sweeps and clusters"; examples in launch_scri
   grid: {robots: [3, 5, 10], comm_range: [25, 100]}   # every combination ...
   # points: [{robots: 5, radio_loss: 0.1}, ...]       # ... or a list of points
 
-Every parameter is one the nodes already have: a world parameter (world_sim.config.WorldConfig,
+Every parameter is one the nodes already have: a world parameter (world_sim.core.config.WorldConfig,
 docs/INTERFACES.md "World parameters") or a robot parameter (ControllerParams, docs/INTERFACES.md
 "Robot parameters"; not those the world sets for every robot, such as swarm_size). The whole file is checked before any
 run starts: an unknown key or a bad value is one line (exit 2).
@@ -33,8 +33,8 @@ import os
 from dataclasses import dataclass, fields, replace
 from statistics import mean
 
-from world_sim.config import WorldConfig
-from world_sim.recorder import write_atomic
+from world_sim.core.config import WorldConfig
+from world_sim.core.recorder import write_atomic
 
 from caepso_ros.core.params import ControllerParams
 
@@ -315,7 +315,7 @@ def _check_points(sweep, where, engine, check_capacity):
     second."""
     import sys
     import time
-    from world_sim import capacity
+    from world_sim.core import capacity
     t0 = last = time.monotonic()
     checked, n = set(), len(sweep.points)
     available = capacity.available_mb()   # once: reading it a point made the checks slow

@@ -3,9 +3,9 @@
 The report's "CAEPSO minus one heuristic" rows are only meaningful if each switch does what it
 says; these tests drive real controllers in the real swarm step (the in-process engine's own).
 """
-from world_sim.config import WorldConfig
-from world_sim.peer_gate import PeerGate
-from world_sim.swarm_step import SwarmStep
+from world_sim.core.config import WorldConfig
+from world_sim.core.peer_gate import PeerGate
+from world_sim.core.swarm_step import SwarmStep
 from caepso_common.protocol import HELP_REQUEST, Help
 from launch_scripts.engine_inprocess import answer_step, make_swarm
 from launch_scripts.swarm import SwarmSpec

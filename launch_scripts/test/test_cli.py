@@ -9,7 +9,7 @@ import time
 import pytest
 
 from helpers import caepso, ok
-from world_sim.config import WorldConfig
+from world_sim.core.config import WorldConfig
 from caepso_ros.core.knowledge import (PastKnowledge, counts_from_events, dumps_knowledge, load_knowledge,
                                        merge_counts)
 

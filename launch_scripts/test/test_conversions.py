@@ -17,8 +17,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from caepso_msgs import msg as msgs
 from caepso_common import conversions
 from caepso_common import protocol
-from world_sim.config import WorldConfig
-from world_sim.world import World
+from world_sim.core.config import WorldConfig
+from world_sim.core.world import World
 
 STEP_NS = 100_000_000
 

@@ -160,7 +160,7 @@ def test_launcher_finishes_the_mission_when_a_robot_process_dies(tmp_path):
 
 
 def test_barrier_gives_up_a_gone_robot_in_the_step_under_way():
-    from world_sim.lockstep import StepBarrier
+    from world_sim.core.lockstep import StepBarrier
     from caepso_common.protocol import Command
     b = StepBarrier([0, 1, 2], lost_after=10)
     b.add_command(Command(step=0, robot_id=0, vx=0.0, vy=0.0), 0)

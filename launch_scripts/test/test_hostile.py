@@ -33,8 +33,8 @@ from caepso_ros.session import DROP_REASONS
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
 from caepso_common import conversions as conv
-from world_sim.config import WorldConfig
-from world_sim.world import World
+from world_sim.core.config import WorldConfig
+from world_sim.core.world import World
 from world_sim.world_node import WorldNode
 
 pytestmark = pytest.mark.timeout(300)

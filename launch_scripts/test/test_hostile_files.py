@@ -185,7 +185,7 @@ def test_a_code_change_invalidates_the_cache(tmp_path):
 
 def test_the_code_hash_covers_each_result_package(tmp_path):
     files = experiment._package_sources('world_sim')
-    assert any(name == 'world_sim/world.py' for name, _ in files)
+    assert any(name == 'world_sim/core/world.py' for name, _ in files)
     a, b = tmp_path / 'a.py', tmp_path / 'b.py'
     a.write_text('x = 1\n')
     b.write_text('y = 2\n')
@@ -549,8 +549,8 @@ def test_a_map_too_big_for_the_machine_is_one_line_of_the_world_node(tmp_path):
 
 
 def test_the_map_bound_says_the_limit_and_why():
-    from world_sim import capacity
-    from world_sim.config import WorldConfig
+    from world_sim.core import capacity
+    from world_sim.core.config import WorldConfig
     capacity.check_map(500, 20, 5, available=1024)
     with pytest.raises(ValueError) as e:
         capacity.check_map(20000, 1, 5, available=1024)

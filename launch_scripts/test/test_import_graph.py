@@ -23,12 +23,11 @@ FORBIDDEN = {
     'caepso_ros': {'world_sim', 'launch_scripts'},
     'world_sim': {'caepso_ros', 'launch_scripts'},
 }
-# the pure cores: plain Python + numpy, run by the in-process engine and the nodes alike
-PURE = [ROOT / 'caepso_ros' / 'caepso_ros' / 'core', ROOT / 'world_sim' / 'world_sim' / 'world.py',
-        ROOT / 'world_sim' / 'world_sim' / 'noise.py', ROOT / 'world_sim' / 'world_sim' / 'radio.py',
-        ROOT / 'world_sim' / 'world_sim' / 'lockstep.py', ROOT / 'caepso_common' / 'caepso_common' / 'protocol.py',
-        ROOT / 'caepso_common' / 'caepso_common' / 'grid.py', ROOT / 'caepso_common' / 'caepso_common' / 'rng.py',
-        ROOT / 'caepso_common' / 'caepso_common' / 'validation.py', ROOT / 'world_sim' / 'world_sim' / 'mission.py']
+# the pure cores: plain Python + numpy, run by the in-process engine and the nodes alike. Every
+# module under a package's core/ is pure; what is not stays beside it, in the package's nodes.
+PURE = [ROOT / 'caepso_ros' / 'caepso_ros' / 'core', ROOT / 'world_sim' / 'world_sim' / 'core',
+        ROOT / 'caepso_common' / 'caepso_common' / 'protocol.py', ROOT / 'caepso_common' / 'caepso_common' / 'grid.py',
+        ROOT / 'caepso_common' / 'caepso_common' / 'rng.py', ROOT / 'caepso_common' / 'caepso_common' / 'validation.py']
 
 
 def imported_roots(path):
@@ -71,6 +70,33 @@ def test_the_pure_cores_import_no_rclpy():
     assert not {f: n for f, n in bad.items() if n}, bad
 
 
+def test_a_core_module_imports_nothing_of_its_package_outside_core():
+    """A relative import out of core/ (`from ..radio_node import`) is not seen by the rclpy check
+    above: a core module reaches only core modules and caepso_common."""
+    bad = []
+    for package in ('world_sim', 'caepso_ros'):
+        for f in sources(ROOT / package / package / 'core'):
+            for node in ast.walk(ast.parse(f.read_text(), str(f))):
+                if isinstance(node, ast.ImportFrom) and node.level > 1:
+                    bad.append((str(f.relative_to(ROOT)), '.' * node.level + (node.module or '')))
+                names = ([node.module or ''] if isinstance(node, ast.ImportFrom) and node.level == 0
+                         else [a.name for a in node.names] if isinstance(node, ast.Import) else [])
+                bad += [(str(f.relative_to(ROOT)), n) for n in names
+                        if n.split('.')[0] == package and not n.startswith(f'{package}.core')]
+    assert not bad, bad
+
+
+def test_loading_the_cores_loads_no_rclpy():
+    """What importing every core module really loads (through caepso_common too): no rclpy."""
+    modules = [f'{package}.core.{f.stem}' for package in ('world_sim', 'caepso_ros')
+               for f in sorted((ROOT / package / package / 'core').glob('*.py')) if f.stem != '__init__']
+    code = (f'import importlib, sys; [importlib.import_module(m) for m in {modules!r}]; '
+            'print(sorted({m.split(".")[0] for m in sys.modules} & {"rclpy", "caepso_msgs", "rosidl_runtime_py"}))')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == '[]', out.stdout
+
+
 def test_a_robot_process_loads_no_simulator_module():
     """What `ros2 run caepso_ros robot` imports, transitively: no world_sim module at all."""
     code = ('import sys, caepso_ros.robot_node, caepso_ros.multi_robot_node; '
@@ -89,7 +115,7 @@ def test_every_parameter_is_documented_once_on_its_field():
     from caepso_ros.core.params import ControllerParams
     from caepso_ros.node_params import RobotNodeParams, RobotsHostParams
     from launch_scripts.monitor import MonitorParams
-    from world_sim.config import WorldConfig
+    from world_sim.core.config import WorldConfig
     from world_sim.node_params import WorldNodeParams
     for cls in (WorldConfig, WorldNodeParams, ControllerParams, RobotNodeParams, RobotsHostParams, MonitorParams):
         undocumented = [f.name for f in fields(cls) if not (doc_of(f) or '').strip()]

@@ -24,9 +24,9 @@ from caepso_ros.core.motion import steer
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
 from caepso_common import grid, illusion, protocol
-from world_sim.config import WorldConfig
+from world_sim.core.config import WorldConfig
 from caepso_common.protocol import EXPLORE, SURVIVOR
-from world_sim.world import ALIVE, World
+from world_sim.core.world import ALIVE, World
 
 # Window fields of the Observation other than the noisy credit: what a probe may try to exploit.
 PROBED = [f.name for f in fields(protocol.Observation)

@@ -20,8 +20,8 @@ from swarm_harness import command, process_spec, read_run, start_swarm, wait_exi
 from caepso_ros.robot_node import RobotNode
 from launch_scripts.swarm import SwarmSpec
 from caepso_common import conversions as conv
-from world_sim.config import WorldConfig
-from world_sim.world import World
+from world_sim.core.config import WorldConfig
+from world_sim.core.world import World
 
 pytestmark = pytest.mark.timeout(240)
 

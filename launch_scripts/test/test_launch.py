@@ -19,7 +19,7 @@ from launch_scripts.cli import bundled_knowledge
 from launch_scripts.launch_args import ARGS, spec_from_arguments
 from launch_scripts.processes import command_line
 from launch_scripts.swarm import SwarmSpec, process_list, swarm_topics
-from world_sim.config import WorldConfig
+from world_sim.core.config import WorldConfig
 
 LAUNCH = ROOT / 'launch_scripts' / 'launch' / 'swarm.launch.py'
 INSTALLED = ROOT / 'install' / 'launch_scripts' / 'share' / 'launch_scripts' / 'launch' / 'swarm.launch.py'
@@ -234,7 +234,7 @@ def test_swarm_yaml_is_written_from_the_parameter_classes():
     from caepso_ros.core.params import ControllerParams
     from caepso_ros.node_params import RobotNodeParams
     from launch_scripts.params_file import params_file
-    from world_sim.config import WorldConfig
+    from world_sim.core.config import WorldConfig
     from world_sim.node_params import WorldNodeParams
     text = (ROOT / 'launch_scripts' / 'config' / 'swarm.yaml').read_text()
     assert text == params_file(), 'config/swarm.yaml is stale: python -m launch_scripts.params_file > it'

@@ -21,8 +21,8 @@ from caepso_ros.core.params import ControllerParams
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.learning import VALIDATION_OFFSET, fit, with_threshold, world_maps
 from launch_scripts.swarm import SwarmSpec
-from world_sim.config import WorldConfig
-from world_sim.world import World
+from world_sim.core.config import WorldConfig
+from world_sim.core.world import World
 
 TRAIN = list(range(1, 9))          # fewer worlds than the protocol's 20: the fit takes seconds
 HELD_OUT = list(range(7001, 7006))  # worlds of no other seed list

@@ -22,8 +22,8 @@ import helpers
 from helpers import spawn, stop, wait_for_output
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.launch_args import spec_from_arguments
-from world_sim.config import WorldConfig
-from world_sim.mission import goal_refusal, mission_config, mission_dir, result_fields
+from world_sim.core.config import WorldConfig
+from world_sim.core.mission import goal_refusal, mission_config, mission_dir, result_fields
 
 STEPS = 120
 NEVER_LATE = 'lockstep_timeout: 1000.0'   # a late robot is held still: no equality with in-process

@@ -10,9 +10,10 @@ from caepso_common import conversions, protocol
 from caepso_common.conversions import EVENT_KINDS, constant_names, msg_constants
 from caepso_msgs import msg as msgs
 from launch_scripts import summary_from_messages
-from world_sim import world, visualization
-from world_sim.config import WorldConfig
-from world_sim.radio import REJECT_REASONS, Radio
+from world_sim import visualization
+from world_sim.core import world
+from world_sim.core.config import WorldConfig
+from world_sim.core.radio import REJECT_REASONS, Radio
 
 # (generated message class, {constant name in the .msg: the pure module's constant})
 PURE_CONSTANTS = [

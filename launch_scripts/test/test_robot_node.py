@@ -31,9 +31,9 @@ from caepso_common.conversions import area_grid
 from launch_scripts.engine_inprocess import make_swarm, run_inprocess
 from launch_scripts.swarm import SwarmSpec, process_list
 from caepso_common import validation
-from world_sim.config import WorldConfig
+from world_sim.core.config import WorldConfig
 from caepso_common.conversions import sim_time
-from world_sim.world import World
+from world_sim.core.world import World
 from caepso_common.qos import LATCHED_QOS, PEER_QOS
 
 pytestmark = pytest.mark.timeout(240)

@@ -25,8 +25,8 @@ from caepso_ros.core.knowledge import PastKnowledge, load_knowledge, save_knowle
 from launch_scripts import experiment
 from launch_scripts import engine_inprocess
 from launch_scripts.swarm import SwarmSpec
-from world_sim import capacity
-from world_sim.recorder import write_atomic
+from world_sim.core import capacity
+from world_sim.core.recorder import write_atomic
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -107,7 +107,7 @@ def test_train_into_a_work_folder_of_another_swarm_size_counts_the_asked_runs(tm
 def test_the_config_key_covers_every_field_generically(tmp_path):
     """Any field of WorldConfig, SwarmSpec or ControllerParams, present or added later, changes it."""
     from dataclasses import fields, replace
-    from world_sim.config import WorldConfig
+    from world_sim.core.config import WorldConfig
     base = SwarmSpec(controller='aepso').with_world(max_steps=300)
     key = experiment.run_config_key(base)
     assert key == experiment.run_config_key(SwarmSpec(controller='aepso').with_world(max_steps=300))
@@ -332,7 +332,7 @@ import resource, signal, sys, os
 sys.path[:0] = {sys.path!r}
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
-from world_sim.recorder import write_atomic
+from world_sim.core.recorder import write_atomic
 try:
     write_atomic({str(tmp_path / 'big.json')!r}, 'x' * 100000)
 except OSError as e:

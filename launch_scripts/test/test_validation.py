@@ -4,10 +4,10 @@ positions and area indices on the map of the run, or honest messages of a larger
 the world model)."""
 import pytest
 
-from world_sim.config import WorldConfig
+from world_sim.core.config import WorldConfig
 from caepso_common.protocol import SELF_OBSERVATION, AreaChoice, Command, KnowledgeShare, MaskCell
 from caepso_common.validation import check_command, check_peer
-from world_sim.world import World
+from world_sim.core.world import World
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
 

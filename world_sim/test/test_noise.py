@@ -1,4 +1,4 @@
-"""Noise modes of SPEC 2 (world_sim.noise): Eq. 7 checked against hand arithmetic and against a
+"""Noise modes of SPEC 2 (world_sim.core.noise): Eq. 7 checked against hand arithmetic and against a
 plain-loop reference, plus properties of every mode."""
 import math
 
@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from caepso_common import grid
-from world_sim.config import WorldConfig
-from world_sim.noise import Noise, make_noise, increment, pack_means
+from world_sim.core.config import WorldConfig
+from world_sim.core.noise import Noise, make_noise, increment, pack_means
 from caepso_common.rng import WORLD, make_rng
 
 NEAR = grid.NEAR_OFFSETS

@@ -3,7 +3,7 @@ fast path that checks only the cells a sender's share replaced since its last on
 from caepso_common import validation
 from caepso_common.protocol import KnowledgeShare, MaskCell
 
-from world_sim.peer_gate import PeerGate
+from world_sim.core.peer_gate import PeerGate
 
 
 def share(cells, sender=1):

@@ -1,4 +1,4 @@
-"""The simulated radio (world_sim.radio): range, loss, delay, sender and step checks, inbox order,
+"""The simulated radio (world_sim.core.radio): range, loss, delay, sender and step checks, inbox order,
 counters and the radio events."""
 from dataclasses import replace
 
@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from caepso_common import protocol
-from world_sim.config import WorldConfig
-from world_sim.radio import Radio
+from world_sim.core.config import WorldConfig
+from world_sim.core.radio import Radio
 
 
 def ks(step, sender, seq=0, expertness=1.0):

@@ -1,12 +1,12 @@
-"""world_sim.swarm_step.SwarmStep, the one step both engines drive: answers and their verdicts, late,
+"""world_sim.core.swarm_step.SwarmStep, the one step both engines drive: answers and their verdicts, late,
 lost, gone and rejoined robots, realtime mode. Pure: a real World and Radio, no ROS."""
 import pytest
 
 from caepso_common.protocol import Command, KnowledgeShare
-from world_sim.config import WorldConfig
-from world_sim.radio import Radio
-from world_sim.swarm_step import SwarmStep
-from world_sim.world import World
+from world_sim.core.config import WorldConfig
+from world_sim.core.radio import Radio
+from world_sim.core.swarm_step import SwarmStep
+from world_sim.core.world import World
 
 # three robots in radio range of each other (start poses given), far from the map's edge
 START = (100.5, 100.5, 120.5, 100.5, 140.5, 100.5)

@@ -5,8 +5,8 @@ import pytest
 
 from caepso_common import protocol
 from caepso_common.rng import CONTROLLER, make_rng
-from world_sim.config import WorldConfig
-from world_sim.world import ALIVE, RESCUED, World
+from world_sim.core.config import WorldConfig
+from world_sim.core.world import ALIVE, RESCUED, World
 
 from sim_helpers import G, ScriptedWorld, seeded_random_commands
 

@@ -1,4 +1,4 @@
-"""The pure world model (world_sim.world): placement, motion, blocking, detection, rescue,
+"""The pure world model (world_sim.core.world): placement, motion, blocking, detection, rescue,
 elimination, end of run, windows, noise wiring, determinism, coverage."""
 import math
 
@@ -8,10 +8,10 @@ from hypothesis import given, settings, strategies as st
 
 from caepso_common import grid, protocol
 from caepso_common.conversions import ground_truth_to_msg
-from world_sim.config import WorldConfig
-from world_sim.noise import increment
+from world_sim.core.config import WorldConfig
+from world_sim.core.noise import increment
 from caepso_common.rng import CONTROLLER, make_rng
-from world_sim.world import ALIVE, ELIMINATED, RESCUED, World
+from world_sim.core.world import ALIVE, ELIMINATED, RESCUED, World
 
 from sim_helpers import seeded_random_commands
 

@@ -17,7 +17,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.task import Future
 from caepso_msgs.action import RunMission
 
-from .mission import goal_refusal, mission_config, mission_dir, result_fields
+from .core.mission import goal_refusal, mission_config, mission_dir, result_fields
 
 
 class MissionServer:

@@ -13,7 +13,7 @@ from caepso_msgs import msg as msgs
 from caepso_common import conversions
 from caepso_common.qos import LATCHED_QOS
 
-from .recorder import write_progress
+from .core.recorder import write_progress
 
 
 class StatusTopic:

@@ -24,22 +24,22 @@ from caepso_common import conversions, joinkey, rng
 from caepso_common.ros_params import declare_dataclass, read_dataclass, seal
 from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS
 
-from . import capacity
-from .admission import join_refusal
+from .core import capacity
+from .core.admission import join_refusal
 from .command_reader import checked_command, read_command_bytes
-from .config import WorldConfig
+from .core.config import WorldConfig
 from .log_limit import warn_limited
 from .mission_server import MissionServer
 from .node_params import WorldNodeParams
 from .process_liveness import ProcessLiveness, instance_gone
-from .radio import Radio
+from .core.radio import Radio
 from .radio_node import RadioNode
 from .recorder_wait import RecorderWait
 from .silent_robots import SilentRobots
 from .status_topic import StatusTopic
-from .swarm_step import SwarmStep
+from .core.swarm_step import SwarmStep
 from .watch_topics import WatchTopics
-from .world import World
+from .core.world import World
 
 # s the world waits for the first step of a robot that just joined again, whatever lockstep_timeout
 # is: a restarted robot process sends its join at once, while its readers are still being matched

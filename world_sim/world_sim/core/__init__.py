@@ -1,0 +1,1 @@
+"""Pure world model of the CAEPSO swarm: no rclpy, run by the in-process engine and the world node alike."""
