@@ -18,6 +18,7 @@ import sys
 import time
 
 from world_sim.core.config import NOISE_MODES, SCENARIOS, WorldConfig
+from world_sim.core.swarm_step import STEP_MODES
 
 from caepso_ros.core.knowledge import KnowledgeError
 from caepso_ros.core.registry import CONTROLLERS
@@ -191,7 +192,7 @@ def build_parser():
     add_world_args(r)
     r.add_argument('--seed', type=seed_int, default=1, help='run seed: placement and every random draw (0..2**63-1)')
     r.add_argument('--radio-loss', type=probability, default=0.0, help='probability that the radio drops a copy (0-1)')
-    r.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
+    r.add_argument('--mode', choices=STEP_MODES, default='lockstep',
                    help='ros engine: lockstep (deterministic) or realtime (fixed rate)')
     r.add_argument('--out', type=path_arg, default=None, help='output directory (default runs/<controller>-seed<N>)')
     r.add_argument('--force', action='store_true',

@@ -11,6 +11,7 @@ from typing import Tuple
 
 from caepso_common import joinkey
 from world_sim.core.config import WorldConfig
+from world_sim.core.swarm_step import STEP_MODES
 
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import CONTROLLERS
@@ -72,8 +73,8 @@ class SwarmSpec:
             raise ValueError(f'invalid parameter seed={self.world.seed}: must be <= {SEED_MAX} (a ROS int64 parameter)')
         if self.controller not in CONTROLLERS:
             raise ValueError(f'invalid controller {self.controller!r}: must be one of {", ".join(CONTROLLERS)}')
-        if self.mode not in ('lockstep', 'realtime'):
-            raise ValueError(f'invalid mode {self.mode!r}: must be lockstep or realtime')
+        if self.mode not in STEP_MODES:
+            raise ValueError(f'invalid mode {self.mode!r}: must be {" or ".join(STEP_MODES)}')
         if not isinstance(self.robots_per_process, int) or self.robots_per_process < 1:
             raise ValueError(f'invalid robots_per_process {self.robots_per_process!r}: must be an integer >= 1')
         self.controller_params().validate()

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 from caepso_common.fielddoc import doc
 
-MODES = ('lockstep', 'realtime')
+from .core.swarm_step import STEP_MODES
+
 MISSIONS = ('one', 'action')
 EXECUTORS = ('events', 'single')
 
@@ -63,7 +64,7 @@ class WorldNodeParams:
 
     def validate(self):
         """Check every value; returns self, or raises ValueError with one line naming the parameter."""
-        checks = ((self.mode in MODES, 'mode', f'must be one of {", ".join(MODES)}'),
+        checks = ((self.mode in STEP_MODES, 'mode', f'must be one of {", ".join(STEP_MODES)}'),
                   (self.missions in MISSIONS, 'missions', f'must be one of {", ".join(MISSIONS)}'),
                   (math.isfinite(self.feedback_period) and self.feedback_period > 0, 'feedback_period',
                    'must be a finite number > 0'),

@@ -25,7 +25,9 @@ from caepso_common.protocol import Event
 from .lockstep import StepBarrier
 from .recorder import RunRecorder
 
-MODES = ('lockstep', 'realtime')
+# the world's step modes (module docstring), the one list the node's parameters and the
+# launchers check a mode against
+STEP_MODES = ('lockstep', 'realtime')
 
 
 class StepResult(NamedTuple):
@@ -43,8 +45,8 @@ class SwarmStep:
     """The world, its radio and the barrier of the step under way (see the module docstring)."""
 
     def __init__(self, world, radio, lost_after=10, mode='lockstep', rejoin_limit=None):
-        if mode not in MODES:
-            raise ValueError(f'invalid mode {mode!r}: must be lockstep or realtime')
+        if mode not in STEP_MODES:
+            raise ValueError(f'invalid mode {mode!r}: must be {" or ".join(STEP_MODES)}')
         self.world = world
         self.radio = radio
         self.mode = mode
