@@ -15,7 +15,7 @@ mapped % over time of every method.
 import argparse
 import sys
 
-from world_sim.core.peer_gate import PeerGate
+from world_sim.core.peer_gate import PeerAdmission
 from world_sim.core.swarm_step import SwarmStep
 
 from launch_scripts import experiment
@@ -33,11 +33,11 @@ def run(method, seed, scenario, steps, every, comm_range=None):
     spec = experiment.make_task(method, base, seed).spec
     w, radio, controllers = make_swarm(spec)
     swarm = SwarmStep(w, radio)
-    gate = PeerGate(spec.world.robots, spec.world.size, spec.world.grid)
+    admission = PeerAdmission(spec.world.robots, spec.world.size, spec.world.grid)
     steppers = {i: controllers[i].step for i in w.robot_ids}
     curve = [(0, w.mapped_fraction)]
     while not w.done:
-        failed = answer_step(swarm, steppers, gate.check)
+        failed = answer_step(swarm, steppers, admission.admit)
         if failed is not None:
             raise RuntimeError(controller_failure(*failed))
         swarm.close()

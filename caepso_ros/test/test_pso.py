@@ -8,7 +8,7 @@ from caepso_common import grid
 from caepso_common import rng as rng_mod
 from caepso_common.protocol import KnowledgeShare
 from world_sim.core.config import WorldConfig
-from world_sim.core.peer_gate import PeerGate
+from world_sim.core.peer_gate import PeerAdmission
 from world_sim.core.radio import Radio
 from world_sim.core.swarm_step import SwarmStep
 from world_sim.core.world import World
@@ -204,7 +204,7 @@ def layout_swarm(params, steps, robots=(A, B, C)):
     world = World.from_layout(config, robots=list(robots), survivors=[(x, y, 0, 20000) for x, y in surv])
     radio = Radio(world.config)
     swarm = SwarmStep(world, radio)
-    gate = PeerGate(len(robots), config.size, config.grid)
+    admission = PeerAdmission(len(robots), config.size, config.grid)
     ctrls = {i: make_controller('pso', i, params.with_(swarm_size=len(robots)), 7) for i in world.robot_ids}
     delivered = {i: [] for i in ctrls}
     checks = []
@@ -220,7 +220,7 @@ def layout_swarm(params, steps, robots=(A, B, C)):
     steppers = {i: deciding(i, c) for i, c in ctrls.items()}
     trace = [world.positions()]
     for _ in range(steps):
-        assert answer_step(swarm, steppers, gate.check) is None
+        assert answer_step(swarm, steppers, admission.admit) is None
         swarm.close()
         trace.append(world.positions())
     return ctrls, trace, delivered, checks

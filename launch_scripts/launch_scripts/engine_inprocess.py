@@ -1,14 +1,14 @@
 """The in-process engine: the world, the radio and every robot's controller in one Python process.
 
 It drives the swarm step the world node drives (world_sim.core.swarm_step: same model, barrier, radio
-rule and recording) with the same controllers and the same gate on peer messages, every answer at
+rule and recording) with the same controllers and the same admission of peer messages, every answer at
 once and without DDS, so a batch of runs is fast and its results equal those of the `ros` engine
 for the same seed.
 """
 import time
 
 from caepso_common import rng
-from world_sim.core.peer_gate import PeerGate
+from world_sim.core.peer_gate import PeerAdmission
 from world_sim.core.radio import Radio
 from world_sim.core.swarm_step import SwarmStep
 from world_sim.core.world import World
@@ -48,10 +48,10 @@ def make_swarm(spec, knowledge=None, should_stop=None):
     return world, radio, controllers
 
 
-def answer_step(swarm, steppers, check):
+def answer_step(swarm, steppers, admit):
     """Every robot answers the step under way of swarm (a SwarmStep): its observation and inbox to
     its controller's step (steppers: {robot id: controller.step}), the command and the outbox
-    messages that pass check (the radio's gate, PeerGate.check) to the swarm step. Returns None,
+    messages admit lets in (the radio's rule, PeerAdmission.admit) to the swarm step. Returns None,
     or (robot id, step, exception) of a controller that raised (the step is then not answered)."""
     step = swarm.step
     deliveries = swarm.deliveries()
@@ -65,11 +65,12 @@ def answer_step(swarm, steppers, check):
             return i, step, e
         routed = 0
         for message in cmd.outbox:
-            # the same gate as the ROS radio: an invalid message is counted and not routed
-            if check(message) is None and message.sender_id == i:
+            # the same admission as the ROS radio: a refused message is counted and not routed
+            refused = admit(i, message)
+            if refused is None:
                 routed += add_outbox(i, message) == 'taken'   # a repeated seq: the first stands
             else:
-                radio.reject('malformed' if message.sender_id == i else 'spoofed')
+                radio.reject(refused.kind)
         # the count of what reached the barrier: a refused message is not waited for (the ROS
         # robot announces what it sent, and a refused one leaves it late: not an honest robot)
         add_command(i, cmd, routed)
@@ -90,13 +91,13 @@ def run_inprocess(spec, knowledge=None, out_dir=None, progress=None, should_stop
     world, radio, controllers = make_swarm(spec, knowledge, should_stop)
     swarm = SwarmStep(world, radio)
     robots = spec.world.robots
-    gate = PeerGate(robots, spec.world.size, spec.world.grid)
+    admission = PeerAdmission(robots, spec.world.size, spec.world.grid)
     t0 = time.perf_counter()
     ended = 'done'
     failure = None
     steppers = {i: controllers[i].step for i in world.robot_ids}
     while not world.done:
-        failed = answer_step(swarm, steppers, gate.check)
+        failed = answer_step(swarm, steppers, admission.admit)
         if failed is not None:
             failure = controller_failure(*failed)
             ended = 'failed'

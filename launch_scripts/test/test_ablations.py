@@ -4,7 +4,7 @@ The report's "CAEPSO minus one heuristic" rows are only meaningful if each switc
 says; these tests drive real controllers in the real swarm step (the in-process engine's own).
 """
 from world_sim.core.config import WorldConfig
-from world_sim.core.peer_gate import PeerGate
+from world_sim.core.peer_gate import PeerAdmission
 from world_sim.core.swarm_step import SwarmStep
 from caepso_common.protocol import HELP_REQUEST, Help
 from launch_scripts.engine_inprocess import answer_step, make_swarm
@@ -17,7 +17,7 @@ def drive(controller_name, steps, world_cfg, **overrides):
     spec = SwarmSpec(world=world_cfg, controller=controller_name, robot_overrides=tuple(overrides.items()))
     world, radio, ctrls = make_swarm(spec)
     swarm = SwarmStep(world, radio)
-    gate = PeerGate(world_cfg.robots, world_cfg.size, world_cfg.grid)
+    admission = PeerAdmission(world_cfg.robots, world_cfg.size, world_cfg.grid)
     sent = []
 
     def recording(ctrl):
@@ -29,7 +29,7 @@ def drive(controller_name, steps, world_cfg, **overrides):
 
     steppers = {i: recording(c) for i, c in ctrls.items()}
     for _ in range(steps):
-        assert answer_step(swarm, steppers, gate.check) is None
+        assert answer_step(swarm, steppers, admission.admit) is None
         swarm.close()
         if world.done:
             break

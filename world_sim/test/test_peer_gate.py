@@ -1,9 +1,10 @@
-"""The in-process engine's PeerGate gives check_peer's verdict on every share, including the
-fast path that checks only the cells a sender's share replaced since its last one that passed."""
+"""PeerGate gives check_peer's verdict on every share, including the fast path that checks only the
+cells a sender's share replaced since its last one that passed; PeerAdmission, both engines' rule
+on peer messages, names a refused message malformed or spoofed as the radio counts it."""
 from caepso_common import validation
 from caepso_common.protocol import KnowledgeShare, MaskCell
 
-from world_sim.core.peer_gate import PeerGate
+from world_sim.core.peer_gate import PeerAdmission, PeerGate
 
 
 def share(cells, sender=1):
@@ -38,3 +39,18 @@ def test_same_length_shares_get_check_peers_verdict():
     assert gate.check(share(base, sender=2)) is None
     msg = share(cases[1], sender=3)
     assert gate.check(msg) == validation.check_peer(msg, 5, 500, 25) is not None
+
+
+def test_admission_says_malformed_before_spoofed():
+    admission = PeerAdmission(5, 500, 25)
+    good = [MaskCell(i, 1.0, 2) for i in range(5)]
+    bad = good[:4] + [MaskCell(4, -1.0, 2)]
+    assert admission.admit(1, share(good, sender=1)) is None
+    spoofed = admission.admit(1, share(good, sender=2))
+    assert spoofed.kind == 'spoofed' and spoofed.text == 'message on /robot_1/outbox claims sender 2: rejected'
+    # refused by check_peer: malformed, whichever sender it names
+    for sender in (1, 2, 7):
+        refused = admission.admit(1, share(bad, sender=sender))
+        why = validation.check_peer(share(bad, sender=sender), 5, 500, 25)
+        assert refused == ('malformed', f'message on /robot_1/outbox dropped: {why}'), sender
+    assert admission.admit(1, object()).kind == 'malformed'    # not a peer message at all

@@ -3,17 +3,19 @@
 It runs in the world's process (world_process.main) because routing needs the true positions of the
 robots at the step a message was sent, which only the world has. What it decides is the pure
 radio's (radio.Radio) and the world's swarm step (swarm_step.SwarmStep); this node reads outbox
-topics, checks each message (caepso_common.validation) and hands it to the world node, and
-publishes the deliveries of each step on /robot_<i>/inbox/{knowledge,help} and /radio/stats.
+topics, admits each message by the rule the in-process engine applies too (PeerAdmission) and
+hands it to the world node, and publishes the deliveries of each step on
+/robot_<i>/inbox/{knowledge,help} and /radio/stats.
 """
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from caepso_msgs import msg as msgs
 
-from caepso_common import conversions, validation
+from caepso_common import conversions
 from caepso_common.protocol import KnowledgeShare
 from caepso_common.qos import LATCHED_QOS, PEER_QOS, peer_writer_qos
 
+from .core.peer_gate import PeerAdmission
 from .log_limit import warn_limited
 
 
@@ -30,7 +32,8 @@ class RadioNode(Node):
         self.radio = world_node.radio
         config = world_node.config
         self.robots = config.robots
-        self.map_limits = (config.size, config.grid)   # what validation checks positions against
+        # both engines' rule on peer messages (positions and cells are checked against the map)
+        self.admission = PeerAdmission(self.robots, config.size, config.grid)
         self.pub_inbox_knowledge, self.pub_inbox_help = {}, {}
         self.sub_outbox_knowledge, self.sub_outbox_help = {}, {}
         inbox_qos = peer_writer_qos(self.robots)
@@ -87,16 +90,14 @@ class RadioNode(Node):
     def _on_outbox(self, robot_id, msg, convert):
         try:
             message = convert(msg)
-            why = validation.check_peer(message, self.robots, *self.map_limits)
         except Exception as e:  # never die on a peer's message
-            why, message = f'unreadable ({e})', None
-        if why:
             self.radio.reject('malformed')
-            warn_limited(self, f'message on /robot_{robot_id}/outbox dropped: {why}')
+            warn_limited(self, f'message on /robot_{robot_id}/outbox dropped: unreadable ({e})')
             return
-        if message.sender_id != robot_id:
-            self.radio.reject('spoofed')
-            warn_limited(self, f'message on /robot_{robot_id}/outbox claims sender {message.sender_id}: rejected')
+        refused = self.admission.admit(robot_id, message)
+        if refused is not None:
+            self.radio.reject(refused.kind)
+            warn_limited(self, refused.text)
             return
         self.world_node.on_outbox(robot_id, message)
 

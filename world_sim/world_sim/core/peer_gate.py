@@ -1,10 +1,13 @@
-"""The radio's gate on peer messages: validation.check_peer's verdict, with every cell of a
-KnowledgeShare checked only once (PeerGate's docstring says why that is the same verdict).
+"""The radio's admission of a robot's peer messages, one rule for both engines (PeerAdmission):
+validation.check_peer's verdict, with every cell of a KnowledgeShare checked only once (PeerGate's
+docstring says why that is the same verdict), then the sender the message claims.
 
-Both engines route only what passes it; what does not is counted as the radio's rejected_malformed.
+Both engines route only what it admits; what it refuses is counted as the radio's
+rejected_malformed or rejected_spoofed (Radio.reject), by the kind it names.
 """
 from itertools import compress
 from operator import attrgetter, is_not, not_
+from typing import NamedTuple, Optional
 
 from caepso_common import validation
 from caepso_common.protocol import KnowledgeShare, MaskCell
@@ -97,6 +100,35 @@ class PeerGate:
             new = cells
         known[id(cells)] = cells
         known.update(zip(map(id, new), new))
+
+
+class Rejection(NamedTuple):
+    """Why a peer message is not routed: kind is the radio's counter ('malformed' or 'spoofed'),
+    text the one line the radio node logs."""
+    kind: str
+    text: str
+
+
+class PeerAdmission:
+    """Whether a message on robot robot_id's outbox is routed (admit): a message check_peer refuses
+    is malformed, whatever sender it names; one that passes but names another sender than the
+    outbox's robot is spoofed."""
+
+    def __init__(self, robots, size, grid_size):
+        self.gate = PeerGate(robots, size, grid_size)
+
+    def admit(self, robot_id, message) -> Optional[Rejection]:
+        """None to route message (a protocol dataclass), else its Rejection."""
+        try:
+            why = self.gate.check(message)
+        except Exception as e:  # never die on a peer's message
+            why = f'unreadable ({e})'
+        if why:
+            return Rejection('malformed', f'message on /robot_{robot_id}/outbox dropped: {why}')
+        if message.sender_id != robot_id:
+            return Rejection('spoofed', f'message on /robot_{robot_id}/outbox claims sender {message.sender_id}: '
+                                        f'rejected')
+        return None
 
 
 def _with_cells(m, cells):
