@@ -18,7 +18,8 @@ import numpy as np
 
 from caepso_common.illusion import invert
 from world_sim.core.config import WorldConfig
-from world_sim.core.world import ELIMINATED, World
+from world_sim.core.placement import ELIMINATED
+from world_sim.core.world import World
 
 WINDOW = 40   # +- steps around an elimination the probe searches
 

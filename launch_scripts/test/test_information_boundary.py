@@ -26,7 +26,8 @@ from launch_scripts.swarm import SwarmSpec
 from caepso_common import grid, illusion, protocol
 from world_sim.core.config import WorldConfig
 from caepso_common.protocol import EXPLORE, SURVIVOR
-from world_sim.core.world import ALIVE, World
+from world_sim.core.placement import ALIVE
+from world_sim.core.world import World
 
 # Window fields of the Observation other than the noisy credit: what a probe may try to exploit.
 PROBED = [f.name for f in fields(protocol.Observation)

@@ -11,7 +11,7 @@ from caepso_common.conversions import EVENT_KINDS, constant_names, msg_constants
 from caepso_msgs import msg as msgs
 from launch_scripts import summary_from_messages
 from world_sim import visualization
-from world_sim.core import world
+from world_sim.core import placement
 from world_sim.core.config import WorldConfig
 from world_sim.core.radio import REJECT_REASONS, Radio
 
@@ -25,7 +25,7 @@ PURE_CONSTANTS = [
                      'NEIGHBOR_OBSERVATION': protocol.NEIGHBOR_OBSERVATION,
                      'NEIGHBOR_SPECULATION': protocol.NEIGHBOR_SPECULATION}),
     (msgs.Help, {'REQUEST': protocol.HELP_REQUEST, 'ACK': protocol.HELP_ACK}),
-    (msgs.SurvivorState, {'ALIVE': world.ALIVE, 'RESCUED': world.RESCUED, 'ELIMINATED': world.ELIMINATED}),
+    (msgs.SurvivorState, {'ALIVE': placement.ALIVE, 'RESCUED': placement.RESCUED, 'ELIMINATED': placement.ELIMINATED}),
 ]
 
 
@@ -53,7 +53,7 @@ def test_every_event_kind_the_simulator_emits_has_a_code():
     """The kinds the world, the radio and the step write as plain strings are the WorldEvent codes."""
     import ast
     from pathlib import Path
-    root = Path(world.__file__).parent
+    root = Path(placement.__file__).parent
     emitted = set()
     for source in ('world.py', 'radio.py', 'swarm_step.py'):
         for node in ast.walk(ast.parse((root / source).read_text())):

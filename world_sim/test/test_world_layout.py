@@ -6,7 +6,8 @@ import pytest
 from caepso_common import protocol
 from caepso_common.rng import CONTROLLER, make_rng
 from world_sim.core.config import WorldConfig
-from world_sim.core.world import ALIVE, RESCUED, World
+from world_sim.core.placement import ALIVE, RESCUED
+from world_sim.core.world import World
 
 from sim_helpers import G, ScriptedWorld, seeded_random_commands
 

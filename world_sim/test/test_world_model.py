@@ -11,7 +11,8 @@ from caepso_common.conversions import ground_truth_to_msg
 from world_sim.core.config import WorldConfig
 from world_sim.core.noise import increment
 from caepso_common.rng import CONTROLLER, make_rng
-from world_sim.core.world import ALIVE, ELIMINATED, RESCUED, World
+from world_sim.core.placement import ALIVE, ELIMINATED, RESCUED
+from world_sim.core.world import World
 
 from sim_helpers import seeded_random_commands
 

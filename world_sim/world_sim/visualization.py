@@ -86,7 +86,7 @@ class WorldMarkers:
         self._robots = {}
 
     def update(self, survivors, positions, stamp):
-        """survivors: objects with id, x, y, state (world.Survivor); positions: {robot_id: (x, y)}."""
+        """survivors: objects with id, x, y, state (placement.Survivor); positions: {robot_id: (x, y)}."""
         if self._statics is None:
             self._statics = static_markers(self.size, self.area_size, self.obstacles, stamp)
         markers = []
