@@ -241,21 +241,21 @@ def quiet(*nodes):
 
 
 def world_counts(w):
-    return (sum(w.rejected.values()), sum(w.ignored.values()),
-            sum(v for k, v in w.radio.counters.items() if k.startswith('rejected_')))
+    return (sum(w.run.rejected.values()), sum(w.run.ignored.values()),
+            sum(v for k, v in w.run.radio.counters.items() if k.startswith('rejected_')))
 
 
 def in_map(w):
     size = w.config.size
     return all(0.0 <= x <= size and 0.0 <= y <= size and math.isfinite(x) and math.isfinite(y)
-               for x, y in w.world.positions().values())
+               for x, y in w.run.world.positions().values())
 
 
 def honest_answers(w, skip=()):
     """Answer the current step for every active robot not in skip (hold still, no outbox)."""
-    for i in sorted(w.barrier.active):
-        if i not in skip and i not in w.barrier.commands:
-            w._on_command(i, m.RobotCommand(step=w.world.step, robot_id=i, outbox_count=0))
+    for i in sorted(w.run.swarm.barrier.active):
+        if i not in skip and i not in w.run.swarm.barrier.commands:
+            w.answers.on_command(i, m.RobotCommand(step=w.run.world.step, robot_id=i, outbox_count=0))
 
 
 # --------------------------------------------------------------------------- 1. fuzz
@@ -265,23 +265,23 @@ def honest_answers(w, skip=()):
 def test_world_command_and_join_handlers_never_raise_and_count(world_node, data):
     w = world_node
     i = data.draw(st.integers(0, ROBOTS - 1))
-    step = w.world.step
+    step = w.run.world.step
     if data.draw(st.booleans()):
-        msg = data.draw(command_msgs(i))(w.world.step)
-        before, n = world_counts(w), len(w.barrier.commands)
-        w._on_command(i, msg)
-        used = w.world.step != step or len(w.barrier.commands) > n
+        msg = data.draw(command_msgs(i))(w.run.world.step)
+        before, n = world_counts(w), len(w.run.swarm.barrier.commands)
+        w.answers.on_command(i, msg)
+        used = w.run.world.step != step or len(w.run.swarm.barrier.commands) > n
         counted = sum(world_counts(w)) - sum(before)
         assert used + counted == 1, (msg, before, world_counts(w))
     else:
         msg = m.Join(robot_id=data.draw(IDS), controller=data.draw(st.text(max_size=20)), robot_type=data.draw(IDS))
-        before = w.rejected['join']
-        w._on_join(i, msg)
-        wrong_type = 0 <= msg.robot_type != w.world.robot_types[i]
-        assert (w.rejected['join'] - before) == (msg.robot_id != i or wrong_type)
+        before = w.run.rejected['join']
+        w.joins.on_join(i, msg)
+        wrong_type = 0 <= msg.robot_type != w.run.world.robot_types[i]
+        assert (w.run.rejected['join'] - before) == (msg.robot_id != i or wrong_type)
     if data.draw(st.integers(0, 4)) == 0:      # move on: the others answer, or the deadline passes
         honest_answers(w)
-        if w.world.step == step:
+        if w.run.world.step == step:
             w._advance()
     assert in_map(w)
 
@@ -293,19 +293,19 @@ def test_radio_outbox_handler_never_raises_and_counts(world_node, data):
     r = w.radio_node
     i = data.draw(st.integers(0, ROBOTS - 1))
     if data.draw(st.booleans()):
-        msg, convert = data.draw(knowledge_msgs(sender=i))(w.world.step), conv.knowledge_from_msg
+        msg, convert = data.draw(knowledge_msgs(sender=i))(w.run.world.step), conv.knowledge_from_msg
     else:
-        msg, convert = data.draw(help_msgs(sender=i))(w.world.step), conv.help_from_msg
-    before, step = world_counts(w), w.world.step
-    held = sum(len(b) for b in w.barrier.outbox.values())
+        msg, convert = data.draw(help_msgs(sender=i))(w.run.world.step), conv.help_from_msg
+    before, step = world_counts(w), w.run.world.step
+    held = sum(len(b) for b in w.run.swarm.barrier.outbox.values())
     r._on_outbox(i, msg, convert)
-    used = w.world.step != step or sum(len(b) for b in w.barrier.outbox.values()) > held
+    used = w.run.world.step != step or sum(len(b) for b in w.run.swarm.barrier.outbox.values()) > held
     counted = sum(world_counts(w)) - sum(before)
     assert used + counted == 1, (msg, before, world_counts(w))
     if data.draw(st.integers(0, 4)) == 0:
         w._advance()      # as the lockstep deadline would: partial outboxes dropped, late robots held
-        for i in sorted(w.barrier.lost):
-            w.swarm.rejoin(i)
+        for i in sorted(w.run.swarm.barrier.lost):
+            w.run.swarm.rejoin(i)
     assert in_map(w)
 
 

@@ -51,8 +51,8 @@ def test_skipped_latched_outputs_reach_a_later_subscriber(context):
         assert spin_until(executor, lambda: got['credits'] and got['map'])
         assert not world.watch.stale
         msg = got['credits'][-1]
-        assert msg.step == world.world.step and len(msg.credit) == msg.rows * msg.cols == world.config.grid ** 2
-        assert list(msg.credit) == world.world.noisy_credit.ravel().tolist()
+        assert msg.step == world.run.world.step and len(msg.credit) == msg.rows * msg.cols == world.config.grid ** 2
+        assert list(msg.credit) == world.run.world.noisy_credit.ravel().tolist()
 
         # with the subscriber there, a step-time publication goes out at once and nothing is stale
         world.watch.publish_credits(only_watched=True)

@@ -41,7 +41,7 @@ class MissionServer:
     def _on_goal(self, goal):
         if self.goal is not None or self._done is not None:
             return self._refuse(f'mission {self.count} is under way (one at a time: cancel it or wait for its result)')
-        why = goal_refusal(goal, self.node.joined, self.base)
+        why = goal_refusal(goal, self.node.joins.joined, self.base)
         if why:
             return self._refuse(why)
         try:
@@ -53,9 +53,9 @@ class MissionServer:
         return GoalResponse.ACCEPT
 
     def _on_cancel(self, goal_handle):
-        if goal_handle is not self.goal or self.node.finished:
+        if goal_handle is not self.goal or self.node.run.finished:
             return CancelResponse.REJECT
-        self.node.get_logger().warning(f'mission {self.count} cancelled at step {self.node.world.step}: '
+        self.node.get_logger().warning(f'mission {self.count} cancelled at step {self.node.run.world.step}: '
                                        f'ending it as interrupted (files written)')
         self.node.interrupt()
         return CancelResponse.ACCEPT
@@ -77,7 +77,7 @@ class MissionServer:
         try:
             summary = await self._done
         finally:
-            node.idle()
+            node.run.idle()
             node.destroy_timer(self._feedback)
             node.on_finish = None
             self.goal, self._done, self._feedback = None, None, None
@@ -92,12 +92,12 @@ class MissionServer:
 
     def _publish_feedback(self, starting=False):
         node = self.node
-        if self.goal is None or not (node.running or starting):
+        if self.goal is None or not (node.run.running or starting):
             return
-        now, step = time.monotonic(), node.world.step
+        now, step = time.monotonic(), node.run.world.step
         t, last = self._last
         self._last = (now, step)
-        s = node.world.summary()
+        s = node.run.world.summary()
         self.goal.publish_feedback(RunMission.Feedback(
             step=step, rescued=s['rescued'], eliminated=s['eliminated'],
             steps_per_s=(step - last) / (now - t) if now > t else 0.0))

@@ -24,20 +24,21 @@ def _as_is(message):
 
 
 class RadioNode(Node):
-    """The radio's topics (see the module docstring); world_node is the WorldNode it serves."""
+    """The radio's topics (see the module docstring) for the robots of config; step_ns is the sim
+    time of a step, deliver(robot_id, message) hands an admitted message to the world node, and run
+    is the run under way (a WorldRun, set by the world node for each run)."""
 
-    def __init__(self, world_node, **kwargs):
+    def __init__(self, config, step_ns, deliver, **kwargs):
         super().__init__('radio', **kwargs)
-        self.world_node = world_node
-        self.radio = world_node.radio
-        config = world_node.config
+        self.step_ns, self.deliver = step_ns, deliver
+        self.run = None
         self.robots = config.robots
         # both engines' rule on peer messages (positions and cells are checked against the map)
         self.admission = PeerAdmission(self.robots, config.size, config.grid)
         self.pub_inbox_knowledge, self.pub_inbox_help = {}, {}
         self.sub_outbox_knowledge, self.sub_outbox_help = {}, {}
         inbox_qos = peer_writer_qos(self.robots)
-        for i in world_node.world.robot_ids:
+        for i in range(config.robots):
             ns = f'/robot_{i}'
             self.pub_inbox_knowledge[i] = self.create_publisher(msgs.KnowledgeShare, f'{ns}/inbox/knowledge',
                                                                 inbox_qos)
@@ -59,19 +60,20 @@ class RadioNode(Node):
                 and self.sub_outbox_help[i].get_publisher_count() > 0)
 
     def _on_knowledge_raw(self, robot_id, data):
-        """As WorldNode._on_command_raw: another robot's sender id or a past step is refused from
-        the first bytes (a flood's KnowledgeShare of 70 cells takes about 1 ms to deserialize)."""
-        wn = self.world_node
-        if wn.running and wn.params.mode == 'lockstep':
+        """As the world node's commands (command_reader.read_command_bytes): another robot's sender
+        id or a past step is refused from the first bytes (a flood's KnowledgeShare of 70 cells
+        takes about 1 ms to deserialize)."""
+        run = self.run
+        if run.running and run.mode == 'lockstep':
             head = conversions.peek_after_header(data, '<IIi')
             if head is not None:
                 step, _, sender = head
                 if 0 <= sender < self.robots and sender != robot_id:
-                    self.radio.reject('spoofed')
+                    run.radio.reject('spoofed')
                     warn_limited(self, f'message on /robot_{robot_id}/outbox claims sender {sender}: rejected')
                     return
-                if sender == robot_id and step < wn.world.step:
-                    self.radio.reject('stale')
+                if sender == robot_id and step < run.world.step:
+                    run.radio.reject('stale')
                     return
         # read with numpy (conversions.knowledge_from_cdr: a large share costs a tenth of
         # rclpy's take); anything it does not recognise takes rclpy's path, as before
@@ -82,7 +84,7 @@ class RadioNode(Node):
         try:
             msg = deserialize_message(data, msgs.KnowledgeShare)
         except Exception as e:  # never die on a peer's message
-            self.radio.reject('malformed')
+            self.run.radio.reject('malformed')
             warn_limited(self, f'message on /robot_{robot_id}/outbox dropped: unreadable ({type(e).__name__})')
             return
         self._on_outbox(robot_id, msg, conversions.knowledge_from_msg)
@@ -91,19 +93,19 @@ class RadioNode(Node):
         try:
             message = convert(msg)
         except Exception as e:  # never die on a peer's message
-            self.radio.reject('malformed')
+            self.run.radio.reject('malformed')
             warn_limited(self, f'message on /robot_{robot_id}/outbox dropped: unreadable ({e})')
             return
         refused = self.admission.admit(robot_id, message)
         if refused is not None:
-            self.radio.reject(refused.kind)
+            self.run.radio.reject(refused.kind)
             warn_limited(self, refused.text)
             return
-        self.world_node.on_outbox(robot_id, message)
+        self.deliver(robot_id, message)
 
     def publish_inboxes(self, deliveries):
         """Publish the radio's deliveries of a step, each on its receiver's inbox topic."""
-        step_ns = self.world_node.params.step_ns
+        step_ns = self.step_ns
         # the radio delivers one copy object to every receiver in range (Radio.route): it is
         # converted once, not once per receiver; a share goes as the CDR bytes rclpy would make
         # of it (conversions.knowledge_to_cdr), without a Python message per mask cell
@@ -119,5 +121,4 @@ class RadioNode(Node):
 
     def publish_stats(self, step):
         """Publish the radio's counters (latched /radio/stats)."""
-        self.pub_stats.publish(conversions.radio_stats_to_msg(self.radio.counters, step,
-                                                              self.world_node.params.step_ns))
+        self.pub_stats.publish(conversions.radio_stats_to_msg(self.run.radio.counters, step, self.step_ns))

@@ -27,8 +27,12 @@ GONE_CHECK_PERIOD = 0.25   # s between two looks at the processes of the silent 
 class SilentRobots:
     """Asks silent robots again and gives up those whose process is gone (module docstring)."""
 
-    def __init__(self, node):
-        self.node = node
+    def __init__(self, swarm, params, liveness, instances, logger, republish):
+        """swarm: the run's SwarmStep; params: the node's WorldNodeParams; liveness: its
+        ProcessLiveness; instances: {robot id: the instance it joined with}; republish(i, data)
+        sends robot i's observation bytes again."""
+        self.swarm, self.params, self.liveness, self.instances = swarm, params, liveness, instances
+        self.logger, self.republish = logger, republish
         self.reasks = 0               # observations re-published to robots that had not answered
         self.observations = {}        # robot id -> the serialized observation of the step under way
         self._published = None        # when the step under way was published (monotonic)
@@ -47,26 +51,26 @@ class SilentRobots:
         """Ask again and check for gone processes, as due; True if a robot was given up."""
         if self._published is None:
             return False
-        if self.node.params.gone_check_after and self._check_gone():
+        if self.params.gone_check_after and self._check_gone():
             return True       # the step closes now: nothing to ask again
         self._reask()
         return False
 
     def _check_gone(self):
-        node, swarm = self.node, self.node.swarm
+        swarm, params = self.swarm, self.params
         now = time.monotonic()
         if now - self._gone_checked < GONE_CHECK_PERIOD:
             return False
         waited = now - self._published
         candidates = [i for i in swarm.missing() if i not in swarm.barrier.gone
-                      and (waited >= node.params.gone_check_after or swarm.barrier.late_streak[i] > 0)]
+                      and (waited >= params.gone_check_after or swarm.barrier.late_streak[i] > 0)]
         if not candidates:
             return False
         self._gone_checked = now
         for i in candidates:
-            if node.liveness.robot_gone(i, node.instances.get(i)) and swarm.give_up(i):
-                node.get_logger().warning(f'step {node.world.step}: the process of robot {i} is gone: '
-                                          f'lost now, not after {node.params.lost_after} late steps')
+            if self.liveness.robot_gone(i, self.instances.get(i)) and swarm.give_up(i):
+                self.logger.warning(f'step {swarm.step}: the process of robot {i} is gone: '
+                                    f'lost now, not after {params.lost_after} late steps')
         return bool(swarm.barrier.gone)
 
     def step_published_at(self):
@@ -84,8 +88,8 @@ class SilentRobots:
     def tick_realtime(self):
         """Realtime mode: robots silent for gone_check_after s whose process is gone leave the run
         (lost when the step closes); returns their ids."""
-        node, swarm = self.node, self.node.swarm
-        after = node.params.gone_check_after
+        swarm = self.swarm
+        after = self.params.gone_check_after
         now = time.monotonic()
         if not after or now - self._gone_checked < GONE_CHECK_PERIOD:
             return []
@@ -93,10 +97,10 @@ class SilentRobots:
         gone = []
         for i in swarm.active():
             silent = now - self._heard.setdefault(i, now)
-            if silent >= after and node.liveness.robot_gone(i, node.instances.get(i)) and swarm.leave(i):
+            if silent >= after and self.liveness.robot_gone(i, self.instances.get(i)) and swarm.leave(i):
                 gone.append(i)
-                node.get_logger().warning(f'step {node.world.step}: the process of robot {i} is gone '
-                                          f'({silent:.1f} s after its last command): lost now')
+                self.logger.warning(f'step {swarm.step}: the process of robot {i} is gone '
+                                    f'({silent:.1f} s after its last command): lost now')
         return gone
 
     def _reask(self):
@@ -104,9 +108,9 @@ class SilentRobots:
         if now - self._published < REASK_PERIOD or now - self._reasked < REASK_PERIOD:
             return
         self._reasked = now
-        swarm = self.node.swarm
+        swarm = self.swarm
         for i in swarm.missing():
             if i in swarm.barrier.gone or i not in self.observations:
                 continue
-            self.node.pub_obs[i].publish(self.observations[i])
+            self.republish(i, self.observations[i])
             self.reasks += 1

@@ -11,17 +11,17 @@ import time
 from caepso_msgs import msg as msgs
 
 from caepso_common import conversions
-from caepso_common.qos import LATCHED_QOS
 
 from .core.recorder import write_progress
 
 
 class StatusTopic:
-    """Publishes the world node's WorldStatus (and progress.json when it has an output_dir)."""
+    """Publishes a world node's WorldStatus on publisher (and progress.json in the run's output
+    directory, if it has one); step_ns is the sim time of a step."""
 
-    def __init__(self, node):
-        self.node = node
-        self.pub = node.create_publisher(msgs.WorldStatus, '/world/status', LATCHED_QOS)
+    def __init__(self, publisher, step_ns):
+        self.pub = publisher
+        self.step_ns = step_ns
         self._t = time.monotonic()    # when the last status went out, and at which step
         self._step = 0
 
@@ -29,20 +29,23 @@ class StatusTopic:
         """The step rate is counted from now (the run starts)."""
         self._t = time.monotonic()
 
-    def publish(self, state):
-        """Publish the status of the world node's run in this state (a WorldStatus constant)."""
-        node = self.node
+    def publish(self, state, run, joins, output_dir):
+        """Publish the status of run (a WorldRun) in this state (a WorldStatus constant; None: the
+        run's current one); joins: the node's Joins (who joined, who is still missing, the refusals)."""
+        if state is None:
+            state = (msgs.WorldStatus.WAITING if not run.started else
+                     msgs.WorldStatus.FINISHED if run.finished else msgs.WorldStatus.RUNNING)
+        world = run.world
         now = time.monotonic()
         dt = now - self._t
-        rate = (node.world.step - self._step) / dt if dt > 0 else 0.0
-        self._t, self._step = now, node.world.step
-        missing = node.missing() if state == msgs.WorldStatus.WAITING else ()
-        msg = conversions.world_status_to_msg(node.world, node.step_ns, state, len(node.joined), node.config.robots,
-                                              rate, node.late_now, node.swarm.lost, missing, node.refused)
+        rate = (world.step - self._step) / dt if dt > 0 else 0.0
+        self._t, self._step = now, world.step
+        missing = joins.missing() if state == msgs.WorldStatus.WAITING else ()
+        msg = conversions.world_status_to_msg(world, self.step_ns, state, len(joins.joined), run.config.robots,
+                                              rate, run.late_now, run.swarm.lost, missing, joins.refused)
         self.pub.publish(msg)
-        out = node.params.output_dir
-        if out:
-            os.makedirs(out, exist_ok=True)
-            write_progress(os.path.join(out, 'progress.json'), json.dumps(
+        if output_dir:
+            os.makedirs(output_dir, exist_ok=True)
+            write_progress(os.path.join(output_dir, 'progress.json'), json.dumps(
                 {'step': msg.step, 'state': int(state), 'rescued': msg.rescued, 'eliminated': msg.eliminated,
-                 'alive': msg.alive, 'max_steps': node.config.max_steps, 'steps_per_s': round(msg.steps_per_s, 1)}))
+                 'alive': msg.alive, 'max_steps': run.config.max_steps, 'steps_per_s': round(msg.steps_per_s, 1)}))

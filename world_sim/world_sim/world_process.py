@@ -68,10 +68,10 @@ def main(args=None):
     executor.add_node(node.radio_node)
     try:
         # a world serving missions by action ends only by a signal
-        spin.spin_until(executor, lambda: (node.finished and node.missions is None) or bool(received))
-        if received and not node.finished and len(received) < 2:
-            node.get_logger().warning(f'{signal.Signals(received[0]).name} at step {node.world.step}: ending the run '
-                                      f'(robots are told it ended, output written)')
+        spin.spin_until(executor, lambda: (node.run.finished and node.missions is None) or bool(received))
+        if received and not node.run.finished and len(received) < 2:
+            node.get_logger().warning(f'{signal.Signals(received[0]).name} at step {node.run.world.step}: ending the '
+                                      f'run (robots are told it ended, output written)')
             node.interrupt()
         # a reliable publisher that exits at once loses what was not acknowledged yet (a recorder or
         # monitor then misses the end of the run); a second signal leaves at once (spin_until
@@ -85,8 +85,8 @@ def main(args=None):
     finally:
         # nothing cuts the output or the teardown short now (a hung teardown still gets SIGKILL)
         spin.ignore_signals()
-        if not node.output_written:       # never finished, or a signal cut _finish short
-            node.write_output(node.ended or 'interrupted')
+        if not node.run.output_written:       # never finished, or a signal cut _finish short
+            node.write_output(node.run.ended or 'interrupted')
         spin.close(executor, [node.radio_node, node])
 
 

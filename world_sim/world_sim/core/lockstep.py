@@ -5,7 +5,7 @@ all the outbox messages the command announced. The node feeds arrivals in whatev
 delivers them; the barrier sorts them, so the step's result never depends on that order. A robot
 that misses the deadline is held still for the step ("late"); after `lost_after` late steps in a
 row it is declared lost and no longer waited for. A robot known to be gone (its process died:
-world_node.WorldNode._check_gone) is given up at once: not waited for, late and lost in the step
+silent_robots.SilentRobots) is given up at once: not waited for, late and lost in the step
 under way, without the lost_after deadlines.
 """
 
