@@ -11,6 +11,7 @@ joinkey      the configuration key a robot joins with (what the world checks it 
 params       ROS parameters declared from a dataclass, with descriptors
 entry        rclpy start-up and shutdown of a node's process (one clear line on bad parameters)
 spin         the one spin-until-the-end loop of every executable, and its teardown
+files        atomic writes: a reader sees the old file or the whole new one, never a partial one
 
 No module here imports world_sim or caepso_ros: both depend on this package, neither on the
 other (launch_scripts/test/test_import_graph.py keeps it so).

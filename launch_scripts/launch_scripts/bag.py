@@ -1058,7 +1058,7 @@ def report(bag, out_dir=None):
     bag is truncated, the run does not finish in it, a FINISHED status is not confirmed); empty
     for a complete run.
     """
-    from world_sim.recorder import write_atomic
+    from caepso_common.files import write_atomic
     out_dir = out_dir or os.path.join(bag, 'report')
     run, positions, b = read_bag(bag)
     d = run.description_msg or {}

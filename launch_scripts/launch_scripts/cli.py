@@ -347,7 +347,7 @@ def cmd_run(a):
     # the directory is this configuration's from now on, whatever the run leaves: a ros run stopped
     # by Ctrl-C or a failure has the world's summary.json without config_key (written below only
     # for a run that returns), and the same command must be able to run it again
-    from world_sim.recorder import write_atomic
+    from caepso_common.files import write_atomic
     write_atomic(os.path.join(out, RUN_KEY_FILE), key + '\n')
     print(f'caepso run: {a.engine} engine, {a.robots} {a.controller} robots'
           f'{f" with {kind} knowledge" if knowledge else ""}, {a.scenario}, noise {a.noise}, seed {a.seed}, '

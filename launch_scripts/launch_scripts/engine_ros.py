@@ -95,7 +95,7 @@ def run_ros(spec, out_dir, domain_id=None, timeout=None, progress=None, extra_en
                    robots_per_process=spec.robots_per_process,
                    robot_exits={k: v for k, v in sorted(exits.items())},
                    launcher_wall_s=round(time.monotonic() - t0, 3))
-    from world_sim.recorder import write_atomic
+    from caepso_common.files import write_atomic
     write_atomic(summary_path, json.dumps(summary, indent=2, sort_keys=True) + '\n')
     return summary
 

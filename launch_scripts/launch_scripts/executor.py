@@ -141,7 +141,7 @@ def _pack(directory):
 def _unpack(files, out):
     """Write a run's files into out: an older summary.json goes first and the new one is written
     last, so a client stopped while writing leaves a run that is run again, never half a result."""
-    from world_sim.recorder import write_atomic
+    from caepso_common.files import write_atomic
     os.makedirs(out, exist_ok=True)
     try:
         os.remove(os.path.join(out, 'summary.json'))

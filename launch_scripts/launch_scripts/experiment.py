@@ -32,7 +32,7 @@ from caepso_ros.core.knowledge import (PastKnowledge, counts_from_events, load_k
                                        merge_counts, save_knowledge)
 
 from caepso_common.joinkey import file_sha256
-from world_sim.recorder import write_atomic
+from caepso_common.files import write_atomic
 
 from .engine_inprocess import run_inprocess
 from .swarm import SEED_MAX, SwarmSpec

@@ -32,7 +32,7 @@ from caepso_common.entry import build_or_exit, init_or_exit
 from caepso_common.fielddoc import doc
 from caepso_common.ros_params import declare_dataclass, read_dataclass, seal
 from caepso_common.spin import close, spin_until
-from world_sim.recorder import write_atomic
+from caepso_common.files import write_atomic
 from caepso_common.qos import LATCHED_QOS, PEER_QOS
 
 from . import summary_from_messages as from_messages

@@ -14,7 +14,7 @@ import os
 from statistics import mean, stdev
 
 from world_sim.config import WorldConfig
-from world_sim.recorder import write_atomic
+from caepso_common.files import write_atomic
 
 from caepso_ros.core.knowledge import as_table, load_knowledge
 

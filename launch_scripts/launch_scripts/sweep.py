@@ -34,7 +34,7 @@ from dataclasses import dataclass, fields, replace
 from statistics import mean
 
 from world_sim.config import WorldConfig
-from world_sim.recorder import write_atomic
+from caepso_common.files import write_atomic
 
 from caepso_ros.core.params import ControllerParams
 

@@ -26,7 +26,7 @@ from launch_scripts import experiment
 from launch_scripts import engine_inprocess
 from launch_scripts.swarm import SwarmSpec
 from world_sim import capacity
-from world_sim.recorder import write_atomic
+from caepso_common.files import write_atomic
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -332,7 +332,7 @@ import resource, signal, sys, os
 sys.path[:0] = {sys.path!r}
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
-from world_sim.recorder import write_atomic
+from caepso_common.files import write_atomic
 try:
     write_atomic({str(tmp_path / 'big.json')!r}, 'x' * 100000)
 except OSError as e:

@@ -14,32 +14,7 @@ from array import array
 
 import numpy as np
 
-
-def write_atomic(path, data, mode='w'):
-    """Write data to path through a temporary file and a rename (fsynced): readers see the old file
-    or the whole new one, never a partial one."""
-    tmp = f'{path}.tmp-{os.getpid()}'
-    _replace_from_tmp(tmp, path, lambda: _write(tmp, data, mode))
-
-
-def _write(tmp, data, mode):
-    with open(tmp, mode) as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-
-
-def _replace_from_tmp(tmp, path, write):
-    """write() the temporary file, then rename it to path; whatever stops it, no tmp is left."""
-    try:
-        write()
-        os.replace(tmp, path)
-    except BaseException:   # OSError (ENOSPC, EFBIG), KeyboardInterrupt, SystemExit: clean up, re-raise
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+from caepso_common.files import replace_from_tmp as _replace_from_tmp, write_atomic
 
 
 def write_progress(path, text):

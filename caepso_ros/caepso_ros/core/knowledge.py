@@ -14,13 +14,13 @@ file completely and reports any problem as a one-line KnowledgeError("<path>: <w
 import datetime
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from operator import index as _as_index
 
 import yaml
 
 from caepso_common import safe_yaml
+from caepso_common.files import write_text_atomic
 
 FORMAT = 'caepso-past-knowledge'
 VERSION = 1
@@ -406,39 +406,11 @@ def save_knowledge(path, knowledge):
 
 
 def _write_text_atomic(path, text):
-    """text to path atomically (temp file in the same directory, fsync, os.replace); KnowledgeError."""
-    directory = os.path.dirname(os.path.abspath(path))
-    tmp = None
+    """text to path atomically (caepso_common.files.write_text_atomic); KnowledgeError."""
     try:
-        fd, tmp = tempfile.mkstemp(prefix='.' + os.path.basename(path) + '.', suffix='.tmp',
-                                   dir=directory)
-        with os.fdopen(fd, 'w', encoding='utf-8') as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        try:
-            mode = os.stat(path).st_mode & 0o777
-        except OSError:
-            mode = 0o644
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-        tmp = None
+        write_text_atomic(path, text)
     except OSError as exc:
         raise _err(path, f'cannot write: {exc.strerror or exc}') from None
-    finally:
-        if tmp is not None:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-    try:  # make the rename durable; best effort (not every file system allows it)
-        dfd = os.open(directory, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
-    except OSError:
-        pass
 
 
 def save_learned(path, knowledge):
