@@ -22,14 +22,8 @@ from world_sim.config import NOISE_MODES, SCENARIOS, WorldConfig
 from caepso_ros.core.knowledge import KnowledgeError
 from caepso_ros.core.registry import CONTROLLERS
 
+from .knowledge_files import bundled_knowledge
 from .swarm import SEED_MAX, SwarmSpec
-
-# the bundled knowledge of `caepso run` and the launch file: the learned kind (SPEC 4.5), which
-# changes what CAEPSO does, trained under the default noise; the model trained under
-# illusion-sourced and the paper's direction counts (aepso-illusion-homogeneous.yaml) stay beside it,
-# selectable by --knowledge
-DEFAULT_KNOWLEDGE = 'learned-illusion-uncertain-homogeneous.yaml'
-PAST_KNOWLEDGE = 'aepso-illusion-homogeneous.yaml'
 
 
 class UsageError(Exception):
@@ -43,24 +37,6 @@ class Parser(argparse.ArgumentParser):
         """Raise the error as UsageError (one line, exit 2 in main) instead of printing usage and
         exiting."""
         raise UsageError(f'{self.prog}: {message}')
-
-
-def bundled_knowledge(name=DEFAULT_KNOWLEDGE):
-    """A knowledge file shipped with launch_scripts (installed share/ or the source tree): the
-    default one, or PAST_KNOWLEDGE for the paper's kind."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    candidates = [os.path.join(here, '..', 'knowledge', name)]
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        candidates.insert(0, os.path.join(get_package_share_directory('launch_scripts'), 'knowledge', name))
-    except Exception:
-        pass
-    for c in candidates:
-        if os.path.exists(c):
-            # realpath, not abspath: with --symlink-install `here` is a symlink, and a lexical '..'
-            # would name a folder next to the link instead of the one exists() looked at
-            return os.path.realpath(c)
-    return ''
 
 
 def int_at_least(minimum):
@@ -389,7 +365,7 @@ def cmd_run(a):
         print(file=sys.stderr)
     # what made this run, in its summary: a later run into this directory is refused unless it is
     # the same run (or --force)
-    from .experiment import write_summary
+    from .runs import write_summary
     summary['config_key'] = key
     write_summary(out, summary)
     ended = summary.get('ended')
@@ -430,7 +406,7 @@ def _refuse_other_run(out, key):
         started = None
     if started == key:
         return   # the same configuration started here last (finished, interrupted or failed)
-    from .experiment import saved_summary
+    from .runs import saved_summary
     summary = saved_summary(out)
     if found[0] == 'summary.json' and summary is not None and summary.get('config_key') == key:
         return   # the same run again (resumed or repeated): its files are this run's
@@ -553,7 +529,7 @@ def cmd_report(a):
                     s = json.load(f)
                 except ValueError as e:
                     raise ValueError(f'summary.json is truncated or not JSON ({e})') from None
-            from .experiment import seal_problem, summary_problem
+            from .runs import seal_problem, summary_problem
             # the checks a batch makes before it reuses a run: no figure from a damaged summary
             why = summary_problem(s) or (seal_problem(d, s) if isinstance(s, dict) and 'digest' in s else None)
             if why:

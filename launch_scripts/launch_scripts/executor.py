@@ -3,7 +3,7 @@
 Every batch (train, test, paper, sweep) goes through experiment.run_batch, which hands the runs
 still to do to an executor and takes back, one at a time as they end, either a finished run or a
 failure line. The executor never decides what counts: run_batch counts a run only if it ended
-`done` with the configuration asked for (experiment._run_one), whichever executor ran it.
+`done` with the configuration asked for (runs.run_task), whichever executor ran it.
 
   LocalExecutor(jobs)       runs in this process (jobs 1) or in a pool of `jobs` spawned processes
                             (what `--jobs N` always did)
@@ -28,23 +28,23 @@ import signal
 import tempfile
 import threading
 
-# a run that ended otherwise than `done` (experiment.RunNotFinished) or whose distributed
+# a run that ended otherwise than `done` (runs.RunNotFinished) or whose distributed
 # processes failed (engine_ros.RunFailed): a failed run of the batch, not the batch's end
 
 
 def _failures():
     from .engine_ros import RunFailed
-    from .experiment import RunNotFinished
+    from .runs import RunNotFinished
     return (RunNotFinished, RunFailed)
 
 
 def attempt(args):
-    """experiment._run_one, with a run's failure returned as a line: (key, summary, cached, None)
+    """runs.run_task, with a run's failure returned as a line: (key, summary, cached, None)
     or (key, None, False, why). Any other exception (a bug, a full disk) ends the batch."""
-    from .experiment import _run_one
+    from .runs import run_task
     task, root = args
     try:
-        return _run_one((task, root)) + (None,)
+        return run_task((task, root)) + (None,)
     except _failures() as e:
         return task.key, None, False, str(e)
 

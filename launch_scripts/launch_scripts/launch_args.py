@@ -106,7 +106,7 @@ def params_file_values(path):
 
 def spec_from_arguments(values):
     """(SwarmSpec, output_dir) of the launch arguments (strings, as LaunchConfiguration gives them)."""
-    from .cli import bundled_knowledge
+    from .knowledge_files import bundled_knowledge
     v = {k: d for k, (d, _) in ARGS.items()}
     v.update({k: val for k, val in values.items() if val is not None})
     world, robot = params_file_values(v['params_file']) if v['params_file'] else ({}, {})

@@ -18,7 +18,7 @@ from caepso_common.files import write_atomic
 
 from caepso_ros.core.knowledge import as_table, load_knowledge
 
-from . import experiment
+from . import experiment, runs
 from .swarm import SwarmSpec
 
 # the paper's own figures (SPEC 5.3): % of survivors rescued in testing
@@ -252,7 +252,7 @@ def learned_section(out, fig_dir):
 def _load_done(out, tasks):
     """Summaries of the runs among tasks that have finished with their configuration (an
     interrupted protocol has fewer; a run of another configuration is not one of them)."""
-    found = (experiment.finished_summary(os.path.join(out, t.key), t.config_key) for t in tasks)
+    found = (runs.finished_summary(os.path.join(out, t.key), t.config_key) for t in tasks)
     return [s for s in found if s is not None]
 
 
@@ -320,10 +320,10 @@ def write_report(out):
         s = proto['sets'].get(f'{scen}-new')
         if s:
             from caepso_ros.core.knowledge import PastKnowledge
-            base = experiment.SwarmSpec().with_world(scenario=scen, noise=s['noise'], max_steps=max_steps)
+            base = SwarmSpec().with_world(scenario=scen, noise=s['noise'], max_steps=max_steps)
             tasks = [experiment.make_task('caepso+pk', base, seed, s['knowledge'], engine) for seed in s['seeds']]
             keys = [t.key for t in tasks
-                    if experiment.finished_summary(os.path.join(out, t.key), t.config_key) is not None]
+                    if runs.finished_summary(os.path.join(out, t.key), t.config_key) is not None]
             if keys:
                 tk = experiment.knowledge_from_runs(out, keys, {})
                 lines += [f'## Decisions in testing, {scen}-new (CAEPSO + past knowledge, {len(keys)} runs; '
@@ -334,7 +334,7 @@ def write_report(out):
     for name, s in list(proto['sets'].items())[:1]:
         for m, task in set_tasks(dict(s, seeds=s['seeds'][:1]), max_steps, engine):
             key = task.key
-            if experiment.finished_summary(os.path.join(out, key), task.config_key) is not None:
+            if runs.finished_summary(os.path.join(out, key), task.config_key) is not None:
                 items.append((os.path.join(out, key, 'trajectories.npz'),
                               f'{METHOD_LABEL[m]}, seed {s["seeds"][0]}'))
     plots.save_trajectory_grid(items, os.path.join(fig_dir, 'trajectories.png'))

@@ -38,7 +38,7 @@ from caepso_common.files import write_atomic
 
 from caepso_ros.core.params import ControllerParams
 
-from . import experiment
+from . import experiment, runs
 from .swarm import SEED_MAX, WORLD_DERIVED, SwarmSpec
 
 TOP_KEYS = ('title', 'methods', 'seeds', 'engine', 'knowledge', 'base', 'grid', 'points')
@@ -196,7 +196,7 @@ def _mapping(value, where, what):
 def _bundled_past_knowledge():
     """The paper's past-knowledge file shipped with launch_scripts, whatever kind `caepso run`
     takes by default."""
-    from .cli import PAST_KNOWLEDGE, bundled_knowledge
+    from .knowledge_files import PAST_KNOWLEDGE, bundled_knowledge
     return bundled_knowledge(PAST_KNOWLEDGE)
 
 
@@ -364,7 +364,7 @@ def run_sweep(sweep, out, jobs=1, quiet=False):
     write_atomic(os.path.join(out, 'sweep.json'), json.dumps(sweep.as_json(), indent=2) + '\n')
     try:
         experiment.run_batch(list(sweep.tasks().values()), out, jobs, label='sweep', quiet=quiet)
-    except experiment.RunNotFinished:
+    except runs.RunNotFinished:
         write_report(out)   # what did finish, each cell saying how many runs it holds; exit 1
         raise
     return write_report(out)
@@ -394,7 +394,7 @@ def point_rows(out, sweep):
     rows = []
     for (name, spec), p in zip(sweep.point_specs(), sweep.points):
         for m in sweep.methods:
-            sums = [experiment.finished_summary(os.path.join(out, tasks[name, m, s].key), tasks[name, m, s].config_key)
+            sums = [runs.finished_summary(os.path.join(out, tasks[name, m, s].key), tasks[name, m, s].config_key)
                     for s in sweep.seeds]
             sums = [x for x in sums if x is not None]
             row = {'point': name, 'values': dict(p), 'method': m, 'runs': len(sums), 'of': len(sweep.seeds)}

@@ -336,7 +336,7 @@ def inprocess_once(spec):
 
 def lossy_mission(seed, loss):
     """A whole CAEPSO mission (up to 20,000 steps) with the bundled knowledge, at that radio loss."""
-    from launch_scripts.cli import bundled_knowledge
+    from launch_scripts.knowledge_files import bundled_knowledge
     return SwarmSpec(controller='caepso', knowledge_file=bundled_knowledge()).with_world(seed=seed, radio_loss=loss)
 
 

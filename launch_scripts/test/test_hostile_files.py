@@ -27,8 +27,9 @@ from pathlib import Path
 import pytest
 
 import helpers
-from launch_scripts import experiment
-from launch_scripts.cli import PAST_KNOWLEDGE, bundled_knowledge
+from launch_scripts import experiment, runs
+from launch_scripts.knowledge_files import PAST_KNOWLEDGE, bundled_knowledge
+from launch_scripts.swarm import SwarmSpec
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -130,7 +131,7 @@ def test_an_edited_cached_summary_is_run_again_never_counted(tmp_path, name):
     warning = progress_free(again[2])
     assert len(warning) == 1 and 'warning' in warning[0] and EDITS[name][1] in warning[0], warning
     assert str(path.parent.relative_to(tmp_path)) in warning[0]
-    assert json.loads(path.read_text())['digest'] == experiment.seal_run(path.parent, json.loads(
+    assert json.loads(path.read_text())['digest'] == runs.seal_run(path.parent, json.loads(
         path.read_text()))['digest']   # rewritten and sealed
 
 
@@ -153,13 +154,13 @@ def test_report_of_an_edited_run_directory_is_one_line(tmp_path):
 def test_the_summary_check_refuses_every_ill_formed_summary():
     good = {'rescued': 2, 'survivors': 15, 'eliminated': 1, 'alive': 12, 'steps_run': 300, 'mapped_fraction': 0.5,
             'rescue_steps': [10, 20], 'wall_s': 0.1, 'steps_per_s': 3000.0, 'event_counts': {'rescue': 2}}
-    assert experiment.summary_problem(good) is None
+    assert runs.summary_problem(good) is None
     bad = [dict(good, rescued=True), dict(good, rescued=-1), dict(good, rescued=14), dict(good, survivors=0),
            dict(good, steps_run=1.5), dict(good, mapped_fraction=1.5), dict(good, mapped_fraction=float('inf')),
            dict(good, rescue_steps=[10]), dict(good, rescue_steps=[10, 301]), dict(good, wall_s=float('nan')),
            dict(good, event_counts={'rescue': -1}), dict(good, event_counts=[]), dict(good, alive=16), [], 'x']
     for b in bad:
-        assert experiment.summary_problem(b), b
+        assert runs.summary_problem(b), b
 
 
 def test_a_code_change_invalidates_the_cache(tmp_path):
@@ -192,7 +193,7 @@ def test_the_code_hash_covers_each_result_package(tmp_path):
     h = experiment.sources_sha256([('p/a.py', a), ('p/b.py', b)])
     b.write_text('y = 3\n')
     assert experiment.sources_sha256([('p/a.py', a), ('p/b.py', b)]) != h
-    assert experiment.run_config(experiment.SwarmSpec())['code_sha256'] == experiment.code_sha256()
+    assert experiment.run_config(SwarmSpec())['code_sha256'] == experiment.code_sha256()
 
 
 # ---- 3: YAML alias bombs ------------------------------------------------------------------------

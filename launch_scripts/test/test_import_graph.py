@@ -1,5 +1,6 @@
 """The package graph: caepso_ros and world_sim both depend on caepso_common, neither on
-the other, and caepso_common on neither; the pure cores import no rclpy.
+the other, and caepso_common on neither; the pure cores import no rclpy; and no module of the
+project imports, directly or through others, a module that imports it back (no import circle).
 
 Read two ways: every import statement of the sources (ast, so an import inside a function counts
 too), and what a process really loads when it imports a robot (sys.modules), which also catches an
@@ -69,6 +70,104 @@ def test_the_pure_cores_import_no_rclpy():
     bad = {str(f.relative_to(ROOT)): sorted(imported_roots(f) & {'rclpy', 'caepso_msgs', 'rosidl_runtime_py'})
            for p in PURE for f in sources(p)}
     assert not {f: n for f, n in bad.items() if n}, bad
+
+
+PROJECT = ('caepso_common', 'world_sim', 'caepso_ros', 'launch_scripts')
+
+
+def project_modules():
+    """{dotted module name: (source path, is a package's __init__)} of every project module."""
+    modules = {}
+    for package in PROJECT:
+        base = ROOT / package
+        for f in sources(base / package):
+            parts = list(f.relative_to(base).with_suffix('').parts)
+            is_package = parts[-1] == '__init__'
+            modules['.'.join(parts[:-1] if is_package else parts)] = (f, is_package)
+    return modules
+
+
+def import_graph(modules):
+    """{module: project modules it imports}, from every import statement (a function's too, ast),
+    relative ones resolved; `from a import b` names the module a.b if there is one, else a."""
+    def known(name):
+        parts = name.split('.')
+        while parts and '.'.join(parts) not in modules:
+            parts.pop()
+        return '.'.join(parts) or None
+
+    graph = {}
+    for name, (path, is_package) in modules.items():
+        package = name if is_package else name.rpartition('.')[0]
+        edges = set()
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                edges |= {known(a.name) for a in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    parts = package.split('.')
+                    base = '.'.join(parts[:len(parts) - node.level + 1] + ([node.module] if node.module else []))
+                else:
+                    base = node.module
+                edges |= {known(f'{base}.{a.name}') if f'{base}.{a.name}' in modules else known(base)
+                          for a in node.names}
+        graph[name] = edges - {None, name}
+    return graph
+
+
+def import_circles(graph):
+    """The strongly connected components of more than one module (Tarjan's algorithm, iterative):
+    each is a set of modules every one of which imports all the others, through the rest."""
+    index, low, stack, on_stack, circles = {}, {}, [], set(), []
+    for root in sorted(graph):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            v, children = work[-1]
+            w = next(children, None)
+            if w is not None:
+                if w not in index:
+                    index[w] = low[w] = len(index)
+                    stack.append(w)
+                    on_stack.add(w)
+                    work.append((w, iter(sorted(graph[w]))))
+                elif w in on_stack:
+                    low[v] = min(low[v], index[w])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[v])
+            if low[v] == index[v]:
+                component = []
+                while True:
+                    w = stack.pop()
+                    on_stack.discard(w)
+                    component.append(w)
+                    if w == v:
+                        break
+                if len(component) > 1:
+                    circles.append(sorted(component))
+    return circles
+
+
+def test_the_circle_finder_finds_a_circle_through_three_modules():
+    assert import_circles({'a': {'b'}, 'b': {'c'}, 'c': {'a'}, 'd': {'a'}}) == [['a', 'b', 'c']]
+    assert import_circles({'a': {'b'}, 'b': set()}) == []
+
+
+def test_no_module_imports_itself_back_through_others():
+    """An import circle (a imports b, b imports a, at module level or inside a function) makes the
+    order of imports matter and each module unusable without the other: a shared piece belongs in a
+    module both import (knowledge_files, runs, caepso_common.files)."""
+    modules = project_modules()
+    assert 'launch_scripts.cli' in modules and 'caepso_common.protocol' in modules
+    graph = import_graph(modules)
+    assert 'launch_scripts.swarm' in graph['launch_scripts.experiment']   # relative imports are read
+    assert import_circles(graph) == []
 
 
 def test_a_robot_process_loads_no_simulator_module():

@@ -15,7 +15,7 @@ import yaml
 
 from helpers import ROOT
 
-from launch_scripts.cli import bundled_knowledge
+from launch_scripts.knowledge_files import bundled_knowledge
 from launch_scripts.launch_args import ARGS, spec_from_arguments
 from launch_scripts.processes import command_line
 from launch_scripts.swarm import SwarmSpec, process_list, swarm_topics

@@ -22,7 +22,7 @@ import pytest
 
 import helpers
 from caepso_ros.core.knowledge import PastKnowledge, load_knowledge, save_knowledge
-from launch_scripts import experiment
+from launch_scripts import experiment, runs
 from launch_scripts import engine_inprocess
 from launch_scripts.swarm import SwarmSpec
 from world_sim import capacity
@@ -169,9 +169,9 @@ def test_inprocess_controller_failure_is_a_failed_run(monkeypatch, tmp_path):
     summary, _ = engine_inprocess.run_inprocess(spec, out_dir=str(tmp_path / 'run'))
     assert summary['ended'] == 'failed'
     assert summary['failure'].startswith('robot 2 at step 40: controller failed (OverflowError')
-    assert experiment.finished_summary(str(tmp_path / 'run')) is None
+    assert runs.finished_summary(str(tmp_path / 'run')) is None
     # a batch never counts it
-    with pytest.raises(experiment.RunNotFinished, match='failed.*robot 2 at step 40'):
+    with pytest.raises(runs.RunNotFinished, match='failed.*robot 2 at step 40'):
         experiment.run_batch([experiment.make_task('aepso', spec, 7)], str(tmp_path / 'B'), quiet=True)
 
 

@@ -18,7 +18,7 @@ from helpers import caepso, ok
 from distributed import Client, LocalCluster
 
 from launch_scripts import cli
-from launch_scripts import experiment
+from launch_scripts import experiment, runs
 from launch_scripts.executor import DaskExecutor, LocalExecutor
 from launch_scripts.swarm import SwarmSpec
 
@@ -121,7 +121,7 @@ def test_a_killed_worker_loses_only_its_run_which_is_redone(tmp_path, cluster):
     assert killed, 'no run was seen executing on a worker'
     # every run finished and counts, the killed one included
     assert sorted(results) == sorted(t.key for t in tasks)
-    assert all(experiment.finished_summary(str(tmp_path / 'dask' / t.key), t.config_key) for t in tasks)
+    assert all(runs.finished_summary(str(tmp_path / 'dask' / t.key), t.config_key) for t in tasks)
     # the killed run went to a worker again: processing twice in the scheduler's log
     key = killed['keys'][0]
     assert [f for k, f in _transitions(client) if k == key].count('processing') >= 2
@@ -225,12 +225,12 @@ def test_a_failed_run_is_named_never_counted_and_the_others_go_on(monkeypatch, t
     base = SwarmSpec().with_world(max_steps=200)
     tasks = [experiment.make_task('linear', base, 1), experiment.make_task('random', base, 1),
              experiment.make_task('random', base, 2)]
-    with pytest.raises(experiment.RunNotFinished, match="linear/seed_0001: the run ended 'failed'"):
+    with pytest.raises(runs.RunNotFinished, match="linear/seed_0001: the run ended 'failed'"):
         experiment.run_batch(tasks, str(tmp_path), LocalExecutor(1), label='batch')
     err = capsys.readouterr().err
     assert '1 failed' in err and '0 remaining' in err
-    assert experiment.finished_summary(str(tmp_path / tasks[0].key)) is None
-    assert all(experiment.finished_summary(str(tmp_path / t.key), t.config_key) for t in tasks[1:])
+    assert runs.finished_summary(str(tmp_path / tasks[0].key)) is None
+    assert all(runs.finished_summary(str(tmp_path / t.key), t.config_key) for t in tasks[1:])
 
 
 def test_a_list_of_points_takes_what_a_point_leaves_out_from_base_or_the_defaults():
