@@ -72,7 +72,7 @@ def generate_launch_description():
     """The launch description ros2 launch reads: the arguments of launch_args.ARGS, the world and
     robot nodes of the chosen swarm, and the recorder when record:=true."""
     args = [DeclareLaunchArgument(k, default_value=d, description=h) for k, (d, h) in ARGS.items()]
-    # `caepso record` (launch_scripts.bag): what `ros2 bag record -e` does, also where rosbag2 is not
+    # `caepso record` (launch_scripts.bags.recorder): what `ros2 bag record -e` does, also where rosbag2 is not
     # installed (PyPI); with record:=true the world waits until it has subscribed every swarm topic
     # before step 0 (wait_for_recorder, set in _nodes), so the bag holds the whole mission
     record = ExecuteProcess(

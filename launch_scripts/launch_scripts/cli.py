@@ -507,9 +507,9 @@ def cmd_report(a):
     """`caepso report`: redraw the figures and tables of a paper, sweep or run directory, or
     analyse a bag."""
     d = a.dir
-    from .bag import is_bag
+    from .bags.reader import is_bag
     if is_bag(d):
-        from .bag import report_command
+        from .bags.report import report_command
         return report_command(a)
     if os.path.exists(os.path.join(d, 'sweep.json')):
         from .sweep import write_report as write_sweep_report
@@ -561,14 +561,14 @@ def _saved(d, what, read):
 
 
 def cmd_record(a):
-    """`caepso record`: record a mission's topics into a bag (launch_scripts.bag)."""
-    from .bag import record_command
+    """`caepso record`: record a mission's topics into a bag (launch_scripts.bags.recorder)."""
+    from .bags.recorder import record_command
     return record_command(a)
 
 
 def cmd_play(a):
-    """`caepso play`: replay a bag's messages onto the graph (launch_scripts.play)."""
-    from .play import play_command
+    """`caepso play`: replay a bag's messages onto the graph (launch_scripts.bags.play)."""
+    from .bags.play import play_command
     return play_command(a)
 
 

@@ -182,6 +182,6 @@ def swarm_topics():
     return r'^/(clock|world/.*|radio/.*|robot_[0-9]+/.*)$'
 
 
-# The node name of `caepso record` (launch_scripts.bag); `ros2 bag record` is /rosbag2_recorder. A
+# The node name of `caepso record` (launch_scripts.bags.recorder); `ros2 bag record` is /rosbag2_recorder. A
 # world with wait_for_recorder set to it starts step 0 only once that node subscribes every topic.
 RECORDER_NODE = '/caepso_recorder'

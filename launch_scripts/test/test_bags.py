@@ -158,7 +158,7 @@ def test_a_fake_finished_status_does_not_end_the_recording(recorded):
     assert got['steps_run'] == recorded['summary']['steps_run']
     assert 'partial' not in recorded['report_stdout']
     # the fakes are in the bag (the report did read them, and did not take them)
-    from launch_scripts.bag import open_bag
+    from launch_scripts.bags.reader import open_bag
     with open_bag(recorded['bag']) as b:
         finished = [b.deserialize(raw, t) for _, t, _, raw in b.messages(['/world/status'])]
     finished = [s.step for s in finished if s.state == FINISHED]
@@ -200,7 +200,7 @@ def test_report_trajectories_are_the_runs_positions(recorded):
     want = np.load(recorded['run'] / 'trajectories.npz')
     assert got['positions'].shape == want['positions'].shape
     seen = ~np.isnan(got['positions'])
-    # lockstep topics keep 10 messages: a recorder can miss some observations (bag.py); the latched
+    # lockstep topics keep 10 messages: a recorder can miss some observations (launch_scripts.bags); the latched
     # paths fill every path_period-th step (10); whatever the report has is exact
     assert seen[0:500:10].all()
     assert np.array_equal(got['positions'][seen], want['positions'][seen])
@@ -234,7 +234,7 @@ def test_metadata_lists_every_swarm_topic_with_type_and_qos(recorded):
 
 
 def test_report_of_a_bag_defaults_to_bag_report_and_refuses_non_bags(recorded, tmp_path):
-    from launch_scripts.bag import report
+    from launch_scripts.bags.report import report
     summary, out, problems = report(str(recorded['bag']))
     assert out == str(recorded['bag'] / 'report') and problems == []
     assert (recorded['bag'] / 'report' / 'summary.json').exists()
@@ -342,7 +342,7 @@ def small_bag(path, messages=3000, period_ns=10_000_000, depth=1, topic='/chatte
     message i ('i xxx...') at period_ns * i, offered reliable and transient local with `depth`."""
     from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
     from rosbags.typesys import Stores, get_typestore
-    from launch_scripts.bag import bag_writer
+    from launch_scripts.bags.writer import bag_writer
     store = get_typestore(Stores.ROS2_JAZZY)
     zero = QosTime(0, 0)
     qos = Qos(history=QosHistory.KEEP_LAST, depth=depth, reliability=QosReliability.RELIABLE,
@@ -496,7 +496,8 @@ def test_a_bag_cut_in_half_reports_what_it_holds_and_says_so(recorded, tmp_path,
 def test_a_small_bag_cut_at_any_point_is_partial_or_one_line(tmp_path):
     """Every cut of a bag opens as truncated (with the whole records before the cut) or fails in
     one BagError; never another exception."""
-    from launch_scripts.bag import BagError, open_bag
+    from launch_scripts.bags.mcap import BagError
+    from launch_scripts.bags.reader import open_bag
     whole = small_bag(tmp_path / 'whole', messages=4000)
     size = _mcap(whole).stat().st_size
     with open_bag(whole) as b:
@@ -520,7 +521,8 @@ def test_a_small_bag_cut_at_any_point_is_partial_or_one_line(tmp_path):
 def test_a_flipped_byte_in_the_summary_section_is_one_bag_error(tmp_path):
     """The summary section (schemas and channels again, after the chunks) has no CRC: a topic name
     that is no longer UTF-8 is damage, one BagError naming the bag, never a UnicodeDecodeError."""
-    from launch_scripts.bag import BagError, open_bag
+    from launch_scripts.bags.mcap import BagError
+    from launch_scripts.bags.reader import open_bag
     whole = small_bag(tmp_path / 'whole', messages=50)
     data = bytearray(_mcap(whole).read_bytes())
     at = data.rfind(b'/chatter')
@@ -537,7 +539,7 @@ def test_a_flipped_byte_in_the_summary_section_is_one_bag_error(tmp_path):
 def test_a_bag_without_swarm_topics_yields_nothing_for_them(tmp_path, capsys):
     """messages(topics) of topics the bag does not hold yields nothing (rosbags takes an empty
     connection list for every message): `caepso report` of a foreign bag says it is no swarm's."""
-    from launch_scripts.bag import open_bag
+    from launch_scripts.bags.reader import open_bag
     bag = small_bag(tmp_path / 'chatter', messages=20)
     with open_bag(bag) as b:
         assert list(b.messages([])) == [] and list(b.messages(['/world/status'])) == []
@@ -553,7 +555,7 @@ def test_record_refuses_durations_that_are_not_finite_and_positive(tmp_path, cap
         lines = err.strip().splitlines()
         assert code == 2 and len(lines) == 1 and args[0] in lines[0], (args, err)
         assert not (tmp_path / 'b').exists()
-    from launch_scripts.bag import record
+    from launch_scripts.bags.recorder import record
     with pytest.raises(ValueError, match='--duration'):
         record(str(tmp_path / 'b'), duration=float('nan'))
     with pytest.raises(ValueError, match='--drain'):

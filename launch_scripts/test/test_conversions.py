@@ -47,7 +47,7 @@ def observations(seed=3):
 def test_observation_bytes_read_back_as_the_observation():
     """observation_to_cdr's bytes (what the world publishes) are the length rclpy serializes and
     rclpy reads them as the observation, float for float; so does observation_to_msg's message."""
-    from launch_scripts.bag import typestore
+    from launch_scripts.bags.types import typestore
     store = typestore()
     for obs in observations():
         ours = conversions.observation_to_cdr(obs, STEP_NS)
@@ -89,7 +89,7 @@ def bits(k):
 
 @pytest.mark.parametrize('n', [0, 1, 2, 3, 8, 70, 625])
 def test_share_cdr_matches_rclpy_both_ways(n):
-    from launch_scripts.bag import typestore
+    from launch_scripts.bags.types import typestore
     store = typestore()
     rng = random.Random(n)
     for _ in range(20):

@@ -291,7 +291,7 @@ def test_a_zstd_chunk_that_inflates_to_a_gigabyte_is_one_line(tmp_path, command)
 def _forged_bag(path):
     """A bag whose /world/status has the swarm's type name and another definition."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-    from launch_scripts.bag import bag_writer
+    from launch_scripts.bags.writer import bag_writer
     forged = 'uint32 step\nuint8 state\n'
     store = get_typestore(Stores.EMPTY)
     store.register(get_types_from_msg(forged, 'caepso_msgs/msg/WorldStatus'))
@@ -316,7 +316,7 @@ def test_a_forged_schema_is_the_real_error_in_one_line(tmp_path):
 
 
 def test_two_schemas_of_one_name_are_damage():
-    from launch_scripts.bag import _add_types
+    from launch_scripts.bags.reader import _add_types
     types = {}
     _add_types(types, {'a/msg/B': ([('x', 1)], [])})
     with pytest.raises(ValueError, match='one is forged'):
@@ -345,7 +345,7 @@ def test_a_symlinked_bag_file_is_refused(tmp_path, target):
 
 def test_the_scan_itself_refuses_a_symlink(tmp_path):
     """Past the metadata check (a link put there after it): O_NOFOLLOW."""
-    from launch_scripts.bag import McapScan, _Damaged
+    from launch_scripts.bags.mcap import McapScan, _Damaged
     bag = small_bag(tmp_path / 'bag')
     link = tmp_path / 'link.mcap'
     link.symlink_to(_mcap(bag))
@@ -357,7 +357,8 @@ KILLED_WRITER = '''
 import os, signal, sys, time
 from caepso_msgs.msg import WorldStatus
 from rclpy.serialization import serialize_message
-from launch_scripts.bag import bag_writer, typestore
+from launch_scripts.bags.types import typestore
+from launch_scripts.bags.writer import bag_writer
 store = typestore()
 w = bag_writer(sys.argv[1])
 w.open()
@@ -390,7 +391,7 @@ def test_a_killed_recorders_bag_is_read_back_as_partial(tmp_path):
     assert 'metadata.yaml is missing' in err and 'rebuilt from bag.mcap' in err and 'its end, without a footer' in err
     s = json.loads((bag / 'report' / 'summary.json').read_text())
     # what was recorded up to the last flushed chunk (a second or more of the three), and only that
-    from launch_scripts.bag import open_bag
+    from launch_scripts.bags.reader import open_bag
     with open_bag(bag) as b:
         steps = [b.deserialize(raw, t).step for _, t, _, raw in b.messages(['/world/status'])]
     assert steps == list(range(len(steps))) and 20 <= len(steps) < 65

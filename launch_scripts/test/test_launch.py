@@ -224,7 +224,7 @@ def test_world_waits_for_the_recorder_on_the_recorders_topics():
     from launch_scripts.swarm import RECORDER_NODE
     assert SWARM_TOPICS.pattern == swarm_topics()
     assert "super().__init__('" + RECORDER_NODE.strip('/') + "')" in (
-        ROOT / 'launch_scripts' / 'launch_scripts' / 'bag.py').read_text()
+        ROOT / 'launch_scripts' / 'launch_scripts' / 'bags' / 'recorder.py').read_text()
 
 
 def test_swarm_yaml_is_written_from_the_parameter_classes():

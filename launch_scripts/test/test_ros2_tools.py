@@ -244,7 +244,7 @@ def test_launch_default_knowledge_and_record(domain, procs, tmp_path):
 
 def _bag_messages(bag):
     from rosbags.highlevel import AnyReader
-    from launch_scripts.bag import typestore
+    from launch_scripts.bags.types import typestore
     got = {}
     with AnyReader([Path(bag)], default_typestore=typestore()) as reader:
         for conn, _, raw in reader.messages():

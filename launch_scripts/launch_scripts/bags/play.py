@@ -3,9 +3,9 @@
   caepso play BAG [--rate R] [--clock [HZ]] [--start-offset S] [--loop] [--topics T ...]
                   [--regex RE] [--exclude-regex RE] [--remap FROM:=TO ...] [--delay S]
 
-The bag is opened with launch_scripts.bag.open_bag, the same checks as `caepso report` (a missing,
-damaged or foreign bag is one line, exit 2; a truncated one plays what it holds and says so). Every
-message is published raw (the recorded CDR bytes, nothing decoded) on its topic, in the order of
+The bag is opened with launch_scripts.bags.reader.open_bag, the same checks as `caepso report` (a
+missing, damaged or foreign bag is one line, exit 2; a truncated one plays what it holds and says
+so). Every message is published raw (the recorded CDR bytes, nothing decoded) on its topic, in the order of
 its recorded time and at the recorded pace divided by --rate, with the QoS its publishers offered
 when it was recorded (metadata.yaml's offered_qos_profiles, chosen as rosbag2's player chooses:
 the recorded profile when all publishers offered the same one, so latched topics are played
@@ -22,7 +22,8 @@ import re
 import sys
 import time
 
-from .bag import message_class, open_bag
+from .reader import open_bag
+from .types import message_class
 
 PLAYER_NODE = 'caepso_player'
 ACK_TIMEOUT_S = 3.0
