@@ -75,7 +75,7 @@ def test_launch_arguments_are_declared_with_defaults():
 
 def _launcher_spec(robots=5, controller='caepso', scenario='homogeneous', seed=1, noise=None,
                    mode='lockstep', knowledge=''):
-    """The spec `caepso run --engine ros` builds for the same options (cli.cmd_run)."""
+    """The spec `caepso run --engine ros` builds for the same options (launch_scripts.verbs.run)."""
     return SwarmSpec(controller=controller, knowledge_file=knowledge, mode=mode).with_world(
         seed=seed, scenario=scenario, noise=noise or WorldConfig().noise, robots=robots)
 

@@ -409,7 +409,7 @@ def test_world_waits_for_a_recorder_started_late(domain, procs, tmp_path):
 
 
 def test_caepso_run_domain_comes_from_the_option_then_the_environment():
-    from launch_scripts.cli import run_domain
+    from launch_scripts.verbs.run import run_domain
     assert run_domain(None, {})[0] == 0                       # ROS's default, as every ROS tool
     assert run_domain(None, {'ROS_DOMAIN_ID': ' 7 '}) == (7, 'ROS_DOMAIN_ID')
     assert run_domain(12, {'ROS_DOMAIN_ID': '7'}) == (12, '--domain')

@@ -225,7 +225,7 @@ def _clock_msg(Clock, ns):
 
 
 def play_command(a):
-    """`caepso play` (arguments from cli.build_parser)."""
+    """`caepso play` (arguments from launch_scripts.verbs.play)."""
     say = lambda text: print(f'caepso play: {text}', file=sys.stderr, flush=True)  # noqa: E731
     # a bad bag (BagError) or option (ValueError) is one line, exit 2, in cli.main
     r = play(a.bag, rate=a.rate, topics=a.topics, regex=a.regex, exclude_regex=a.exclude_regex,

@@ -194,7 +194,7 @@ def record(out, topics=None, duration=None, drain=1.0, stop_on_finish=True, say=
 
 
 def record_command(a):
-    """`caepso record` (arguments from cli.build_parser)."""
+    """`caepso record` (arguments from launch_scripts.verbs.record)."""
     record(a.output, topics=a.topics, duration=a.duration, drain=a.drain,
            say=lambda text: print(f'caepso record: {text}', flush=True))
     return 0
