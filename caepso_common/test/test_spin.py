@@ -1,8 +1,8 @@
 """caepso_common.spin: the one spin loop every executable ends by, with a real rclpy executor and
 node in a context of the test's own (a timer callback plays what a message callback would do).
 
-That a real SIGINT/SIGTERM ends it is checked on the executables themselves (test_faults: robots,
-world, launcher; test_monitor: Ctrl-C; test_bags: the recorder)."""
+That a real SIGINT/SIGTERM ends it is checked on the executables themselves (test_faults and
+test_faults_signals: robots, world, launcher; test_monitor: Ctrl-C; test_bags: the recorder)."""
 import time
 
 import pytest

@@ -5,7 +5,7 @@ publishing fake FINISHED statuses during it). Played into a fresh ROS_DOMAIN_ID,
 node listening there must write the same summary as the monitor that watched the live run, and the
 upstream `ros2 topic echo` must see the played topics. The pace (--rate, --start-offset, --clock)
 is checked on a small bag whose times are known exactly. Bad input (damaged bags, bad options) is
-one line and exit 2 (test_bags.py runs every damaged bag through `caepso play` too).
+one line and exit 2 (test_bag_damage.py runs every damaged bag through `caepso play` too).
 """
 import json
 import shutil
