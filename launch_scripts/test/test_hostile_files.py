@@ -27,8 +27,9 @@ from pathlib import Path
 import pytest
 
 import helpers
-from launch_scripts import experiment
-from launch_scripts.cli import PAST_KNOWLEDGE, bundled_knowledge
+from launch_scripts import experiment, runs
+from launch_scripts.knowledge_files import PAST_KNOWLEDGE, bundled_knowledge
+from launch_scripts.swarm import SwarmSpec
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -130,7 +131,7 @@ def test_an_edited_cached_summary_is_run_again_never_counted(tmp_path, name):
     warning = progress_free(again[2])
     assert len(warning) == 1 and 'warning' in warning[0] and EDITS[name][1] in warning[0], warning
     assert str(path.parent.relative_to(tmp_path)) in warning[0]
-    assert json.loads(path.read_text())['digest'] == experiment.seal_run(path.parent, json.loads(
+    assert json.loads(path.read_text())['digest'] == runs.seal_run(path.parent, json.loads(
         path.read_text()))['digest']   # rewritten and sealed
 
 
@@ -153,13 +154,13 @@ def test_report_of_an_edited_run_directory_is_one_line(tmp_path):
 def test_the_summary_check_refuses_every_ill_formed_summary():
     good = {'rescued': 2, 'survivors': 15, 'eliminated': 1, 'alive': 12, 'steps_run': 300, 'mapped_fraction': 0.5,
             'rescue_steps': [10, 20], 'wall_s': 0.1, 'steps_per_s': 3000.0, 'event_counts': {'rescue': 2}}
-    assert experiment.summary_problem(good) is None
+    assert runs.summary_problem(good) is None
     bad = [dict(good, rescued=True), dict(good, rescued=-1), dict(good, rescued=14), dict(good, survivors=0),
            dict(good, steps_run=1.5), dict(good, mapped_fraction=1.5), dict(good, mapped_fraction=float('inf')),
            dict(good, rescue_steps=[10]), dict(good, rescue_steps=[10, 301]), dict(good, wall_s=float('nan')),
            dict(good, event_counts={'rescue': -1}), dict(good, event_counts=[]), dict(good, alive=16), [], 'x']
     for b in bad:
-        assert experiment.summary_problem(b), b
+        assert runs.summary_problem(b), b
 
 
 def test_a_code_change_invalidates_the_cache(tmp_path):
@@ -192,7 +193,7 @@ def test_the_code_hash_covers_each_result_package(tmp_path):
     h = experiment.sources_sha256([('p/a.py', a), ('p/b.py', b)])
     b.write_text('y = 3\n')
     assert experiment.sources_sha256([('p/a.py', a), ('p/b.py', b)]) != h
-    assert experiment.run_config(experiment.SwarmSpec())['code_sha256'] == experiment.code_sha256()
+    assert experiment.run_config(SwarmSpec())['code_sha256'] == experiment.code_sha256()
 
 
 # ---- 3: YAML alias bombs ------------------------------------------------------------------------
@@ -290,7 +291,7 @@ def test_a_zstd_chunk_that_inflates_to_a_gigabyte_is_one_line(tmp_path, command)
 def _forged_bag(path):
     """A bag whose /world/status has the swarm's type name and another definition."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-    from launch_scripts.bag import bag_writer
+    from launch_scripts.bags.writer import bag_writer
     forged = 'uint32 step\nuint8 state\n'
     store = get_typestore(Stores.EMPTY)
     store.register(get_types_from_msg(forged, 'caepso_msgs/msg/WorldStatus'))
@@ -315,7 +316,7 @@ def test_a_forged_schema_is_the_real_error_in_one_line(tmp_path):
 
 
 def test_two_schemas_of_one_name_are_damage():
-    from launch_scripts.bag import _add_types
+    from launch_scripts.bags.reader import _add_types
     types = {}
     _add_types(types, {'a/msg/B': ([('x', 1)], [])})
     with pytest.raises(ValueError, match='one is forged'):
@@ -344,7 +345,7 @@ def test_a_symlinked_bag_file_is_refused(tmp_path, target):
 
 def test_the_scan_itself_refuses_a_symlink(tmp_path):
     """Past the metadata check (a link put there after it): O_NOFOLLOW."""
-    from launch_scripts.bag import McapScan, _Damaged
+    from launch_scripts.bags.mcap import McapScan, _Damaged
     bag = small_bag(tmp_path / 'bag')
     link = tmp_path / 'link.mcap'
     link.symlink_to(_mcap(bag))
@@ -356,7 +357,8 @@ KILLED_WRITER = '''
 import os, signal, sys, time
 from caepso_msgs.msg import WorldStatus
 from rclpy.serialization import serialize_message
-from launch_scripts.bag import bag_writer, typestore
+from launch_scripts.bags.types import typestore
+from launch_scripts.bags.writer import bag_writer
 store = typestore()
 w = bag_writer(sys.argv[1])
 w.open()
@@ -389,7 +391,7 @@ def test_a_killed_recorders_bag_is_read_back_as_partial(tmp_path):
     assert 'metadata.yaml is missing' in err and 'rebuilt from bag.mcap' in err and 'its end, without a footer' in err
     s = json.loads((bag / 'report' / 'summary.json').read_text())
     # what was recorded up to the last flushed chunk (a second or more of the three), and only that
-    from launch_scripts.bag import open_bag
+    from launch_scripts.bags.reader import open_bag
     with open_bag(bag) as b:
         steps = [b.deserialize(raw, t).step for _, t, _, raw in b.messages(['/world/status'])]
     assert steps == list(range(len(steps))) and 20 <= len(steps) < 65

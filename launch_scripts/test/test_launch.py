@@ -15,7 +15,7 @@ import yaml
 
 from helpers import ROOT
 
-from launch_scripts.cli import bundled_knowledge
+from launch_scripts.knowledge_files import bundled_knowledge
 from launch_scripts.launch_args import ARGS, spec_from_arguments
 from launch_scripts.processes import command_line
 from launch_scripts.swarm import SwarmSpec, process_list, swarm_topics
@@ -75,7 +75,7 @@ def test_launch_arguments_are_declared_with_defaults():
 
 def _launcher_spec(robots=5, controller='caepso', scenario='homogeneous', seed=1, noise=None,
                    mode='lockstep', knowledge=''):
-    """The spec `caepso run --engine ros` builds for the same options (cli.cmd_run)."""
+    """The spec `caepso run --engine ros` builds for the same options (launch_scripts.verbs.run)."""
     return SwarmSpec(controller=controller, knowledge_file=knowledge, mode=mode).with_world(
         seed=seed, scenario=scenario, noise=noise or WorldConfig().noise, robots=robots)
 
@@ -224,7 +224,7 @@ def test_world_waits_for_the_recorder_on_the_recorders_topics():
     from launch_scripts.swarm import RECORDER_NODE
     assert SWARM_TOPICS.pattern == swarm_topics()
     assert "super().__init__('" + RECORDER_NODE.strip('/') + "')" in (
-        ROOT / 'launch_scripts' / 'launch_scripts' / 'bag.py').read_text()
+        ROOT / 'launch_scripts' / 'launch_scripts' / 'bags' / 'recorder.py').read_text()
 
 
 def test_swarm_yaml_is_written_from_the_parameter_classes():
