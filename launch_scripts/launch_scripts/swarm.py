@@ -10,7 +10,8 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Tuple
 
 from caepso_common import joinkey
-from world_sim.config import WorldConfig
+from world_sim.core.config import WorldConfig
+from world_sim.core.swarm_step import STEP_MODES
 
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import CONTROLLERS
@@ -72,8 +73,8 @@ class SwarmSpec:
             raise ValueError(f'invalid parameter seed={self.world.seed}: must be <= {SEED_MAX} (a ROS int64 parameter)')
         if self.controller not in CONTROLLERS:
             raise ValueError(f'invalid controller {self.controller!r}: must be one of {", ".join(CONTROLLERS)}')
-        if self.mode not in ('lockstep', 'realtime'):
-            raise ValueError(f'invalid mode {self.mode!r}: must be lockstep or realtime')
+        if self.mode not in STEP_MODES:
+            raise ValueError(f'invalid mode {self.mode!r}: must be {" or ".join(STEP_MODES)}')
         if not isinstance(self.robots_per_process, int) or self.robots_per_process < 1:
             raise ValueError(f'invalid robots_per_process {self.robots_per_process!r}: must be an integer >= 1')
         self.controller_params().validate()
@@ -182,6 +183,6 @@ def swarm_topics():
     return r'^/(clock|world/.*|radio/.*|robot_[0-9]+/.*)$'
 
 
-# The node name of `caepso record` (launch_scripts.bag); `ros2 bag record` is /rosbag2_recorder. A
+# The node name of `caepso record` (launch_scripts.bags.recorder); `ros2 bag record` is /rosbag2_recorder. A
 # world with wait_for_recorder set to it starts step 0 only once that node subscribes every topic.
 RECORDER_NODE = '/caepso_recorder'

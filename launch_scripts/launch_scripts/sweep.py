@@ -12,7 +12,7 @@ The YAML file (docs/OPERATIONS.md "Sweeps and clusters"; examples in launch_scri
   grid: {robots: [3, 5, 10], comm_range: [25, 100]}   # every combination ...
   # points: [{robots: 5, radio_loss: 0.1}, ...]       # ... or a list of points
 
-Every parameter is one the nodes already have: a world parameter (world_sim.config.WorldConfig,
+Every parameter is one the nodes already have: a world parameter (world_sim.core.config.WorldConfig,
 docs/INTERFACES.md "World parameters") or a robot parameter (ControllerParams, docs/INTERFACES.md
 "Robot parameters"; not those the world sets for every robot, such as swarm_size). The whole file is checked before any
 run starts: an unknown key or a bad value is one line (exit 2).
@@ -33,12 +33,12 @@ import os
 from dataclasses import dataclass, fields, replace
 from statistics import mean
 
-from world_sim.config import WorldConfig
-from world_sim.recorder import write_atomic
+from world_sim.core.config import WorldConfig
+from caepso_common.files import write_atomic
 
 from caepso_ros.core.params import ControllerParams
 
-from . import experiment
+from . import experiment, runs
 from .swarm import SEED_MAX, WORLD_DERIVED, SwarmSpec
 
 TOP_KEYS = ('title', 'methods', 'seeds', 'engine', 'knowledge', 'base', 'grid', 'points')
@@ -196,7 +196,7 @@ def _mapping(value, where, what):
 def _bundled_past_knowledge():
     """The paper's past-knowledge file shipped with launch_scripts, whatever kind `caepso run`
     takes by default."""
-    from .cli import PAST_KNOWLEDGE, bundled_knowledge
+    from .knowledge_files import PAST_KNOWLEDGE, bundled_knowledge
     return bundled_knowledge(PAST_KNOWLEDGE)
 
 
@@ -315,7 +315,7 @@ def _check_points(sweep, where, engine, check_capacity):
     second."""
     import sys
     import time
-    from world_sim import capacity
+    from world_sim.core import capacity
     t0 = last = time.monotonic()
     checked, n = set(), len(sweep.points)
     available = capacity.available_mb()   # once: reading it a point made the checks slow
@@ -364,7 +364,7 @@ def run_sweep(sweep, out, jobs=1, quiet=False):
     write_atomic(os.path.join(out, 'sweep.json'), json.dumps(sweep.as_json(), indent=2) + '\n')
     try:
         experiment.run_batch(list(sweep.tasks().values()), out, jobs, label='sweep', quiet=quiet)
-    except experiment.RunNotFinished:
+    except runs.RunNotFinished:
         write_report(out)   # what did finish, each cell saying how many runs it holds; exit 1
         raise
     return write_report(out)
@@ -394,7 +394,7 @@ def point_rows(out, sweep):
     rows = []
     for (name, spec), p in zip(sweep.point_specs(), sweep.points):
         for m in sweep.methods:
-            sums = [experiment.finished_summary(os.path.join(out, tasks[name, m, s].key), tasks[name, m, s].config_key)
+            sums = [runs.finished_summary(os.path.join(out, tasks[name, m, s].key), tasks[name, m, s].config_key)
                     for s in sweep.seeds]
             sums = [x for x in sums if x is not None]
             row = {'point': name, 'values': dict(p), 'method': m, 'runs': len(sums), 'of': len(sweep.seeds)}

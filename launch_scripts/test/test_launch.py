@@ -15,11 +15,11 @@ import yaml
 
 from helpers import ROOT
 
-from launch_scripts.cli import bundled_knowledge
+from launch_scripts.knowledge_files import bundled_knowledge
 from launch_scripts.launch_args import ARGS, spec_from_arguments
 from launch_scripts.processes import command_line
 from launch_scripts.swarm import SwarmSpec, process_list, swarm_topics
-from world_sim.config import WorldConfig
+from world_sim.core.config import WorldConfig
 
 LAUNCH = ROOT / 'launch_scripts' / 'launch' / 'swarm.launch.py'
 INSTALLED = ROOT / 'install' / 'launch_scripts' / 'share' / 'launch_scripts' / 'launch' / 'swarm.launch.py'
@@ -75,7 +75,7 @@ def test_launch_arguments_are_declared_with_defaults():
 
 def _launcher_spec(robots=5, controller='caepso', scenario='homogeneous', seed=1, noise=None,
                    mode='lockstep', knowledge=''):
-    """The spec `caepso run --engine ros` builds for the same options (cli.cmd_run)."""
+    """The spec `caepso run --engine ros` builds for the same options (launch_scripts.verbs.run)."""
     return SwarmSpec(controller=controller, knowledge_file=knowledge, mode=mode).with_world(
         seed=seed, scenario=scenario, noise=noise or WorldConfig().noise, robots=robots)
 
@@ -224,7 +224,7 @@ def test_world_waits_for_the_recorder_on_the_recorders_topics():
     from launch_scripts.swarm import RECORDER_NODE
     assert SWARM_TOPICS.pattern == swarm_topics()
     assert "super().__init__('" + RECORDER_NODE.strip('/') + "')" in (
-        ROOT / 'launch_scripts' / 'launch_scripts' / 'bag.py').read_text()
+        ROOT / 'launch_scripts' / 'launch_scripts' / 'bags' / 'recorder.py').read_text()
 
 
 def test_swarm_yaml_is_written_from_the_parameter_classes():
@@ -234,7 +234,7 @@ def test_swarm_yaml_is_written_from_the_parameter_classes():
     from caepso_ros.core.params import ControllerParams
     from caepso_ros.node_params import RobotNodeParams
     from launch_scripts.params_file import params_file
-    from world_sim.config import WorldConfig
+    from world_sim.core.config import WorldConfig
     from world_sim.node_params import WorldNodeParams
     text = (ROOT / 'launch_scripts' / 'config' / 'swarm.yaml').read_text()
     assert text == params_file(), 'config/swarm.yaml is stale: python -m launch_scripts.params_file > it'

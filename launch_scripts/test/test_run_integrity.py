@@ -22,11 +22,11 @@ import pytest
 
 import helpers
 from caepso_ros.core.knowledge import PastKnowledge, load_knowledge, save_knowledge
-from launch_scripts import experiment
+from launch_scripts import experiment, runs
 from launch_scripts import engine_inprocess
 from launch_scripts.swarm import SwarmSpec
-from world_sim import capacity
-from world_sim.recorder import write_atomic
+from world_sim.core import capacity
+from caepso_common.files import write_atomic
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -107,7 +107,7 @@ def test_train_into_a_work_folder_of_another_swarm_size_counts_the_asked_runs(tm
 def test_the_config_key_covers_every_field_generically(tmp_path):
     """Any field of WorldConfig, SwarmSpec or ControllerParams, present or added later, changes it."""
     from dataclasses import fields, replace
-    from world_sim.config import WorldConfig
+    from world_sim.core.config import WorldConfig
     base = SwarmSpec(controller='aepso').with_world(max_steps=300)
     key = experiment.run_config_key(base)
     assert key == experiment.run_config_key(SwarmSpec(controller='aepso').with_world(max_steps=300))
@@ -169,9 +169,9 @@ def test_inprocess_controller_failure_is_a_failed_run(monkeypatch, tmp_path):
     summary, _ = engine_inprocess.run_inprocess(spec, out_dir=str(tmp_path / 'run'))
     assert summary['ended'] == 'failed'
     assert summary['failure'].startswith('robot 2 at step 40: controller failed (OverflowError')
-    assert experiment.finished_summary(str(tmp_path / 'run')) is None
+    assert runs.finished_summary(str(tmp_path / 'run')) is None
     # a batch never counts it
-    with pytest.raises(experiment.RunNotFinished, match='failed.*robot 2 at step 40'):
+    with pytest.raises(runs.RunNotFinished, match='failed.*robot 2 at step 40'):
         experiment.run_batch([experiment.make_task('aepso', spec, 7)], str(tmp_path / 'B'), quiet=True)
 
 
@@ -332,7 +332,7 @@ import resource, signal, sys, os
 sys.path[:0] = {sys.path!r}
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
-from world_sim.recorder import write_atomic
+from caepso_common.files import write_atomic
 try:
     write_atomic({str(tmp_path / 'big.json')!r}, 'x' * 100000)
 except OSError as e:
