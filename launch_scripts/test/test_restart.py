@@ -124,8 +124,9 @@ def test_a_leaving_robot_costs_at_most_1_s_and_a_restarted_one_finishes_the_run(
     timeouts (which alone would stall the swarm 50 s each): each is lost within 1 s by its own
     word, the standstill the world logs is under 1 s, and each restarted with the same command
     rejoins and ends with the run."""
-    # lockstep runs at some 150-300 steps/s here: long enough for two restarts (a few s each)
-    spec = spec_of(mode, max_steps=6000 if mode == 'lockstep' else 900)
+    # lockstep runs at 150-1,000 steps/s (a loaded or a quiet machine) and a restart takes a few
+    # seconds: 15,000 steps outlast two restarts at the fastest pace and end within 100 s at the slowest
+    spec = spec_of(mode, max_steps=15000 if mode == 'lockstep' else 900)
     procs = {'world': spawn(ros2_run(spec, 'world') + ['-p', f'output_dir:={tmp_path}'], name='world')}
     for i in range(3):
         procs[f'robot_{i}'] = spawn(ros2_run(spec, f'robot_{i}'), name=f'robot_{i}')

@@ -176,8 +176,13 @@ class WorldNode(Node):
         if run.finished:
             return
         result, lines = run.close()
+        log = self.get_logger()
         for level, line in lines:
-            getattr(self.get_logger(), level)(line)
+            # one call site per severity: rclpy's logger refuses a second severity from the same line
+            if level == 'warning':
+                log.warning(line)
+            else:
+                log.info(line)
         if result.lost or result.rejoined:
             self._publish_status(msgs.WorldStatus.RUNNING)   # robots_lost changed: say it now
         if result.events:
