@@ -103,9 +103,10 @@ def test_killed_robot_is_lost_then_rejoins_where_it_stopped(spawn, tmp_path, wat
     assert summary['ended'] == 'done' and summary['steps_run'] == steps
     assert summary['robots_lost'] == []
     assert joined.step < steps - 100, f'rejoined at step {joined.step}: too late to show it moving'
-    late_steps = [e['step'] for e in kinds(events, 'robot_late')]
-    assert {e['robot_id'] for e in kinds(events, 'robot_late')} == {victim}, 'another robot was late'
-    assert [e['step'] for e in kinds(events, 'robot_lost')] == [lost.step]
+    late_steps = [e['step'] for e in kinds(events, 'robot_late') if e['robot_id'] == victim]
+    # another robot may miss the 0.5 s deadline of a step on a loaded machine (the restart's start-up
+    # takes a core for a second or two): late then, but never lost, which only the victim is
+    assert [(e['step'], e['robot_id']) for e in kinds(events, 'robot_lost')] == [(lost.step, victim)]
     assert late_steps == list(range(late.step, lost.step + 1)), late_steps
     assert [(e['step'], e['robot_id']) for e in kinds(events, 'robot_joined')] == [(joined.step, victim)]
     # held still from the first late step to the rejoin, then moving again from that very pose

@@ -57,8 +57,13 @@ def main(args=None):
 
     def on_signal(signum, frame):
         received.append(signum)
-        if len(received) > 1:
-            raise KeyboardInterrupt   # a second signal: leave at once (output written in finally)
+        # a second signal: leave at once (output written in finally), but never in the middle of
+        # writing it (finished, not yet written): an exception raised inside numpy's zip writer
+        # comes out as another one, with a traceback. ros2 launch sends SIGINT again after the
+        # terminal's, so that second signal is the rule under launch, not the exception.
+        writing = node.run.finished and not node.run.output_written
+        if len(received) > 1 and not writing:
+            raise KeyboardInterrupt
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, on_signal)
