@@ -74,19 +74,26 @@ build: $(DEPS_STAMP)
 	@scripts/setup.sh build --force
 	@touch $(BUILD_STAMP)
 
+# The suite runs on TEST_JOBS pytest workers (pytest-xdist), a file per worker at a time: most of a
+# test's time is waiting for processes, DDS discovery and timers, so on 2 cores 3 workers finish in
+# about half the time of one. Each worker has its own ROS_DOMAIN_ID (conftest.py). TEST_JOBS=0: one
+# process, no workers.
+TEST_JOBS ?= 3
+XDIST := $(if $(filter 0,$(TEST_JOBS)),,-n $(TEST_JOBS) --dist loadgroup)
+
 # -m "": no marker filter (pytest.ini deselects the long tests by default, for quick runs)
 test: setup
-	$(PYTEST) -q -m "" $(TEST_DIRS) $(PYTEST_ARGS)
+	$(PYTEST) -q -m "" $(XDIST) $(TEST_DIRS) $(PYTEST_ARGS)
 
 test-quick: setup
-	$(PYTEST) -q $(TEST_DIRS) $(PYTEST_ARGS)
+	$(PYTEST) -q $(XDIST) $(TEST_DIRS) $(PYTEST_ARGS)
 
 # pytest exits 5 when it selects no test: that is fine here (no long test yet). Selection is
 # checked first, quietly, so that the last pytest summary of CI is a run that executed tests.
 test-long: setup
 	@rc=0; $(PYTEST) --collect-only -q -m long $(TEST_DIRS) >/dev/null 2>&1 || rc=$$?; \
 	  if [ $$rc -eq 5 ]; then echo "test-long: no test is marked long yet, nothing to run"; exit 0; fi; \
-	  rc=0; $(PYTEST) -q -m long $(TEST_DIRS) $(PYTEST_ARGS) || rc=$$?; \
+	  rc=0; $(PYTEST) -q -m long $(XDIST) $(TEST_DIRS) $(PYTEST_ARGS) || rc=$$?; \
 	  if [ $$rc -eq 5 ]; then echo "test-long: no long tests selected"; exit 0; fi; exit $$rc
 
 run: setup

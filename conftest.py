@@ -16,13 +16,31 @@ Fixtures:
 """
 
 import os
+import signal
 
 import pytest
 
 import helpers
 
+# How this process handles the stop signals, checked around every test (see _stop_signals).
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_signal_leaks = []
+
+# Test files that share one session fixture (`recorded`) run on one worker of `pytest -n`, so that
+# its mission is recorded once, not once per worker.
+_SHARED_FIXTURE_GROUPS = {'test_bags.py': 'recorded', 'test_monitor.py': 'recorded',
+                          'test_play.py': 'recorded'}
+
 
 def pytest_configure(config):
+    # A shell without job control starts a background job (`make test &` in a script, a CI step
+    # run with `&`) with SIGINT ignored, and an ignored signal is inherited across exec: every
+    # `caepso run`, `ros2 launch` and node the tests start would then ignore the Ctrl-C the tests
+    # send it. The tests run as a terminal's foreground job would: the stop signals handled.
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    if signal.getsignal(signal.SIGTERM) == signal.SIG_IGN:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
     env = helpers.setup_session()
     config._caepso_env = env
     try:
@@ -31,6 +49,24 @@ def pytest_configure(config):
         raise pytest.UsageError(
             f'caepso_msgs is not importable ({exc}): run the tests with `make test`, or '
             f'`. ./activate` first (after `make setup`)') from exc
+
+
+# The files that take minutes (`make test PYTEST_ARGS=--durations=50`): under `pytest -n` they start
+# first, so that no worker begins one of them when the others have finished.
+_LONG_FILES = ('test_restart.py', 'test_ros2_tools.py', 'test_hostile.py', 'test_faults.py',
+               'test_paper.py', 'test_scale.py', 'test_faults_signals.py')
+
+
+def pytest_collection_modifyitems(config, items):
+    """With `pytest -n N --dist loadgroup` (make test) a file's tests stay on one worker, as its
+    module fixtures assume; the files of one shared session fixture stay together too. Under
+    workers, the long files come first."""
+    for item in items:
+        name = item.path.name
+        item.add_marker(pytest.mark.xdist_group(_SHARED_FIXTURE_GROUPS.get(name, str(item.path))))
+    if getattr(config, 'workerinput', None) is not None:
+        rank = {name: i for i, name in enumerate(_LONG_FILES)}
+        items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
 
 
 def pytest_report_header(config):
@@ -42,6 +78,9 @@ def pytest_report_header(config):
 def pytest_sessionfinish(session, exitstatus):
     reporter = session.config.pluginmanager.get_plugin('terminalreporter')
     say = reporter.write_line if reporter is not None else print
+    if _signal_leaks:
+        say(f'conftest: tests that changed how pytest handles SIGINT/SIGTERM (restored after '
+            f'each): {", ".join(_signal_leaks)}')
     left = helpers.stop_all()
     if left:
         say(f'conftest: stopped processes the tests left running: {", ".join(left)}')
@@ -49,6 +88,19 @@ def pytest_sessionfinish(session, exitstatus):
     if keep:
         say(f'ROS logs and process output kept in {helpers.session_dir()}')
     helpers.end_session(keep_dir=keep)
+
+
+@pytest.fixture(autouse=True)
+def _stop_signals(request):
+    """Every test leaves SIGINT and SIGTERM handled as it found them. An ignored signal is
+    inherited across exec: after one test left SIGINT ignored in pytest, every `caepso run`,
+    `ros2 launch` and node that later tests started ignored its Ctrl-C."""
+    before = {sig: signal.getsignal(sig) for sig in _STOP_SIGNALS}
+    yield
+    for sig, handler in before.items():
+        if signal.getsignal(sig) != handler and handler is not None:
+            signal.signal(sig, handler)
+            _signal_leaks.append(f'{request.node.nodeid} ({signal.Signals(sig).name})')
 
 
 @pytest.fixture
