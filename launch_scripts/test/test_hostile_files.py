@@ -345,11 +345,11 @@ def test_a_symlinked_bag_file_is_refused(tmp_path, target):
 
 def test_the_scan_itself_refuses_a_symlink(tmp_path):
     """Past the metadata check (a link put there after it): O_NOFOLLOW."""
-    from launch_scripts.bags.mcap import McapScan, _Damaged
+    from launch_scripts.bags.mcap import McapScan, Damaged
     bag = small_bag(tmp_path / 'bag')
     link = tmp_path / 'link.mcap'
     link.symlink_to(_mcap(bag))
-    with pytest.raises(_Damaged, match='symbolic link'):
+    with pytest.raises(Damaged, match='symbolic link'):
         McapScan(str(link))
 
 

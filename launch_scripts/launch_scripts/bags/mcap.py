@@ -38,8 +38,9 @@ class TopicInfo:
     type_hash: str = ''
 
 
-class _Damaged(Exception):
-    pass
+class Damaged(Exception):
+    """What McapScan finds wrong in a file before the point it is cut (the reader says it as
+    BagError: damaged)."""
 
 
 class _Cut(Exception):
@@ -62,18 +63,18 @@ def _string(b, o):
     """(str, next offset) of an MCAP string (uint32 length + UTF-8) at o inside record b."""
     n = _u32(b, o)
     if o + 4 + n > len(b):
-        raise _Damaged('a string runs past its record')
+        raise Damaged('a string runs past its record')
     try:
         return bytes(b[o + 4:o + 4 + n]).decode('utf-8', errors='strict'), o + 4 + n
     except UnicodeDecodeError:   # the summary section has no CRC: a flipped byte lands here
-        raise _Damaged('a string is not UTF-8') from None
+        raise Damaged('a string is not UTF-8') from None
 
 
 def _string_map(b, o):
     n = _u32(b, o)
     end, o, out = o + 4 + n, o + 4, {}
     if end > len(b):
-        raise _Damaged('a map runs past its record')
+        raise Damaged('a map runs past its record')
     while o < end:
         k, o = _string(b, o)
         v, o = _string(b, o)
@@ -93,7 +94,7 @@ def _decompress(compression, data, size):
     if compression == 'lz4':
         from lz4.frame import LZ4FrameDecompressor
         return LZ4FrameDecompressor().decompress(bytes(data), max_length=size + 1)
-    raise _Damaged(f'unknown chunk compression {compression!r}')
+    raise Damaged(f'unknown chunk compression {compression!r}')
 
 
 def _open_inside(path):
@@ -103,7 +104,7 @@ def _open_inside(path):
         fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
     except OSError as e:
         if e.errno == errno.ELOOP:
-            raise _Damaged('it is a symbolic link: a bag is read from its own files only') from None
+            raise Damaged('it is a symbolic link: a bag is read from its own files only') from None
         raise
     return os.fdopen(fd, 'rb')
 
@@ -114,7 +115,7 @@ class McapScan:
     complete: the file ends with a footer and the closing magic (as a writer leaves it on close).
     cut: the byte offset where an incomplete file stops making sense (a record that does not fit),
     None for a complete file. Anything inconsistent before that point (an unknown record, a chunk
-    whose CRC, size or contents are wrong, a message of an unknown channel) is damage: _Damaged.
+    whose CRC, size or contents are wrong, a message of an unknown channel) is damage: Damaged.
     """
 
     def __init__(self, path):
@@ -128,9 +129,9 @@ class McapScan:
         with _open_inside(path) as f:
             size = os.fstat(f.fileno()).st_size
             if size == 0:
-                raise _Damaged('the file is empty')
+                raise Damaged('the file is empty')
             if size < len(MCAP_MAGIC) or f.read(len(MCAP_MAGIC)) != MCAP_MAGIC[:size]:
-                raise _Damaged('not an MCAP file (no MCAP magic at its start)')
+                raise Damaged('not an MCAP file (no MCAP magic at its start)')
             if size < len(MCAP_MAGIC) + 9:
                 self.complete, self.cut = False, size
                 return
@@ -153,25 +154,25 @@ class McapScan:
                     raise _Cut(pos)
                 op, length = mm[pos], _u64(mm, pos + 1)
                 if not 1 <= op <= LAST_OPCODE:
-                    raise _Damaged(f'unknown record 0x{op:02x} at byte {pos}')
+                    raise Damaged(f'unknown record 0x{op:02x} at byte {pos}')
                 if first and op != HEADER:
-                    raise _Damaged('no MCAP header record')
+                    raise Damaged('no MCAP header record')
                 first = False
                 body_at = pos + 9
                 if length > MAX_CHUNK_BYTES:
-                    raise _Damaged(f'a record of {length} bytes at byte {pos}: more than the {MAX_CHUNK_BYTES} '
-                                   'bytes this reader takes')
+                    raise Damaged(f'a record of {length} bytes at byte {pos}: more than the {MAX_CHUNK_BYTES} '
+                                  'bytes this reader takes')
                 if body_at + length > size:
                     raise _Cut(pos)
                 body = mm[body_at:body_at + length]
                 if op == FOOTER:
                     if length != 20:
-                        raise _Damaged(f'a footer of {length} bytes at byte {pos}')
+                        raise Damaged(f'a footer of {length} bytes at byte {pos}')
                     rest = size - (body_at + length)
                     if rest < len(MCAP_MAGIC) and bytes(mm[body_at + length:]) == MCAP_MAGIC[:rest]:
                         raise _Cut(pos)
                     if rest != len(MCAP_MAGIC) or bytes(mm[body_at + length:]) != MCAP_MAGIC:
-                        raise _Damaged(f'{rest} bytes after the footer at byte {pos}')
+                        raise Damaged(f'{rest} bytes after the footer at byte {pos}')
                     return
                 if op == CHUNK:
                     yield from self._chunk(body, pos, yield_messages)
@@ -180,7 +181,7 @@ class McapScan:
                 pos = body_at + length
         except _Cut as e:
             if self.complete:
-                raise _Damaged(f'a record at byte {e.args[0]} runs past the end of the file') from None
+                raise Damaged(f'a record at byte {e.args[0]} runs past the end of the file') from None
             self.cut = e.args[0]
 
     def _record(self, op, body, pos, yield_messages):
@@ -190,25 +191,25 @@ class McapScan:
             encoding, o = _string(body, o)
             n = _u32(body, o)
             if o + 4 + n > len(body):
-                raise _Damaged(f'schema record at byte {pos} is inconsistent')
+                raise Damaged(f'schema record at byte {pos} is inconsistent')
             try:
                 self.schemas[sid] = (name, encoding, bytes(body[o + 4:o + 4 + n]).decode())
             except UnicodeDecodeError:
-                raise _Damaged(f'schema record at byte {pos} is not UTF-8') from None
+                raise Damaged(f'schema record at byte {pos} is not UTF-8') from None
         elif op == CHANNEL:
             cid, sid = _u16(body, 0), _u16(body, 2)
             topic, o = _string(body, 4)
             encoding, o = _string(body, o)
             metadata, o = _string_map(body, o)
             if sid and sid not in self.schemas:
-                raise _Damaged(f'channel {topic} at byte {pos} names an unknown schema {sid}')
+                raise Damaged(f'channel {topic} at byte {pos} names an unknown schema {sid}')
             self.channels[cid] = (topic, sid, encoding, metadata)
         elif op == MESSAGE:
             if len(body) < 22:
-                raise _Damaged(f'message record at byte {pos} is too short')
+                raise Damaged(f'message record at byte {pos} is too short')
             cid = _u16(body, 0)
             if cid not in self.channels:
-                raise _Damaged(f'message at byte {pos} on an unknown channel {cid}')
+                raise Damaged(f'message at byte {pos} on an unknown channel {cid}')
             self.messages += 1
             self.counts[cid] = self.counts.get(cid, 0) + 1
             stamp = _u64(body, 6)
@@ -218,33 +219,33 @@ class McapScan:
 
     def _chunk(self, body, pos, yield_messages):
         if len(body) < 40:
-            raise _Damaged(f'chunk at byte {pos} is too short')
+            raise Damaged(f'chunk at byte {pos} is too short')
         size, crc = _u64(body, 16), _u32(body, 24)
         if size > MAX_CHUNK_BYTES:
-            raise _Damaged(f'chunk at byte {pos} declares {size} bytes uncompressed, more than the '
-                           f'{MAX_CHUNK_BYTES} this reader decompresses')
+            raise Damaged(f'chunk at byte {pos} declares {size} bytes uncompressed, more than the '
+                          f'{MAX_CHUNK_BYTES} this reader decompresses')
         compression, o = _string(body, 28)
         n = _u64(body, o)
         if o + 8 + n != len(body):
-            raise _Damaged(f'chunk at byte {pos} is inconsistent')
+            raise Damaged(f'chunk at byte {pos} is inconsistent')
         try:
             data = _decompress(compression, body[o + 8:], size)
-        except _Damaged:
+        except Damaged:
             raise
         except Exception as e:
-            raise _Damaged(f'chunk at byte {pos} does not decompress ({e})') from None
+            raise Damaged(f'chunk at byte {pos} does not decompress ({e})') from None
         if len(data) != size:
-            raise _Damaged(f'chunk at byte {pos}: {len(data)} bytes instead of {size}')
+            raise Damaged(f'chunk at byte {pos}: {len(data)} bytes instead of {size}')
         if crc and zlib.crc32(data) != crc:
-            raise _Damaged(f'chunk at byte {pos}: CRC mismatch (corrupted)')
+            raise Damaged(f'chunk at byte {pos}: CRC mismatch (corrupted)')
         inner = memoryview(data)
         p = 0
         while p < size:
             if p + 9 > size:
-                raise _Damaged(f'chunk at byte {pos}: a record cut inside it')
+                raise Damaged(f'chunk at byte {pos}: a record cut inside it')
             op, length = inner[p], _u64(inner, p + 1)
             if op not in (SCHEMA, CHANNEL, MESSAGE) or p + 9 + length > size:
-                raise _Damaged(f'chunk at byte {pos}: record 0x{op:02x} of {length} bytes inside it is wrong')
+                raise Damaged(f'chunk at byte {pos}: record 0x{op:02x} of {length} bytes inside it is wrong')
             yield from self._record(op, inner[p + 9:p + 9 + length], pos, yield_messages)
             p += 9 + length
 

@@ -4,7 +4,7 @@ its MCAP file; Bag gives its topics and messages, decoded with rosbags' types fr
 schemas. is_bag tells a bag directory from a run directory."""
 import os
 
-from .mcap import BagError, _Damaged, MAX_METADATA_BYTES, McapScan, METADATA_VERSIONS, TopicInfo
+from .mcap import BagError, Damaged, MAX_METADATA_BYTES, McapScan, METADATA_VERSIONS, TopicInfo
 
 
 def _yaml_error(e):
@@ -136,12 +136,12 @@ class Bag:
                             for part in (data.split(sep)[1:] if data.startswith(sep + 'IDL: ') else ['\n' + data]):
                                 _add_types(types, get_types_from_idl(part.split('\n', 1)[1]))
             except Exception as e:   # a schema that does not parse, or two of one name
-                raise BagError(f'{self.path}: damaged: its schemas do not define its types ({_one_line(e)})') from None
+                raise BagError(f'{self.path}: damaged: its schemas do not define its types ({one_line(e)})') from None
             store = get_typestore(Stores.EMPTY)
             try:
                 store.register(types)
             except Exception as e:   # a forged schema: two definitions of one name, an unknown field type
-                raise BagError(f'{self.path}: damaged: its schemas do not define its types ({_one_line(e)})') from None
+                raise BagError(f'{self.path}: damaged: its schemas do not define its types ({one_line(e)})') from None
             self._store = store
         return self._store
 
@@ -163,10 +163,10 @@ class Bag:
                         yield topic, scan.schemas[sid][0], stamp, raw
         except BagError:
             raise
-        except _Damaged as e:
+        except Damaged as e:
             raise BagError(f'{self.path}: damaged: {e}') from None
         except Exception as e:   # a record the scan did not expect
-            raise BagError(f'{self.path}: damaged: {_one_line(e)}') from None
+            raise BagError(f'{self.path}: damaged: {one_line(e)}') from None
 
     def deserialize(self, raw, msgtype):
         """One message's CDR bytes decoded as msgtype; a message that does not decode is a BagError
@@ -175,7 +175,7 @@ class Bag:
         try:
             return store.deserialize_cdr(raw, msgtype)
         except Exception as e:
-            raise BagError(f'{self.path}: damaged: a {msgtype} message does not decode ({_one_line(e)})') from None
+            raise BagError(f'{self.path}: damaged: a {msgtype} message does not decode ({one_line(e)})') from None
 
 
 def _add_types(types, new):
@@ -187,7 +187,8 @@ def _add_types(types, new):
         types[name] = definition
 
 
-def _one_line(e):
+def one_line(e):
+    """The first line of an exception's text (its type's name when it has none), for a BagError."""
     text = str(e).strip().splitlines()
     return text[0] if text else type(e).__name__
 
@@ -226,7 +227,7 @@ def _scan_files(bag, files, expected_messages):
     for f in files:
         try:
             scans.append(McapScan(f))
-        except _Damaged as e:
+        except Damaged as e:
             raise BagError(f'{bag}: {os.path.basename(f)} is damaged: {e}') from None
         except OSError as e:
             raise BagError(f'{bag}: {os.path.basename(f)} is unreadable: {e.strerror or e}') from None

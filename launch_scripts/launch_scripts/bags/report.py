@@ -9,7 +9,7 @@ import numpy as np
 
 from .. import summary_from_messages as from_messages
 from .mcap import BagError
-from .reader import _one_line, open_bag
+from .reader import one_line, open_bag
 from .types import typestore
 
 
@@ -71,7 +71,7 @@ def _check_schemas(b, topics):
         except BagError:
             raise
         except Exception as e:
-            raise BagError(f'{b.path}: {topic}: its schema {msgtype} is incomplete ({_one_line(e)})') from None
+            raise BagError(f'{b.path}: {topic}: its schema {msgtype} is incomplete ({one_line(e)})') from None
         if ours != theirs:
             raise BagError(f'{b.path}: {topic}: its schema {msgtype} is not the definition this workspace has '
                            '(forged, or another version of the message)')

@@ -14,7 +14,7 @@ from array import array
 
 import numpy as np
 
-from caepso_common.files import replace_from_tmp as _replace_from_tmp, write_atomic
+from caepso_common.files import replace_from_tmp, write_atomic
 
 
 def write_progress(path, text):
@@ -28,7 +28,7 @@ def write_progress(path, text):
         with open(tmp, 'w') as f:
             f.write(text)
 
-    _replace_from_tmp(tmp, path, write)
+    replace_from_tmp(tmp, path, write)
 
 
 class RunRecorder:
@@ -97,7 +97,7 @@ class RunRecorder:
             survivors = np.array([[s.x, s.y, s.type, s.elimination_step, s.state, s.rescued_by, s.end_step]
                                   for s in w.survivors], dtype=np.float64)
             tmp = os.path.join(out_dir, f'.trajectories-{os.getpid()}.npz')
-            _replace_from_tmp(tmp, paths[1], lambda: np.savez_compressed(
+            replace_from_tmp(tmp, paths[1], lambda: np.savez_compressed(
                 tmp, positions=self.positions, robot_ids=np.asarray(w.robot_ids),
                 robot_types=np.asarray(w.robot_types), obstacles=np.asarray(w.obstacles), survivors=survivors))
             written.append(paths[1])
