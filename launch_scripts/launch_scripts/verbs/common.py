@@ -55,28 +55,28 @@ def path_arg(text):
     return text
 
 
+def number_in(text, kind, low, high, what, bounds):
+    """text as a number of kind (int or float) in [low, high], or a one-line argparse error: text
+    is not `what`, or the number must be in `bounds` (the range as the user reads it)."""
+    try:
+        v = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not {what}')
+    if not low <= v <= high:
+        raise argparse.ArgumentTypeError(f'{v} must be in {bounds}')
+    return v
+
+
 def probability(text):
     """argparse type of a probability: a number in [0, 1]."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number')
-    if not 0.0 <= v <= 1.0:
-        raise argparse.ArgumentTypeError(f'{v} must be in [0, 1]')
-    return v
+    return number_in(text, float, 0.0, 1.0, 'a number', '[0, 1]')
 
 
 def domain_arg(text):
     """A ROS_DOMAIN_ID (0..232, what rclpy accepts with the default port mapping), or 'auto'."""
     if text == 'auto':
         return text
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a domain id (0-232) nor "auto"')
-    if not 0 <= v <= 232:
-        raise argparse.ArgumentTypeError(f'{v} must be in 0-232')
-    return v
+    return number_in(text, int, 0, 232, 'a domain id (0-232) nor "auto"', '0-232')
 
 
 def readable_file(text):
