@@ -22,7 +22,8 @@ _instances = itertools.count()
 
 
 def fmt(value):
-    """A parameter value as text, the same on both sides (floats by repr: exact)."""
+    """A parameter value as text, the same on both sides (floats by repr: exact), which ROS also
+    reads back as the same value and type (the launcher's -p arguments: swarm.ProcessSpec)."""
     if isinstance(value, bool):
         return 'true' if value else 'false'
     if isinstance(value, float):

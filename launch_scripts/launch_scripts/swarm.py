@@ -32,21 +32,9 @@ class ProcessSpec:
         if self.namespace:
             args += ['-r', f'__ns:={self.namespace}']
         for k, v in self.parameters:
-            args += ['-p', f'{k}:={format_param(v)}']
+            # ROS reads a -p value as YAML: `name:=` alone would not be the empty string
+            args += ['-p', f'{k}:=' + (joinkey.fmt(v) or "''")]
         return args
-
-
-def format_param(value):
-    """A parameter value as text that ROS parses back to the same type."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, float):
-        return repr(value)
-    if value == '':
-        return "''"          # ROS reads a -p value as YAML: `name:=` alone would not be a string
-    if isinstance(value, (tuple, list)):
-        return '[' + ','.join(format_param(v) for v in value) + ']'
-    return str(value)
 
 
 SEED_MAX = 2 ** 63 - 1   # a seed is a ROS int64 parameter for the ros engine: one rule for both engines
