@@ -270,7 +270,7 @@ def test_a_deaf_robot_is_given_up_after_rejoin_limit_rejoins(spawn, tmp_path):
     first_late = late[0][0]
     last_loss = [t for t, _, text in lines if re.search(r'robot 1 lost after', text)][-1]
     cost = last_loss - first_late + timeout
-    from world_sim.world_node import REJOIN_GRACE
+    from world_sim.core.world_run import REJOIN_GRACE
     bound = (limit + 1) * lost_after * timeout + limit * (REJOIN_GRACE - timeout)
     print(f'\ndeaf robot: lost {len(losses)} times, cost {cost:.1f} s (bound {bound:.1f} s at '
           f'lockstep_timeout {timeout}, lost_after {lost_after}, rejoin_limit {limit})')

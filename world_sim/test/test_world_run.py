@@ -3,7 +3,7 @@ as, the lines a closed step says about lost robots, and the summary's own fields
 from caepso_common.protocol import Command
 
 from world_sim.core.config import WorldConfig
-from world_sim.core.world_run import WorldRun
+from world_sim.core.world_run import REJOIN_GRACE, WorldRun
 from world_sim.node_params import WorldNodeParams
 
 
@@ -35,3 +35,13 @@ def test_a_closed_step_names_who_was_lost_and_why():
     fields = run.summary_fields('done', {0: 'caepso'}, 3)
     assert fields['ended'] == 'done' and fields['reasks'] == 3 and fields['robots_lost'] == [1, 2]
     assert fields['controllers'] == {'0': 'caepso'} and fields['engine'] == 'ros'
+
+
+def test_the_first_step_after_a_rejoin_waits_the_grace_once():
+    run = make_run(lockstep_timeout=0.5)
+    assert run.step_timeout(0.5) == 0.5
+    run.rejoin_grace = True
+    assert run.step_timeout(0.5) == REJOIN_GRACE
+    assert run.step_timeout(0.5) == 0.5
+    run.rejoin_grace = True
+    assert run.step_timeout(2 * REJOIN_GRACE) == 2 * REJOIN_GRACE

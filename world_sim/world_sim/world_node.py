@@ -36,12 +36,6 @@ from .silent_robots import SilentRobots
 from .status_topic import StatusTopic
 from .watch_topics import WatchTopics
 
-# s the world waits for the first step of a robot that just joined again, whatever lockstep_timeout
-# is: a restarted robot process sends its join at once, while its readers are still being matched
-# (the world's view of its endpoints can be the dead process's, not yet expired), so its first
-# answer may take longer than a step's deadline (CI saw that one step late with a 0.5 s timeout)
-REJOIN_GRACE = 5.0
-
 
 class WorldNode(Node):
     """Steps the world in lockstep with the robots (or at a fixed rate in realtime mode)."""
@@ -208,10 +202,7 @@ class WorldNode(Node):
         for i in run.swarm.active():
             self._publish_observation(i, len(deliveries.get(i, ())))
         self.silent.step_started()
-        timeout = self.params.lockstep_timeout
-        if run.rejoin_grace:
-            timeout, run.rejoin_grace = max(timeout, REJOIN_GRACE), False
-        self._step_deadline = time.monotonic() + timeout
+        self._step_deadline = time.monotonic() + run.step_timeout(self.params.lockstep_timeout)
 
     def _publish_observation(self, i, inbox_count, done=False):
         # the CDR bytes rclpy would serialize (conversions.observation_to_cdr): publishing a

@@ -15,6 +15,12 @@ from .radio import Radio
 from .swarm_step import SwarmStep
 from .world import World
 
+# s the world waits for the first step of a robot that just joined again, whatever lockstep_timeout
+# is: a restarted robot process sends its join at once, while its readers are still being matched
+# (the world's view of its endpoints can be the dead process's, not yet expired), so its first
+# answer may take longer than a step's deadline (CI saw that one step late with a 0.5 s timeout)
+REJOIN_GRACE = 5.0
+
 
 class WorldRun:
     """The state of one run of the world node (module docstring); config is its WorldConfig,
@@ -47,7 +53,7 @@ class WorldRun:
         self.why_lost = {}            # robot id -> why it is lost now (its step's log line; None: said)
         self.given_up_told = set()    # robots told once that they stay lost (rejoin_limit)
         self.refused_at = None        # when a join was last refused (before step 0: the settle time)
-        self.rejoin_grace = False     # the next step's deadline is the rejoin grace (a robot rejoined)
+        self.rejoin_grace = False     # the next step's deadline is the rejoin grace (step_timeout)
         self.t_created = time.monotonic()
         self.t_start = None
 
@@ -101,6 +107,14 @@ class WorldRun:
             lines.append(('info', f'robot {i} rejoined: waited for from step {result.step + 1}, at ({x:.1f}, {y:.1f})'))
             self.rejoin_grace = True
         return result, lines
+
+    def step_timeout(self, lockstep_timeout):
+        """Seconds the step being published may take: lockstep_timeout, or at least REJOIN_GRACE
+        for the first step after a robot rejoined (the grace is used up by this call)."""
+        if self.rejoin_grace:
+            self.rejoin_grace = False
+            return max(lockstep_timeout, REJOIN_GRACE)
+        return lockstep_timeout
 
     def wall(self):
         """Seconds since the run started (0 before)."""
