@@ -6,9 +6,10 @@ import pytest
 from caepso_common.protocol import SWEEP
 
 from caepso_ros.core.params import ControllerParams
-from caepso_ros.core.registry import make_controller
+from caepso_ros.core.registry import given_of_world, make_controller
 
 from sim_helpers import ScriptedWorld, drive, norm, obs, obstacle, share, window
+from world_sim.core.config import WorldConfig
 
 P = ControllerParams()
 
@@ -103,3 +104,14 @@ def test_linear_gets_around_an_obstacle_on_its_lane():
     drive(ctrl, world, 600)
     assert max(y for _, y in world.trace) >= 490.0
     assert world.world.collisions == 0     # never blocked by it (the World's obstacle_clearance)
+
+
+def test_only_the_oracle_is_given_the_noise_model_and_the_scenario_of_the_world():
+    world = WorldConfig(noise='illusion-sourced', noise_a=0.2, illusion_warmup=30, survivors=9,
+                        scenario='heterogeneous', robots=4)
+    for name in ('random', 'linear', 'pso', 'aepso', 'caepso', 'no such controller'):
+        assert given_of_world(name, world) == {}
+    given = given_of_world('oracle', world)
+    assert given == dict(oracle_noise='illusion-sourced', oracle_noise_a=0.2, oracle_noise_b=0.125,
+                         oracle_warmup=30, oracle_survivors=9, oracle_type_count=2)
+    ControllerParams(**given).validate()

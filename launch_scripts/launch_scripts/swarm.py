@@ -14,7 +14,7 @@ from world_sim.core.config import WorldConfig
 from world_sim.core.swarm_step import STEP_MODES
 
 from caepso_ros.core.params import ControllerParams
-from caepso_ros.core.registry import CONTROLLERS
+from caepso_ros.core.registry import CONTROLLERS, given_of_world
 
 
 @dataclass(frozen=True)
@@ -69,16 +69,14 @@ class SwarmSpec:
         return self
 
     def controller_params(self):
-        """Robot-side parameters: the world's geometry plus any override."""
+        """Robot-side parameters: the world's geometry, what the controller is given of the world
+        (registry.given_of_world) and any override."""
         w = self.world
         base = dict(size=w.size, area_size=w.area_size, vmax=w.vmax, max_steps=w.max_steps,
                     detection_radius=w.detection_radius, swarm_size=w.robots,
                     obstacle_clearance=w.obstacle_clearance)
-        if self.controller == 'oracle':
-            # the reference method alone is given the noise model and the scenario (SPEC 4.7)
-            base.update(oracle_noise=w.noise, oracle_noise_a=w.noise_a, oracle_noise_b=w.noise_b,
-                        oracle_warmup=w.illusion_warmup, oracle_survivors=w.survivors,
-                        oracle_type_count=max(w.types()) + 1)
+        # what a controller is given of the world beyond that (the oracle alone: SPEC 4.7)
+        base.update(given_of_world(self.controller, w))
         names = {f.name for f in fields(ControllerParams)}
         unknown = sorted(k for k, _ in self.robot_overrides if k not in names)
         if unknown:

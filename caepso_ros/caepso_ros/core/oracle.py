@@ -54,6 +54,14 @@ class OracleController(_Baseline):
     type, best areas first, nearest first."""
     name = 'oracle'
 
+    @staticmethod
+    def given_of_world(world):
+        """The ControllerParams values taken from the world's configuration (a WorldConfig) beyond
+        its geometry: what only the reference method is given, the noise model and the scenario."""
+        return dict(oracle_noise=world.noise, oracle_noise_a=world.noise_a, oracle_noise_b=world.noise_b,
+                    oracle_warmup=world.illusion_warmup, oracle_survivors=world.survivors,
+                    oracle_type_count=max(world.types()) + 1)
+
     def __init__(self, robot_id, params, seed, knowledge=None):
         super().__init__(robot_id, params, seed, knowledge)
         self._clear2 = params.obstacle_clearance ** 2

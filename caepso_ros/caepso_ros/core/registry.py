@@ -1,4 +1,5 @@
-"""make_controller(name, robot_id, params, seed, knowledge=None) and the table of controllers."""
+"""make_controller(name, robot_id, params, seed, knowledge=None), the table of controllers, and what
+each is given of the world (given_of_world)."""
 from .aepso import AEPSOController
 from .baselines import LinearController, RandomController
 from .caepso import CAEPSOController
@@ -25,3 +26,11 @@ def make_controller(name, robot_id, params=None, seed=0, knowledge=None):
     if params is None:
         params = ControllerParams()
     return cls(robot_id, params, seed, knowledge)
+
+
+def given_of_world(name, world):
+    """The ControllerParams values controller `name` takes from the world's configuration (a
+    WorldConfig) beyond the geometry every robot shares: its class's given_of_world(world), {} for
+    a controller that has none (every one but the oracle: SPEC 4.7) or an unknown name."""
+    given = getattr(CONTROLLERS.get(name), 'given_of_world', None)
+    return given(world) if given is not None else {}
