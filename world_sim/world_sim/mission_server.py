@@ -21,11 +21,16 @@ from .core.mission import goal_refusal, mission_config, mission_dir, result_fiel
 
 
 class MissionServer:
-    """Serves RunMission on the world node `node` (see the module docstring)."""
+    """Serves RunMission on the world node `node` (see the module docstring): the node hosts the
+    action server and the feedback timer, and runs each mission (new_run, interrupt, on_finish, run).
+    base_config and params are the graph's WorldConfig and WorldNodeParams: every mission starts
+    from the first and writes in a folder under the second's output_dir."""
 
-    def __init__(self, node, base_config):
+    def __init__(self, node, base_config, params):
         self.node = node
         self.base = base_config       # the graph's configuration: every mission starts from it
+        self.output_dir = params.output_dir             # missions write in folders under it
+        self.feedback_period = params.feedback_period
         self.count = 0                # missions accepted so far (each writes mission-<count>)
         self.goal = None              # the goal handle of the mission under way
         self._done = None             # Future: the summary of the mission under way
@@ -64,14 +69,14 @@ class MissionServer:
         node = self.node
         self.count += 1
         self.goal = goal_handle
-        out = mission_dir(node.base_output_dir, self.count)
+        out = mission_dir(self.output_dir, self.count)
         config = self._config
         node.on_finish = self._done.set_result
         node.new_run(config, out)
         node.get_logger().info(f'mission {self.count}: seed {config.seed}, {config.max_steps} steps, '
                                f'{config.scenario}, noise {config.noise}' + (f', output {out}' if out else ''))
         self._last = (time.monotonic(), 0)
-        self._feedback = node.create_timer(node.params.feedback_period, self._publish_feedback, clock=node.wall)
+        self._feedback = node.create_timer(self.feedback_period, self._publish_feedback, clock=node.wall)
         # one feedback at once: a mission shorter than feedback_period still gives its client one
         self._publish_feedback(starting=True)
         try:

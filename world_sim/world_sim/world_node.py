@@ -81,8 +81,7 @@ class WorldNode(Node):
         self.watch = None
         self._new_run(self.config)
         self.create_timer(0.05, self._tick, clock=self.wall)
-        self.base_output_dir = self.params.output_dir   # missions write in folders under it
-        self.missions = MissionServer(self, self.config) if self.params.missions == 'action' else None
+        self.missions = MissionServer(self, self.config, self.params) if self.params.missions == 'action' else None
         if self.missions is not None:
             self.run.idle()   # until the first goal
         self.get_logger().info(
