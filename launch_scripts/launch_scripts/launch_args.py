@@ -22,6 +22,7 @@ import re
 from dataclasses import fields
 
 
+from caepso_common import geometry
 from caepso_common.safe_yaml import safe_load
 from world_sim.core.config import WorldConfig
 from world_sim.core.noise import MODES as NOISE_MODES
@@ -29,7 +30,7 @@ from world_sim.core.noise import MODES as NOISE_MODES
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import CONTROLLERS
 
-from .swarm import WORLD_DERIVED, SwarmSpec, serving_missions
+from .swarm import SwarmSpec, serving_missions
 
 # name: (default, description), in the order `ros2 launch -s` shows them
 ARGS = {
@@ -57,7 +58,7 @@ DEFAULTS = {'robots': 5, 'controller': 'caepso', 'scenario': 'homogeneous', 'see
 
 WORLD_NODE, ROBOT_NODE = '/world', '/robot_0/robot'
 # robot parameters the spec derives from the world's (controller_params): never from the robot section
-_FROM_WORLD = set(WORLD_DERIVED)
+_FROM_WORLD = set(geometry.FROM_WORLD)
 
 
 _TOKEN = re.compile(r'^([A-Za-z0-9_]+|\*|\*\*)$')

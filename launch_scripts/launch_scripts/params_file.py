@@ -9,13 +9,13 @@ from dataclasses import MISSING, fields
 
 import yaml
 
+from caepso_common import geometry
 from caepso_common.fielddoc import doc_of
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.node_params import RobotNodeParams
 from world_sim.core.config import WorldConfig
 from world_sim.node_params import WorldNodeParams
 
-from .swarm import WORLD_DERIVED
 
 RUN_SEED = 1      # the seed `caepso run` and the launch file use (the nodes' default is 0)
 
@@ -58,7 +58,7 @@ def _lines(cls, skip=(), note=None):
 
 def params_file():
     """The text of config/swarm.yaml."""
-    derived = {name: '(The launchers give every robot the world\'s value.)' for name in WORLD_DERIVED}
+    derived = {name: '(The launchers give every robot the world\'s value.)' for name in geometry.FROM_WORLD}
     robot_notes = {'knowledge_file': '(ros2 launch and caepso run: "" = the bundled learned file, none = without.)'}
     lines = [HEADER.rstrip('\n'),
              '/**:', '  ros__parameters:',

@@ -9,7 +9,7 @@ and the project's own launcher (engine_ros.py) both read this list, so they cann
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Tuple
 
-from caepso_common import joinkey
+from caepso_common import geometry, joinkey
 from world_sim.core.config import WorldConfig
 from world_sim.core.swarm_step import STEP_MODES
 
@@ -71,12 +71,9 @@ class SwarmSpec:
     def controller_params(self):
         """Robot-side parameters: the world's geometry, what the controller is given of the world
         (registry.given_of_world) and any override."""
-        w = self.world
-        base = dict(size=w.size, area_size=w.area_size, vmax=w.vmax, max_steps=w.max_steps,
-                    detection_radius=w.detection_radius, swarm_size=w.robots,
-                    obstacle_clearance=w.obstacle_clearance)
+        base = geometry.from_world(self.world)
         # what a controller is given of the world beyond that (the oracle alone: SPEC 4.7)
-        base.update(given_of_world(self.controller, w))
+        base.update(given_of_world(self.controller, self.world))
         names = {f.name for f in fields(ControllerParams)}
         unknown = sorted(k for k, _ in self.robot_overrides if k not in names)
         if unknown:
@@ -118,10 +115,6 @@ def robot_config_key(spec):
     return joinkey.config_key(parameters, joinkey.file_sha256(knowledge))
 
 
-# robot parameters that come from the world's configuration (SwarmSpec.controller_params)
-WORLD_DERIVED = ('size', 'area_size', 'vmax', 'max_steps', 'detection_radius', 'swarm_size', 'obstacle_clearance')
-
-
 def robot_parameters(spec, robot_id=None):
     """Parameters of one robot node (robot_id None: those its process-mates share, without robot_id)."""
     p = spec.controller_params()
@@ -135,7 +128,7 @@ def robot_parameters(spec, robot_id=None):
     # what the robot must share with the world always (a parameters file given to every node, as
     # the launch file does, must not make a robot disagree with the world), the rest only where
     # it differs from the defaults, so the command lines stay readable
-    shared = set(WORLD_DERIVED)
+    shared = set(geometry.FROM_WORLD)
     params += [(f.name, getattr(p, f.name)) for f in fields(ControllerParams)
                if f.name in shared or getattr(p, f.name) != getattr(defaults, f.name)]
     # the world's sim seconds per step, so that the robots' stamps agree with /clock

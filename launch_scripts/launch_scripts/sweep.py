@@ -34,16 +34,17 @@ from dataclasses import dataclass, fields, replace
 from statistics import mean
 
 from world_sim.core.config import WorldConfig
+from caepso_common import geometry
 from caepso_common.files import write_atomic
 
 from caepso_ros.core.params import ControllerParams
 
 from . import experiment, runs
-from .swarm import SEED_MAX, WORLD_DERIVED, SwarmSpec
+from .swarm import SEED_MAX, SwarmSpec
 
 TOP_KEYS = ('title', 'methods', 'seeds', 'engine', 'knowledge', 'base', 'grid', 'points')
 WORLD_FIELDS = {f.name: f for f in fields(WorldConfig) if f.name != 'seed'}
-ROBOT_FIELDS = {f.name: f for f in fields(ControllerParams) if f.name not in WORLD_DERIVED}
+ROBOT_FIELDS = {f.name: f for f in fields(ControllerParams) if f.name not in geometry.FROM_WORLD}
 METRICS = (('rescued_pct', 'rescued %'), ('time_to_rescue', 'time to rescue (steps)'),
            ('eliminated', 'eliminated survivors'), ('mapped_pct', 'mapped %'))
 
@@ -126,7 +127,7 @@ def _coerce(name, value, where):
         hint = f'; did you mean {close[0]!r}?' if close else ''
         if name == 'seed':
             hint = '; give the seeds with the top-level key seeds'
-        elif name in WORLD_DERIVED or name == 'swarm_size':
+        elif name in geometry.FROM_WORLD:
             hint = '; every robot takes it from the world (robots, size, max_steps, ...)'
         raise SweepError(f'{where}: unknown parameter {name!r}: not a world or robot parameter{hint}')
     default = f.default

@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass, fields, replace
 
 from caepso_common.fielddoc import doc
+from caepso_common.geometry import OnGrid, robot_field
 
 
 SUSPEND_RELOCATIONS = ('text', 'centre', 'random')
@@ -17,15 +18,15 @@ PSO_FITNESSES = ('window', 'area', 'reward')
 
 
 @dataclass(frozen=True)
-class ControllerParams:
+class ControllerParams(OnGrid):
     """Every parameter of a robot's controller, with its default and where it comes from ([P]
     paper, [C] this project's choice); one object per robot, checked by validate()."""
-    # -- geometry, copied from the world (SwarmSpec.controller_params) -------------------------
-    size: int = doc(500, 'Map side in px; must equal the world\'s.')
-    area_size: int = doc(20, 'Area side in px; must equal the world\'s.')
-    vmax: float = doc(1.0, 'Speed limit, px/step [C 1] (SPEC 3.1).')
-    max_steps: int = doc(20000, 'Steps of a run (Eq. 2 maxiter) [P 20000].')
-    detection_radius: float = doc(5.0, 'Detection radius, px [P 5].')
+    # -- geometry, the world's (caepso_common.geometry: the launchers copy it) -----------------
+    size: int = robot_field('size')
+    area_size: int = robot_field('area_size')
+    vmax: float = robot_field('vmax')
+    max_steps: int = robot_field('max_steps')
+    detection_radius: float = robot_field('detection_radius')
     swarm_size: int = doc(5, 'Robots in the swarm (ids 0..swarm_size-1): linear strips, id checks.')
     # -- PSO, Eq. 1 and 2 (as printed: w rises from w1 to w2) ----------------------------------
     # [C] basic PSO starts with V(0) ~ U(-vmax, vmax) per axis, seeded per robot (the standard PSO
@@ -102,10 +103,8 @@ class ControllerParams:
     help_ack_on_evidence: bool = doc(True, 'Acknowledge help unless rescuing a detected survivor or unable to reach '
                                            'the target by the deadline (false: unless exploiting) [C true].')
     # -- motion details ---------------------------------------------------------------------------
-    # [C] a move passing closer than this to an obstacle is blocked (mirrors the world's
-    # obstacle_clearance)
-    obstacle_clearance: float = doc(0.5, 'A move passing closer than this (px) to an obstacle is blocked; the '
-                                         'world\'s value [C 0.5].')
+    # [C] a move passing closer than this to an obstacle is blocked (the world's, in the geometry group)
+    obstacle_clearance: float = robot_field('obstacle_clearance')
     stagnation_speed: float = doc(1e-3, 'An Eq. 6 velocity below this (px/step) is a stall [C 0.001].')
     tie_tolerance: float = doc(1e-9, 'Credits closer than this are ties [C 1e-9].')
     # [C] area-choice ties left after the elimination time go to a random tied direction instead of
@@ -128,11 +127,6 @@ class ControllerParams:
     oracle_warmup: int = doc(100, 'Oracle: the noise steps run before step 0.')
     oracle_type_count: int = doc(1, 'Oracle: robot types of the scenario (robot i has type i mod this).')
     oracle_survivors: int = doc(15, 'Oracle: survivors placed (the ring decoder\'s number of targets).')
-
-    @property
-    def grid(self):
-        """Areas per side of the map (25 by default)."""
-        return self.size // self.area_size
 
     def validate(self):
         """Check every value (type, range); returns self, or raises ValueError naming the parameter

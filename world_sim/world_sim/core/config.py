@@ -9,6 +9,7 @@ from dataclasses import dataclass, fields, replace
 from typing import Tuple
 
 from caepso_common.fielddoc import doc
+from caepso_common.geometry import OnGrid, world_field
 
 from .capacity import check_map
 
@@ -18,22 +19,21 @@ STEP_MAX = 2**31 - 1     # any step count: messages carry steps as uint32, numpy
 
 
 @dataclass(frozen=True)
-class WorldConfig:
+class WorldConfig(OnGrid):
     """Every parameter of the world and the radio, with its default and its source ([P] paper, [C]
     our interpretation); one frozen object per run, checked by validate()."""
     seed: int = doc(0, 'Run seed: placement and every world-side random draw derive from it (>= 0).', low=0)
-    size: int = doc(500, 'Map side in px, 1 px = 1 m [P 500].', low=1)
-    area_size: int = doc(20, 'Area side in px [P 20]; the grid has size/area_size areas per side.', low=1)
+    size: int = world_field('size', low=1)
+    area_size: int = world_field('area_size', low=1)
     robots: int = doc(5, 'Number of robots the world waits for; ids 0..robots-1 [P 5].', low=1)
     survivors: int = doc(15, 'Survivors placed at random [P 15].', low=1)
     obstacles: int = doc(50, 'Obstacles placed at random [P 50].', low=0)
     elimination_min: int = doc(5000, 'Earliest elimination step of a survivor [P 5000].', low=0, high=STEP_MAX)
     elimination_max: int = doc(20000, 'Latest elimination step of a survivor [P 20000].', low=0, high=STEP_MAX)
-    max_steps: int = doc(20000, 'Steps of a run at most [P 20000].', low=1, high=STEP_MAX)
-    detection_radius: float = doc(5.0, 'Detection and rescue radius, px [P 5].', low=0.0)
-    obstacle_clearance: float = doc(0.5, 'A move passing closer than this (px) to an obstacle is blocked [C 0.5].',
-                                    low=0.0)
-    vmax: float = doc(1.0, 'Speed limit, px/step [C 1].', low=0.0)
+    max_steps: int = world_field('max_steps', low=1, high=STEP_MAX)
+    detection_radius: float = world_field('detection_radius', low=0.0)
+    obstacle_clearance: float = world_field('obstacle_clearance', low=0.0)
+    vmax: float = world_field('vmax', low=0.0)
     noise: str = doc('illusion-uncertain', 'Noise on area credits: ' + ', '.join(NOISE_MODES) + ' (SPEC 2).')
     noise_a: float = doc(0.125, 'Eq. 7 near-neighbour weight a [P 0.125].', low=0.0)
     noise_b: float = doc(0.125, 'Eq. 7 pack weight b [P 0.125].', low=0.0)
@@ -54,11 +54,6 @@ class WorldConfig:
     radio_loss: float = doc(0.0, 'Probability that the radio loses one delivered copy, 0..1.', low=0.0, high=1.0)
     radio_delay: int = doc(0, 'Extra steps before a message is delivered (0: next step).', low=0, high=STEP_MAX)
     end_when_done: bool = doc(True, 'End the run early when no survivor is left to rescue [C].')
-
-    @property
-    def grid(self):
-        """Areas per side of the map (25 by default)."""
-        return self.size // self.area_size
 
     def validate(self):
         """Check every value (finite, in range, consistent with the others); returns self, or
