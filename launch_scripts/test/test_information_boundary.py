@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from caepso_ros.core import registry
-from caepso_ros.core.baselines import RandomController, _obstacles
+from caepso_ros.core.baselines import RandomController, detected_obstacles
 from caepso_ros.core.motion import steer
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
@@ -91,7 +91,7 @@ class LeakProbe(RandomController):
             return self._hold(obs)
         self._book(obs, inbox)
         p = self.params
-        obst = _obstacles(obs)
+        obst = detected_obstacles(obs)
         surv = [(d.x, d.y) for d in obs.detections
                 if d.kind == SURVIVOR and d.survivor_type == obs.robot_type]
         if surv:

@@ -27,7 +27,8 @@ from .motion import avoid, blocked, heading, steer
 WAYPOINT_REACH = 1.0
 
 
-def _obstacles(obs):
+def detected_obstacles(obs):
+    """The (x, y) of the obstacles an observation detects."""
     if not obs.detections:
         return ()
     return [(d.x, d.y) for d in obs.detections if d.kind == OBSTACLE]
@@ -42,7 +43,10 @@ def _found(obs):
     return False
 
 
-class _Baseline(Controller):
+class Baseline(Controller):
+    """What the controllers that read no message share (the baselines, the oracle): the step's
+    credit bookkeeping, and an inbox only screened."""
+
     def _book(self, obs, inbox):
         """The step's credit bookkeeping, and the inbox screened (a baseline reads no message)."""
         if inbox:
@@ -57,7 +61,7 @@ class _Baseline(Controller):
                 self.rejected += 1
 
 
-class RandomController(_Baseline):
+class RandomController(Baseline):
     """Random-walk baseline (SPEC 4.6): a uniformly random heading at vmax, drawn anew every
     random_heading_period steps, bouncing off the border and steering round obstacles; no areas,
     no help."""
@@ -92,11 +96,11 @@ class RandomController(_Baseline):
             bounced = True
         if bounced:
             self.heading = math.atan2(vy, vx)
-        vx, vy = avoid(x, y, vx, vy, _obstacles(obs), self._clear2)
+        vx, vy = avoid(x, y, vx, vy, detected_obstacles(obs), self._clear2)
         return self._command(obs, vx, vy, EXPLORE)
 
 
-class LinearController(_Baseline):
+class LinearController(Baseline):
     """Linear-sweep baseline (SPEC 4.6): each robot sweeps its own vertical strip of the map lane
     by lane (lanes lane_spacing apart), the coverage a plain lawnmower achieves."""
     name = 'linear'
@@ -149,7 +153,7 @@ class LinearController(_Baseline):
         x, y = obs.x, obs.y
         if self.end is None:
             self.end = 0 if abs(y - self.ends[0]) <= abs(y - self.ends[1]) else 1
-        obstacles = _obstacles(obs)
+        obstacles = detected_obstacles(obs)
         for _ in range(4):
             tx, ty = self.waypoint()
             d2 = (tx - x) ** 2 + (ty - y) ** 2

@@ -23,7 +23,7 @@ import numpy as np
 from caepso_common.illusion import invert, near_sum
 from caepso_common.protocol import EXPLOIT, SWEEP
 
-from .baselines import _Baseline, _obstacles
+from .baselines import Baseline, detected_obstacles
 from .motion import blocked, steer
 
 DECODERS = ('inverse', 'ring')
@@ -49,7 +49,7 @@ def area_scores(initial_map, grid, decoder, mode, a, b, warmup):
     return t_hat, t_hat >= 0.5
 
 
-class OracleController(_Baseline):
+class OracleController(Baseline):
     """The noise-model oracle (SPEC 4.7): step-0 map -> scored areas -> a strip per robot of its
     type, best areas first, nearest first."""
     name = 'oracle'
@@ -119,7 +119,7 @@ class OracleController(_Baseline):
         if self.queue is None:
             self._plan(obs)
         x, y = obs.x, obs.y
-        obstacles = _obstacles(obs)
+        obstacles = detected_obstacles(obs)
         for _ in range(6):
             if not self.route:
                 self.target = self._next_area(x, y)
