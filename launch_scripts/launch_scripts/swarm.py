@@ -9,12 +9,12 @@ and the project's own launcher (engine_ros.py) both read this list, so they cann
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Tuple
 
-from caepso_common import joinkey
+from caepso_common import geometry, joinkey
 from world_sim.core.config import WorldConfig
 from world_sim.core.swarm_step import STEP_MODES
 
 from caepso_ros.core.params import ControllerParams
-from caepso_ros.core.registry import CONTROLLERS
+from caepso_ros.core.registry import CONTROLLERS, given_of_world
 
 
 @dataclass(frozen=True)
@@ -32,21 +32,9 @@ class ProcessSpec:
         if self.namespace:
             args += ['-r', f'__ns:={self.namespace}']
         for k, v in self.parameters:
-            args += ['-p', f'{k}:={format_param(v)}']
+            # ROS reads a -p value as YAML: `name:=` alone would not be the empty string
+            args += ['-p', f'{k}:=' + (joinkey.fmt(v) or "''")]
         return args
-
-
-def format_param(value):
-    """A parameter value as text that ROS parses back to the same type."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, float):
-        return repr(value)
-    if value == '':
-        return "''"          # ROS reads a -p value as YAML: `name:=` alone would not be a string
-    if isinstance(value, (tuple, list)):
-        return '[' + ','.join(format_param(v) for v in value) + ']'
-    return str(value)
 
 
 SEED_MAX = 2 ** 63 - 1   # a seed is a ROS int64 parameter for the ros engine: one rule for both engines
@@ -81,16 +69,11 @@ class SwarmSpec:
         return self
 
     def controller_params(self):
-        """Robot-side parameters: the world's geometry plus any override."""
-        w = self.world
-        base = dict(size=w.size, area_size=w.area_size, vmax=w.vmax, max_steps=w.max_steps,
-                    detection_radius=w.detection_radius, swarm_size=w.robots,
-                    obstacle_clearance=w.obstacle_clearance)
-        if self.controller == 'oracle':
-            # the reference method alone is given the noise model and the scenario (SPEC 4.7)
-            base.update(oracle_noise=w.noise, oracle_noise_a=w.noise_a, oracle_noise_b=w.noise_b,
-                        oracle_warmup=w.illusion_warmup, oracle_survivors=w.survivors,
-                        oracle_type_count=max(w.types()) + 1)
+        """Robot-side parameters: the world's geometry, what the controller is given of the world
+        (registry.given_of_world) and any override."""
+        base = geometry.from_world(self.world)
+        # what a controller is given of the world beyond that (the oracle alone: SPEC 4.7)
+        base.update(given_of_world(self.controller, self.world))
         names = {f.name for f in fields(ControllerParams)}
         unknown = sorted(k for k, _ in self.robot_overrides if k not in names)
         if unknown:
@@ -132,10 +115,6 @@ def robot_config_key(spec):
     return joinkey.config_key(parameters, joinkey.file_sha256(knowledge))
 
 
-# robot parameters that come from the world's configuration (SwarmSpec.controller_params)
-WORLD_DERIVED = ('size', 'area_size', 'vmax', 'max_steps', 'detection_radius', 'swarm_size', 'obstacle_clearance')
-
-
 def robot_parameters(spec, robot_id=None):
     """Parameters of one robot node (robot_id None: those its process-mates share, without robot_id)."""
     p = spec.controller_params()
@@ -149,7 +128,7 @@ def robot_parameters(spec, robot_id=None):
     # what the robot must share with the world always (a parameters file given to every node, as
     # the launch file does, must not make a robot disagree with the world), the rest only where
     # it differs from the defaults, so the command lines stay readable
-    shared = set(WORLD_DERIVED)
+    shared = set(geometry.FROM_WORLD)
     params += [(f.name, getattr(p, f.name)) for f in fields(ControllerParams)
                if f.name in shared or getattr(p, f.name) != getattr(defaults, f.name)]
     # the world's sim seconds per step, so that the robots' stamps agree with /clock

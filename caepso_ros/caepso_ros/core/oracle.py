@@ -23,7 +23,7 @@ import numpy as np
 from caepso_common.illusion import invert, near_sum
 from caepso_common.protocol import EXPLOIT, SWEEP
 
-from .baselines import _Baseline, _obstacles
+from .baselines import Baseline, detected_obstacles
 from .motion import blocked, steer
 
 DECODERS = ('inverse', 'ring')
@@ -49,10 +49,18 @@ def area_scores(initial_map, grid, decoder, mode, a, b, warmup):
     return t_hat, t_hat >= 0.5
 
 
-class OracleController(_Baseline):
+class OracleController(Baseline):
     """The noise-model oracle (SPEC 4.7): step-0 map -> scored areas -> a strip per robot of its
     type, best areas first, nearest first."""
     name = 'oracle'
+
+    @staticmethod
+    def given_of_world(world):
+        """The ControllerParams values taken from the world's configuration (a WorldConfig) beyond
+        its geometry: what only the reference method is given, the noise model and the scenario."""
+        return dict(oracle_noise=world.noise, oracle_noise_a=world.noise_a, oracle_noise_b=world.noise_b,
+                    oracle_warmup=world.illusion_warmup, oracle_survivors=world.survivors,
+                    oracle_type_count=max(world.types()) + 1)
 
     def __init__(self, robot_id, params, seed, knowledge=None):
         super().__init__(robot_id, params, seed, knowledge)
@@ -111,7 +119,7 @@ class OracleController(_Baseline):
         if self.queue is None:
             self._plan(obs)
         x, y = obs.x, obs.y
-        obstacles = _obstacles(obs)
+        obstacles = detected_obstacles(obs)
         for _ in range(6):
             if not self.route:
                 self.target = self._next_area(x, y)
