@@ -283,3 +283,34 @@ def test_bag_topics_regex_matches_the_swarm_topics():
         assert rx.match(topic), topic
     for topic in ('/rosout', '/parameter_events', '/robot_x/observation'):
         assert not rx.match(topic), topic
+
+
+def test_interfaces_world_table_gives_the_defaults_of_the_world_node():
+    """docs/INTERFACES.md "World parameters" is for people; every name it lists has the default
+    WorldConfig or WorldNodeParams declares to ROS (the table once kept a default noise mode that
+    the code had replaced), and the robot table lists every controller the registry builds."""
+    import re
+    from dataclasses import fields
+    from caepso_ros.core.registry import CONTROLLERS
+    from world_sim.core.config import WorldConfig
+    from world_sim.node_params import WorldNodeParams
+    text = (ROOT / 'docs' / 'INTERFACES.md').read_text()
+    table = text[text.index('## World parameters'):]
+    table = table[table.index('| parameter'):]
+    table = table[:table.index('\n\n')]
+    defaults = {f.name: getattr(cls(), f.name) for cls in (WorldConfig, WorldNodeParams) for f in fields(cls)}
+    listed = 0
+    for line in table.splitlines()[2:]:
+        names_cell, defaults_cell = line.split('|')[1:3]
+        names = re.findall(r'`([a-z_0-9]+)`', names_cell)
+        values = [d.strip().split(' ')[0] for d in defaults_cell.split(',')]
+        assert len(values) == len(names), line
+        for name, value in zip(names, values):
+            want = defaults[name]
+            shown = {'true': True, 'false': False, '[]': (), '""': ''}.get(value, value)
+            assert shown == want or str(want) == value, (name, value, want)
+            listed += 1
+    assert listed >= 30
+    robot_table = text[text.index('## Robot parameters'):]
+    row = next(line for line in robot_table.splitlines() if line.startswith('| `controller`'))
+    assert set(re.findall(r'`([a-z-]+)`', row.split('|')[3])) == set(CONTROLLERS)
