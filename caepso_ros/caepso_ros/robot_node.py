@@ -45,7 +45,7 @@ from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, p
 from caepso_common.spin import close, ignore_signals, spin_for, spin_until
 
 from . import watch
-from .core.knowledge import load_knowledge
+from .knowledge_io import load_knowledge
 from .core.params import ControllerParams
 from .node_params import RobotNodeParams, resolve_robot_id
 from .session import RobotSession

@@ -4,10 +4,11 @@ import os
 import pytest
 import yaml
 
+from caepso_ros import knowledge_io as kio
 from caepso_ros.core import knowledge as kn
 from caepso_ros.core.knowledge import (FORMAT, VERSION, KnowledgeError, PastKnowledge, as_table,
-                                       counts_from_events, direction_score, load_knowledge,
-                                       merge_counts, save_knowledge)
+                                       counts_from_events, direction_score, merge_counts)
+from caepso_ros.knowledge_io import load_knowledge, save_knowledge
 from caepso_common.protocol import Event
 
 K = PastKnowledge((1, 2, 3, 4, 5, 6, 7, 8), (0, 1, 0, 1, 0, 1, 0, 1), (8, 7, 6, 5, 4, 3, 2, 1),
@@ -196,7 +197,7 @@ def test_missing_and_unreadable(tmp_path):
 
 
 def test_huge_file_refused(tmp_path):
-    p = write(tmp_path / 'big.yaml', '#' * (kn.MAX_FILE_BYTES + 10))
+    p = write(tmp_path / 'big.yaml', '#' * (kio.MAX_FILE_BYTES + 10))
     with pytest.raises(KnowledgeError, match='larger'):
         load_knowledge(p)
 
@@ -235,7 +236,7 @@ def test_save_failing_replace_keeps_old_file(tmp_path, monkeypatch):
 
     def broken_replace(src, dst):
         raise OSError(28, 'No space left on device')
-    monkeypatch.setattr(kn.os, 'replace', broken_replace)
+    monkeypatch.setattr(kio.os, 'replace', broken_replace)
     with pytest.raises(KnowledgeError) as exc:
         save_knowledge(p, PastKnowledge.empty())
     assert 'No space left' in str(exc.value) and '\n' not in str(exc.value)
@@ -252,7 +253,7 @@ def test_save_failing_write_keeps_old_file(tmp_path, monkeypatch):
 
     def broken_fsync(fd):
         raise OSError(5, 'Input/output error')
-    monkeypatch.setattr(kn.os, 'fsync', broken_fsync)
+    monkeypatch.setattr(kio.os, 'fsync', broken_fsync)
     with pytest.raises(KnowledgeError):
         save_knowledge(p, PastKnowledge.empty())
     assert p.read_bytes() == good

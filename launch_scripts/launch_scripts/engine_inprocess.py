@@ -13,7 +13,7 @@ from world_sim.core.radio import Radio
 from world_sim.core.swarm_step import SwarmStep
 from world_sim.core.world import World
 
-from caepso_ros.core.knowledge import load_knowledge
+from caepso_ros.knowledge_io import load_knowledge
 from caepso_ros.core.registry import make_controller
 
 

@@ -27,8 +27,8 @@ import sys
 import time
 from dataclasses import asdict, replace
 
-from caepso_ros.core.knowledge import (PastKnowledge, counts_from_events, load_knowledge,
-                                       merge_counts, save_knowledge)
+from caepso_ros.core.knowledge import PastKnowledge, counts_from_events, merge_counts
+from caepso_ros.knowledge_io import load_knowledge, save_knowledge
 
 from caepso_common.joinkey import file_sha256
 

@@ -9,7 +9,7 @@ import hashlib
 import json
 
 from caepso_ros.core import learned
-from caepso_ros.core.knowledge import load_knowledge, save_learned
+from caepso_ros.knowledge_io import load_knowledge, save_learned
 
 from world_sim.core.world import World
 

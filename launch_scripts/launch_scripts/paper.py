@@ -16,7 +16,8 @@ from statistics import mean, stdev
 from world_sim.core.config import WorldConfig
 from caepso_common.files import write_atomic
 
-from caepso_ros.core.knowledge import as_table, load_knowledge
+from caepso_ros.core.knowledge import as_table
+from caepso_ros.knowledge_io import load_knowledge
 
 from . import experiment, runs
 from .swarm import SwarmSpec
@@ -174,7 +175,7 @@ def run_paper(out, runs=20, jobs=1, max_steps=20000, quiet=False, engine='inproc
     """Training, then the testing sets (all, or those named in `sets`), then the report."""
     train_seeds, all_sets = protocol(runs, max_steps=max_steps)
     sets = select_sets(all_sets, sets)
-    from caepso_ros.core.knowledge import save_learned
+    from caepso_ros.knowledge_io import save_learned
     from .learning import learned_matches, train_learned, with_threshold
     knowledge, learned = {}, {}
     for scen in ('homogeneous', 'heterogeneous'):

@@ -245,7 +245,8 @@ def sweep_from_mapping(data, where, base_dir='.', check_capacity=True):
                 raise SweepError(f'{where}: knowledge: no bundled past-knowledge file found (run `make setup`)')
         else:
             knowledge = os.path.realpath(os.path.join(base_dir, k))
-        from caepso_ros.core.knowledge import PastKnowledge, load_knowledge
+        from caepso_ros.core.knowledge import PastKnowledge
+        from caepso_ros.knowledge_io import load_knowledge
         # KnowledgeError: one line naming the file; the +pk methods take the paper's kind only
         if not isinstance(load_knowledge(knowledge), PastKnowledge):
             raise SweepError(f'{where}: knowledge: {knowledge} is not past knowledge of `caepso train` '

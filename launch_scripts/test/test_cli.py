@@ -10,8 +10,8 @@ import pytest
 
 from helpers import caepso, ok
 from world_sim.core.config import WorldConfig
-from caepso_ros.core.knowledge import (PastKnowledge, counts_from_events, dumps_knowledge, load_knowledge,
-                                       merge_counts)
+from caepso_ros.core.knowledge import PastKnowledge, counts_from_events, merge_counts
+from caepso_ros.knowledge_io import dumps_knowledge, load_knowledge
 
 pytestmark = pytest.mark.timeout(240)
 

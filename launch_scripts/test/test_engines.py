@@ -19,7 +19,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from caepso_ros.core.knowledge import PastKnowledge, load_knowledge, save_knowledge
+from caepso_ros.core.knowledge import PastKnowledge
+from caepso_ros.knowledge_io import load_knowledge, save_knowledge
 from launch_scripts.engine_inprocess import run_inprocess
 from launch_scripts.engine_ros import RunFailed, run_ros
 from launch_scripts.swarm import SwarmSpec

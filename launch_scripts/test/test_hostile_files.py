@@ -212,7 +212,7 @@ def test_an_alias_bomb_in_a_knowledge_file_is_one_line(tmp_path):
     bomb.write_text(text[:at] + alias_bomb() + text[at:])
     line = one_line(caepso(*TEST_ARGS[:2], bomb, *TEST_ARGS[3:], cwd=tmp_path))
     assert str(bomb) in line and 'alias bomb' in line
-    from caepso_ros.core.knowledge import KnowledgeError, load_knowledge   # what each robot node reads
+    from caepso_ros.knowledge_io import KnowledgeError, load_knowledge   # what each robot node reads
     with pytest.raises(KnowledgeError, match='alias bomb'):
         load_knowledge(bomb)
 

@@ -26,7 +26,8 @@ from nav_msgs.msg import OccupancyGrid, Path as PathMsg
 
 import helpers
 from caepso_msgs.msg import KnowledgeShare
-from caepso_ros.core.knowledge import PastKnowledge, save_knowledge
+from caepso_ros.core.knowledge import PastKnowledge
+from caepso_ros.knowledge_io import save_knowledge
 from caepso_common.conversions import area_grid
 from launch_scripts.engine_inprocess import make_swarm, run_inprocess
 from launch_scripts.swarm import SwarmSpec, process_list

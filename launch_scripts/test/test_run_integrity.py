@@ -21,7 +21,8 @@ import time
 import pytest
 
 import helpers
-from caepso_ros.core.knowledge import PastKnowledge, load_knowledge, save_knowledge
+from caepso_ros.core.knowledge import PastKnowledge
+from caepso_ros.knowledge_io import load_knowledge, save_knowledge
 from launch_scripts import experiment, runs
 from launch_scripts import engine_inprocess
 from launch_scripts.swarm import SwarmSpec

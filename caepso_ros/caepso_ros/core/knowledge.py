@@ -8,24 +8,18 @@ over the area choices of the training runs:
 c_d may exceed b_d: "positive" is the robot's perceived (noisy) credit, "best" the true one.
 Tuples are indexed 0..7 for directions 1..8.
 
-The counts are saved to a versioned YAML file with their provenance; load_knowledge validates a
-file completely and reports any problem as a one-line KnowledgeError("<path>: <what is wrong>").
+The counts are saved to a versioned YAML file with their provenance (caepso_ros.knowledge_io reads
+and writes it); from_document validates the parsed file completely and reports any problem as a
+one-line KnowledgeError("<path>: <what is wrong>").
 """
-import datetime
 import math
 import os
 from dataclasses import dataclass, field
 from operator import index as _as_index
 
-import yaml
-
-from caepso_common import safe_yaml
-from caepso_common.files import write_text_atomic
-
 FORMAT = 'caepso-past-knowledge'
 VERSION = 1
 N_DIRECTIONS = 8
-MAX_FILE_BYTES = 1 << 20  # a knowledge file is a few hundred bytes; refuse anything absurd
 # Largest count: 2**53, the last integer a float holds exactly. The score (c + 1) / (b + 2) is
 # float arithmetic: a count past the float range (about 1.8e308) raised OverflowError mid-run, and
 # one past 2**53 is not the count any more. A real training phase counts some 10**5 choices.
@@ -228,207 +222,83 @@ def as_table(knowledge):
     return '\n'.join(out)
 
 
-# -- file format ----------------------------------------------------------------------------------
-def _err(path, what):
+# -- document (the parsed file) -------------------------------------------------------------------
+def error(path, what):
+    """The KnowledgeError of a problem with the file at path: one line, '<path>: <what>'."""
     return KnowledgeError(f'{os.fspath(path)}: {_one_line(what)}')
 
 
-def _yaml_problem(exc):
-    problem = getattr(exc, 'problem', None) or getattr(exc, 'context', None) or str(exc)
-    mark = getattr(exc, 'problem_mark', None) or getattr(exc, 'context_mark', None)
-    where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
-    return f'invalid YAML{where}: {problem}'
+def from_document(path, doc):
+    """The knowledge of a parsed file (a mapping): PastKnowledge or, by its format, LearnedKnowledge.
 
-
-def load_knowledge(path):
-    """Read and validate a past-knowledge file; any problem -> KnowledgeError('<path>: <why>')."""
-    try:
-        with open(path, 'rb') as fh:
-            raw = fh.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise _err(path, f'cannot read: {exc.strerror or exc}') from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise _err(path, f'file larger than {MAX_FILE_BYTES} bytes, not a past-knowledge file')
-    try:
-        text = raw.decode('utf-8')
-    except UnicodeDecodeError as exc:
-        raise _err(path, f'not UTF-8 text (byte {exc.start}): not a past-knowledge file') from None
-    if not text.strip():
-        raise _err(path, 'empty file, expected a past-knowledge YAML mapping')
-    try:
-        doc = safe_yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise _err(path, _yaml_problem(exc)) from None
-    except RecursionError:
-        raise _err(path, 'invalid YAML: nested too deeply') from None
-    except (ValueError, TypeError) as exc:
-        raise _err(path, f'invalid YAML: {exc}') from None
-    return _from_document(path, doc)
-
-
-def _from_document(path, doc):
+    Validates all of it; any problem -> KnowledgeError('<path>: <why>'). path only names the file
+    in the message.
+    """
     if not isinstance(doc, dict):
         found = 'nothing' if doc is None else type(doc).__name__
-        raise _err(path, f'expected a YAML mapping at the top level, found {found}')
+        raise error(path, f'expected a YAML mapping at the top level, found {found}')
     if 'format' not in doc:
-        raise _err(path, f"missing 'format' (expected {FORMAT!r}): not a past-knowledge file")
+        raise error(path, f"missing 'format' (expected {FORMAT!r}): not a past-knowledge file")
     from . import learned
     if doc['format'] == learned.FORMAT:     # the second kind of knowledge (SPEC 4.5)
-        return learned.from_document(path, doc, _err)
+        return learned.from_document(path, doc, error)
     if doc['format'] != FORMAT:
-        raise _err(path, f"format is {doc['format']!r}, expected {FORMAT!r} or {learned.FORMAT!r}: "
-                         f"not a knowledge file")
+        raise error(path, f"format is {doc['format']!r}, expected {FORMAT!r} or {learned.FORMAT!r}: "
+                          f"not a knowledge file")
     unknown = [k for k in doc if k not in _TOP_KEYS]
     if unknown:
-        raise _err(path, f'unknown top-level key(s) {", ".join(repr(k) for k in unknown)}; '
-                         f'allowed: {", ".join(_TOP_KEYS)}')
+        raise error(path, f'unknown top-level key(s) {", ".join(repr(k) for k in unknown)}; '
+                          f'allowed: {", ".join(_TOP_KEYS)}')
     if 'version' not in doc:
-        raise _err(path, f"missing 'version' (this software reads version {VERSION})")
+        raise error(path, f"missing 'version' (this software reads version {VERSION})")
     version = doc['version']
     if not (isinstance(version, int) and not isinstance(version, bool)) or version != VERSION:
-        raise _err(path, f'unsupported version {version!r}: this software reads version '
-                         f'{VERSION} only')
+        raise error(path, f'unsupported version {version!r}: this software reads version '
+                          f'{VERSION} only')
     if 'directions' not in doc:
-        raise _err(path, "missing 'directions' (a mapping of directions 1..8 to a, b, c)")
+        raise error(path, "missing 'directions' (a mapping of directions 1..8 to a, b, c)")
     directions = doc['directions']
     if not isinstance(directions, dict):
-        raise _err(path, f"'directions' must be a mapping of directions 1..8, found "
-                         f"{type(directions).__name__}")
+        raise error(path, f"'directions' must be a mapping of directions 1..8, found "
+                          f"{type(directions).__name__}")
     expected = list(range(1, N_DIRECTIONS + 1))
     bad_keys = [k for k in directions
                 if not (isinstance(k, int) and not isinstance(k, bool)) or k not in expected]
     if bad_keys:
-        raise _err(path, f"'directions' has unexpected key(s) "
-                         f"{', '.join(repr(k) for k in bad_keys)}; expected the ints 1..8")
+        raise error(path, f"'directions' has unexpected key(s) "
+                          f"{', '.join(repr(k) for k in bad_keys)}; expected the ints 1..8")
     missing = [d for d in expected if d not in directions]
     if missing:
-        raise _err(path, f"'directions' is missing direction(s) {', '.join(map(str, missing))}")
+        raise error(path, f"'directions' is missing direction(s) {', '.join(map(str, missing))}")
     counts = {k: [] for k in _COUNT_KEYS}
     for d in expected:
         entry = directions[d]
         if not isinstance(entry, dict):
-            raise _err(path, f'direction {d} must be a mapping with a, b, c, found '
-                             f'{type(entry).__name__}')
+            raise error(path, f'direction {d} must be a mapping with a, b, c, found '
+                              f'{type(entry).__name__}')
         extra = [k for k in entry if k not in _COUNT_KEYS]
         if extra:
-            raise _err(path, f"direction {d} has unknown key(s) "
-                             f"{', '.join(repr(k) for k in extra)}; expected a, b, c")
+            raise error(path, f"direction {d} has unknown key(s) "
+                              f"{', '.join(repr(k) for k in extra)}; expected a, b, c")
         for k in _COUNT_KEYS:
             if k not in entry:
-                raise _err(path, f'direction {d} is missing count {k!r}')
+                raise error(path, f'direction {d} is missing count {k!r}')
             v = entry[k]
             if not _is_count(v):
                 shown = f'{v!r:.40}' + ('...' if len(repr(v)) > 40 else '')
-                raise _err(path, f'direction {d} count {k} must be an integer in 0..{MAX_COUNT} (2**53), '
-                                 f'found {shown}')
+                raise error(path, f'direction {d} count {k} must be an integer in 0..{MAX_COUNT} (2**53), '
+                                  f'found {shown}')
             counts[k].append(v)
     provenance = doc.get('provenance', {})
     if provenance is None:
         provenance = {}
     if not isinstance(provenance, dict):
-        raise _err(path, f"'provenance' must be a mapping, found {type(provenance).__name__}")
+        raise error(path, f"'provenance' must be a mapping, found {type(provenance).__name__}")
     why = _unbounded_number(provenance)
     if why:
-        raise _err(path, why)
+        raise error(path, why)
     return PastKnowledge(tuple(counts['a']), tuple(counts['b']), tuple(counts['c']), provenance)
 
 
-def _plain(value, where='provenance'):
-    """value as plain YAML-safe data (dict/list/str/int/float/bool/None); else KnowledgeError text."""
-    if value is None or isinstance(value, (str, bool, int, float, datetime.date)):
-        return value
-    if isinstance(value, dict):
-        out = {}
-        for k, v in value.items():
-            if not (k is None or isinstance(k, (str, bool, int, float))):
-                if hasattr(k, 'item') and callable(k.item):
-                    k = k.item()
-                else:
-                    raise TypeError(f'{where} key {k!r} of type {type(k).__name__} cannot be saved')
-            out[k] = _plain(v, f'{where}.{k}')
-        return out
-    if isinstance(value, (list, tuple)):
-        return [_plain(v, f'{where}[{i}]') for i, v in enumerate(value)]
-    if hasattr(value, 'tolist') and callable(value.tolist):   # numpy array or scalar
-        return _plain(value.tolist(), where)
-    raise TypeError(f'{where} value of type {type(value).__name__} cannot be saved')
-
-
-_HEADER = f"""\
-# caepso-ros2 past knowledge (SPEC 4.4; the paper's Table 1: {FORMAT}, version {VERSION}).
-# For each near direction d of an area, numbered 1..8 clockwise from north-west
-#   1 2 3
-#   8 . 4
-#   7 6 5
-# counted over the area choices of the training runs:
-#   a = times d was the best area to choose (largest true credit among the 8)
-#   b = times d was chosen as a positive-credit area
-#   c = times the chosen d was in fact the best (may exceed b: positive is the perceived credit)
-# Written by caepso_ros.core.knowledge.save_knowledge, read (and validated) by load_knowledge.
-"""
-
-
-def dumps_knowledge(knowledge):
-    """The YAML text save_knowledge writes (raises TypeError if provenance is not plain data)."""
-    if not isinstance(knowledge, PastKnowledge):
-        raise TypeError(f'expected PastKnowledge, got {type(knowledge).__name__}')
-    lines = [_HEADER.rstrip('\n'), f'format: {FORMAT}', f'version: {VERSION}', 'directions:']
-    for i in range(N_DIRECTIONS):
-        lines.append(f'  {i + 1}: {{a: {knowledge.a[i]}, b: {knowledge.b[i]}, c: {knowledge.c[i]}}}')
-    provenance = _plain(knowledge.provenance)
-    if provenance:
-        body = yaml.safe_dump({'provenance': provenance}, default_flow_style=False,
-                              sort_keys=True, allow_unicode=True)
-        lines.append(body.rstrip('\n'))
-    else:
-        lines.append('provenance: {}')
-    return '\n'.join(lines) + '\n'
-
-
-def save_knowledge(path, knowledge):
-    """Write knowledge to path atomically (temp file in the same directory, fsync, os.replace).
-
-    Any problem -> KnowledgeError('<path>: <why>'); the previous file, if any, is left untouched.
-    """
-    path = os.fspath(path)
-    try:
-        text = dumps_knowledge(knowledge)
-    except (TypeError, ValueError, yaml.YAMLError, RecursionError) as exc:
-        raise _err(path, f'cannot save: {exc}') from None
-    # Self-check: what we write must load back as the same counts.
-    try:
-        check = _from_document(path, safe_yaml.safe_load(text))
-    except (KnowledgeError, yaml.YAMLError) as exc:
-        raise _err(path, f'cannot save: internal check failed: {exc}') from None
-    if (check.a, check.b, check.c) != (knowledge.a, knowledge.b, knowledge.c):
-        raise _err(path, 'cannot save: internal check failed: counts do not round-trip')
-    _write_text_atomic(path, text)
-
-
-def _write_text_atomic(path, text):
-    """text to path atomically (caepso_common.files.write_text_atomic); KnowledgeError."""
-    try:
-        write_text_atomic(path, text)
-    except OSError as exc:
-        raise _err(path, f'cannot write: {exc.strerror or exc}') from None
-
-
-def save_learned(path, knowledge):
-    """Write a LearnedKnowledge atomically; it must load back as the same weights (KnowledgeError)."""
-    from . import learned
-    path = os.fspath(path)
-    try:
-        body = yaml.safe_dump(_plain(learned.to_document(knowledge)), default_flow_style=None,
-                              sort_keys=False, allow_unicode=True, width=100)
-    except (TypeError, ValueError, yaml.YAMLError) as exc:
-        raise _err(path, f'cannot save: {exc}') from None
-    text = learned.HEADER + body
-    check = _from_document(path, safe_yaml.safe_load(text))
-    if check.weights != knowledge.weights or check.threshold != knowledge.threshold:
-        raise _err(path, 'cannot save: internal check failed: weights do not round-trip')
-    _write_text_atomic(path, text)
-
-
 __all__ = ['FORMAT', 'VERSION', 'KnowledgeError', 'PastKnowledge', 'counts_from_events',
-           'merge_counts', 'load_knowledge', 'save_knowledge', 'save_learned', 'dumps_knowledge',
-           'direction_score', 'as_table', 'TABLE_LAYOUT']
+           'merge_counts', 'from_document', 'error', 'direction_score', 'as_table', 'TABLE_LAYOUT']

@@ -22,7 +22,8 @@ both engines.
 
 The file (format caepso-learned-knowledge, version 1) holds the weights, the feature definition,
 the map it was fitted for, the decision threshold chosen on held-out maps, the fit's quality on
-them and the provenance; load_learned validates all of it (KnowledgeError, one line).
+them and the provenance; from_document validates all of it (KnowledgeError, one line), and
+caepso_ros.knowledge_io reads and writes the YAML file.
 """
 import math
 
@@ -207,13 +208,3 @@ def from_document(path, doc, err):
         if not isinstance(doc.get(key, {}) or {}, dict):
             raise err(path, f'{key!r} must be a mapping, found {type(doc[key]).__name__}')
     return LearnedKnowledge(weights, g, t, doc.get('quality') or {}, doc.get('provenance') or {})
-
-
-HEADER = f"""\
-# caepso-ros2 learned knowledge ({FORMAT}, version {VERSION}; SPEC 4.5).
-# A ridge regression from the 5 x 5 window of perceived credits around an area to "the area holds a
-# survivor", fitted on the training runs' worlds. weights: 25 for the window's credits divided by
-# their maximum (window order of grid.WINDOW_OFFSETS, row by row), 25 for its off-map cells, 1
-# constant. threshold: the score from which an area is worth exploiting (chosen on held-out maps).
-# Written by caepso_ros.core.learned, read (and validated) by caepso_ros.core.knowledge.load_knowledge.
-"""

@@ -64,7 +64,7 @@ def main(a):
         knowledge = a.knowledge or bundled_knowledge()
         if not knowledge:
             raise UsageError('caepso run: no bundled knowledge file found; pass --knowledge FILE or --no-knowledge')
-        from caepso_ros.core.knowledge import load_knowledge
+        from caepso_ros.knowledge_io import load_knowledge
         from caepso_ros.core.learned import LearnedKnowledge
         kind = 'learned' if isinstance(load_knowledge(knowledge), LearnedKnowledge) else 'past'
     spec = SwarmSpec(controller=a.controller, knowledge_file=knowledge, mode=a.mode).with_world(

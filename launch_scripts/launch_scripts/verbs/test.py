@@ -32,7 +32,7 @@ def main(a):
     from ..experiment import METHODS, test
     from ..paper import ci95
     if a.methods is None:
-        from caepso_ros.core.knowledge import load_knowledge
+        from caepso_ros.knowledge_io import load_knowledge
         from caepso_ros.core.learned import LearnedKnowledge
         a.methods = 'caepso+lk' if isinstance(load_knowledge(a.knowledge), LearnedKnowledge) else 'caepso+pk'
     methods = tuple(m.strip() for m in a.methods.split(','))
