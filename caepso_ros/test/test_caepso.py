@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from caepso_common.protocol import (EXPLOIT, EXPLORE, INITIAL, NEIGHBOR_OBSERVATION,
                                     NEIGHBOR_SPECULATION, OBSERVATION_FLAGS, SELF_OBSERVATION,
-                                    SELF_SPECULATION, SPECULATION_FLAGS, KnowledgeShare)
+                                    SELF_SPECULATION, SPECULATION_FLAGS, KnowledgeShare, MaskCell)
 
 from caepso_ros.core.caepso import NO_MAP_VALUE
 from caepso_ros.core.knowledge import PastKnowledge
@@ -231,7 +231,7 @@ def sharing_robot(peer_expertness):
 def own_expertness_at_share(ctrl):
     # R, P after this step's credit update: one more positive-area reward
     r, p = ctrl.credit.total_reward + 1.0, ctrl.credit.total_punishment
-    return ctrl._n_self_obs + (r - p) / (r + p + 1)
+    return ctrl._mask.self_observations() + (r - p) / (r + p + 1)
 
 
 def test_a_non_expert_never_sends_speculation_cells():
@@ -258,7 +258,7 @@ def test_the_strictly_more_expert_also_sends_speculations():
     # exactly what Mask.cells_to_share(True) gives
     assert m.cells == ctrl._mask.cells_to_share(True)
     e = m.expertness
-    assert e == pytest.approx(ctrl._n_self_obs + ctrl.credit.ratio())
+    assert e == pytest.approx(ctrl._mask.self_observations() + ctrl.credit.ratio())
 
 
 def test_speculation_cells_are_merged_only_from_a_strictly_more_expert_sender():
@@ -294,10 +294,16 @@ def test_hostile_shares_never_raise_a_mask_value(cells, expertness):
 @given(st.lists(st.tuples(st.sampled_from(['spec', 'obs', 'leave', 'merge']),
                           st.integers(0, 624), st.floats(0.0, 5.0),
                           st.sampled_from(OBSERVATION_FLAGS + SPECULATION_FLAGS)), max_size=30))
-def test_share_cache_equals_cells_to_share(ops):
+def test_share_cache_equals_the_cells_of_the_mask(ops):
+    """The cached cells_to_share, rebuilt only at the cells the mask's methods changed, equal the
+    cells built afresh from its values and flags; its self-observation count equals the flags'."""
     ctrl = make_controller('caepso', 0, P, 1)
     ctrl.step(obs(0, 250.5, 250.5, credit=window(4.0, default=4.0), initial_map=flat(4.0)), [])
-    m = ctrl._mask     # the Mask itself: the cache must give what it gives
+    m = ctrl._mask
+
+    def fresh(include_speculation):
+        wanted = OBSERVATION_FLAGS + (SPECULATION_FLAGS if include_speculation else ())
+        return tuple(MaskCell(i, m.values[i], f) for i, f in enumerate(m.flags) if f in wanted)
     for op, i, v, f in ops:
         if op == 'obs':
             ctrl._observe(i)
@@ -310,7 +316,9 @@ def test_share_cache_equals_cells_to_share(ops):
             w = window_from_map([v] * 625, r, c)
             ctrl._perceive(obs(0, c * 20 + 10.5, r * 20 + 10.5, credit=w), ())
         for spec in (False, True):
-            assert ctrl._shared_cells(spec) == m.cells_to_share(spec)
+            assert m.cells_to_share(spec) == fresh(spec)
+        assert m.self_observations() == m.flags.count(SELF_OBSERVATION)
+        assert (m.arrays()[0].ravel().tolist(), m.arrays()[1].ravel().tolist()) == (m.values, m.flags)
 
 
 def test_an_area_holding_a_survivor_it_cannot_rescue_is_not_observed():

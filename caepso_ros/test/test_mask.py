@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from caepso_ros.core.mask import Mask, expertness, validate_cell
+from caepso_ros.core.mask import Mask, validate_cell
 from caepso_common import grid
 from caepso_common.protocol import (INITIAL, NEIGHBOR_OBSERVATION, NEIGHBOR_SPECULATION,
                                     OBSERVATION_FLAGS, SELF_OBSERVATION, SELF_SPECULATION,
@@ -387,13 +387,13 @@ def test_as_arrays():
     assert m.value(0) == 6.0   # a copy
 
 
-def test_expertness_by_hand():
-    assert expertness(0, 0, 0) == 0.0
-    assert expertness(3, 10, 0) == pytest.approx(3 + 10 / 11)
-    assert expertness(3, 0, 10) == pytest.approx(3 - 10 / 11)
-    assert expertness(5, 30, 10) == pytest.approx(5 + 20 / 41)
-    assert expertness(2, 7.5, 7.5) == 2.0
-    with pytest.raises(ValueError):
-        expertness(1, -1, 0)
-    with pytest.raises(ValueError):
-        expertness(1, 0, float('nan'))
+def test_expertness_counts_self_observations_once_and_adds_the_reward_part():
+    m = Mask([2.0] * N)
+    assert m.expertness(0.0) == 0.0
+    m.observe(3)
+    m.observe(3)                      # the same area again: still one
+    m.merge([MaskCell(index=4, value=0.0, flag=SELF_OBSERVATION)], True)   # a peer's: not own
+    m.observe(7)
+    assert m.self_observations() == 2 == m.flags.count(SELF_OBSERVATION)
+    assert m.expertness(10 / 11) == pytest.approx(2 + 10 / 11)
+    assert m.expertness(-0.5) == 1.5

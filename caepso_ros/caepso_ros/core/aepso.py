@@ -49,6 +49,7 @@ Obstacles [C]: every steered move (travel, relocation, sweep, help, random headi
 obstacle would block is rotated by +-45, +-90, +-135, 180 degrees, first free one wins.
 """
 import math
+from typing import NamedTuple, Optional
 
 from caepso_common.grid import WINDOW_CENTER
 from caepso_common.protocol import (BOUNDARY, EXPLOIT, EXPLORE, HELP, OBSTACLE, AreaChoice, Help,
@@ -61,6 +62,19 @@ from .help import HelpManager
 from .motion import Coverage, Eq6Scorer, avoid, eq6_candidates, heading, inertia_weight, steer
 
 TWO_PI = 2.0 * math.pi
+
+
+class Move(NamedTuple):
+    """What one decision rule of a step chose: the velocity, the behaviour, the target area
+    (-1, -1: none) and the near-area choice the world scores (only a choice of Eq. 6's near
+    areas carries one)."""
+
+    vx: float
+    vy: float
+    behaviour: int
+    target_row: int
+    target_col: int
+    choice: Optional[AreaChoice] = None
 
 
 class AEPSOController(Controller):
@@ -285,7 +299,7 @@ class AEPSOController(Controller):
             self.reloc_left = 0
             vx, vy = steer(x, y, ht[0], ht[1], vmax, obst, c2)
             a = p.area_size
-            return vx, vy, HELP, min(int(ht[1]) // a, self.grid - 1), min(int(ht[0]) // a, self.grid - 1), None
+            return Move(vx, vy, HELP, min(int(ht[1]) // a, self.grid - 1), min(int(ht[0]) // a, self.grid - 1))
         # b. relocation in progress
         if self.reloc_left > 0:
             return self._relocate_step(obs, obst)
@@ -296,7 +310,7 @@ class AEPSOController(Controller):
             else:
                 tx, ty = env.area_center(self.target[0], self.target[1], p.area_size)
                 vx, vy = steer(x, y, tx, ty, vmax, obst, c2)
-                return vx, vy, EXPLORE, self.target[0], self.target[1], None
+                return Move(vx, vy, EXPLORE, self.target[0], self.target[1])
         # Algorithm 2: a zero area -> choose a new one; low performance -> explore; suspend or
         # boundary -> relocation; else Eq. 6.
         if not self._exploitable(obs):
@@ -324,7 +338,7 @@ class AEPSOController(Controller):
                 choice = AreaChoice(obs.area_row, obs.area_col, n, obs.window_credit[idx] > 0.0)
             tx, ty = env.area_center(tgt[0], tgt[1], p.area_size)
             vx, vy = steer(x, y, tx, ty, p.vmax, obst, self._clear2)
-            return vx, vy, EXPLORE, tgt[0], tgt[1], choice
+            return Move(vx, vy, EXPLORE, tgt[0], tgt[1], choice)
         # no target: a free heading
         if env.near_border(x, y, p.size, p.boundary_margin):
             return self._start_relocation(obs, obst)
@@ -332,7 +346,7 @@ class AEPSOController(Controller):
             self.heading = TWO_PI * self.uniform()
         vx, vy = heading(self.heading, p.vmax)
         vx, vy = avoid(x, y, vx, vy, obst, self._clear2)
-        return vx, vy, EXPLORE, -1, -1, None
+        return Move(vx, vy, EXPLORE, -1, -1)
 
     def _start_relocation(self, obs, obst, suspend=False):
         """Boundary condition (near the border: a heading towards the middle) or suspend factor (no
@@ -358,7 +372,7 @@ class AEPSOController(Controller):
         self.reloc_left -= 1
         vx, vy = heading(self.reloc_heading, self.params.vmax)
         vx, vy = avoid(obs.x, obs.y, vx, vy, obst, self._clear2)
-        return vx, vy, BOUNDARY, -1, -1, None
+        return Move(vx, vy, BOUNDARY, -1, -1)
 
     def _exploit(self, obs, obst, surv):
         p = self.params
@@ -393,4 +407,4 @@ class AEPSOController(Controller):
                 if stall or rev <= 0 or self.cov.reveal(x + svx, y + svy) > rev:
                     self.sweep_steps += 1
                     vx, vy = svx, svy
-        return vx, vy, EXPLOIT, obs.area_row, obs.area_col, None
+        return Move(vx, vy, EXPLOIT, obs.area_row, obs.area_col)

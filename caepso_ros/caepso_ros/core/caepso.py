@@ -35,8 +35,7 @@ Additions to AEPSO (aepso.py), in the order of a step:
 import math
 import operator
 
-from caepso_common.protocol import (NEIGHBOR_OBSERVATION, OBSERVATION_FLAGS, SELF_OBSERVATION,
-                                    SELF_SPECULATION, SPECULATION_FLAGS, MaskCell)
+from caepso_common.protocol import NEIGHBOR_OBSERVATION, SELF_OBSERVATION
 
 from .aepso import AEPSOController
 from .knowledge import direction_score
@@ -68,18 +67,8 @@ class CAEPSOController(AEPSOController):
                              f'this map has {self.grid} x {self.grid} areas')
         self._scored_window = None     # learned: the last window scored (skipped when unchanged)
         self._peer_e = {}              # sender id -> (step, expertness) of its last share
-        self._n_self_obs = 0
-        # share cache: the cells Mask.cells_to_share would return, rebuilt only where the mask
-        # changed (a rebuild of 625 cells every share_period steps would dominate a step's cost)
-        n = self.grid * self.grid
-        self._slots = [None] * n       # MaskCell of every cell with a shared flag
-        self._obs_slots = [None] * n   # ... of the observation cells only
-        self._dirty = bytearray(n)
-        self._dirty_list = []
-        self._shared = [None, None]    # cached tuples: [observations only, all]
         self._merged = {}              # sender id -> (cells object, sender_more_expert) merged
         self._map_empty = False        # every mask value is 0 (it stays so: values only fall)
-        self._arrays = None            # cached mask() arrays
         self._spec_area = -1           # area and window of the last speculation
         self._spec_window = ()
         self.observations = 0
@@ -99,56 +88,18 @@ class CAEPSOController(AEPSOController):
                 self._mask = Mask(obs.initial_map, grid=self.grid)
             else:
                 self._mask = Mask([NO_MAP_VALUE] * (self.grid * self.grid), grid=self.grid)
-            self._arrays = None
-            self._dirty_list = list(range(self.grid * self.grid))
-            self._dirty = bytearray([1]) * (self.grid * self.grid)
         return super().step(obs, inbox)
-
-    # ---------------------------------------------------------------- share cache
-    def _touch(self, index):
-        self._arrays = None
-        if not self._dirty[index]:
-            self._dirty[index] = 1
-            self._dirty_list.append(index)
-
-    def _shared_cells(self, include_speculation):
-        """Equal to Mask.cells_to_share(include_speculation), from the cache."""
-        if self._dirty_list:
-            values, flags = self._mask.values, self._mask.flags
-            slots, obs_slots = self._slots, self._obs_slots
-            for i in self._dirty_list:
-                self._dirty[i] = 0
-                f = flags[i]
-                if f in OBSERVATION_FLAGS:
-                    slots[i] = obs_slots[i] = MaskCell(i, values[i], f)
-                elif f in SPECULATION_FLAGS:
-                    slots[i] = MaskCell(i, values[i], f)
-                    obs_slots[i] = None
-                else:
-                    slots[i] = obs_slots[i] = None
-            self._dirty_list = []
-            self._shared = [None, None]
-        k = 1 if include_speculation else 0
-        cells = self._shared[k]
-        if cells is None:
-            cells = self._shared[k] = tuple(filter(None, self._slots if k else self._obs_slots))
-        return cells
 
     def mask(self):
         """(values (25, 25) float64, flags (25, 25) uint8), read-only, rebuilt only after a change
         (the robot node asks every step)."""
-        if self._arrays is None:
-            values, flags = self._mask.as_arrays()
-            values.flags.writeable = False
-            flags.flags.writeable = False
-            self._arrays = (values, flags)
-        return self._arrays
+        return self._mask.arrays()
 
     @property
     def expertness(self):
-        """Expertness E = self-observations + (R - P)/(R + P + 1) (SPEC 4.3 e): a robot that mapped
-        more areas ranks higher when peers decide whose speculations to take."""
-        return self._n_self_obs + self.credit.ratio()
+        """Expertness E (SPEC 4.3 e, Mask.expertness): a robot that mapped more areas ranks higher
+        when peers decide whose speculations to take."""
+        return self._mask.expertness(self.credit.ratio())
 
     # ---------------------------------------------------------------- hooks
     def _index(self, obs):
@@ -157,11 +108,7 @@ class CAEPSOController(AEPSOController):
     def _leave_force(self, index):
         if not self.params.leave_force:
             return
-        m = self._mask
-        before = (m.values[index], m.flags[index])
-        m.leave_force(index, self.params.leave_cut)
-        if (m.values[index], m.flags[index]) != before:
-            self._touch(index)      # an unchanged cell keeps the shared tuple (receivers skip it)
+        if self._mask.leave_force(index, self.params.leave_cut):
             self.leave_forces += 1
 
     def _on_enter(self, obs):
@@ -179,12 +126,7 @@ class CAEPSOController(AEPSOController):
         # area), another call cannot change anything: skip it (the literal illusion only grows).
         if self.params.speculation and (idx != self._spec_area
                                         or not all(map(operator.ge, w, self._spec_window))):
-            if m.speculate(obs.area_row, obs.area_col, w):
-                g = self.grid
-                for dr, dc in env.WINDOW_OFFSETS:
-                    r, c = obs.area_row + dr, obs.area_col + dc
-                    if 0 <= r < g and 0 <= c < g:
-                        self._touch(r * g + c)
+            m.speculate(obs.area_row, obs.area_col, w)
         self._spec_area, self._spec_window = idx, w
         if obstacle_ids:
             self._record_obstacles(obs)
@@ -200,12 +142,7 @@ class CAEPSOController(AEPSOController):
         w = obs.window_credit
         if self.params.speculation and w != self._scored_window:
             self._scored_window = w
-            v = self._learned.value(self._learned.score(w))
-            f = m.flags[idx]
-            if v < m.values[idx] and f != SELF_OBSERVATION and f != NEIGHBOR_OBSERVATION:
-                m.values[idx] = v
-                m.flags[idx] = SELF_SPECULATION
-                self._touch(idx)
+            m.lower(idx, self._learned.value(self._learned.score(w)))
         if obstacle_ids:
             self._record_obstacles(obs)
         if m.flags[idx] != SELF_OBSERVATION and not self._other_type_here and self._swept_now():
@@ -213,8 +150,6 @@ class CAEPSOController(AEPSOController):
 
     def _observe(self, idx):
         self._mask.observe(idx)
-        self._touch(idx)
-        self._n_self_obs = self._mask.self_observations()
         self.observations += 1
         if self.params.suspend_on_observation:
             self.suspend = 0
@@ -319,12 +254,7 @@ class CAEPSOController(AEPSOController):
         if not todo:
             return
         before = m.rejected_cells
-        if m.merge(todo, expert):
-            n = self.grid * self.grid
-            for c in todo:
-                i = c.index
-                if isinstance(i, int) and 0 <= i < n:
-                    self._touch(i)
+        m.merge(todo, expert)
         if m.rejected_cells != before:
             self.rejected += 1
 
@@ -335,4 +265,4 @@ class CAEPSOController(AEPSOController):
         heard = [pe for s, pe in sorted(self._peer_e.items()) if pe[0] >= oldest]
         expert = bool(heard) and all(e > pe[1] for pe in heard)
         b = self.best
-        self.outbox.share(e, b.x, b.y, b.fitness, self._shared_cells(expert))
+        self.outbox.share(e, b.x, b.y, b.fitness, self._mask.cells_to_share(expert))

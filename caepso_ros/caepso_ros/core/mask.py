@@ -11,6 +11,10 @@ It starts as the noisy map the robot receives at step 0 (flags INITIAL) and only
   always (0, NEIGHBOR_OBSERVATION), speculations only from a strictly more expert sender
   (min, NEIGHBOR_SPECULATION), never over an own observation. Hostile cells are refused and
   counted in `rejected_cells`; merge never raises and never raises a value.
+
+What a robot shares (cells_to_share) and shows (arrays) is cached and rebuilt only at the cells
+that changed since: every change goes through a method here, which marks its cell. Expertness
+(SPEC 4.3 e) is the mask's count of self-observations plus the reward part the credit keeps.
 """
 import math
 
@@ -106,7 +110,23 @@ class Mask:
         self.values = values
         self.flags = [INITIAL] * self.n_cells
         self.rejected_cells = 0
+        self.n_self_observations = 0
         self._window = _window_table(grid)
+        # the share cache: a rebuild of every cell each share period would dominate a robot's step
+        n = self.n_cells
+        self._slots = [None] * n        # MaskCell of every cell with a shared flag
+        self._obs_slots = [None] * n    # ... of the observation cells only
+        self._dirty = bytearray([1]) * n
+        self._dirty_list = list(range(n))
+        self._shared = [None, None]     # the cached tuples: [observations only, all]
+        self._arrays = None             # the cached read-only arrays()
+
+    def _touch(self, index):
+        """Cell `index` changed: the caches rebuild it."""
+        self._arrays = None
+        if not self._dirty[index]:
+            self._dirty[index] = 1
+            self._dirty_list.append(index)
 
     # -- access -------------------------------------------------------------------------------
     def _check_index(self, index):
@@ -155,17 +175,34 @@ class Mask:
                     continue
                 values[idx] = float(perceived)
                 flags[idx] = SELF_SPECULATION
+                self._touch(idx)
                 fell += 1
         return fell
+
+    def lower(self, index, value):
+        """min(mask, value) at one cell that is not an observation, SELF_SPECULATION if it fell
+        (a learned model's score of the window perceived now); returns whether it fell."""
+        index = self._check_index(index)
+        f = self.flags[index]
+        if value < self.values[index] and f != SELF_OBSERVATION and f != NEIGHBOR_OBSERVATION:
+            self.values[index] = value
+            self.flags[index] = SELF_SPECULATION
+            self._touch(index)
+            return True
+        return False
 
     def observe(self, index):
         """The area is fully mapped: value 0, SELF_OBSERVATION (always)."""
         index = self._check_index(index)
+        if self.flags[index] != SELF_OBSERVATION:
+            self.n_self_observations += 1
         self.values[index] = 0.0
         self.flags[index] = SELF_OBSERVATION
+        self._touch(index)
 
     def leave_force(self, index, cut):
-        """Cut the value by the fraction `cut` (0 < cut < 1), SELF_SPECULATION; not on observations."""
+        """Cut the value by the fraction `cut` (0 < cut < 1), SELF_SPECULATION; not on observations.
+        Returns whether the cell changed."""
         index = self._check_index(index)
         try:
             ok = 0.0 < cut < 1.0
@@ -174,17 +211,41 @@ class Mask:
         if not ok:
             raise ValueError(f'leave force cut must be in (0, 1), got {cut!r}')
         if self.flags[index] in OBSERVATION_FLAGS:
-            return
+            return False
+        before = (self.values[index], self.flags[index])
         self.values[index] = self.values[index] * (1.0 - cut)
         self.flags[index] = SELF_SPECULATION
+        if (self.values[index], SELF_SPECULATION) == before:
+            return False           # an unchanged cell keeps the shared tuple (receivers skip it)
+        self._touch(index)
+        return True
 
     # -- sharing ------------------------------------------------------------------------------
     def cells_to_share(self, include_speculation):
-        """Observation cells always, speculation cells only if include_speculation; sorted by index."""
-        wanted = _KNOWN_SHARED_FLAGS if include_speculation else OBSERVATION_FLAGS
-        values = self.values
-        return tuple(MaskCell(index=i, value=values[i], flag=f)
-                     for i, f in enumerate(self.flags) if f in wanted)
+        """Observation cells always, speculation cells only if include_speculation; sorted by index.
+
+        The same tuple (of the same MaskCell objects) while nothing changed, and a changed mask
+        rebuilds only the cells that changed: receivers and the radio recognise what they saw."""
+        if self._dirty_list:
+            values, flags, dirty = self.values, self.flags, self._dirty
+            slots, obs_slots = self._slots, self._obs_slots
+            for i in self._dirty_list:
+                dirty[i] = 0
+                f = flags[i]
+                if f in OBSERVATION_FLAGS:
+                    slots[i] = obs_slots[i] = MaskCell(i, values[i], f)
+                elif f in SPECULATION_FLAGS:
+                    slots[i] = MaskCell(i, values[i], f)
+                    obs_slots[i] = None
+                else:
+                    slots[i] = obs_slots[i] = None
+            self._dirty_list = []
+            self._shared = [None, None]
+        k = 1 if include_speculation else 0
+        cells = self._shared[k]
+        if cells is None:
+            cells = self._shared[k] = tuple(filter(None, self._slots if k else self._obs_slots))
+        return cells
 
     def merge(self, cells, sender_more_expert):
         """Merge cells heard from a peer; returns how many own cells changed. Never raises.
@@ -230,12 +291,20 @@ class Mask:
                 values[index] = value
                 flags[index] = NEIGHBOR_SPECULATION
                 changed += 1
+            else:
+                continue
+            self._touch(index)
         return changed
 
     # -- summaries ----------------------------------------------------------------------------
     def self_observations(self):
         """How many areas this robot observed itself (counted in its expertness)."""
-        return self.flags.count(SELF_OBSERVATION)
+        return self.n_self_observations
+
+    def expertness(self, reward_ratio):
+        """E = n + (R - P) / (R + P + 1) (SPEC 4.3 e): n the self-observations counted here, the
+        reward part (credit.CreditAssignment.ratio) kept by the robot's credit assignment."""
+        return self.n_self_observations + reward_ratio
 
     def observations(self):
         """How many areas are observed, by this robot or a neighbour: their values are final."""
@@ -248,14 +317,12 @@ class Mask:
         flags = np.array(self.flags, dtype=np.uint8).reshape(self.grid, self.grid)
         return values, flags
 
-
-def expertness(self_observations, total_reward, total_punishment):
-    """E = n + (R - P) / (R + P + 1) (SPEC 4.3 e); R and P are magnitudes, both >= 0."""
-    n = float(self_observations)
-    r = float(total_reward)
-    p = float(total_punishment)
-    if not (math.isfinite(n) and math.isfinite(r) and math.isfinite(p)) or r < 0.0 or p < 0.0 \
-            or n < 0.0:
-        raise ValueError(f'expertness needs finite n, R, P >= 0, got n={self_observations!r} '
-                         f'R={total_reward!r} P={total_punishment!r}')
-    return n + (r - p) / (r + p + 1.0)
+    def arrays(self):
+        """as_arrays(), read-only and rebuilt only after a change (a robot node shows its mask
+        every few steps)."""
+        if self._arrays is None:
+            values, flags = self.as_arrays()
+            values.flags.writeable = False
+            flags.flags.writeable = False
+            self._arrays = (values, flags)
+        return self._arrays
