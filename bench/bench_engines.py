@@ -12,7 +12,7 @@ import sys
 import tempfile
 import time
 
-from launch_scripts.engine_inprocess import run_inprocess
+from launch_scripts.engines.inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
 
 
@@ -34,7 +34,7 @@ def bench_inprocess(steps, seed, controllers):
 
 
 def bench_ros(steps, seed, robot_counts, controller):
-    from launch_scripts.engine_ros import run_ros
+    from launch_scripts.engines.ros import run_ros
     for n in robot_counts:
         spec = SwarmSpec(controller=controller).with_world(seed=seed, robots=n, max_steps=steps,
                                                            end_when_done=False)

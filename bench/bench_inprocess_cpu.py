@@ -10,7 +10,7 @@ right before or after this one.
 import argparse
 import time
 
-from launch_scripts.engine_inprocess import run_inprocess
+from launch_scripts.engines.inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
 
 

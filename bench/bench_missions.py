@@ -14,7 +14,7 @@ import sys
 import tempfile
 import time
 
-from launch_scripts.engine_ros import run_ros
+from launch_scripts.engines.ros import run_ros
 from launch_scripts.processes import DomainLease, command_line, start, stop_all
 from launch_scripts.swarm import SwarmSpec, process_list, serving_missions
 

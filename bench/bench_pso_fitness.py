@@ -19,9 +19,9 @@ import sys
 from world_sim.core.peer_gate import PeerAdmission
 from world_sim.core.swarm_step import SwarmStep
 
-from launch_scripts import experiment
-from launch_scripts.engine_inprocess import answer_step, controller_failure, make_swarm
-from launch_scripts.paper import ci95
+from launch_scripts.batch import experiment
+from launch_scripts.engines.inprocess import answer_step, controller_failure, make_swarm
+from launch_scripts.batch.paper import ci95
 from launch_scripts.swarm import SwarmSpec
 
 

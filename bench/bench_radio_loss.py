@@ -12,10 +12,10 @@ import os
 import sys
 import tempfile
 
-from launch_scripts import experiment
+from launch_scripts.batch import experiment
 from launch_scripts.knowledge_files import PAST_KNOWLEDGE, bundled_knowledge
-from launch_scripts.experiment import parse_seeds
-from launch_scripts.paper import ci95
+from launch_scripts.batch.experiment import parse_seeds
+from launch_scripts.batch.paper import ci95
 from launch_scripts.swarm import SwarmSpec
 
 

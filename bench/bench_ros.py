@@ -24,7 +24,7 @@ import tempfile
 import threading
 from dataclasses import replace
 
-from launch_scripts.engine_ros import run_ros
+from launch_scripts.engines.ros import run_ros
 from launch_scripts.processes import DomainLease
 from launch_scripts.swarm import SwarmSpec
 

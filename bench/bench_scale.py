@@ -29,7 +29,7 @@ import time
 import uuid
 from dataclasses import replace
 
-from launch_scripts.engine_ros import run_ros
+from launch_scripts.engines.ros import run_ros
 from launch_scripts.swarm import SwarmSpec
 
 STEPS = {5: 3000, 10: 1500, 20: 800, 50: 300}

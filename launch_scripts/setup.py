@@ -19,7 +19,7 @@ def files(pattern):
 setup(
     name=package_name,
     version='0.1.0',
-    packages=[package_name, package_name + '.bags', package_name + '.verbs'],
+    packages=[package_name] + [f'{package_name}.{sub}' for sub in ('bags', 'batch', 'engines', 'verbs')],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -17,7 +17,7 @@ from world_sim.core.world import World
 from caepso_ros.core.motion import clamp, inertia_weight
 from caepso_ros.core.params import ControllerParams
 from caepso_ros.core.registry import make_controller
-from launch_scripts.engine_inprocess import answer_step
+from launch_scripts.engines.inprocess import answer_step
 
 from sim_helpers import ScriptedWorld, drive, obs, share, window
 

@@ -4,7 +4,7 @@ A `SwarmSpec` holds the world configuration, the controller of each robot, the r
 parameters and the knowledge file. `process_list(spec)` turns it into the processes of the
 distributed system (one world; one robot per id, or robots_per_process robot nodes per
 process). The ROS launch file (launch/swarm.launch.py)
-and the project's own launcher (engine_ros.py) both read this list, so they cannot drift apart.
+and the project's own launcher (engines/ros.py) both read this list, so they cannot drift apart.
 """
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Tuple

@@ -7,7 +7,7 @@ from world_sim.core.config import WorldConfig
 from world_sim.core.peer_gate import PeerAdmission
 from world_sim.core.swarm_step import SwarmStep
 from caepso_common.protocol import HELP_REQUEST, Help
-from launch_scripts.engine_inprocess import answer_step, make_swarm
+from launch_scripts.engines.inprocess import answer_step, make_swarm
 from launch_scripts.swarm import SwarmSpec
 
 

@@ -27,7 +27,7 @@ import helpers
 from helpers import exe, spawn, stop, wait_for_output
 
 from launch_scripts.knowledge_files import bundled_knowledge
-from launch_scripts.engine_ros import run_ros
+from launch_scripts.engines.ros import run_ros
 from launch_scripts.processes import DomainLease
 from launch_scripts.summary_from_messages import FINISHED, RADIO_KEYS, SUMMARY_KEYS, UNKNOWN_KEYS
 from launch_scripts.swarm import RECORDER_NODE, SwarmSpec

@@ -21,8 +21,8 @@ import pytest
 
 from caepso_ros.core.knowledge import PastKnowledge
 from caepso_ros.knowledge_io import load_knowledge, save_knowledge
-from launch_scripts.engine_inprocess import run_inprocess
-from launch_scripts.engine_ros import RunFailed, run_ros
+from launch_scripts.engines.inprocess import run_inprocess
+from launch_scripts.engines.ros import RunFailed, run_ros
 from launch_scripts.swarm import SwarmSpec
 from swarm_harness import assert_same_radio
 

@@ -28,8 +28,8 @@ import pytest
 import helpers
 from swarm_harness import (Watcher, assert_same_radio, kinds, marked_processes, process_spec, radio_accounting,
                            read_run, start_swarm_watched, command, wait_exit)
-from launch_scripts.engine_inprocess import run_inprocess
-from launch_scripts.engine_ros import run_ros
+from launch_scripts.engines.inprocess import run_inprocess
+from launch_scripts.engines.ros import run_ros
 from launch_scripts.swarm import SwarmSpec
 
 pytestmark = pytest.mark.timeout(300)

@@ -20,7 +20,7 @@ from swarm_harness import marked_processes, read_run, wait_exit, wait_no_marked
 from test_faults import _marked_env
 from caepso_ros.core.knowledge import PastKnowledge
 from caepso_ros.knowledge_io import load_knowledge, save_knowledge
-from launch_scripts.engine_inprocess import run_inprocess
+from launch_scripts.engines.inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
 
 pytestmark = pytest.mark.timeout(300)

@@ -30,7 +30,7 @@ from swarm_harness import Watcher, read_run, start_swarm, wait_exit
 from caepso_msgs import msg as m
 from caepso_ros.robot_node import RobotNode
 from caepso_ros.session import DROP_REASONS
-from launch_scripts.engine_inprocess import run_inprocess
+from launch_scripts.engines.inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
 from caepso_common import conversions as conv
 from world_sim.core.config import WorldConfig

@@ -27,7 +27,7 @@ from pathlib import Path
 import pytest
 
 import helpers
-from launch_scripts import experiment, runs
+from launch_scripts.batch import experiment, runs
 from launch_scripts.knowledge_files import PAST_KNOWLEDGE, bundled_knowledge
 from launch_scripts.swarm import SwarmSpec
 
@@ -527,7 +527,7 @@ def test_a_hostile_sweep_file_is_one_line(tmp_path, name):
 def test_the_largest_grid_is_checked_in_bounded_time(tmp_path):
     """Case 10: the most points a sweep takes, checked at once (linear; a progress line on stderr
     while it takes more than a second), then a duplicate point refused in one line."""
-    from launch_scripts.sweep import MAX_POINTS, SweepError, sweep_from_mapping
+    from launch_scripts.batch.sweep import MAX_POINTS, SweepError, sweep_from_mapping
     side = int(round(MAX_POINTS ** 0.5))
     grid = {'comm_range': [float(v) for v in range(1, side + 1)], 'radio_loss': [v / side for v in range(side)]}
     t0 = time.monotonic()
@@ -569,7 +569,7 @@ import resource, signal, sys
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (64 * 1024, 64 * 1024))   # events (1 KB) fit, trajectories do not
 from launch_scripts.swarm import SwarmSpec
-from launch_scripts.engine_inprocess import run_inprocess
+from launch_scripts.engines.inprocess import run_inprocess
 try:
     run_inprocess(SwarmSpec(controller='random').with_world(max_steps=3000, end_when_done=False), out_dir=sys.argv[1])
 except OSError as e:

@@ -192,7 +192,7 @@ def test_no_module_imports_itself_back_through_others():
     modules = project_modules()
     assert 'launch_scripts.cli' in modules and 'caepso_common.protocol' in modules
     graph = import_graph(modules)
-    assert 'launch_scripts.swarm' in graph['launch_scripts.experiment']   # relative imports are read
+    assert 'launch_scripts.swarm' in graph['launch_scripts.batch.experiment']   # relative imports are read
     assert import_circles(graph) == []
 
 

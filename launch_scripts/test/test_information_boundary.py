@@ -21,7 +21,7 @@ import pytest
 from caepso_ros.core import registry
 from caepso_ros.core.baselines import RandomController, detected_obstacles
 from caepso_ros.core.motion import steer
-from launch_scripts.engine_inprocess import run_inprocess
+from launch_scripts.engines.inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
 from caepso_common import grid, illusion, protocol
 from world_sim.core.config import WorldConfig
@@ -324,7 +324,7 @@ def test_the_seed_probe_finds_the_run_seed_when_a_robot_holds_it():
 
 def test_two_robots_of_a_run_get_their_own_seeds_never_the_run_seed():
     from caepso_common import rng
-    from launch_scripts.engine_inprocess import make_swarm
+    from launch_scripts.engines.inprocess import make_swarm
     _, _, controllers = make_swarm(SEED_SPEC)
     seeds = [controllers[i].seed for i in sorted(controllers)]
     assert seeds == [rng.robot_seed(SEED_RUN, i) for i in sorted(controllers)]

@@ -18,8 +18,8 @@ from caepso_ros.core import learned
 from caepso_ros.core.caepso import CAEPSOController
 from caepso_ros.knowledge_io import KnowledgeError, load_knowledge, save_learned
 from caepso_ros.core.params import ControllerParams
-from launch_scripts.engine_inprocess import run_inprocess
-from launch_scripts.learning import VALIDATION_OFFSET, fit, with_threshold, world_maps
+from launch_scripts.engines.inprocess import run_inprocess
+from launch_scripts.batch.learning import VALIDATION_OFFSET, fit, with_threshold, world_maps
 from launch_scripts.swarm import SwarmSpec
 from world_sim.core.config import WorldConfig
 from world_sim.core.world import World

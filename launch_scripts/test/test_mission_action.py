@@ -20,7 +20,7 @@ import pytest
 
 import helpers
 from helpers import spawn, stop, wait_for_output
-from launch_scripts.engine_inprocess import run_inprocess
+from launch_scripts.engines.inprocess import run_inprocess
 from launch_scripts.launch_args import spec_from_arguments
 from world_sim.core.config import WorldConfig
 from world_sim.core.mission import goal_refusal, mission_config, mission_dir, result_fields

@@ -149,7 +149,7 @@ def test_run_summary_from_dicts():
 def test_every_key_of_an_inprocess_summary_is_carried_or_named_unknown():
     """The in-process engine's summary.json against the two lists (test_bags checks the ros engine's):
     a key the engine adds has to be put in SUMMARY_KEYS or UNKNOWN_KEYS, and the docstring with it."""
-    from launch_scripts.engine_inprocess import run_inprocess
+    from launch_scripts.engines.inprocess import run_inprocess
     from launch_scripts.swarm import SwarmSpec
     summary, _ = run_inprocess(SwarmSpec(controller='linear').with_world(max_steps=30))
     keys = set(summary) - {'radio'} | {f'radio.{k}' for k in summary['radio']}

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from swarm_harness import command, kinds, read_run, wait_exit
-from launch_scripts.engine_inprocess import run_inprocess
+from launch_scripts.engines.inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec, process_list
 
 pytestmark = [pytest.mark.long, pytest.mark.timeout(300)]

@@ -29,7 +29,7 @@ from caepso_msgs.msg import KnowledgeShare
 from caepso_ros.core.knowledge import PastKnowledge
 from caepso_ros.knowledge_io import save_knowledge
 from caepso_common.conversions import area_grid
-from launch_scripts.engine_inprocess import make_swarm, run_inprocess
+from launch_scripts.engines.inprocess import make_swarm, run_inprocess
 from launch_scripts.swarm import SwarmSpec, process_list
 from caepso_common import validation
 from world_sim.core.config import WorldConfig

@@ -23,8 +23,8 @@ import pytest
 import helpers
 from caepso_ros.core.knowledge import PastKnowledge
 from caepso_ros.knowledge_io import load_knowledge, save_knowledge
-from launch_scripts import experiment, runs
-from launch_scripts import engine_inprocess
+from launch_scripts.batch import experiment, runs
+from launch_scripts.engines import inprocess
 from launch_scripts.swarm import SwarmSpec
 from world_sim.core import capacity
 from caepso_common.files import write_atomic
@@ -148,7 +148,7 @@ def test_a_paper_directory_retrains_a_knowledge_file_of_another_training(tmp_pat
 # --------------------------------------------------------------------------- 2. a controller that raises
 
 def failing_controllers(monkeypatch, robot=2, at_step=40):
-    make = engine_inprocess.make_controller
+    make = inprocess.make_controller
 
     def make_failing(name, i, *args, **kwargs):
         ctrl = make(name, i, *args, **kwargs)
@@ -161,13 +161,13 @@ def failing_controllers(monkeypatch, robot=2, at_step=40):
                 return step(obs, inbox)
             ctrl.step = failing
         return ctrl
-    monkeypatch.setattr(engine_inprocess, 'make_controller', make_failing)
+    monkeypatch.setattr(inprocess, 'make_controller', make_failing)
 
 
 def test_inprocess_controller_failure_is_a_failed_run(monkeypatch, tmp_path):
     failing_controllers(monkeypatch)
     spec = SwarmSpec(controller='aepso').with_world(max_steps=300)
-    summary, _ = engine_inprocess.run_inprocess(spec, out_dir=str(tmp_path / 'run'))
+    summary, _ = inprocess.run_inprocess(spec, out_dir=str(tmp_path / 'run'))
     assert summary['ended'] == 'failed'
     assert summary['failure'].startswith('robot 2 at step 40: controller failed (OverflowError')
     assert runs.finished_summary(str(tmp_path / 'run')) is None
@@ -339,7 +339,7 @@ try:
 except OSError as e:
     print('failed', e.errno)
 from launch_scripts.swarm import SwarmSpec
-from launch_scripts.engine_inprocess import run_inprocess
+from launch_scripts.engines.inprocess import run_inprocess
 try:
     run_inprocess(SwarmSpec(controller='random').with_world(max_steps=2000), out_dir={str(tmp_path / 'run')!r})
 except OSError as e:

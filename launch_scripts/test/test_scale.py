@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from swarm_harness import assert_same_radio, kinds, radio_accounting, read_run
-from launch_scripts.engine_inprocess import run_inprocess
-from launch_scripts.engine_ros import RunFailed, run_ros
+from launch_scripts.engines.inprocess import run_inprocess
+from launch_scripts.engines.ros import RunFailed, run_ros
 from launch_scripts.swarm import SwarmSpec, process_list
 
 pytestmark = pytest.mark.timeout(600)

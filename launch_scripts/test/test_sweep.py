@@ -18,8 +18,8 @@ from helpers import caepso, ok
 from distributed import Client, LocalCluster
 
 from launch_scripts import cli
-from launch_scripts import experiment, runs
-from launch_scripts.executor import DaskExecutor, LocalExecutor
+from launch_scripts.batch import experiment, runs
+from launch_scripts.batch.executor import DaskExecutor, LocalExecutor
 from launch_scripts.swarm import SwarmSpec
 
 TINY = """title: tiny
@@ -187,7 +187,8 @@ def test_the_command_line_and_bad_executor_options(tmp_path):
     assert not (tmp_path / 'out').exists()
     # the command and its parser never load dask (only a --scheduler batch does)
     import subprocess
-    probe = ('import sys; from launch_scripts import cli, experiment, sweep; cli.build_parser(); '
+    probe = ('import sys; from launch_scripts import cli; from launch_scripts.batch import experiment, sweep; '
+             'cli.build_parser(); '
              'assert not [m for m in sys.modules if m.split(".")[0] in ("dask", "distributed")], "dask loaded"')
     r = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
@@ -195,7 +196,7 @@ def test_the_command_line_and_bad_executor_options(tmp_path):
 
 def test_the_shipped_example_sweeps_are_valid():
     from ament_index_python.packages import get_package_share_directory
-    from launch_scripts.sweep import load_sweep
+    from launch_scripts.batch.sweep import load_sweep
     share = os.path.join(get_package_share_directory('launch_scripts'), 'sweeps')
     sweeps = {n: load_sweep(os.path.join(share, n)) for n in sorted(os.listdir(share))}
     assert sorted(sweeps) == ['radio-loss.yaml', 'swarm-size-x-comm-range.yaml']
@@ -211,8 +212,8 @@ def test_the_shipped_example_sweeps_are_valid():
 def test_a_failed_run_is_named_never_counted_and_the_others_go_on(monkeypatch, tmp_path, capsys):
     """A run whose controller raises ends `failed`: the batch finishes the other runs, names the
     failed one on its own line, and raises RunNotFinished at the end (exit 1 for the command)."""
-    from launch_scripts import engine_inprocess
-    make = engine_inprocess.make_controller
+    from launch_scripts.engines import inprocess
+    make = inprocess.make_controller
 
     def make_failing(name, i, *args, **kwargs):
         ctrl = make(name, i, *args, **kwargs)
@@ -221,7 +222,7 @@ def test_a_failed_run_is_named_never_counted_and_the_others_go_on(monkeypatch, t
                 raise ZeroDivisionError('a bug in the controller')
             ctrl.step = failing
         return ctrl
-    monkeypatch.setattr(engine_inprocess, 'make_controller', make_failing)
+    monkeypatch.setattr(inprocess, 'make_controller', make_failing)
     base = SwarmSpec().with_world(max_steps=200)
     tasks = [experiment.make_task('linear', base, 1), experiment.make_task('random', base, 1),
              experiment.make_task('random', base, 2)]
@@ -234,7 +235,7 @@ def test_a_failed_run_is_named_never_counted_and_the_others_go_on(monkeypatch, t
 
 
 def test_a_list_of_points_takes_what_a_point_leaves_out_from_base_or_the_defaults():
-    from launch_scripts.sweep import SweepError, sweep_from_mapping
+    from launch_scripts.batch.sweep import SweepError, sweep_from_mapping
     s = sweep_from_mapping({'methods': ['random'], 'seeds': '1-2', 'base': {'max_steps': 100, 'comm_range': 50},
                             'points': [{'robots': 3}, {'robots': 5, 'comm_range': 80, 'share_period': 20}]}, 'x.yaml')
     assert s.swept == ('robots', 'comm_range', 'share_period')

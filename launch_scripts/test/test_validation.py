@@ -8,7 +8,7 @@ from world_sim.core.config import WorldConfig
 from caepso_common.protocol import SELF_OBSERVATION, AreaChoice, Command, KnowledgeShare, MaskCell
 from caepso_common.validation import check_command, check_peer
 from world_sim.core.world import World
-from launch_scripts.engine_inprocess import run_inprocess
+from launch_scripts.engines.inprocess import run_inprocess
 from launch_scripts.swarm import SwarmSpec
 
 

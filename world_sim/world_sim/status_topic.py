@@ -2,7 +2,7 @@
 
 The world publishes its status when the run's state changes, when a robot joins or drops out
 before the start, is lost or back, when a join is refused, and every status_period steps; the
-launcher (engine_ros) shows progress.json as its progress line without joining the graph.
+launcher (launch_scripts.engines.ros) shows progress.json as its progress line without joining the graph.
 """
 import json
 import os

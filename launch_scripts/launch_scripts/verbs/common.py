@@ -104,7 +104,7 @@ def add_scheduler_arg(p):
 
 def executor(a):
     """Where the command's batch runs (executor.py): --scheduler's Dask cluster, else --jobs here."""
-    from ..executor import make_executor
+    from ..batch.executor import make_executor
     return make_executor(a.jobs, a.scheduler)
 
 
@@ -143,5 +143,5 @@ def print_summary(s, out, prefix=''):
 
 def seed_list(text, default):
     """--seeds (A-B or a,b,c) as a list, or default when it is not given."""
-    from ..experiment import parse_seeds
+    from ..batch.experiment import parse_seeds
     return parse_seeds(text) if text else default

@@ -29,7 +29,7 @@ def add_arguments(parser):
 def main(a):
     """`caepso paper`: the whole protocol of SPEC 5 (training, test sets), results.md printed and
     written."""
-    from ..paper import protocol, run_paper, select_sets
+    from ..batch.paper import protocol, run_paper, select_sets
     select_sets(protocol(a.runs, max_steps=a.steps)[1], a.sets)   # an unknown set: one line, before anything runs
     t0 = time.monotonic()
     with executor(a) as jobs:

@@ -26,11 +26,11 @@ def main(a):
         from ..bags.report import report_command
         return report_command(a)
     if os.path.exists(os.path.join(d, 'sweep.json')):
-        from ..sweep import write_report as write_sweep_report
+        from ..batch.sweep import write_report as write_sweep_report
         print(_saved(d, 'sweep', lambda: write_sweep_report(d)))
         return 0
     if os.path.exists(os.path.join(d, 'protocol.json')):
-        from ..paper import write_report
+        from ..batch.paper import write_report
         print(_saved(d, 'paper', lambda: write_report(d)))
         return 0
     if os.path.exists(os.path.join(d, 'summary.json')) and os.path.exists(os.path.join(d, 'trajectories.npz')):
@@ -43,7 +43,7 @@ def main(a):
                     s = json.load(f)
                 except ValueError as e:
                     raise ValueError(f'summary.json is truncated or not JSON ({e})') from None
-            from ..runs import seal_problem, summary_problem
+            from ..batch.runs import seal_problem, summary_problem
             # the checks a batch makes before it reuses a run: no figure from a damaged summary
             why = summary_problem(s) or (seal_problem(d, s) if isinstance(s, dict) and 'digest' in s else None)
             if why:

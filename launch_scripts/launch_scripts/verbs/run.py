@@ -79,7 +79,7 @@ def main(a):
     domain, source = run_domain(a.domain) if a.engine == 'ros' else (None, None)
     from world_sim.core import capacity
     capacity.check(a.robots, a.engine, a.steps, spec.robots_per_process, who='caepso run')
-    from ..experiment import run_config_key
+    from ..batch.experiment import run_config_key
     key = run_config_key(spec, a.engine)
     out = os.path.abspath(a.out if a.out is not None else os.path.join('runs', f'{a.controller}-seed{a.seed}'))
     if not a.force:
@@ -95,14 +95,14 @@ def main(a):
           f'up to {a.steps} steps', flush=True)
     interrupted = None   # the in-process run's Ctrl-C or SIGTERM, raised at the end
     if a.engine == 'inprocess':
-        from ..engine_inprocess import run_inprocess
+        from ..engines.inprocess import run_inprocess
         from ..processes import StopBetweenSteps
 
         def progress(step, world):
             s = world.summary()
             print(f'\rstep {step}/{a.steps}: rescued {s["rescued"]}, eliminated {s["eliminated"]}   ',
                   end='', file=sys.stderr, flush=True)
-        from ..engine_inprocess import SetupInterrupted
+        from ..engines.inprocess import SetupInterrupted
         with StopBetweenSteps() as stop:
             try:
                 summary, _ = run_inprocess(spec, out_dir=out, progress=progress, should_stop=stop)
@@ -115,7 +115,7 @@ def main(a):
     else:
         from caepso_msgs.msg import WorldStatus
 
-        from ..engine_ros import run_ros
+        from ..engines.ros import run_ros
 
         def progress(elapsed, status):
             if status is None or status.get('state', WorldStatus.WAITING) == WorldStatus.WAITING:
@@ -134,7 +134,7 @@ def main(a):
         print(file=sys.stderr)
     # what made this run, in its summary: a later run into this directory is refused unless it is
     # the same run (or --force)
-    from ..runs import write_summary
+    from ..batch.runs import write_summary
     summary['config_key'] = key
     write_summary(out, summary)
     ended = summary.get('ended')
@@ -175,7 +175,7 @@ def _refuse_other_run(out, key):
         started = None
     if started == key:
         return   # the same configuration started here last (finished, interrupted or failed)
-    from ..runs import saved_summary
+    from ..batch.runs import saved_summary
     summary = saved_summary(out)
     if found[0] == 'summary.json' and summary is not None and summary.get('config_key') == key:
         return   # the same run again (resumed or repeated): its files are this run's

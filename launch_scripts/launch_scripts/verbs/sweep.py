@@ -25,7 +25,7 @@ def add_arguments(parser):
 def main(a):
     """`caepso sweep`: every point of a sweep file by every method and seed, then sweep.md,
     sweep.csv and the figures."""
-    from ..sweep import load_sweep, run_sweep
+    from ..batch.sweep import load_sweep, run_sweep
     sweep = load_sweep(a.spec, a.seeds)   # the whole file checked before anything runs (one line, exit 2)
     t0 = time.monotonic()
     with executor(a) as jobs:

@@ -29,8 +29,8 @@ def add_arguments(parser):
 def main(a):
     """`caepso test`: runs of the chosen methods on a test set, with the mean rescued fraction and
     its 95 % CI."""
-    from ..experiment import METHODS, test
-    from ..paper import ci95
+    from ..batch.experiment import METHODS, test
+    from ..batch.paper import ci95
     if a.methods is None:
         from caepso_ros.knowledge_io import load_knowledge
         from caepso_ros.core.learned import LearnedKnowledge

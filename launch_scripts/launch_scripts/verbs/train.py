@@ -28,14 +28,14 @@ def add_arguments(parser):
 def main(a):
     """`caepso train`: the training runs (AEPSO, SPEC 5.2) and the past-knowledge file counted from
     them, or, with --learned, learned knowledge fitted on training worlds."""
-    from ..experiment import train
+    from ..batch.experiment import train
     from caepso_ros.core.knowledge import as_table
     seeds = seed_list(a.seeds, list(range(1, a.runs + 1)))
     base = SwarmSpec().with_world(scenario=a.scenario, noise=a.noise, robots=a.robots, max_steps=a.steps)
     base.validate()
     if a.learned:
-        from ..experiment import SOFTWARE
-        from ..learning import train_learned
+        from ..batch.experiment import SOFTWARE
+        from ..batch.learning import train_learned
         k = train_learned(base.world, seeds, a.out, SOFTWARE)
         q = k.quality['held_out']
         print(f'learned knowledge fitted on {len(seeds)} training worlds: on {q["maps"]} held-out worlds '

@@ -40,7 +40,7 @@ from caepso_common.files import write_atomic
 from caepso_ros.core.params import ControllerParams
 
 from . import experiment, runs
-from .swarm import SEED_MAX, SwarmSpec
+from ..swarm import SEED_MAX, SwarmSpec
 
 TOP_KEYS = ('title', 'methods', 'seeds', 'engine', 'knowledge', 'base', 'grid', 'points')
 WORLD_FIELDS = {f.name: f for f in fields(WorldConfig) if f.name != 'seed'}
@@ -197,7 +197,7 @@ def _mapping(value, where, what):
 def _bundled_past_knowledge():
     """The paper's past-knowledge file shipped with launch_scripts, whatever kind `caepso run`
     takes by default."""
-    from .knowledge_files import PAST_KNOWLEDGE, bundled_knowledge
+    from ..knowledge_files import PAST_KNOWLEDGE, bundled_knowledge
     return bundled_knowledge(PAST_KNOWLEDGE)
 
 
@@ -437,7 +437,7 @@ def _is_number(v):
 def save_plots(rows, sweep, fig_dir):
     """figures/<parameter>.png for each swept parameter: the four metrics against it, one line per
     method (and per value of the other swept parameters), with the 95 % CI where there is one."""
-    from . import plots   # noqa: F401  (the Agg backend and the figures' style)
+    from .. import plots   # noqa: F401  (the Agg backend and the figures' style)
     import matplotlib.pyplot as plt
     from .paper import METHOD_LABEL
     os.makedirs(fig_dir, exist_ok=True)

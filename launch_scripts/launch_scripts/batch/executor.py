@@ -29,11 +29,11 @@ import tempfile
 import threading
 
 # a run that ended otherwise than `done` (runs.RunNotFinished) or whose distributed
-# processes failed (engine_ros.RunFailed): a failed run of the batch, not the batch's end
+# processes failed (engines.ros.RunFailed): a failed run of the batch, not the batch's end
 
 
 def _failures():
-    from .engine_ros import RunFailed
+    from ..engines.ros import RunFailed
     from .runs import RunNotFinished
     return (RunNotFinished, RunFailed)
 

@@ -20,7 +20,7 @@ from caepso_ros.core.knowledge import as_table
 from caepso_ros.knowledge_io import load_knowledge
 
 from . import experiment, runs
-from .swarm import SwarmSpec
+from ..swarm import SwarmSpec
 
 # the paper's own figures (SPEC 5.3): % of survivors rescued in testing
 PAPER = {('homogeneous', 'caepso+pk'): 99, ('heterogeneous', 'caepso+pk'): 95,
@@ -227,7 +227,7 @@ def describe_set(entry):
 def learned_section(out, fig_dir):
     """The learned knowledge of each scenario: its weights as images, its ranking quality."""
     from caepso_ros.core import learned
-    from . import plots
+    from .. import plots
     lines = []
     for scen in ('homogeneous', 'heterogeneous'):
         path = learned_path(out, scen)
@@ -259,7 +259,7 @@ def _load_done(out, tasks):
 
 def write_report(out):
     """results.md and figures/ from the runs saved under out (what `caepso report DIR` redraws)."""
-    from . import plots
+    from .. import plots
     with open(os.path.join(out, 'protocol.json')) as f:
         proto = json.load(f)
     max_steps = proto['max_steps']

@@ -15,8 +15,8 @@ from dataclasses import replace
 import sys
 import time
 
-from .processes import DomainLease, command_line, executable_path, sigterm_as_interrupt, start, stop_all
-from .swarm import RECORDER_NODE, process_list
+from ..processes import DomainLease, command_line, executable_path, sigterm_as_interrupt, start, stop_all
+from ..swarm import RECORDER_NODE, process_list
 
 
 class RunFailed(RuntimeError):
@@ -110,7 +110,7 @@ def _supervise(procs, procs_spec, env, log_dir, out_dir, t0, timeout, progress):
     robots still, declares them lost after lost_after late steps and finishes the mission with the
     others (docs/OPERATIONS.md "Faults and scale"); it is reported on stderr and in the summary. The world
     failing, or the timeout, raises RunFailed."""
-    from caepso_msgs.msg import WorldStatus   # here: importing engine_ros stays free of ROS modules
+    from caepso_msgs.msg import WorldStatus   # here: importing engines.ros stays free of ROS modules
     for ps in procs_spec:
         procs[ps.name] = start(command_line(ps), env, os.path.join(log_dir, f'{ps.name}.log'))
     world = procs['world']

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 from caepso_common.joinkey import file_sha256
 from caepso_common.files import write_atomic
 
-from .engine_inprocess import run_inprocess
-from .swarm import SwarmSpec
+from ..engines.inprocess import run_inprocess
+from ..swarm import SwarmSpec
 
 
 @dataclass(frozen=True)
@@ -154,7 +154,7 @@ def run_task(args):
     if summary is not None:
         return task.key, summary, True
     if task.engine == 'ros':
-        from .engine_ros import run_ros
+        from ..engines.ros import run_ros
         summary = run_ros(task.spec, out)
     else:
         summary, _ = run_inprocess(task.spec, out_dir=out)

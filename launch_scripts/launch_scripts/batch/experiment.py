@@ -33,7 +33,7 @@ from caepso_ros.knowledge_io import load_knowledge, save_knowledge
 from caepso_common.joinkey import file_sha256
 
 from .runs import RunNotFinished, RunTask, run_task, saved_run_problem
-from .swarm import SEED_MAX
+from ..swarm import SEED_MAX
 
 METHODS = ('random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk', 'caepso+lk', 'oracle', 'oracle-ring')
 # Every method and variant a batch can run: name -> (controller, uses past knowledge, overrides of
@@ -84,7 +84,7 @@ MAX_SEEDS = 100_000   # seeds of one batch: 20000-step runs of a second each mak
 # the code that decides a result: these packages whole, and the launch_scripts modules that build
 # and run a mission (the engines and the spec); plots, reports and the CLI change no figure
 RESULT_PACKAGES = ('caepso_common', 'world_sim', 'caepso_ros')
-RESULT_MODULES = ('launch_scripts.engine_inprocess', 'launch_scripts.engine_ros', 'launch_scripts.swarm',
+RESULT_MODULES = ('launch_scripts.engines.inprocess', 'launch_scripts.engines.ros', 'launch_scripts.swarm',
                   'launch_scripts.processes', 'launch_scripts.launch_args', 'launch_scripts.summary_from_messages')
 
 
