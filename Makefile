@@ -1,6 +1,6 @@
 # caepso-ros2: build and test entry points. Everything sets itself up on a fresh clone:
 #   make test        setup (venv + colcon build, both skipped when unchanged), then the whole
-#                    test suite, long tests included (about 10 minutes on 2 cores)
+#                    test suite, long tests included (on TEST_JOBS=2 workers; see CONTRIBUTING.md)
 #   make test-quick  the same without the long tests (about 5 minutes); make test-long: those only
 #   make run         setup, then $(CAEPSO_RUN)
 #   make bench       setup, then every bench/*.py
@@ -75,10 +75,10 @@ build: $(DEPS_STAMP)
 	@touch $(BUILD_STAMP)
 
 # The suite runs on TEST_JOBS pytest workers (pytest-xdist), a file per worker at a time: most of a
-# test's time is waiting for processes, DDS discovery and timers, so on 2 cores 3 workers finish in
-# about half the time of one. Each worker has its own ROS_DOMAIN_ID (conftest.py). TEST_JOBS=0: one
-# process, no workers.
-TEST_JOBS ?= 3
+# test's time is waiting for processes, DDS discovery and timers. On 2 cores 3 workers took 734 s
+# against about 1,260 s for one process, but their load made two timing-bound tests fail; 2 is the
+# default. Each worker has its own ROS_DOMAIN_ID (conftest.py). TEST_JOBS=0: one process.
+TEST_JOBS ?= 2
 XDIST := $(if $(filter 0,$(TEST_JOBS)),,-n $(TEST_JOBS) --dist loadgroup)
 
 # -m "": no marker filter (pytest.ini deselects the long tests by default, for quick runs)

@@ -11,6 +11,7 @@ set-up in one line; once set_up_done() it only notes the signal, and spin_until 
 turn of its loop. A handler that raised there would raise inside whatever callback runs, which the
 executor logs as FATAL, and the context would be gone before the node says how it ended.
 """
+import faulthandler
 import signal
 import time
 
@@ -88,10 +89,23 @@ def ignore_signals():
         signal.signal(sig, signal.SIG_IGN)
 
 
+# Seconds the DDS teardown of a process may take before the watchdog in close() ends it.
+TEARDOWN_LIMIT_S = 15.0
+
+
 def close(executor, nodes, context=None):
     """Shut the executor down, destroy the nodes, then the context (try_shutdown: a signal may
-    have shut it down already)."""
-    executor.shutdown()
-    for node in nodes:
-        node.destroy_node()
-    rclpy.try_shutdown(context=context)
+    have shut it down already).
+
+    Fast DDS can livelock in this teardown on a loaded machine (a robot that had logged that it
+    exits stayed up until it was killed). Everything the process had to say is said by then, so
+    faulthandler's watchdog, a C thread that needs no GIL, prints where it hung and ends the
+    process with status 1 after TEARDOWN_LIMIT_S, instead of leaving it up for ever."""
+    faulthandler.dump_traceback_later(TEARDOWN_LIMIT_S, exit=True)
+    try:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    finally:
+        faulthandler.cancel_dump_traceback_later()

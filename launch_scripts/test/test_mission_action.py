@@ -137,8 +137,14 @@ def test_goals_sent_with_ros2_action_each_equal_the_inprocess_run_and_a_cancel_k
     wait_for_output(graph.launch, 'RunMission goal rejected: mission 4 is under way', timeout=10)
     os.killpg(long.pid, signal.SIGINT)
     # the tool sends the cancel on Ctrl-C; its context is shut down by then, so it may not hear
-    # the answer (it prints "Exception while canceling goal: None"): the world's side says it
-    assert 'Canceling goal' in finished(long, 120)
+    # the answer (it prints "Exception while canceling goal: None"): the world's side says it.
+    # It cancels only a goal whose status it has seen, and rclpy's client drops the status
+    # updates that come before the goal's response (a loaded machine made that happen): then a
+    # user cancels by the action's own service (zero id and stamp: every goal)
+    if 'Canceling goal' not in finished(long, 120):
+        cancel = finished(spawn(['ros2', 'service', 'call', '/world/run_mission/_action/cancel_goal',
+                                 'action_msgs/srv/CancelGoal', '{}'], env=graph.env, name='cancel-all'), 120)
+        assert 'return_code=0' in cancel, cancel   # the world's side below says what it cancelled
     wait_for_output(graph.launch, 'mission 4 cancelled at step', timeout=30)
     folder = graph.out / 'mission-4'
     with open(folder / 'summary.json') as f:
