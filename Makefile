@@ -79,7 +79,9 @@ build: $(DEPS_STAMP)
 # against about 1,260 s for one process, but their load made two timing-bound tests fail; 2 is the
 # default. Each worker has its own ROS_DOMAIN_ID (conftest.py). TEST_JOBS=0: one process.
 TEST_JOBS ?= 2
-XDIST := $(if $(filter 0,$(TEST_JOBS)),,-n $(TEST_JOBS) --dist loadgroup)
+# --no-loadscope-reorder: xdist would hand out the files with the most tests first, which left the
+# longest files (few tests, minutes each) for the end; conftest.py puts those first instead
+XDIST := $(if $(filter 0,$(TEST_JOBS)),,-n $(TEST_JOBS) --dist loadgroup --no-loadscope-reorder)
 
 # -m "": no marker filter (pytest.ini deselects the long tests by default, for quick runs)
 test: setup
