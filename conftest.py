@@ -17,6 +17,7 @@ Fixtures:
 
 import os
 import signal
+import warnings
 
 import pytest
 
@@ -24,7 +25,6 @@ import helpers
 
 # How this process handles the stop signals, checked around every test (see _stop_signals).
 _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-_signal_leaks = []
 
 # Test files that share one session fixture (`recorded`) run on one worker of `pytest -n`, so that
 # its mission is recorded once, not once per worker.
@@ -78,9 +78,6 @@ def pytest_report_header(config):
 def pytest_sessionfinish(session, exitstatus):
     reporter = session.config.pluginmanager.get_plugin('terminalreporter')
     say = reporter.write_line if reporter is not None else print
-    if _signal_leaks:
-        say(f'conftest: tests that changed how pytest handles SIGINT/SIGTERM (restored after '
-            f'each): {", ".join(_signal_leaks)}')
     left = helpers.stop_all()
     if left:
         say(f'conftest: stopped processes the tests left running: {", ".join(left)}')
@@ -94,13 +91,15 @@ def pytest_sessionfinish(session, exitstatus):
 def _stop_signals(request):
     """Every test leaves SIGINT and SIGTERM handled as it found them. An ignored signal is
     inherited across exec: after one test left SIGINT ignored in pytest, every `caepso run`,
-    `ros2 launch` and node that later tests started ignored its Ctrl-C."""
+    `ros2 launch` and node that later tests started ignored its Ctrl-C. A test that changed them is
+    named in a warning (pytest's summary shows it, from every xdist worker too)."""
     before = {sig: signal.getsignal(sig) for sig in _STOP_SIGNALS}
     yield
     for sig, handler in before.items():
         if signal.getsignal(sig) != handler and handler is not None:
             signal.signal(sig, handler)
-            _signal_leaks.append(f'{request.node.nodeid} ({signal.Signals(sig).name})')
+            warnings.warn(f'{request.node.nodeid} left {signal.Signals(sig).name} handled otherwise; '
+                          f'restored')
 
 
 @pytest.fixture
