@@ -1,4 +1,9 @@
-"""Whether a robot's process is gone, from what discovery says of its command writers.
+"""Whether a robot's process is gone, from what its instance names or discovery says of its command writers.
+
+A robot's Join names its instance (host/pid/...). When that names a process on this host, the
+operating system alone answers: discovery may still hold the writers of a dead predecessor (a
+restarted robot's, up to the lease below) and not yet those of the live robot. For an instance
+on another host or of another form, the world reads discovery:
 
 A SIGKILLed robot and a SIGSTOPped one look the same to DDS: neither sends anything, and both keep
 their participant, writers and matches until the participant's lease expires (Fast DDS: 20 s,
@@ -53,16 +58,22 @@ def pid_alive(pid):
     return state not in ('Z', 'X')
 
 
-def instance_gone(instance, host=None):
-    """True when a robot instance (caepso_common.joinkey.new_instance: host/pid/time/count) names
-    this host and a process that no longer runs; False for a live one, and for anything uncertain
-    (another host, another form): only an instance known dead is ever taken for gone."""
+def instance_alive(instance, host=None):
+    """What a robot instance (caepso_common.joinkey.new_instance: host/pid/time/count) says of its
+    process: True when it names this host and a process that runs, False when it names this host
+    and a process that no longer runs, None for anything uncertain (another host, another form)."""
     parts = str(instance or '').split('/')
     if len(parts) < 2 or not parts[1].isdigit():
-        return False
+        return None
     if parts[0] != (host or socket.gethostname()):
-        return False
-    return not pid_alive(int(parts[1]))
+        return None
+    return pid_alive(int(parts[1]))
+
+
+def instance_gone(instance, host=None):
+    """True when the instance names this host and a process that no longer runs; False for a live
+    one, and for anything uncertain: only an instance known dead is ever taken for gone."""
+    return instance_alive(instance, host) is False
 
 
 class ProcessLiveness:
@@ -84,11 +95,16 @@ class ProcessLiveness:
 
     def robot_gone(self, robot_id, instance=None):
         """True only if robot robot_id's instance (its Join.instance) names a local process that is
-        gone, or its command writers are all held by local processes that are gone. The instance
-        is asked first: a robot that exits cleanly takes its writers with it, which leaves the
-        writers' test with no evidence either way."""
-        if instance and instance_gone(instance):
-            return True
+        gone, or, for an instance that names no local process, its command writers are all held by
+        local processes that are gone. The instance is asked first and, when it names a local
+        process, it alone decides: a robot that exits cleanly takes its writers with it, which
+        leaves the writers' test with no evidence either way, and a restarted robot whose command
+        writer discovery has not reported yet leaves only its dead predecessor's writer there
+        until the world hears that participant is gone (its goodbye may be lost: up to the 20 s
+        lease), which the writers' test would take for the new robot's death."""
+        said = instance_alive(instance) if instance else None
+        if said is not None:
+            return not said
         host = self._host_id()
         if host is None:
             return False
