@@ -131,6 +131,7 @@ class RobotNode(Node):
             instance=joinkey.new_instance(), parameters=parameters,
             config_key=joinkey.config_key(parameters, joinkey.file_sha256(config.knowledge_file)))
         self.refused = None       # why the world refused this robot (it then exits 2)
+        self._left = False        # it told the world it leaves (leave)
         self.create_subscription(caepso_msg.WorldStatus, '/world/status', self._on_status, LATCHED_QOS)
         self.create_timer(0.5, self._tick, clock=self.wall)
         self._tick()
@@ -156,6 +157,7 @@ class RobotNode(Node):
         msg = caepso_msg.Join(robot_id=self._join_msg.robot_id, controller=self._join_msg.controller,
                               robot_type=self._join_msg.robot_type, instance=self._join_msg.instance,
                               leaving=True)
+        self._left = True       # the timer's joins stop: one after this would take it back
         self.pub_join.publish(msg)
         return self.pub_join
 
@@ -165,7 +167,7 @@ class RobotNode(Node):
         if silence is not None:
             self.get_logger().info(f'no observation for {silence:.1f} s (expecting step {self.session.next_step}): '
                                    f'waiting for the world, re-sending join')
-        if due:
+        if due and not self._left:
             self.session.join_sent(self.pub_join.get_subscription_count() > 0)
             self.pub_join.publish(self._join_msg)
         overdue = self.session.overdue(now)

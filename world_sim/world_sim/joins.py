@@ -62,6 +62,11 @@ class Joins:
         if msg.leaving:
             self.on_leave(robot_id, msg)
             return
+        if msg.instance and msg.instance in self.left:
+            # a join its process sent while it left (they are re-sent on a timer): a left instance
+            # exits, so taking it back would only lose it again once it is gone
+            run.ignored['join_after_leave'] += 1
+            return
         known = self.instances.get(robot_id)
         newcomer = bool(msg.instance and known and msg.instance != known)
         refusal = join_refusal(

@@ -46,9 +46,10 @@ class WorldRun:
         self.rejected = {'command': 0, 'join': 0}
         # dropped without being hostile: commands of another step (a late robot, a restarted
         # robot answering replayed observations), duplicate answers, and what arrives before the
-        # run starts (the transient-local history of a robot that served a previous world)
+        # run starts (the transient-local history of a robot that served a previous world), leaves
+        # of another instance, and joins of an instance that said it leaves
         self.ignored = {'command_stale': 0, 'command_duplicate': 0, 'outbox_duplicate': 0, 'before_start': 0,
-                        'leave_other': 0}
+                        'leave_other': 0, 'join_after_leave': 0}
         self.late_now = []            # late in the last step closed (/world/status)
         self.why_lost = {}            # robot id -> why it is lost now (its step's log line; None: said)
         self.given_up_told = set()    # robots told once that they stay lost (rejoin_limit)
