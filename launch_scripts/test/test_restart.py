@@ -219,7 +219,10 @@ def test_a_robot_dead_before_step_0_drops_out_and_its_restart_runs(spawn, tmp_pa
 def test_a_second_live_robot_or_a_misconfigured_one_is_refused_and_the_run_goes_on(spawn, tmp_path):
     """Mid-run, a second robot 1 (the same command) and a robot 1 of another map (size:=400): each
     refused in one line in the world's log and one line of its own (exit 2); the run finishes."""
-    spec = spec_of(max_steps=6000)     # some 20-40 s here: the two intruders come and go meanwhile
+    # realtime, so that the run lasts the same on a quiet machine and a loaded one (1,000 steps at 25
+    # steps/s: at least 40 s): a lockstep run of 6,000 steps took 6 s on a quiet machine, and ended
+    # before the second intruder joined. The refusal rules are those of lockstep.
+    spec = spec_of('realtime', max_steps=1000)
     procs = start_swarm(spawn, spec, tmp_path)
     wait_step(procs, tmp_path, 50)
     twin = spawn(ros2_run(spec, 'robot_1'), name='robot_1_twin')
@@ -229,12 +232,12 @@ def test_a_second_live_robot_or_a_misconfigured_one_is_refused_and_the_run_goes_
     codes = wait_exit(procs, 200)
     assert codes == {n: 0 for n in procs}, {n: procs[n].output()[-2000:] for n, c in codes.items() if c}
     summary, _, _ = read_run(tmp_path)
-    assert summary['ended'] == 'done' and summary['steps_run'] == 6000, summary
+    assert summary['ended'] == 'done' and summary['steps_run'] == 1000, summary
     assert summary['rejected']['join'] >= 2
     log = [text for _, _, text in world_lines(procs['world'])]
     dup = [t for t in log if 'second live robot 1' in t]
     conf = [t for t in log if 'robot 1 join refused: size=400 where the world has 500' in t]
-    assert progress_step(tmp_path) == 6000
+    assert progress_step(tmp_path) == 1000
     assert len(dup) == 1 and len(conf) == 1, log
     for proc, why in ((twin, 'second live robot 1'), (other, 'size=400 where the world has 500')):
         lines = [line for line in proc.output().splitlines() if 'refused' in line]
