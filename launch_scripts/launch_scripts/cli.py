@@ -38,8 +38,15 @@ def build_parser():
 def main(argv=None):
     """The `caepso` command: parse, run the subcommand, turn a UsageError into one line and exit 2,
     Ctrl-C or SIGTERM into exit 130 or 143."""
-    from .processes import Terminated, install_sigterm_as_interrupt
-    install_sigterm_as_interrupt()   # SIGTERM ends a command like Ctrl-C: children stopped, results kept
+    from .processes import Terminated, sigterm_as_interrupt
+    # SIGTERM ends a command like Ctrl-C: children stopped, results kept. Only while the command runs:
+    # main is also called in-process (tests, scripts), whose handlers it gives back
+    with sigterm_as_interrupt():
+        return _main(argv, Terminated)
+
+
+def _main(argv, Terminated):
+    """main's body, under its SIGTERM handler."""
     try:
         a = build_parser().parse_args(argv)
         return VERBS[a.cmd].main(a)

@@ -131,12 +131,6 @@ class StopBetweenSteps:
         return False
 
 
-def install_sigterm_as_interrupt():
-    """sigterm_as_interrupt() for the rest of the process (the `caepso` command)."""
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _raise_terminated)
-
-
 def _die_with_parent():
     """In the child: the kernel SIGKILLs it when the launcher dies, so no node outlives it."""
     try:
