@@ -1,6 +1,6 @@
 """The linters ROS packages run in their test suites (ament_lint_auto's ament_flake8 and
-ament_pep257), run as the real tools over every package of the workspace, the tests and the
-benchmarks; a failure is the tools' own report.
+ament_pep257), run as the real tools over every package of the workspace, the tests, the
+benchmarks and the developer scripts; a failure is the tools' own report.
 
 Configuration, chosen on purpose (CONTRIBUTING.md "Lint policy" says the same):
 - ament_flake8 with the repository's .flake8: ament's default configuration but lines of 120
@@ -11,9 +11,9 @@ Configuration, chosen on purpose (CONTRIBUTING.md "Lint policy" says the same):
   rewrite every existing docstring for no gain in what it says.
 - Under tests/ a test function's name is its documentation, and pydocstyle counts every `test_*`
   as a public function, so D103 is not checked there; modules, classes and methods of the tests
-  (helpers, stand-in nodes) are. bench/ likewise: a benchmark is a script whose module docstring
-  says what it measures and how to run it; its functions (main, bench_sizes ...) are the steps of
-  that script, not an interface anyone calls. flake8 checks both like the rest.
+  (helpers, stand-in nodes) are. bench/ and scripts/ likewise: a benchmark or a developer script
+  is a script whose module docstring says what it does and how to run it; its functions (main,
+  bench_sizes ...) are the steps of that script, not an interface anyone calls. flake8 checks both like the rest.
 - bench/barrier.py is left out: it is a copy of the project's shared reference barrier
   (/work/shared/bench/barrier.py), kept line for line so that the two compare with diff.
 - No .py, .msg or .yaml source of the packages, the tests or the benchmarks names an issue or a
@@ -32,8 +32,8 @@ import helpers
 
 ROOT = helpers.ROOT
 # the packages' sources (launch/*.launch.py and setup.py included, their test/ folders too), the
-# shared test helpers and session set-up, and the benchmarks
-PATHS = ['caepso_common', 'world_sim', 'caepso_ros', 'launch_scripts', 'tests', 'bench'] + \
+# shared test helpers and session set-up, the benchmarks and the developer scripts
+PATHS = ['caepso_common', 'world_sim', 'caepso_ros', 'launch_scripts', 'tests', 'bench', 'scripts'] + \
     [f for f in ('conftest.py',) if (ROOT / f).is_file()]
 EXCLUDE = ['bench/barrier.py']
 # each package's tests: held to the rules of tests/ (below), not of its modules
@@ -94,7 +94,7 @@ def test_flake8():
 
 
 # held to every docstring rule but D103 (see above)
-SCRIPTS = ['tests', 'bench'] + [p for p in PATHS if p == 'conftest.py'] + TEST_DIRS
+SCRIPTS = ['tests', 'bench', 'scripts'] + [p for p in PATHS if p == 'conftest.py'] + TEST_DIRS
 
 
 @pytest.mark.parametrize('paths, codes', [

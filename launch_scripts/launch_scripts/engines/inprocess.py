@@ -78,7 +78,7 @@ def answer_step(swarm, steppers, admit):
 
 
 def run_inprocess(spec, knowledge=None, out_dir=None, progress=None, should_stop=None):
-    """Run one mission; returns its summary dict (and writes out_dir if given).
+    """Run one mission; returns (its summary dict, the recorder), and writes out_dir if given.
 
     progress(step, world) is called every 1000 steps; should_stop() ends the run early
     (Ctrl-C handling of the CLI), in which case the summary says ended='interrupted'; during the
