@@ -456,7 +456,10 @@ def test_the_recorder_of_a_run_killed_mid_run_leaves_a_bag_read_as_partial(tmp_p
     assert not (bag / 'metadata.yaml').exists()
     rc, out, err, _, _ = caepso('report', bag, cwd=tmp_path)
     assert rc == 1 and out.startswith('partial: rescued ') and 'Traceback' not in err, (out, err)
-    assert 'rebuilt from bag.mcap' in err and 'its end, without a footer' in err
+    # the kill may come between two records or inside one (the writer's buffered file flushes a chunk
+    # in pieces): either way the scan stops at the last whole record and says where the file ends
+    assert 'rebuilt from bag.mcap' in err, err
+    assert re.search(r'bag\.mcap is truncated at byte \d+(, its end, without a footer| of \d+)', err), err
     s = json.loads((bag / 'report' / 'summary.json').read_text())
     assert 0 < s['steps_run'] < 5000 and 0 <= s['rescued'] <= s['survivors'] == 15
 
