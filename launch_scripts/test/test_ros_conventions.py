@@ -135,6 +135,10 @@ def _stamp(text):
 def test_tf_and_poses_at_sim_time_current_markers_and_ctrl_c_mid_run(tmp_path):
     params = tmp_path / 'long.yaml'
     params.write_text('/world:\n  ros__parameters:\n    max_steps: 20000\n    end_when_done: false\n')
+    # /rosout's echo, before the swarm: rcl's /rosout writers keep 10 s of history for a reader that
+    # asks for it (transient local), so it hears each robot's start-up lines once matched
+    rosout = spawn(['ros2', 'topic', 'echo', '/rosout', '--qos-reliability', 'reliable',
+                    '--qos-durability', 'transient_local', '--qos-depth', '1000'], name='rosout')
     launch = spawn(['ros2', 'launch', 'launch_scripts', 'swarm.launch.py', 'robots:=2', 'controller:=random',
                     f'params_file:={params}', f'output_dir:={tmp_path / "run"}'], name='launch-poses')
     try:
@@ -150,10 +154,11 @@ def test_tf_and_poses_at_sim_time_current_markers_and_ctrl_c_mid_run(tmp_path):
         assert m, markers[-2000:]
         # publish_period is 10 steps (1 s of sim time): the copy is at most that much behind
         assert int(m.group(1)) + int(m.group(2)) * 1e-9 >= before - 1.0, (markers[:300], before)
-        rosout = spawn(['ros2', 'topic', 'echo', '/rosout'], name='rosout')
-        # subscribed once the graph says so (the nodes may log nothing more until they end)
-        ros2_until(['topic', 'info', '/rosout'], 'Subscription count: 1')
-        time.sleep(1.0)   # the graph is one side; the publishers match it a moment later
+        # each robot's writer matched the echo (it heard that robot): their last lines will reach it.
+        # The graph showing the echo's reader was not enough: under load a robot's writer had not
+        # matched it when the robot logged its last line and exited
+        for i in range(2):
+            wait_for_output(rosout, rf'name: robot_{i}\.robot\s', timeout=60, regex=True)
     finally:
         os.killpg(launch.pid, signal.SIGINT)    # what Ctrl-C in its terminal sends
         launch.wait(timeout=60)
