@@ -188,6 +188,15 @@ def spawn(cmd: Union[str, Sequence[str]], env: Optional[Mapping[str, Optional[st
     return proc
 
 
+def spin_until(executor, cond, timeout: float = 10.0) -> bool:
+    """Spin an rclpy executor (a test's own nodes) until cond() is true or timeout s passed;
+    returns cond(). spin_until(executor, lambda: False, t) spins for t s."""
+    deadline = time.monotonic() + timeout
+    while not cond() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    return cond()
+
+
 def output(proc: subprocess.Popen) -> str:
     """Everything the process wrote so far (stdout and stderr interleaved)."""
     return Path(proc.log_path).read_text(errors='replace')

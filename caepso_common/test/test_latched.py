@@ -1,20 +1,12 @@
 """caepso_common.latched.FreshLatched: a late subscriber of a latched watch topic never gets a copy
 published before a skipped one, only what is published after it came (real rclpy, own context)."""
-import time
-
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import String
 
+from helpers import spin_until
 from caepso_common.latched import FreshLatched
 from caepso_common.qos import LATCHED_QOS
-
-
-def _spin_until(executor, cond, timeout=10.0):
-    end = time.monotonic() + timeout
-    while not cond() and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.05)
-    return cond()
 
 
 def test_a_late_subscriber_gets_the_next_message_not_the_one_held_before_a_skip():
@@ -29,11 +21,11 @@ def test_a_late_subscriber_gets_the_next_message_not_the_one_held_before_a_skip(
         pub.skipped()                        # due again, nobody listens: forgotten
         got = []
         node.create_subscription(String, '/latched_test', lambda m: got.append(m.data), LATCHED_QOS)
-        assert _spin_until(executor, pub.watched)
-        _spin_until(executor, lambda: got, timeout=1.0)
+        assert spin_until(executor, pub.watched)
+        spin_until(executor, lambda: got, timeout=1.0)
         assert got == [], 'the copy held before the skip reached the late subscriber'
         pub.publish(String(data='new'))
-        assert _spin_until(executor, lambda: got) and got == ['new']
+        assert spin_until(executor, lambda: got) and got == ['new']
     finally:
         rclpy.try_shutdown(context=context)
 
@@ -49,6 +41,6 @@ def test_without_a_skip_a_late_subscriber_gets_the_latched_copy():
         pub.publish(String(data='current'))
         got = []
         node.create_subscription(String, '/latched_test_kept', lambda m: got.append(m.data), LATCHED_QOS)
-        assert _spin_until(executor, lambda: got) and got == ['current']
+        assert spin_until(executor, lambda: got) and got == ['current']
     finally:
         rclpy.try_shutdown(context=context)

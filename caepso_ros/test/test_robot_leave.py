@@ -1,23 +1,15 @@
 """A robot node that told the world it leaves sends no join after it: its timer re-sends joins in
 its first seconds (and after a silence), and one after the leave would ask the world to take back
 a robot that is about to exit. A real RobotNode and a listener in one rclpy context."""
-import time
-
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.logging import LoggingSeverity
 from rclpy.parameter import Parameter
 
+from helpers import spin_until
 from caepso_common.qos import STREAM_QOS
 from caepso_msgs import msg as m
 from caepso_ros.robot_node import RobotNode
-
-
-def spin_until(executor, cond, timeout):
-    deadline = time.monotonic() + timeout
-    while not cond() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-    return cond()
 
 
 def test_after_its_leave_a_robot_sends_no_join():

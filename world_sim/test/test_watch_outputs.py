@@ -4,25 +4,17 @@ reaches a subscriber that comes later (so that it is off the lockstep path when 
 The world node runs in the test's process (its own rclpy context, this run's domain), with no
 robot: the test calls the step-time publications as _publish_step calls them, then subscribes.
 """
-import time
-
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
+from helpers import spin_until
 from caepso_msgs import msg as m
 from caepso_common.qos import LATCHED_QOS
 from world_sim.world_node import WorldNode
 
 pytestmark = pytest.mark.timeout(60)
-
-
-def spin_until(executor, cond, timeout=10.0):
-    end = time.monotonic() + timeout
-    while not cond() and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.05)
-    return cond()
 
 
 def test_skipped_latched_outputs_reach_a_later_subscriber(context):
