@@ -18,6 +18,7 @@ import sys
 
 from caepso_ros.core.knowledge import KnowledgeError
 
+from .processes import Terminated, sigterm_as_interrupt
 from .verbs import paper, play, record, report, run, sweep, test, train
 from .verbs.common import Parser, UsageError
 
@@ -38,30 +39,24 @@ def build_parser():
 def main(argv=None):
     """The `caepso` command: parse, run the subcommand, turn a UsageError into one line and exit 2,
     Ctrl-C or SIGTERM into exit 130 or 143."""
-    from .processes import Terminated, sigterm_as_interrupt
-    # SIGTERM ends a command like Ctrl-C: children stopped, results kept. Only while the command runs:
-    # main is also called in-process (tests, scripts), whose handlers it gives back
+    # SIGTERM ends a command like Ctrl-C (children stopped, results kept), only while it runs: main
+    # is also called in-process (tests, scripts), whose own handler it gives back
     with sigterm_as_interrupt():
-        return _main(argv, Terminated)
-
-
-def _main(argv, Terminated):
-    """main's body, under its SIGTERM handler."""
-    try:
-        a = build_parser().parse_args(argv)
-        return VERBS[a.cmd].main(a)
-    except UsageError as e:
-        print(str(e), file=sys.stderr)
-        return 2
-    except (KnowledgeError, ValueError, FileNotFoundError, OSError) as e:
-        print(f'caepso: {e}', file=sys.stderr)
-        return 2
-    except RuntimeError as e:   # a distributed run that failed: the message names the log
-        print(f'caepso: {e}', file=sys.stderr)
-        return 1
-    except KeyboardInterrupt as e:
-        print('\ncaepso: interrupted; finished runs and results written so far are kept', file=sys.stderr)
-        return 143 if isinstance(e, Terminated) else 130
+        try:
+            a = build_parser().parse_args(argv)
+            return VERBS[a.cmd].main(a)
+        except UsageError as e:
+            print(str(e), file=sys.stderr)
+            return 2
+        except (KnowledgeError, ValueError, FileNotFoundError, OSError) as e:
+            print(f'caepso: {e}', file=sys.stderr)
+            return 2
+        except RuntimeError as e:   # a distributed run that failed: the message names the log
+            print(f'caepso: {e}', file=sys.stderr)
+            return 1
+        except KeyboardInterrupt as e:
+            print('\ncaepso: interrupted; finished runs and results written so far are kept', file=sys.stderr)
+            return 143 if isinstance(e, Terminated) else 130
 
 
 if __name__ == '__main__':
