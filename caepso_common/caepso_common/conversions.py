@@ -575,3 +575,91 @@ def command_from_cdr(data):
                                  expertness=expertness), outbox_count, failure)
     except (struct.error, ValueError, TypeError):   # UnicodeDecodeError is a ValueError
         return None
+
+
+# ---- Observation from CDR bytes, RobotCommand to CDR bytes (the robot's side) ------------------
+# A robot takes one observation and publishes one command a step; rclpy's conversion of the
+# observation into a Python message (its header, points, detections) and of the command back
+# took about a sixth of a robot's main thread (py-spy, 5 robots). As on the world's side, these
+# read and write the bytes with struct, and observation_from_cdr returns None for anything it does
+# not recognise exactly (the robot then deserializes with rclpy, as before).
+
+_OBS_IDS = struct.Struct('<Iii')
+_OBS_MOTION = struct.Struct('<6dii25d25dI')
+_DET_KIND = struct.Struct('<B')
+_DET_ID = struct.Struct('<i')
+_DET_POS = struct.Struct('<3d')
+_DET_TAIL = struct.Struct('<iI')
+_BOOL = struct.Struct('<?')
+_U64 = struct.Struct('<Q')
+_DETECTION_MIN = 36     # bytes of the smallest Detection after the first: kind, 3 pad, id, point, type, step
+
+
+def observation_from_cdr(data):
+    """The protocol Observation of a serialized caepso_msgs/Observation, as
+    observation_from_msg(deserialize_message(data, Observation)) gives it, or None."""
+    try:
+        if len(data) < 16 or data[0:2] != _CDR_LE:
+            return None
+        r = _CdrIn(data)
+        r.get(_STAMP, 4)
+        r.string()
+        step, robot_id, robot_type = r.get(_OBS_IDS, 4)
+        v = r.get(_OBS_MOTION, 8)
+        n = v[-1]
+        if n * _DETECTION_MIN > len(data):
+            return None
+        detections = []
+        for _ in range(n):
+            (kind,) = r.get(_DET_KIND, 1)
+            (did,) = r.get(_DET_ID, 4)
+            x, y, _ = r.get(_DET_POS, 8)
+            survivor_type, elimination_step = r.get(_DET_TAIL, 4)
+            detections.append(protocol.Detection(kind=kind, id=did, x=x, y=y, survivor_type=survivor_type,
+                                                 elimination_step=elimination_step))
+        (collided,) = r.get(_BOOL, 1)
+        (n,) = r.get(_U32, 4)
+        if 4 * n > len(data):
+            return None
+        rescued = r.get(struct.Struct(f'<{n}i'), 4) if n else ()
+        (inbox_count,) = r.get(_U32, 4)
+        (n,) = r.get(_U32, 4)
+        if 8 * n > len(data):
+            return None
+        initial_map = r.get(struct.Struct(f'<{n}d'), 8) if n else ()
+        (done,) = r.get(_BOOL, 1)
+        (rng_seed,) = r.get(_U64, 8)
+        (run_steps,) = r.get(_U32, 4)
+        # the payload ends here; serialize_message may leave up to 8 spare bytes (observation_to_cdr)
+        if not r.o <= len(data) <= r.o + 8:
+            return None
+        return protocol.Observation(
+            step=step, robot_id=robot_id, robot_type=robot_type, x=v[0], y=v[1], vx=v[3], vy=v[4],
+            area_row=v[6], area_col=v[7], window_credit=v[8:33], window_obstacle_share=v[33:58],
+            detections=tuple(detections), collided=collided, rescued_ids=rescued, inbox_count=inbox_count,
+            initial_map=initial_map, done=done, rng_seed=rng_seed, run_steps=run_steps)
+    except (struct.error, ValueError, TypeError):   # UnicodeDecodeError is a ValueError
+        return None
+
+
+def command_to_cdr(cmd, step_ns, outbox_count, failure=''):
+    """The serialized RobotCommand of cmd: what serialize_message(command_to_msg(cmd, step_ns,
+    outbox_count)) gives with its failure field set to failure, padding zeroed (rclpy leaves
+    whatever was in its buffer there)."""
+    ns = int(cmd.step) * int(step_ns)
+    ac = cmd.area_choice
+    w = _Cdr()
+    w.put('<iII', 4, ns // 1_000_000_000, ns % 1_000_000_000, len(_FRAME_CDR))
+    w.buf += _FRAME_CDR
+    w.put('<Ii', 4, cmd.step, cmd.robot_id)
+    w.put('<3d', 8, float(cmd.vx), float(cmd.vy), 0.0)
+    w.put('<B', 1, cmd.behaviour)
+    w.put('<iiI', 4, cmd.target_row, cmd.target_col, 0 if ac is None else 1)
+    if ac is not None:
+        w.put('<ii', 4, ac.from_row, ac.from_col)
+        w.put('<B?', 1, ac.direction, bool(ac.positive))
+    w.put('<4d', 8, float(cmd.reward), float(cmd.total_reward), float(cmd.total_punishment), float(cmd.expertness))
+    text = failure.encode() + b'\x00'
+    w.put('<II', 4, outbox_count, len(text))
+    w.buf += text
+    return bytes(w.buf)

@@ -117,7 +117,8 @@ class RobotNode(Node):
         self.pub_state = self.create_publisher(caepso_msg.RobotState, 'state', STREAM_QOS)
         self.pub_mask = FreshLatched(self, OccupancyGrid, 'mask')   # never an old copy for a late subscriber
         self.pub_path = FreshLatched(self, Path, 'path')
-        self.create_subscription(caepso_msg.Observation, 'observation', self._on_observation, LOCKSTEP_QOS)
+        self.create_subscription(caepso_msg.Observation, 'observation', self._on_observation_raw, LOCKSTEP_QOS,
+                                 raw=True)
         self.create_subscription(caepso_msg.KnowledgeShare, 'inbox/knowledge', self._on_knowledge_raw, PEER_QOS,
                                  raw=True)
         self.create_subscription(caepso_msg.Help, 'inbox/help',
@@ -178,12 +179,19 @@ class RobotNode(Node):
             self._decide()
 
     # ---- observations and inbox ---------------------------------------------------------------
-    def _on_observation(self, msg):
+    def _on_observation_raw(self, data):
+        """An observation read with struct (conversions.observation_from_cdr), or by rclpy when that
+        does not recognise the bytes: the same observation either way, and an unreadable one is
+        dropped."""
         try:
-            arrival = self.session.observe(conversions.observation_from_msg(msg), time.monotonic())
+            obs = conversions.observation_from_cdr(data)
+            if obs is None:
+                obs = conversions.observation_from_msg(deserialize_message(data, caepso_msg.Observation))
+            arrival = self.session.observe(obs, time.monotonic())
         except Exception as e:  # never die on a malformed message
             self.session.refuse_unreadable()
-            self.get_logger().warning(f'observation dropped: unreadable ({e})', throttle_duration_sec=5.0)
+            self.get_logger().warning(f'observation dropped: unreadable ({type(e).__name__}: {e})',
+                                      throttle_duration_sec=5.0)
             return
         if arrival.kind == 'invalid':
             self.get_logger().warning(f'observation dropped: {arrival.why}', throttle_duration_sec=5.0)
@@ -192,7 +200,7 @@ class RobotNode(Node):
                 publisher.publish(answer)
         elif arrival.kind in ('accepted', 'new_run'):
             if arrival.kind == 'new_run':
-                self.get_logger().info(f'observation of step {msg.step} after {arrival.silence:.1f} s of silence '
+                self.get_logger().info(f'observation of step {obs.step} after {arrival.silence:.1f} s of silence '
                                        f'(expected step {arrival.expected}): a new run; controller rebuilt')
                 self.path.clear()
                 self._path_added = 0
@@ -245,9 +253,9 @@ class RobotNode(Node):
                 answer.append((self.pub_knowledge, conversions.knowledge_to_cdr(message, self.step_ns)))
             else:
                 answer.append((self.pub_help, conversions.help_to_msg(message, self.step_ns)))
-        command_msg = conversions.command_to_msg(command, self.step_ns, len(command.outbox))
-        command_msg.failure = self.session.failure or ''
-        answer.append((self.pub_command, command_msg))
+        # the CDR bytes rclpy would serialize (conversions.command_to_cdr), as the world's observations
+        answer.append((self.pub_command, conversions.command_to_cdr(command, self.step_ns, len(command.outbox),
+                                                                    self.session.failure or '')))
         for publisher, msg in answer:
             publisher.publish(msg)
         self._answer = answer    # sent again if the world asks again for this step

@@ -1,6 +1,8 @@
 """The fast message building of the ros engine gives the messages rclpy's own path gives.
 
 - observation_to_cdr (the bytes the world publishes): rclpy reads them as exactly the observation.
+- observation_from_cdr (the robot's reader) and command_to_cdr (its writer): what rclpy reads and
+  writes, bit for bit; bytes laid out otherwise give None (the robot then takes rclpy's path).
 - knowledge_to_cdr / knowledge_from_cdr (a share as CDR bytes, read and written with numpy): the
   bytes rclpy serializes are read as rclpy reads them, the bytes written are read by rclpy as the
   share, with every value bit for bit; bytes that are not a share laid out as expected give None
@@ -68,6 +70,74 @@ def test_observation_bytes_read_back_as_the_observation():
         cdr = conversions.observation_to_cdr(obs, STEP_NS, done=True)
         done = conversions.observation_from_msg(deserialize_message(cdr, msgs.Observation))
         assert done == replace(obs, done=True)
+
+
+def rclpy_observation(data):
+    return conversions.observation_from_msg(deserialize_message(data, msgs.Observation))
+
+
+def obs_bits(o):
+    """An observation with its floats as their bits (so that -0.0 and 0.0 differ)."""
+    f = lambda v: struct.pack('<d', v)  # noqa: E731
+    return (o.step, o.robot_id, o.robot_type, f(o.x), f(o.y), f(o.vx), f(o.vy), o.area_row, o.area_col,
+            tuple(map(f, o.window_credit)), tuple(map(f, o.window_obstacle_share)),
+            tuple((d.kind, d.id, f(d.x), f(d.y), d.survivor_type, d.elimination_step) for d in o.detections),
+            o.collided, o.rescued_ids, o.inbox_count, tuple(map(f, o.initial_map)), o.done, o.rng_seed, o.run_steps)
+
+
+def test_observation_bytes_are_read_by_the_robot_as_rclpy_reads_them():
+    """observation_from_cdr (the robot's reader) on the world's bytes and on rclpy's: the
+    observation rclpy's own path gives, bit for bit, whatever the frame id."""
+    for n, obs in enumerate(observations()):
+        msg = conversions.observation_to_msg(obs, STEP_NS)
+        if n % 5 == 0:
+            msg.header.frame_id = 'another_frame' if n % 2 else ''
+        for data in (conversions.observation_to_cdr(obs, STEP_NS), serialize_message(msg)):
+            ours = conversions.observation_from_cdr(data)
+            assert ours is not None
+            assert ours == rclpy_observation(data) == obs
+            assert obs_bits(ours) == obs_bits(obs)
+
+
+def test_observation_bytes_not_as_expected_give_none_or_what_rclpy_reads():
+    rng = random.Random(13)
+    samples = [o for o in observations(5) if o.detections or o.initial_map][:6]
+    for obs in samples:
+        good = conversions.observation_to_cdr(obs, STEP_NS)
+        assert conversions.observation_from_cdr(good[:-1]) is None
+        assert conversions.observation_from_cdr(good + b'\0' * 12) is None
+        assert conversions.observation_from_cdr(b'\x01\x00' + good[2:]) is None     # big-endian CDR
+        assert conversions.observation_from_cdr(good[:40]) is None
+        for _ in range(300):
+            data = bytearray(good)
+            for _ in range(rng.randrange(1, 4)):
+                data[rng.randrange(len(data))] = rng.randrange(256)
+            ours = conversions.observation_from_cdr(bytes(data))
+            if ours is None:
+                continue
+            assert obs_bits(ours) == obs_bits(rclpy_observation(bytes(data)))
+    assert conversions.observation_from_cdr(b'') is None
+
+
+def test_command_bytes_written_by_the_robot_are_what_rclpy_serializes():
+    """command_to_cdr (the robot's writer): the length rclpy serializes, and rclpy reads the bytes as
+    the command, its outbox count and its failure."""
+    rng = random.Random(6)
+    for n in range(200):
+        cmd = random_command(rng)
+        if n % 3 == 0:
+            cmd = replace(cmd, area_choice=None)
+        outbox = rng.randrange(5)
+        failure = rng.choice(['', 'robot 3 at step 7: controller failed (ValueError: x)', 'é ü'])
+        ours = conversions.command_to_cdr(cmd, STEP_NS, outbox, failure)
+        msg = conversions.command_to_msg(cmd, STEP_NS, outbox)
+        msg.failure = failure
+        assert len(ours) == len(serialize_message(msg))
+        assert rclpy_command(ours) == (cmd, outbox, failure)
+        back = deserialize_message(ours, msgs.RobotCommand)
+        assert (back.header.stamp.sec * 10**9 + back.header.stamp.nanosec, back.header.frame_id) == \
+            (cmd.step * STEP_NS, conversions.FRAME)
+        assert struct.pack('<2d', back.velocity.x, back.velocity.y) == struct.pack('<2d', cmd.vx, cmd.vy)
 
 
 def random_share(rng, n):

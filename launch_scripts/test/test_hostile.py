@@ -24,6 +24,7 @@ from nav_msgs.msg import OccupancyGrid
 from rclpy.logging import LoggingSeverity
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 
 import helpers
 from swarm_harness import Watcher, read_run, start_swarm, wait_exit
@@ -323,7 +324,12 @@ def test_robot_observation_and_inbox_handlers_never_raise_and_count(robot_node, 
     dropped, received, decided, pending, _ = robot_counts(node)
     if what == 'observation':
         msg = data.draw(observation_msgs(world_model, 0))(node.session.next_step)
-        node._on_observation(msg)
+        raw = bytearray(serialize_message(msg))
+        # or the bytes damaged on the way: read as rclpy would read them, or dropped as unreadable
+        for at, value in data.draw(st.lists(st.tuples(st.integers(0, len(raw) - 1), st.integers(0, 255)),
+                                            max_size=3)):
+            raw[at] = value
+        node._on_observation_raw(bytes(raw))
         d = {k: node.session.dropped[k] - dropped[k] for k in DROP_REASONS}
         used = node.session.finished or node.session.pending is not pending or node.session.decided > decided
         counted = d['invalid'] + d['replay']
@@ -369,7 +375,7 @@ def test_robot_merges_hostile_cells_without_raising_its_mask(context, world_mode
                 node._on_inbox(k, conv.knowledge_from_msg)
             obs = conv.observation_to_msg(world.observe(0, len(shares)), 100_000_000)
             decided = node.session.decided
-            node._on_observation(obs)
+            node._on_observation_raw(serialize_message(obs))
             assert node.session.decided == decided + 1
             merged += len(shares)
             values = node.session.controller.mask()[0].copy()

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 
 import helpers
 from swarm_harness import command, process_spec, read_run, start_swarm, wait_exit
@@ -145,11 +146,11 @@ def test_a_robot_refuses_an_observation_beyond_its_max_steps(context):
     try:
         world = World(WorldConfig(seed=1, robots=3, max_steps=50))
         msg = conv.observation_to_msg(world.observe(0, 0), 100_000_000)
-        node._on_observation(msg)
+        node._on_observation_raw(serialize_message(msg))
         assert node.session.decided == 1
         for step in (50, 51, 2 ** 32 - 1):
             msg.step = step
-            node._on_observation(msg)
+            node._on_observation_raw(serialize_message(msg))
         assert node.session.decided == 1 and node.session.pending is None    # before: decided steps 50 and on
         assert node.session.dropped['invalid'] == 3
     finally:

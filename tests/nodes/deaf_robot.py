@@ -11,7 +11,7 @@ from rclpy.signals import SignalHandlerOptions
 
 def build():
     node = RobotNode()
-    node._on_observation = lambda msg: None
+    node._on_observation_raw = lambda data: None
     # the subscription holds the bound method: replace its callback too
     for sub in node.subscriptions:
         if sub.topic_name.endswith('/observation'):
