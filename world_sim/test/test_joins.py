@@ -3,11 +3,6 @@ fed through its join handler. A leaving robot's timer may still send a join afte
 are re-sent until the world has answered for a while): the world must not take that instance back,
 only a new instance (the restart) of the same robot.
 """
-import socket
-import subprocess
-import sys
-import time
-
 import pytest
 import rclpy
 from rclpy.logging import LoggingSeverity
@@ -69,18 +64,10 @@ def test_a_join_of_an_instance_that_left_is_ignored_and_its_restart_is_taken_bac
     assert world.run.rejected['join'] == 0
 
 
-def robot_process():
-    """A process standing for a robot, and the instance name it would join with."""
-    proc = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])
-    return proc, f'{socket.gethostname()}/{proc.pid}/{time.time_ns()}/0'
-
-
 def test_the_leaves_after_a_runs_end_are_recorded_and_end_the_worlds_wait_for_them():
-    """At a one-run world's end its process spins until every robot said it leaves and, on this
-    host, has exited (world_process), so the leaves that follow the done observation must be
-    taken, and must lose nobody."""
+    """At a one-run world's end its process spins until every robot said it leaves (world_process),
+    so the leaves that follow the done observation must be taken, and must lose nobody."""
     from world_sim.world_process import _robots_left
-    procs, names = zip(*(robot_process() for _ in (0, 1)))
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     world = WorldNode(context=ctx, parameter_overrides=[
@@ -88,7 +75,7 @@ def test_the_leaves_after_a_runs_end_are_recorded_and_end_the_worlds_wait_for_th
         Parameter('lockstep_timeout', value=1000.0)])
     world.get_logger().set_level(LoggingSeverity.ERROR)
     try:
-        instances = dict(enumerate(names))
+        instances = {i: new_instance() for i in (0, 1)}
         for i, instance in instances.items():
             world.joins.on_join(i, join(i, instance))
         world._start()
@@ -103,16 +90,9 @@ def test_the_leaves_after_a_runs_end_are_recorded_and_end_the_worlds_wait_for_th
         world.joins.on_join(1, join(1, new_instance(), leaving=True))    # a stranger's leave
         assert not _robots_left(world)
         world.joins.on_join(1, join(1, instances[1], leaving=True))
-        assert not _robots_left(world), 'the robots said they leave, but their processes still run'
-        for proc in procs:
-            proc.kill()
-            proc.wait()
         assert _robots_left(world)
         assert not world.run.swarm.lost and world.run.ignored['leave_other'] == 1
     finally:
-        for proc in procs:
-            proc.kill()
-            proc.wait()
         world.radio_node.destroy_node()
         world.destroy_node()
         rclpy.try_shutdown(context=ctx)

@@ -17,7 +17,6 @@ from caepso_common import spin
 from caepso_common.entry import build_or_exit, init_or_exit
 from caepso_common.ros_params import seal
 
-from .process_liveness import instance_alive
 from .world_node import WorldNode
 
 DONE_ACK_TIMEOUT = 10.0   # s for every robot to acknowledge the done observation
@@ -26,13 +25,9 @@ END_SPIN_S = 1.0          # s at most the world spins after its run, while its r
 
 def _robots_left(node):
     """Every robot that joined this world said it leaves (its normal end after the done observation,
-    or a signal), and those on this host have exited: nobody is left to hear what the world still
-    has to say to the robots. The world's own teardown then never overlaps a robot's: Fast DDS's
-    teardown of a robot process has hung while the world's went on at the same moment (the
-    robot's watchdog ended it with status 1 after 15 s, spin.close)."""
+    or a signal): nobody is left to hear what the world still has to say to the robots."""
     joins = node.joins
-    return all(instance in joins.left and instance_alive(instance) is not True
-               for instance in joins.instances.values())
+    return all(instance in joins.left for instance in joins.instances.values())
 
 
 def _wait_for_acks(node):
