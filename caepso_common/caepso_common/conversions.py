@@ -542,15 +542,24 @@ _CHOICE_DIR = struct.Struct('<B?')
 _CMD_REALS = struct.Struct('<4d')
 
 
+def _after_header(data):
+    """A reader of little-endian CDR bytes placed after their std_msgs/Header (stamp, frame id), or
+    None when they are not such bytes; a frame id that is not a plain string raises ValueError."""
+    if len(data) < 16 or data[0:2] != _CDR_LE:
+        return None
+    r = _CdrIn(data)
+    r.get(_STAMP, 4)
+    r.string()
+    return r
+
+
 def command_from_cdr(data):
     """(protocol Command, outbox_count, failure) of a serialized RobotCommand, as
     command_from_msg(deserialize_message(data)) and its fields give them, or None."""
     try:
-        if len(data) < 16 or data[0:2] != _CDR_LE:
+        r = _after_header(data)
+        if r is None:
             return None
-        r = _CdrIn(data)
-        r.get(_STAMP, 4)
-        r.string()
         step, robot_id = r.get(_CMD_IDS, 4)
         vx, vy, _ = r.get(_VEC, 8)
         (behaviour,) = r.get(_U8, 1)
@@ -586,9 +595,7 @@ def command_from_cdr(data):
 
 _OBS_IDS = struct.Struct('<Iii')
 _OBS_MOTION = struct.Struct('<6dii25d25dI')
-_DET_KIND = struct.Struct('<B')
-_DET_ID = struct.Struct('<i')
-_DET_POS = struct.Struct('<3d')
+_I32 = struct.Struct('<i')
 _DET_TAIL = struct.Struct('<iI')
 _BOOL = struct.Struct('<?')
 _U64 = struct.Struct('<Q')
@@ -599,11 +606,9 @@ def observation_from_cdr(data):
     """The protocol Observation of a serialized caepso_msgs/Observation, as
     observation_from_msg(deserialize_message(data, Observation)) gives it, or None."""
     try:
-        if len(data) < 16 or data[0:2] != _CDR_LE:
+        r = _after_header(data)
+        if r is None:
             return None
-        r = _CdrIn(data)
-        r.get(_STAMP, 4)
-        r.string()
         step, robot_id, robot_type = r.get(_OBS_IDS, 4)
         v = r.get(_OBS_MOTION, 8)
         n = v[-1]
@@ -611,9 +616,9 @@ def observation_from_cdr(data):
             return None
         detections = []
         for _ in range(n):
-            (kind,) = r.get(_DET_KIND, 1)
-            (did,) = r.get(_DET_ID, 4)
-            x, y, _ = r.get(_DET_POS, 8)
+            (kind,) = r.get(_U8, 1)
+            (did,) = r.get(_I32, 4)
+            x, y, _ = r.get(_VEC, 8)
             survivor_type, elimination_step = r.get(_DET_TAIL, 4)
             detections.append(protocol.Detection(kind=kind, id=did, x=x, y=y, survivor_type=survivor_type,
                                                  elimination_step=elimination_step))

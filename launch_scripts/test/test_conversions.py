@@ -72,6 +72,15 @@ def test_observation_bytes_read_back_as_the_observation():
         assert done == replace(obs, done=True)
 
 
+def damaged(good, rng, copies=300):
+    """copies of the bytes good with one to three bytes each set at random."""
+    for _ in range(copies):
+        data = bytearray(good)
+        for _ in range(rng.randrange(1, 4)):
+            data[rng.randrange(len(data))] = rng.randrange(256)
+        yield bytes(data)
+
+
 def rclpy_observation(data):
     return conversions.observation_from_msg(deserialize_message(data, msgs.Observation))
 
@@ -108,14 +117,11 @@ def test_observation_bytes_not_as_expected_give_none_or_what_rclpy_reads():
         assert conversions.observation_from_cdr(good + b'\0' * 12) is None
         assert conversions.observation_from_cdr(b'\x01\x00' + good[2:]) is None     # big-endian CDR
         assert conversions.observation_from_cdr(good[:40]) is None
-        for _ in range(300):
-            data = bytearray(good)
-            for _ in range(rng.randrange(1, 4)):
-                data[rng.randrange(len(data))] = rng.randrange(256)
-            ours = conversions.observation_from_cdr(bytes(data))
+        for data in damaged(good, rng):
+            ours = conversions.observation_from_cdr(data)
             if ours is None:
                 continue
-            assert obs_bits(ours) == obs_bits(rclpy_observation(bytes(data)))
+            assert obs_bits(ours) == obs_bits(rclpy_observation(data))
     assert conversions.observation_from_cdr(b'') is None
 
 
@@ -200,14 +206,11 @@ def test_bytes_that_are_not_such_a_share_give_none_or_what_rclpy_reads():
     huge = bytearray(good)
     struct.pack_into('<I', huge, 76, 10 ** 9)                                 # a cell count beyond the bytes
     assert conversions.knowledge_from_cdr(bytes(huge)) is None
-    for _ in range(300):
-        data = bytearray(good)
-        for _ in range(rng.randrange(1, 4)):
-            data[rng.randrange(len(data))] = rng.randrange(256)
-        ours = conversions.knowledge_from_cdr(bytes(data))
+    for data in damaged(good, rng):
+        ours = conversions.knowledge_from_cdr(data)
         if ours is None:
             continue
-        theirs = conversions.knowledge_from_msg(deserialize_message(bytes(data), msgs.KnowledgeShare))
+        theirs = conversions.knowledge_from_msg(deserialize_message(data, msgs.KnowledgeShare))
         assert bits(ours) == bits(theirs)
 
 
@@ -253,14 +256,11 @@ def test_command_bytes_not_as_expected_give_none_or_what_rclpy_reads():
     assert conversions.command_from_cdr(good + b'\0' * 8) is None
     assert conversions.command_from_cdr(b'\x01\x00' + good[2:]) is None
     assert conversions.command_from_cdr(b'') is None
-    for _ in range(500):
-        data = bytearray(good)
-        for _ in range(rng.randrange(1, 4)):
-            data[rng.randrange(len(data))] = rng.randrange(256)
-        ours = conversions.command_from_cdr(bytes(data))
+    for data in damaged(good, rng, 500):
+        ours = conversions.command_from_cdr(data)
         if ours is None:
             continue
-        assert ours == rclpy_command(bytes(data))
+        assert ours == rclpy_command(data)
 
 
 def test_share_check_of_whole_shares_gives_the_cell_loops_verdicts(monkeypatch):
