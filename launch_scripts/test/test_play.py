@@ -157,6 +157,16 @@ def test_rate_10_start_offset_and_clock_keep_the_recorded_pace(tmp_path):
         rclpy.try_shutdown(context=ctx)
 
 
+def test_clock_of_a_held_up_player_waits_for_the_next_message():
+    """/clock is the wall clock times the rate, but a player that is late (a loaded machine) stops
+    it at the next message it has still to publish: never a time whose messages were not sent."""
+    from launch_scripts.bags.play import playback_ns
+    start, next_stamp = 1_000_000_000, 1_500_000_000
+    assert playback_ns(start, 0.01, 10, next_stamp) == start + 100_000_000      # on time: 0.1 s of recording
+    assert playback_ns(start, 0.05, 10, next_stamp) == next_stamp               # exactly due
+    assert playback_ns(start, 0.2, 10, next_stamp) == next_stamp                # 150 ms late: held
+
+
 def test_ctrl_c_stops_a_loop_cleanly(tmp_path):
     bag = small_bag(tmp_path / 'loop', messages=200, period_ns=10_000_000)
     p = spawn(caepso('play', str(bag), '--loop'), name='caepso-play-loop')

@@ -13,9 +13,12 @@ transient local and a monitor or RViz that starts later still gets them; rosbag2
 otherwise). Flags keep the names and meanings of `ros2 bag play` (Jazzy): --topics is a list of
 topic names, --regex/-e a regular expression; --clock [HZ] publishes /clock (rosgraph_msgs/Clock,
 best effort, at HZ, default 40) from the recording's times, and then the /clock recorded in the
-bag is not played. One progress line on stderr; Ctrl-C stops it cleanly (exit 0). ROS_DOMAIN_ID is
-honoured (rclpy reads it). At the end the player waits up to 3 s until every reliable subscriber
-has acknowledged what was published, so the last messages are not lost with the process.
+bag is not played. /clock follows the wall clock times --rate but never passes the time of the
+next message still to be published: a player held up on a loaded machine never tells a sim-time
+subscriber that a time has come whose messages it has not had yet (nor a time past the recording).
+One progress line on stderr; Ctrl-C stops it cleanly (exit 0). ROS_DOMAIN_ID is honoured (rclpy
+reads it). At the end the player waits up to 3 s until every reliable subscriber has acknowledged
+what was published, so the last messages are not lost with the process.
 """
 import math
 import re
@@ -176,7 +179,7 @@ def play(bag, rate=1.0, topics=(), regex='', exclude_regex='', clock=0.0, loop=F
                     if not rclpy.ok():
                         raise KeyboardInterrupt
                     if clock_pub is not None and now >= next_clock:
-                        clock_pub.publish(_clock_msg(Clock, first + offset_ns + (now - t0) * rate * 1e9))
+                        clock_pub.publish(_clock_msg(Clock, playback_ns(first + offset_ns, now - t0, rate, stamp)))
                         next_clock += 1.0 / clock
                     if now >= due:
                         break
@@ -209,6 +212,12 @@ def play(bag, rate=1.0, topics=(), regex='', exclude_regex='', clock=0.0, loop=F
             node.destroy_node()
             rclpy.try_shutdown()
     return result
+
+
+def playback_ns(start_ns, elapsed_s, rate, next_stamp_ns):
+    """The recording time /clock tells elapsed_s of wall time after start_ns at --rate: the wall
+    clock times the rate, held at the stamp of the next message still to be published."""
+    return min(next_stamp_ns, start_ns + elapsed_s * rate * 1e9)
 
 
 def _sleep_until(deadline, rclpy):
