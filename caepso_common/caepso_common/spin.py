@@ -11,12 +11,15 @@ set-up in one line; once set_up_done() it only notes the signal, and spin_until 
 turn of its loop. A handler that raised there would raise inside whatever callback runs, which the
 executor logs as FATAL, and the context would be gone before the node says how it ended.
 """
-import faulthandler
+import os
 import signal
+import sys
 import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+
+from . import exit_timer
 
 _RECEIVED = []                   # signals handle_signals() took
 _STATE = {'setting_up': True}
@@ -89,23 +92,31 @@ def ignore_signals():
         signal.signal(sig, signal.SIG_IGN)
 
 
-# Seconds the DDS teardown of a process may take before the watchdog in close() ends it.
+# Seconds the DDS teardown of a process may take before close() ends the process without it.
 TEARDOWN_LIMIT_S = 15.0
 
 
-def close(executor, nodes, context=None):
+def close(executor, nodes, context=None, exit_status=0):
     """Shut the executor down, destroy the nodes, then the context (try_shutdown: a signal may
     have shut it down already).
 
-    Fast DDS can livelock in this teardown on a loaded machine (a robot that had logged that it
-    exits stayed up until it was killed). Everything the process had to say is said by then, so
-    faulthandler's watchdog, a C thread that needs no GIL, prints where it hung and ends the
-    process with status 1 after TEARDOWN_LIMIT_S, instead of leaving it up for ever."""
-    faulthandler.dump_traceback_later(TEARDOWN_LIMIT_S, exit=True)
+    Fast DDS 2.14 (Jazzy's) can deadlock in this teardown: the main thread waits in
+    ResourceEvent::unregister_timer (a DataWriter's destructor) for the event thread, which waits
+    for a lock the main thread holds (eProsima/Fast-DDS#6502, open). Here it happens now and then
+    when many processes end at once, as the 51 of a 50-robot run do. Everything the process had to
+    say is said and acknowledged by then, so a hung teardown must neither turn a finished run into
+    a failed one nor leave the process up: after TEARDOWN_LIMIT_S an exit_timer (C, since the
+    deadlocked thread holds the GIL) says so in one line and ends the process with the status it
+    would have had, exit_status."""
+    timer = exit_timer.arm(TEARDOWN_LIMIT_S, exit_status,
+                           f'{os.path.basename(sys.argv[0])}: the DDS teardown did not end in '
+                           f'{TEARDOWN_LIMIT_S:g} s (a Fast DDS deadlock, '
+                           f'eProsima/Fast-DDS#6502); everything was delivered: exiting with status {exit_status} '
+                           f'without it')
     try:
         executor.shutdown()
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
     finally:
-        faulthandler.cancel_dump_traceback_later()
+        timer.cancel()

@@ -87,3 +87,55 @@ def test_spin_for_spins_about_that_long_and_close_ends_the_context(context):
     assert 0.3 <= took < 2.0 and ticks, (took, len(ticks))
     close(executor, [node], context=context)
     assert not rclpy.ok(context=context)
+
+
+HUNG_TEARDOWN = '''
+import ctypes, sys
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from caepso_common import spin
+spin.TEARDOWN_LIMIT_S = 1.0
+rclpy.init()
+node = rclpy.create_node('hung_teardown')
+executor = SingleThreadedExecutor()
+executor.add_node(node)
+
+
+class Deadlocked:
+    """A node whose teardown never ends, as in Fast DDS's deadlock: waiting in C, holding the GIL
+    (a PyDLL call keeps it), so that no Python thread could end the process."""
+    def destroy_node(self):
+        ctypes.PyDLL(None).sleep(120)
+
+
+spin.close(executor, [node, Deadlocked()], exit_status=int(sys.argv[1]))
+print('the teardown returned')
+'''
+
+
+@pytest.mark.parametrize('status', [0, 2])
+def test_a_hung_teardown_ends_the_process_with_its_own_status_and_one_line(status):
+    # a finished process whose DDS teardown deadlocks must neither stay up nor fail its run
+    import subprocess
+    import sys
+    t0 = time.monotonic()
+    p = subprocess.run([sys.executable, '-c', HUNG_TEARDOWN, str(status)], capture_output=True, text=True,
+                       timeout=50)
+    assert p.returncode == status, p.stderr
+    assert time.monotonic() - t0 < 20      # the limit (1 s here) and the start-up, far from the 120 s hang
+    assert 'the teardown returned' not in p.stdout
+    lines = [line for line in p.stderr.splitlines() if 'teardown' in line]
+    assert len(lines) == 1 and 'did not end in 1 s' in lines[0] and f'with status {status} ' in lines[0], p.stderr
+
+
+def test_a_teardown_that_ends_disarms_the_timer(context):
+    # close() returned: nothing fires later (the process would end under the next test)
+    from caepso_common import spin
+    executor, node, _ = executor_with_timer(context, 'single', lambda n: None)
+    limit = spin.TEARDOWN_LIMIT_S
+    spin.TEARDOWN_LIMIT_S = 0.5
+    try:
+        close(executor, [node], context=context)
+    finally:
+        spin.TEARDOWN_LIMIT_S = limit
+    time.sleep(1.5)   # past the limit and the exit: still here

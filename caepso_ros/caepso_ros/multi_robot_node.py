@@ -49,11 +49,7 @@ def main(args=None):
         host = read_host_params()
         return [RobotNode(robot_id=i) for i in host.robot_ids], host.executor
     nodes, executor = build_or_exit('robots', build)   # a bad parameter or file: one line, exit 2
-    refused = spin_robots(nodes, executor)
-    if refused:
-        sys.exit(2)   # a robot was refused by the world (its one line is in the log)
-    if any(node.session.failure for node in nodes):
-        sys.exit(1)   # a controller failed: the run is failed (the world says so in its summary)
+    sys.exit(spin_robots(nodes, executor))   # 2: a robot refused, 1: a controller failed (exit_status)
 
 
 if __name__ == '__main__':

@@ -292,7 +292,7 @@ def spin_robots(nodes, executor_kind='events'):
     """Spin robot nodes in one executor until every one got its done observation or was refused,
     or a signal (SIGINT, SIGTERM: handled here, so that the robots can still say they leave; a
     second signal leaves at once); each node then tells the world it leaves and says how it ended
-    and what it dropped. Returns True when a robot was refused (the caller exits 2)."""
+    and what it dropped. Returns the process's exit status (exit_status)."""
     executor = EventsExecutor() if executor_kind == 'events' else SingleThreadedExecutor()
     for node in nodes:
         executor.add_node(node)
@@ -340,8 +340,16 @@ def spin_robots(nodes, executor_kind='events'):
             log.info(session.stats_line())
             if session.failure:
                 log.error(f'failed: {session.failure}')
-        close(executor, nodes)
-    return any(node.refused is not None for node in nodes)
+        close(executor, nodes, exit_status=exit_status(nodes))
+    return exit_status(nodes)
+
+
+def exit_status(nodes):
+    """The exit status of a process of robots: 2 when the world refused one (its one line is in the
+    log), 1 when a controller failed (the run is failed: the world says so in its summary), else 0."""
+    if any(node.refused is not None for node in nodes):
+        return 2
+    return 1 if any(node.session.failure for node in nodes) else 0
 
 
 def build_robot():
@@ -360,10 +368,7 @@ def main(args=None):
     # say it leaves: spin_robots handles both
     init_or_exit('robot', args, signal_handler_options=SignalHandlerOptions.NO)
     node = build_or_exit('robot', build_robot)   # a bad parameter or knowledge file: one line, exit 2
-    if spin_robots([node], node.config.executor):
-        sys.exit(2)   # refused by the world (its one line is in the log)
-    if node.session.failure:
-        sys.exit(1)   # its controller failed: the run is failed (the world says so in its summary)
+    sys.exit(spin_robots([node], node.config.executor))
 
 
 if __name__ == '__main__':

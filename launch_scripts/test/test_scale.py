@@ -36,8 +36,11 @@ def run_both(spec, tmp_path, timeout):
     try:
         summary = run_ros(spec, str(out), timeout=timeout)
     except RunFailed as e:
+        # the world's log first (it says why the run ended), then two robots' (process output,
+        # not the python_*.log files ROS writes beside them)
+        logs = sorted((out / 'logs').glob('*.log'), key=lambda p: (p.name != 'world.log', p.name))
         logs = '\n'.join(f'--- {p.name}\n' + p.read_text(errors='replace')[-1500:]
-                         for p in sorted((out / 'logs').glob('*.log'))[:3])
+                         for p in [p for p in logs if not p.name.startswith('python_')][:3])
         pytest.fail(f'{e}\n{logs}')
     _, events, pos = read_run(out)
     s_in, rec = run_inprocess(spec)

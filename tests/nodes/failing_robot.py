@@ -35,9 +35,7 @@ def build():
 def main():
     init_or_exit('robot', None)
     node = build_or_exit('robot', build)
-    spin_robots([node], 'events')
-    if node.session.failure:
-        sys.exit(1)
+    sys.exit(spin_robots([node], 'events'))
 
 
 if __name__ == '__main__':

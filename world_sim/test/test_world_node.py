@@ -18,6 +18,7 @@ from rclpy.executors import SingleThreadedExecutor
 import helpers
 from caepso_msgs import msg as m
 from caepso_common.qos import LATCHED_QOS
+from caepso_common.spin import TEARDOWN_LIMIT_S
 
 NODES = helpers.ROOT / 'tests' / 'nodes'
 STANDIN = NODES / 'standin_robot.py'
@@ -88,7 +89,8 @@ class Run:
         self.log = self.world.output()
         assert rc == 0, f'world exited with {rc}:\n{self.log}'
         for p in self.robots:
-            assert wait_exit(p, 10.0) == 0, f'{p.name}:\n{p.output()}'
+            # a stand-in whose DDS teardown deadlocks (spin.close) ends at TEARDOWN_LIMIT_S
+            assert wait_exit(p, TEARDOWN_LIMIT_S + 10.0) == 0, f'{p.name}:\n{p.output()}'
         self.summary = json.loads((self.out / 'summary.json').read_text())
         self.events = [json.loads(line) for line in (self.out / 'events.jsonl').read_text().splitlines()]
         self.standins = [json.loads(path.read_text()) for path in self.robot_out]
