@@ -44,6 +44,7 @@ class ExitTimer:
         self._libc, self._timers, self._keep = libc, timers, keep
 
     def cancel(self):
+        """Disarm: nothing is written and the process goes on."""
         if self._libc is None:
             faulthandler.cancel_dump_traceback_later()
             return

@@ -96,9 +96,7 @@ from rclpy.executors import SingleThreadedExecutor
 from caepso_common import spin
 spin.TEARDOWN_LIMIT_S = 1.0
 rclpy.init()
-node = rclpy.create_node('hung_teardown')
-executor = SingleThreadedExecutor()
-executor.add_node(node)
+executor = SingleThreadedExecutor()   # no node of its own: no DDS participant to start on a loaded machine
 
 
 class Deadlocked:
@@ -108,7 +106,7 @@ class Deadlocked:
         ctypes.PyDLL(None).sleep(120)
 
 
-spin.close(executor, [node, Deadlocked()], exit_status=int(sys.argv[1]))
+spin.close(executor, [Deadlocked()], exit_status=int(sys.argv[1]))
 print('the teardown returned')
 '''
 

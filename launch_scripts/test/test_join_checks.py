@@ -30,7 +30,10 @@ NODES = helpers.ROOT / 'tests' / 'nodes'
 
 
 def spec_of(max_steps=400, **extra):
-    return SwarmSpec(controller='aepso', world_extra=(('join_timeout', 15.0), ('status_period', 20)) + tuple(
+    # join_timeout: the four misconfigured swarms start together (16 processes on 2 cores beside
+    # the other test worker); in CI's run of 2026-12-25 even a well-configured robot had not joined
+    # after 15 s
+    return SwarmSpec(controller='aepso', world_extra=(('join_timeout', 30.0), ('status_period', 20)) + tuple(
         extra.items())).with_world(seed=1, robots=3, max_steps=max_steps, end_when_done=False)
 
 
@@ -56,7 +59,7 @@ MISCONFIGURED = {   # case: robot 1's parameter, the reason the world's refusal 
 @pytest.fixture(scope='module')
 def misconfigured_runs(tmp_path_factory):
     """Each case's swarm (robot 1 with the case's parameter, robots 0 and 2 as the world asks), all
-    at once, each in a ROS domain of its own: the four 15 s join timeouts pass together instead of
+    at once, each in a ROS domain of its own: the four 30 s join timeouts pass together instead of
     one after the other. {case: (the world's summary, its log)}."""
     from launch_scripts.processes import DomainLease
     spec = spec_of()
