@@ -340,8 +340,9 @@ def spin_robots(nodes, executor_kind='events'):
             log.info(session.stats_line())
             if session.failure:
                 log.error(f'failed: {session.failure}')
-        close(executor, nodes, exit_status=exit_status(nodes))
-    return exit_status(nodes)
+        status = exit_status(nodes)
+        close(executor, nodes, exit_status=status)
+    return status
 
 
 def exit_status(nodes):
