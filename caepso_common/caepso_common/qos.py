@@ -6,6 +6,7 @@ Chosen on purpose (docs/INTERFACES.md "Topics" lists them per topic):
                 readers; writers keep peer_writer_qos()
   LATCHED_QOS   what a late subscriber must still get (description, truth, status, maps): depth 1
   STREAM_QOS    /clock and the person-facing streams: reliable, volatile
+  JOIN_WRITER_QOS  a robot's join writer: STREAM_QOS keeping its latest join or leave only
 """
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -42,3 +43,13 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
+
+# A robot's join writer keeps its latest message only (a join says the same each time; a leave
+# supersedes it). Fast DDS attaches a heartbeat to a sample only when the writer's history is full;
+# otherwise the reader acknowledges at the next periodic heartbeat, 3 s by default. With depth 1
+# the history is full from the first sample, so a leave is acknowledged in milliseconds, and a
+# leaving robot's wait_for_all_acked returns then instead of at its timeout (1 s at the end of
+# every run before). Readers keep STREAM_QOS: depth is not part of QoS matching.
+JOIN_WRITER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)

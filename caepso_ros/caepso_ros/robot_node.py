@@ -41,7 +41,7 @@ from caepso_common.entry import build_or_exit, init_or_exit
 from caepso_common.latched import FreshLatched
 from caepso_common.ros_params import declare_dataclass, read_dataclass, seal
 from caepso_common.protocol import KnowledgeShare
-from caepso_common.qos import LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, peer_writer_qos
+from caepso_common.qos import JOIN_WRITER_QOS, LATCHED_QOS, LOCKSTEP_QOS, PEER_QOS, STREAM_QOS, peer_writer_qos
 from caepso_common.spin import close, ignore_signals, spin_for, spin_until
 
 from . import watch
@@ -110,7 +110,7 @@ class RobotNode(Node):
         self.path = deque(maxlen=config.path_length)
         self._path_added = 0        # poses added this run (the path is published every 10)
 
-        self.pub_join = self.create_publisher(caepso_msg.Join, 'join', STREAM_QOS)
+        self.pub_join = self.create_publisher(caepso_msg.Join, 'join', JOIN_WRITER_QOS)
         self.pub_command = self.create_publisher(caepso_msg.RobotCommand, 'command', LOCKSTEP_QOS)
         self.pub_knowledge = self.create_publisher(caepso_msg.KnowledgeShare, 'outbox/knowledge', peer_writer_qos())
         self.pub_help = self.create_publisher(caepso_msg.Help, 'outbox/help', peer_writer_qos())

@@ -62,3 +62,37 @@ def test_a_join_of_an_instance_that_left_is_ignored_and_its_restart_is_taken_bac
     close_step(world, [0])
     assert swarm.active() == [0, 1] and world.joins.instances[1] == again
     assert world.run.rejected['join'] == 0
+
+
+def test_the_leaves_after_a_runs_end_are_recorded_and_end_the_worlds_wait_for_them():
+    """At a one-run world's end its process spins until every robot said it leaves (world_process),
+    so the leaves that follow the done observation must be taken, and must lose nobody."""
+    from world_sim.world_process import _robots_left
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    world = WorldNode(context=ctx, parameter_overrides=[
+        Parameter('robots', value=2), Parameter('max_steps', value=2), Parameter('seed', value=3),
+        Parameter('lockstep_timeout', value=1000.0)])
+    world.get_logger().set_level(LoggingSeverity.ERROR)
+    try:
+        instances = {i: new_instance() for i in (0, 1)}
+        for i, instance in instances.items():
+            world.joins.on_join(i, join(i, instance))
+        world._start()
+        assert not _robots_left(world)
+        close_step(world, [0, 1])
+        step = world.run.world.step
+        for i in (0, 1):
+            world.answers.on_command(i, m.RobotCommand(step=step, robot_id=i, outbox_count=0))
+        assert world.run.finished and world.run.ended == 'done'
+        world.joins.on_join(0, join(0, instances[0], leaving=True))
+        assert not _robots_left(world)
+        world.joins.on_join(1, join(1, new_instance(), leaving=True))    # a stranger's leave
+        assert not _robots_left(world)
+        world.joins.on_join(1, join(1, instances[1], leaving=True))
+        assert _robots_left(world)
+        assert not world.run.swarm.lost and world.run.ignored['leave_other'] == 1
+    finally:
+        world.radio_node.destroy_node()
+        world.destroy_node()
+        rclpy.try_shutdown(context=ctx)

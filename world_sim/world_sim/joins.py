@@ -57,11 +57,11 @@ class Joins:
     def on_join(self, robot_id, msg):
         """A Join on /robot_<robot_id>/join: a robot comes, comes back, restarts, or leaves."""
         run = self.run
-        if run.finished and not self.serves_missions:
-            return          # a robot that starts now gets the run's done observation (latched)
         if msg.leaving:
             self.on_leave(robot_id, msg)
             return
+        if run.finished and not self.serves_missions:
+            return          # a robot that starts now gets the run's done observation (latched)
         if msg.instance and msg.instance in self.left:
             # a join its process sent while it left (they are re-sent on a timer): a left instance
             # exits, so taking it back would only lose it again once it is gone
@@ -141,6 +141,8 @@ class Joins:
         if msg.instance in self.left:
             return                          # it says so more than once
         self.left.add(msg.instance)
+        if run.finished and not self.serves_missions:
+            return          # its normal end: the world's process waits for these (world_process)
         if not run.started:
             self._drop(robot_id, 'left')
             return

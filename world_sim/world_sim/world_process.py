@@ -20,6 +20,14 @@ from caepso_common.ros_params import seal
 from .world_node import WorldNode
 
 DONE_ACK_TIMEOUT = 10.0   # s for every robot to acknowledge the done observation
+END_SPIN_S = 1.0          # s at most the world spins after its run, while its robots say they leave
+
+
+def _robots_left(node):
+    """Every robot that joined this world said it leaves (its normal end after the done observation,
+    or a signal): nobody is left to hear what the world still has to say to the robots."""
+    joins = node.joins
+    return all(instance in joins.left for instance in joins.instances.values())
 
 
 def _wait_for_acks(node):
@@ -33,7 +41,9 @@ def _wait_for_acks(node):
     if unacked:
         node.get_logger().warning(f'robots {unacked} did not acknowledge the end of the run in '
                                   f'{DONE_ACK_TIMEOUT:.0f} s: they keep waiting for a world (stop them by hand)')
-    end = time.monotonic() + 2.0   # at most 2 s more, whatever the other subscribers do
+    # at most 3 s more, whatever the other subscribers do: a writer whose history is not full sends
+    # no heartbeat with its samples, so its readers acknowledge at Fast DDS's periodic heartbeat (3 s)
+    end = time.monotonic() + 3.0
     for n in (node, node.radio_node):
         for pub in n.publishers:
             left = end - time.monotonic()
@@ -79,10 +89,12 @@ def main(args=None):
                                       f'run (robots are told it ended, output written)')
             node.interrupt()
         # a reliable publisher that exits at once loses what was not acknowledged yet (a recorder or
-        # monitor then misses the end of the run); a second signal leaves at once (spin_until
-        # takes its KeyboardInterrupt as the end of the spin)
+        # monitor then misses the end of the run): spin while the robots take the end and say they
+        # leave, at most END_SPIN_S; a second signal leaves at once (spin_until takes its
+        # KeyboardInterrupt as the end of the spin)
         if len(received) < 2:
-            spin.spin_for(executor, 1.0)
+            end = time.monotonic() + END_SPIN_S
+            spin.spin_until(executor, lambda: time.monotonic() >= end or _robots_left(node), period=0.02)
         if len(received) < 2:
             _wait_for_acks(node)
     except KeyboardInterrupt:
