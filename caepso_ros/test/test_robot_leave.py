@@ -43,7 +43,6 @@ def test_after_its_leave_a_robot_sends_no_join():
         rclpy.try_shutdown(context=ctx)
 
 
-
 # A reader in its own process: within one process Fast DDS delivers intra-process and counts a
 # sample acknowledged at once, which would hide the heartbeat's delay.
 LISTENER = """
