@@ -86,6 +86,9 @@ def test_paper_by_the_ros_engine_gives_the_in_process_numbers(tmp_path):
     runs = list(ros.glob('runs/*/*/seed_*/summary.json'))
     assert runs and all(re.search(r'-ros/', str(p)) for p in runs)
     assert {json.loads(p.read_text())['engine'] for p in runs} == {'ros'}
+    # a batch's distributed run: its five robots nodes of one process (experiment.batch_layout)
+    assert {json.loads(p.read_text())['robots_per_process'] for p in runs} == {5}
+    assert all((p.parent / 'logs' / 'robots_0-4.log').exists() for p in runs)
     a, b = table_rows((ros / 'results.md').read_text()), table_rows((inproc / 'results.md').read_text())
     assert a.keys() == b.keys()
     for k in a:

@@ -134,6 +134,24 @@ def test_the_config_key_covers_every_field_generically(tmp_path):
     assert experiment.run_config_key(replace(base, controller='caepso', knowledge_file=str(b))) != ka
 
 
+def test_a_batchs_distributed_run_has_its_robots_in_one_process_and_its_own_config_key():
+    """batch_layout: a ros task of a batch runs its swarm in one `robots` process (a layout asked
+    for is kept); an in-process task's spec, and so the key of every saved in-process run, is not
+    touched."""
+    from dataclasses import replace
+    from launch_scripts.swarm import process_list
+    base = SwarmSpec().with_world(max_steps=300, robots=7)
+    ros = experiment.make_task('aepso', base, 3, engine='ros')
+    assert ros.spec.robots_per_process == 7
+    assert [p.name for p in process_list(ros.spec)] == ['world', 'robots_0-6']
+    kept = experiment.make_task('aepso', replace(base, robots_per_process=3), 3, engine='ros')
+    assert kept.spec.robots_per_process == 3
+    inproc = experiment.make_task('aepso', base, 3)
+    assert inproc.spec.robots_per_process == 1
+    assert inproc.config_key == experiment.run_config_key(replace(base.with_world(seed=3), controller='aepso'))
+    assert ros.config_key != experiment.run_config_key(replace(base.with_world(seed=3), controller='aepso'), 'ros')
+
+
 def test_a_paper_directory_retrains_a_knowledge_file_of_another_training(tmp_path):
     base = SwarmSpec().with_world(max_steps=300)
     path = tmp_path / 'k.yaml'

@@ -172,6 +172,19 @@ def run_config_key(spec, engine='inprocess'):
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def batch_layout(spec):
+    """A batch's distributed run: every robot of the swarm a node of one `robots` process, unless
+    the spec asks for a layout of its own. Each robot is still its own node on its own topics (the
+    information boundary is the topics: no node subscribes another robot's), and the events are
+    those of one process per robot (test_scale); but a run starts twice as soon and takes half
+    the CPU, since five processes start and stop fewer, and a step wakes two processes instead of
+    six (bench/README.md, 2026-12-25). `caepso run --engine ros` and the launch file keep one
+    process per robot, the layout the paper's system describes."""
+    if spec.robots_per_process != 1:
+        return spec
+    return replace(spec, robots_per_process=spec.world.robots)
+
+
 def run_key(method, spec, engine='inprocess', tag=''):
     """The run's directory; `tag` names what a set changes beyond scenario, noise and steps (the
     noise weights of a shift set, a swarm size): runs of two such sets never share a directory."""
@@ -185,7 +198,8 @@ def run_key(method, spec, engine='inprocess', tag=''):
 def make_task(method, base, seed, knowledge_file='', engine='inprocess', learned_file='', tag='', world=()):
     """The run of `method` (a VARIANTS name) on base's world with this seed, by that engine.
     knowledge_file: the paper's past knowledge (caepso+pk*); learned_file: the learned knowledge
-    (caepso+lk*); world: WorldConfig changes of this run only (a shift set's noise weights)."""
+    (caepso+lk*); world: WorldConfig changes of this run only (a shift set's noise weights).
+    A distributed run of a batch has all its robots in one `robots` process (batch_layout)."""
     if engine not in ('inprocess', 'ros'):
         raise ValueError(f'invalid engine {engine!r}: must be inprocess or ros')
     controller, uses_knowledge, overrides = VARIANTS[method]
@@ -198,6 +212,8 @@ def make_task(method, base, seed, knowledge_file='', engine='inprocess', learned
         kfile = knowledge_file if uses_knowledge else ''
     spec = replace(base.with_world(seed=seed, **dict(world)), controller=controller, knowledge_file=kfile,
                    robot_overrides=tuple(base.robot_overrides) + overrides)
+    if engine == 'ros':
+        spec = batch_layout(spec)
     return RunTask(run_key(method, spec, engine, tag), spec, spec.knowledge_file, engine,
                    run_config_key(spec, engine))
 
