@@ -216,6 +216,13 @@ do_build() {
       --event-handlers desktop_notification- terminal_title- \
       --cmake-args "-DPython3_EXECUTABLE=$VENV/bin/python"
   )
+  # The packages' modules as bytecode: a symlink install runs them from the sources, and where
+  # PYTHONDONTWRITEBYTECODE is set (CI machines) every process compiled them again, some 0.1 s of
+  # CPU per node process (bench/README.md, 2026-12-25). Python checks each file's time stamp, so
+  # one edited since is compiled from its source as before.
+  local pkg pkgs=()
+  for pkg in */setup.py; do pkg=${pkg%/setup.py}; [[ -d $pkg/$pkg ]] && pkgs+=("$pkg/$pkg"); done
+  ((${#pkgs[@]} == 0)) || "$VENV/bin/python" -m compileall -q "${pkgs[@]}" >/dev/null
   echo "$want" >"$BUILD_SHA"
   log "colcon build done in $((SECONDS - t0)) s"
 }
