@@ -1,14 +1,15 @@
 """Distributed (`ros`) engine against the raw DDS barrier, and its speed over a long mission.
 
   . ./activate && python bench/bench_ros.py [--robots 5,10,20,50] [--steps 3000] [--per-process 10]
-        [--segments 20000] [--skip-sizes] [--skip-segments]
+        [--batch-layout] [--segments 20000] [--skip-sizes] [--skip-segments]
 
 1. For each swarm size: a CAEPSO mission (lockstep, no early end) of --steps steps (fewer for
    large swarms, see STEPS), the world's steps/s; then, right after it in the same run, the raw
    rclpy lockstep barrier (bench/barrier.py: a world and one process per robot exchanging
    std_msgs/UInt64, EventsExecutor) for as many robots, and the ratio engine / barrier. At 50
    robots the engine runs --per-process robot nodes per process (the barrier one process per
-   robot, as at every size: it is the transport's limit, not a layout).
+   robot, as at every size: it is the transport's limit, not a layout). --batch-layout: each size
+   also with the whole swarm in one `robots` process, the layout of a batch's distributed runs.
 2. Segment rates: a 20,000-step (--segments) 5-robot mission with end_when_done off, steps/s of
    each 2,000-step segment, from the write times of the world's progress.json (written every
    status_period = 100 steps), and the last segment against the first.
@@ -68,16 +69,22 @@ def barrier(robots, seconds):
         return None
 
 
-def bench_sizes(sizes, steps, per_process, seconds, env=None):
+def bench_sizes(sizes, steps, per_process, seconds, env=None, batch=False):
+    """batch: each size also in a batch's layout (experiment.batch_layout: the swarm in one robots
+    process), measured against the same barrier."""
     print('robots  processes  steps   ros steps/s   barrier steps/s   ratio   load (1/5/15 min)', flush=True)
     for n in sizes:
-        k = per_process if n >= 50 else 1
-        s = run_ros(spec_for(n, steps.get(n, 400), k), tempfile.mkdtemp(prefix=f'bench-ros-{n}-'), timeout=1800,
-                    extra_env=env)
+        ks = [per_process if n >= 50 else 1] + ([n] if batch and n > 1 else [])
+        rates = []
+        for k in ks:
+            s = run_ros(spec_for(n, steps.get(n, 400), k), tempfile.mkdtemp(prefix=f'bench-ros-{n}-'), timeout=1800,
+                        extra_env=env)
+            rates.append((k, s))
         b = barrier(n, seconds)
-        ratio = f'{s["steps_per_s"] / b:5.2f}' if b else '  -  '
-        print(f'{n:6d}  {1 + -(-n // k):9d}  {s["steps_run"]:5d}  {s["steps_per_s"]:12.1f}  '
-              f'{b or 0:16.1f}   {ratio}   {load()}', flush=True)
+        for k, s in rates:
+            ratio = f'{s["steps_per_s"] / b:5.2f}' if b else '  -  '
+            print(f'{n:6d}  {1 + -(-n // k):9d}  {s["steps_run"]:5d}  {s["steps_per_s"]:12.1f}  '
+                  f'{b or 0:16.1f}   {ratio}   {load()}', flush=True)
 
 
 class ProgressWatch(threading.Thread):
@@ -143,12 +150,15 @@ def main():
     ap.add_argument('--per-process', type=int, default=10, help='robot nodes per process at 50 robots and more')
     ap.add_argument('--barrier-seconds', type=float, default=10.0)
     ap.add_argument('--segments', type=int, default=20000, help='steps of the segment-rate mission')
+    ap.add_argument('--batch-layout', action='store_true',
+                    help="each size also with the whole swarm in one robots process (a batch's layout)")
     ap.add_argument('--skip-sizes', action='store_true')
     ap.add_argument('--skip-segments', action='store_true')
     a = ap.parse_args()
     if not a.skip_sizes:
         steps = {n: a.steps for n in STEPS} if a.steps else STEPS
-        bench_sizes([int(n) for n in a.robots.split(',')], steps, a.per_process, a.barrier_seconds)
+        bench_sizes([int(n) for n in a.robots.split(',')], steps, a.per_process, a.barrier_seconds,
+                    batch=a.batch_layout)
     if not a.skip_segments:
         bench_segments(a.segments)
     return 0
