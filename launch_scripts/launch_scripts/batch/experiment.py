@@ -174,12 +174,12 @@ def run_config_key(spec, engine='inprocess'):
 
 def batch_layout(spec):
     """A batch's distributed run: every robot of the swarm a node of one `robots` process, unless
-    the spec asks for a layout of its own. Each robot is still its own node on its own topics (the
-    information boundary is the topics: no node subscribes another robot's), and the events are
-    those of one process per robot (test_scale); but a run starts twice as soon and takes half
-    the CPU, since five processes start and stop fewer, and a step wakes two processes instead of
-    six (bench/README.md, 2026-12-25). `caepso run --engine ros` and the launch file keep one
-    process per robot, the layout the paper's system describes."""
+    the spec asks for more than one robot a process itself. Each robot is still its own node on
+    its own topics (the information boundary is the topics: no node subscribes another robot's),
+    and the events are those of one process per robot (test_scale). But a 5-robot run starts twice
+    as soon and takes half the CPU: one robot process starts and stops instead of five, and a
+    step wakes two processes instead of six (bench/README.md, 2026-12-25). `caepso run --engine
+    ros` and the launch file keep one process per robot, the layout the paper's system describes."""
     if spec.robots_per_process != 1:
         return spec
     return replace(spec, robots_per_process=spec.world.robots)
