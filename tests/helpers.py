@@ -314,9 +314,45 @@ def live_processes() -> list:
     return list(_live)
 
 
+def session_daemons() -> list:
+    """pids of the `ros2 daemon`s this session's commands started: a `ros2` command run without
+    --no-daemon starts one in its domain, and it outlives the command and the tests. Each is found
+    by its environment, which names this session's folder (ROS_LOG_DIR, ROS_HOME)."""
+    base = _session.get('dir')
+    if base is None:
+        return []
+    mark = str(base).encode()
+    pids = []
+    for pid in filter(str.isdigit, os.listdir('/proc')):
+        try:
+            with open(f'/proc/{pid}/cmdline', 'rb') as f:
+                if b'ros2cli.daemon.daemonize' not in f.read():
+                    continue
+            with open(f'/proc/{pid}/environ', 'rb') as f:
+                if mark in f.read():
+                    pids.append(int(pid))
+        except OSError:        # it ended meanwhile, or is another user's
+            continue
+    return pids
+
+
+def stop_session_daemons() -> list:
+    """SIGTERM every daemon of session_daemons (what `ros2 daemon stop` does, for every domain the
+    tests used at once); returns their pids."""
+    pids = session_daemons()
+    for pid in pids:
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except OSError:
+            pass
+    return pids
+
+
 def end_session(keep_dir: bool) -> None:
-    """Stop everything, release the domain lock, remove the temporary folder unless keep_dir."""
+    """Stop everything (the ros2 daemons the tools started too), release the domain lock, remove
+    the temporary folder unless keep_dir."""
     stop_all()
+    stop_session_daemons()
     fd = _session.pop('lock', None)
     if fd is not None:
         os.close(fd)
@@ -327,7 +363,8 @@ def end_session(keep_dir: bool) -> None:
 
 __all__ = [
     'ROOT', 'INSTALL', 'setup_session', 'session_dir', 'pick_domain', 'ros_env', 'exe', 'spawn',
-    'stop', 'stop_all', 'output', 'wait_for_output', 'live_processes', 'end_session',
+    'stop', 'stop_all', 'output', 'wait_for_output', 'live_processes', 'session_daemons',
+    'stop_session_daemons', 'end_session',
 ]
 
 

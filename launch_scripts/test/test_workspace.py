@@ -98,6 +98,44 @@ def test_session_env_is_private():
         assert Path(env[key]).is_relative_to(helpers.session_dir())
 
 
+def _wait_gone(pid, timeout=20.0):
+    deadline = time.monotonic() + timeout
+    while os.path.exists(f'/proc/{pid}') and time.monotonic() < deadline:
+        with open(f'/proc/{pid}/stat') as f:
+            if f.read().split(')')[-1].split()[0] == 'Z':
+                return True      # a zombie: it ended (its parent, the ros2 command, is gone)
+        time.sleep(0.1)
+    return not os.path.exists(f'/proc/{pid}')
+
+
+def test_the_ros2_daemons_of_the_session_are_stopped_and_no_other(tmp_path):
+    """A `ros2` command without --no-daemon leaves a daemon running after the suite; the session's
+    end stops those its own commands started (found by its folder in their environment), and leaves
+    a daemon of anyone else alone."""
+    from launch_scripts.processes import DomainLease
+    helpers.require_ros2_tools()
+    before = set(helpers.session_daemons())
+    lease = DomainLease()      # another domain: two daemons of one domain would share its port
+    other_env = dict(helpers.ros_env(), ROS_LOG_DIR=str(tmp_path / 'log'), ROS_HOME=str(tmp_path / 'home'),
+                     ROS_DOMAIN_ID=str(lease.domain_id))
+    ours = subprocess.run(['ros2', 'daemon', 'start'], env=helpers.ros_env(), capture_output=True, text=True,
+                          timeout=60)
+    assert ours.returncode == 0, ours
+    other = subprocess.run(['ros2', 'daemon', 'start'], env=other_env, capture_output=True, text=True, timeout=60)
+    assert other.returncode == 0, other
+    try:
+        new = set(helpers.session_daemons()) - before
+        assert len(new) == 1, new          # this session's, not the other one
+        assert helpers.stop_session_daemons() and _wait_gone(new.pop())
+        assert not helpers.session_daemons()
+        status = subprocess.run(['ros2', 'daemon', 'status'], env=other_env, capture_output=True, text=True,
+                                timeout=60)
+        assert 'is running' in status.stdout, status
+    finally:
+        subprocess.run(['ros2', 'daemon', 'stop'], env=other_env, capture_output=True, timeout=60)
+        lease.release()
+
+
 # --------------------------------------------------------------------------- interfaces
 
 def make_observation():
