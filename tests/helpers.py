@@ -319,9 +319,12 @@ def session_daemons() -> list:
     --no-daemon starts one in its domain, and it outlives the command and the tests. Each is found
     by its environment, which names this session's folder (ROS_LOG_DIR, ROS_HOME)."""
     base = _session.get('dir')
-    if base is None:
-        return []
-    mark = str(base).encode()
+    return [] if base is None else daemons_naming(base)
+
+
+def daemons_naming(path) -> list:
+    """pids of the running `ros2 daemon`s whose environment names path."""
+    mark = str(path).encode()
     pids = []
     for pid in filter(str.isdigit, os.listdir('/proc')):
         try:
@@ -364,7 +367,7 @@ def end_session(keep_dir: bool) -> None:
 __all__ = [
     'ROOT', 'INSTALL', 'setup_session', 'session_dir', 'pick_domain', 'ros_env', 'exe', 'spawn',
     'stop', 'stop_all', 'output', 'wait_for_output', 'live_processes', 'session_daemons',
-    'stop_session_daemons', 'end_session',
+    'daemons_naming', 'stop_session_daemons', 'end_session',
 ]
 
 

@@ -111,10 +111,10 @@ def _wait_gone(pid, timeout=20.0):
 def test_the_ros2_daemons_of_the_session_are_stopped_and_no_other(tmp_path):
     """A `ros2` command without --no-daemon leaves a daemon running after the suite; the session's
     end stops those its own commands started (found by its folder in their environment), and leaves
-    a daemon of anyone else alone."""
+    a daemon of anyone else alone. (An earlier test of the session may have started its daemon
+    already: `ros2 daemon start` then leaves that one running.)"""
     from launch_scripts.processes import DomainLease
     helpers.require_ros2_tools()
-    before = set(helpers.session_daemons())
     lease = DomainLease()      # another domain: two daemons of one domain would share its port
     other_env = dict(helpers.ros_env(), ROS_LOG_DIR=str(tmp_path / 'log'), ROS_HOME=str(tmp_path / 'home'),
                      ROS_DOMAIN_ID=str(lease.domain_id))
@@ -124,10 +124,13 @@ def test_the_ros2_daemons_of_the_session_are_stopped_and_no_other(tmp_path):
     other = subprocess.run(['ros2', 'daemon', 'start'], env=other_env, capture_output=True, text=True, timeout=60)
     assert other.returncode == 0, other
     try:
-        new = set(helpers.session_daemons()) - before
-        assert len(new) == 1, new          # this session's, not the other one
-        assert helpers.stop_session_daemons() and _wait_gone(new.pop())
+        theirs = helpers.daemons_naming(tmp_path)
+        session = helpers.session_daemons()
+        assert session and len(theirs) == 1 and theirs[0] not in session, (session, theirs)
+        assert sorted(helpers.stop_session_daemons()) == sorted(session)
+        assert all(_wait_gone(pid) for pid in session)
         assert not helpers.session_daemons()
+        assert helpers.daemons_naming(tmp_path) == theirs
         status = subprocess.run(['ros2', 'daemon', 'status'], env=other_env, capture_output=True, text=True,
                                 timeout=60)
         assert 'is running' in status.stdout, status
