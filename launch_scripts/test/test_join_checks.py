@@ -116,12 +116,14 @@ def test_a_second_robot_with_a_live_robots_id_is_refused_and_the_run_goes_on(spa
 
 
 def test_two_robots_started_with_one_id_run_as_one(spawn, tmp_path):
-    spec = spec_of(max_steps=300)
+    # steps enough that the twin is up while the world runs: 300 steps took 0.6 s in CI, and once
+    # the world has exited the twin rightly waits for the next world instead of being refused
+    spec = spec_of(max_steps=6000)
     procs = start_swarm(spawn, spec, tmp_path)
     twin = spawn(command(process_spec(spec, 'robot_1')), name='robot_1_twin')
     codes = wait_exit({**procs, 'twin': twin}, 120)
     s = summary_of(tmp_path)
-    assert s['ended'] == 'done' and s['steps_run'] == 300, s     # before: ended failed
+    assert s['ended'] == 'done' and s['steps_run'] == 6000, s     # before: ended failed
     # whichever joined first is robot 1; the other is refused (exit 2) and the run goes on
     assert sorted([codes['robot_1'], codes['twin']]) == [0, 2], codes
     assert [c for n, c in codes.items() if n not in ('robot_1', 'twin')] == [0] * 3, codes
