@@ -63,7 +63,7 @@ def main():
     a = ap.parse_args()
     base = SwarmSpec(controller='caepso')
     for steps in (int(s) for s in a.steps.split(',')):
-        for r in range(a.runs):
+        for _ in range(a.runs):
             for layout, make in (('a process per robot', lambda s: s), ('one robots process', batch_layout)):
                 spec = make(base.with_world(seed=1, robots=a.robots, max_steps=steps))
                 joined, run, end, cpu = one_run(spec)

@@ -100,12 +100,15 @@ def test_session_env_is_private():
 
 def _wait_gone(pid, timeout=20.0):
     deadline = time.monotonic() + timeout
-    while os.path.exists(f'/proc/{pid}') and time.monotonic() < deadline:
-        with open(f'/proc/{pid}/stat') as f:
-            if f.read().split(')')[-1].split()[0] == 'Z':
-                return True      # a zombie: it ended (its parent, the ros2 command, is gone)
+    while time.monotonic() < deadline:
+        try:
+            with open(f'/proc/{pid}/stat') as f:
+                if f.read().split(')')[-1].split()[0] == 'Z':
+                    return True      # a zombie: it ended, only its parent has not reaped it
+        except OSError:
+            return True              # gone (between two checks, too)
         time.sleep(0.1)
-    return not os.path.exists(f'/proc/{pid}')
+    return False
 
 
 def test_the_ros2_daemons_of_the_session_are_stopped_and_no_other(tmp_path):
