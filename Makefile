@@ -46,7 +46,10 @@ CAEPSO_RUN ?= caepso run --engine ros --controller caepso
 
 .PHONY: setup deps build tools test test-quick test-long run bench bench-speed freeze clean distclean
 
-setup: $(BUILD_STAMP) $(TOOLS_STAMP)
+# The colcon build and the tools' install need the venv, not each other: side by side on a fresh
+# clone (scripts/setup.sh takes a lock of each; its build sheds make's job server, see there).
+setup: $(DEPS_STAMP)
+	@$(MAKE) --no-print-directory -j2 $(BUILD_STAMP) $(TOOLS_STAMP)
 
 tools: $(TOOLS_STAMP)
 

@@ -40,9 +40,13 @@ TOOLS_DIR=$ROOT/build-ros2-upstream
 WHEEL_PY_INCLUDE=/opt/python/cp311-cp311/include/python3.11
 WHEEL_NUMPY_INCLUDE=/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include
 
-# One setup at a time per checkout (several shells may run `make test` in the same tree).
-exec 9>"${TMPDIR:-/tmp}/caepso-setup-$(printf '%s' "$ROOT" | sha1sum | cut -c1-12).lock"
-flock 9
+# Several shells may run `make test` in the same tree: the venv is made by one at a time, with no
+# build or tools install beside it (the checkout lock, exclusive); the colcon build and the tools'
+# install may run beside each other (make setup starts both, they need only the venv), each once
+# at a time (the checkout lock shared, and a lock of its own).
+LOCK=${TMPDIR:-/tmp}/caepso-setup-$(printf '%s' "$ROOT" | sha1sum | cut -c1-12)
+lock_checkout() { exec 9>"$LOCK.lock"; flock 9; }
+lock_step() { exec 9>"$LOCK.lock"; flock -s 9; exec 8>"$LOCK-$1.lock"; flock 8; }
 
 log() { printf '[setup] %s\n' "$*" >&2; }
 die() { printf '[setup] ERROR: %s\n' "$*" >&2; exit 1; }
@@ -192,7 +196,14 @@ build_env() {
   fi
   export LD_LIBRARY_PATH=$(filter "${LD_LIBRARY_PATH:-}")
   export PATH="$VENV/bin:$PATH" VIRTUAL_ENV=$VENV
+  unset_make_jobs
 }
+
+# Under `make -jN` (make setup runs the build and the tools side by side) MAKEFLAGS names make's
+# job server, whose pipe colcon does not hand on: colcon then leaves the -j to MAKEFLAGS and the C
+# and C++ of the interfaces compiled one file at a time (134 s against 78 s for caepso_msgs on 2
+# cores). Without it colcon passes make -j<cores> -l<cores> itself.
+unset_make_jobs() { unset MAKEFLAGS MFLAGS MAKELEVEL; }
 
 do_build() {
   local force=${1:-} want
@@ -254,6 +265,7 @@ do_tools() {
     return 0
   fi
   local t0=$SECONDS
+  unset_make_jobs   # its colcon build, as ours (build_env)
   "$UPSTREAM/install.sh" "$VENV" "$TOOLS_DIR" 2> >(grep -v "is ignored: it is neither a file nor a directory" >&2) \
     | sed 's/^/[setup] /' >&2
   ((SECONDS - t0 < 2)) || log "ros2 tools installed in $((SECONDS - t0)) s"
@@ -287,11 +299,11 @@ EOF
 }
 
 case "${1:-all}" in
-  all) do_deps; do_build; do_tools ;;
-  deps) do_deps ;;
-  build) shift; do_build "${1:-}" ;;
-  tools) do_tools ;;
-  freeze) do_freeze ;;
+  all) lock_checkout; do_deps; do_build; do_tools ;;
+  deps) lock_checkout; do_deps ;;
+  build) shift; lock_step build; do_build "${1:-}" ;;
+  tools) lock_step tools; do_tools ;;
+  freeze) lock_checkout; do_freeze ;;
   interpreter) pick_python ;;   # the interpreter .venv is (or would be) made from
   *) die "usage: $0 [all|deps|build [--force]|tools|freeze|interpreter]" ;;
 esac
