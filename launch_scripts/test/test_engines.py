@@ -13,6 +13,7 @@ import json
 import os
 import threading
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -48,6 +49,10 @@ IDS = ['random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk', 'caepso-hetero
 # The cases whose distributed runs run at the same time (test_parallel_distributed_runs_...): two
 # controllers that share knowledge on the same robot topic names, other seeds, no knowledge file.
 PARALLEL = ('pso', 'aepso')
+# A case run paced (the world's lockstep_rate, steps per second): the same run, and it took at
+# least its steps at that rate (200: slower than any machine's unpaced 1,200-step run, so the
+# pace, not the machine, sets its length; about 6 s).
+PACED = {'linear': 200.0}
 
 SUMMARY_KEYS = ('survivors', 'rescued', 'eliminated', 'alive', 'steps_run', 'mapped_fraction',
                 'collisions', 'rescue_steps', 'radio', 'scenario', 'noise', 'seed', 'robots',
@@ -165,8 +170,10 @@ def assert_same_run(inproc_dir, ros_dir, spec):
 def test_engines_give_the_same_run(request, tmp_path, knowledge_file, controller, seed, world, with_knowledge,
                                    kinds):
     spec = make_spec(controller, seed, world, knowledge_file if with_knowledge else '')
-    summary_in, _ = run_inprocess(spec, out_dir=str(tmp_path / 'inprocess'))
     case = request.node.callspec.id
+    if case in PACED:
+        spec = replace(spec, world_extra=spec.world_extra + (('lockstep_rate', PACED[case]),))
+    summary_in, _ = run_inprocess(spec, out_dir=str(tmp_path / 'inprocess'))
     if case in PARALLEL:      # run at the same time as the other parallel case (see parallel_runs)
         runs = request.getfixturevalue('parallel_runs')
         assert runs.specs[case] == spec
@@ -176,6 +183,8 @@ def test_engines_give_the_same_run(request, tmp_path, knowledge_file, controller
     else:
         summary_ros, ros_dir = ros_run(spec, tmp_path / 'ros'), tmp_path / 'ros'
     summary, events = assert_same_run(tmp_path / 'inprocess', ros_dir, spec)
+    if case in PACED:   # a pace timer tick may close a step opened just before it: 0.9
+        assert summary_ros['wall_s'] >= 0.9 * summary_ros['steps_run'] / PACED[case], summary_ros
     assert summary_in['rescued'] == summary_ros['rescued'] == summary['rescued']
     assert summary_in['eliminated'] == summary_ros['eliminated']
     assert summary_ros['knowledge'] is with_knowledge and summary_in['knowledge'] is with_knowledge

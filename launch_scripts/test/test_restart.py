@@ -249,11 +249,14 @@ def test_a_deaf_robot_is_given_up_after_rejoin_limit_rejoins(spawn, tmp_path):
     steps, rejoined, lost again ... rejoin_limit times, then it stays lost with one warning and the
     run ends. Its cost is bounded: (rejoin_limit + 1) losses, each lost_after deadlines (the first
     step after a rejoin waits the rejoin grace instead of one deadline)."""
-    # steps enough that the run outlasts every loss and rejoin however fast the two good robots are:
-    # while the deaf one is lost the others run at full speed, and it rejoins only after a silence
-    timeout, lost_after, limit, steps = 0.5, 3, 2, 20000
+    # the run must outlast every loss and rejoin: while the deaf robot is lost the others step on
+    # until its next join (re-sent every 0.5 s). Paced (lockstep_rate), a lost spell costs at most
+    # 200 steps a second on any machine: the third loss came at step 104 here, and 1,500 steps leave
+    # the two spells 7 s. Unpaced, 20,000 steps were needed for a quiet machine's 1,000 steps/s, and
+    # took 54 s in CI at 450 steps/s.
+    timeout, lost_after, limit, steps, rate = 0.5, 3, 2, 1500, 200.0
     spec = spec_of(max_steps=steps, lockstep_timeout=timeout, lost_after=lost_after, rejoin_limit=limit,
-                   gone_check_after=0.0)
+                   gone_check_after=0.0, lockstep_rate=rate)
     procs = start_swarm(spawn, spec, tmp_path, only=('world', 'robot_0', 'robot_2'))
     ps = process_spec(spec, 'robot_1')
     procs['robot_1'] = spawn([sys.executable, str(NODES / 'deaf_robot.py')] + ps.ros_args(), name='deaf_robot_1')
@@ -275,8 +278,8 @@ def test_a_deaf_robot_is_given_up_after_rejoin_limit_rejoins(spawn, tmp_path):
     cost = last_loss - first_late + timeout
     from world_sim.core.world_run import REJOIN_GRACE
     bound = (limit + 1) * lost_after * timeout + limit * (REJOIN_GRACE - timeout)
-    print(f'\ndeaf robot: lost {len(losses)} times, cost {cost:.1f} s (bound {bound:.1f} s at '
-          f'lockstep_timeout {timeout}, lost_after {lost_after}, rejoin_limit {limit})')
+    print(f'\ndeaf robot: lost {len(losses)} times (steps {[e["step"] for e in losses]}), cost {cost:.1f} s '
+          f'(bound {bound:.1f} s at lockstep_timeout {timeout}, lost_after {lost_after}, rejoin_limit {limit})')
     assert cost <= bound + 5.0
 
 

@@ -26,6 +26,7 @@ BAD = [
     ('comm_range:=.nan', 'comm_range'),
     ('step_duration:=.inf', 'step_duration'),
     ('realtime_rate:=.inf', 'realtime_rate'),
+    ('lockstep_rate:=-1.0', 'lockstep_rate'),
     ('lockstep_timeout:=0.0', 'lockstep_timeout'),
     ('vmax:=.inf', 'vmax'),                 # passes "> 0"; failed later as int(inf), naming nothing
     ('noise_a:=.inf', 'noise_a'),           # NaN credits: every robot would drop every observation

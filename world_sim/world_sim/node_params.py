@@ -35,6 +35,10 @@ class WorldNodeParams:
     join_timeout: float = doc(0.0, 'Seconds to wait for all robots to join before giving up (0: forever).', low=0.0)
     step_duration: float = doc(0.1, 'Sim time of one step in seconds, published on /clock (> 0).', low=0.0)
     realtime_rate: float = doc(50.0, 'Steps per second in realtime mode (> 0).', low=0.0)
+    lockstep_rate: float = doc(0.0, 'Most steps per second in lockstep mode (0: no limit, a step closes when every '
+                                    'robot answered it). A paced run has the same events; it lasts at least '
+                                    'max_steps / lockstep_rate seconds, to watch it or to make it last as long on '
+                                    'a fast machine as on a slow one (>= 0).', low=0.0)
     publish_period: int = doc(10, 'Steps between /world/area_credits and visualization messages (>= 1).', low=1)
     status_period: int = doc(100, 'Steps between /world/status messages (>= 1).', low=1)
     executor: str = doc('events', 'Executor: events (rclpy.experimental.EventsExecutor, fast) or single.')
@@ -80,6 +84,8 @@ class WorldNodeParams:
                    'must be a finite number > 0'),
                   (math.isfinite(self.realtime_rate) and self.realtime_rate > 0, 'realtime_rate',
                    'must be a finite number > 0'),
+                  (math.isfinite(self.lockstep_rate) and self.lockstep_rate >= 0, 'lockstep_rate',
+                   'must be a finite number >= 0'),
                   (self.publish_period >= 1, 'publish_period', 'must be >= 1'),
                   (self.status_period >= 1, 'status_period', 'must be >= 1'))
         for ok, name, why in checks:

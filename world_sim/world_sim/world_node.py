@@ -53,6 +53,8 @@ class WorldNode(Node):
         self.step_ns = self.params.step_ns
         self.on_finish = None         # called with the summary when a run ends (mission_server)
         self._realtime_timer = None
+        self._pace_timer = None       # lockstep_rate > 0: closes a step answered early (see _maybe_advance)
+        self._step_opened = 0.0
         robot_ids = range(self.config.robots)
         self.liveness = ProcessLiveness(self)
         self.recorder_wait = RecorderWait(self, self.params.recorder_node, robot_ids)
@@ -109,9 +111,10 @@ class WorldNode(Node):
     def new_run(self, config, output_dir):
         """Make the world ready to run config from step 0, output in output_dir (a mission of a world
         that stays up): a run from new, as a restarted world process would have it, joins and topics kept."""
-        if self._realtime_timer is not None:
-            self.destroy_timer(self._realtime_timer)
-            self._realtime_timer = None
+        for timer in (self._realtime_timer, self._pace_timer):
+            if timer is not None:
+                self.destroy_timer(timer)
+        self._realtime_timer = self._pace_timer = None
         self.params = replace(self.params, output_dir=output_dir)
         self._new_run(config)
 
@@ -152,6 +155,9 @@ class WorldNode(Node):
         self._publish_status(msgs.WorldStatus.RUNNING)
         if self.params.mode == 'realtime':
             self._realtime_timer = self.create_timer(1.0 / self.params.realtime_rate, self._advance, clock=self.wall)
+        elif self.params.lockstep_rate > 0:
+            self._pace_timer = self.create_timer(1.0 / self.params.lockstep_rate, self._close_if_ready,
+                                                 clock=self.wall)
         self._publish_step()
 
     # ---- stepping ----------------------------------------------------------------------------
@@ -159,7 +165,13 @@ class WorldNode(Node):
         run = self.run
         if self.params.mode != 'lockstep' or not run.running:
             return      # realtime steps on its timer; before step 0 there is no step to close
-        if run.swarm.ready():
+        if self._pace_timer is not None and time.monotonic() - self._step_opened < 1.0 / self.params.lockstep_rate:
+            return      # answered before its time (lockstep_rate): the pace timer closes it
+        self._close_if_ready()
+
+    def _close_if_ready(self):
+        run = self.run
+        if run.running and run.swarm.ready():
             run.late_now = sorted(run.swarm.barrier.gone)
             self._advance()
 
@@ -201,6 +213,7 @@ class WorldNode(Node):
         for i in run.swarm.active():
             self._publish_observation(i, len(deliveries.get(i, ())))
         self.silent.step_started()
+        self._step_opened = time.monotonic()
         self._step_deadline = time.monotonic() + run.step_timeout(self.params.lockstep_timeout)
 
     def _publish_observation(self, i, inbox_count, done=False):
