@@ -94,6 +94,10 @@
     step_duration: 0.1
     # Steps per second in realtime mode (> 0).
     realtime_rate: 50.0
+    # Most steps per second in lockstep mode (0: no limit, a step closes when every robot
+    # answered it). A paced run has the same events; it lasts at least max_steps / lockstep_rate
+    # seconds, to watch it or to make it last as long on a fast machine as on a slow one (>= 0).
+    lockstep_rate: 0.0
     # Steps between /world/area_credits and visualization messages (>= 1).
     publish_period: 10
     # Steps between /world/status messages (>= 1).
