@@ -49,7 +49,7 @@ CAEPSO_RUN ?= caepso run --engine ros --controller caepso
 # The colcon build and the tools' install need the venv, not each other: side by side on a fresh
 # clone (scripts/setup.sh takes a lock of each; its build sheds make's job server, see there).
 setup: $(DEPS_STAMP)
-	@$(MAKE) --no-print-directory -j2 $(BUILD_STAMP) $(TOOLS_STAMP)
+	@$(MAKE) --no-print-directory --silent -j2 $(BUILD_STAMP) $(TOOLS_STAMP)
 
 tools: $(TOOLS_STAMP)
 

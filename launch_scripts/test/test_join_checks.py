@@ -93,8 +93,14 @@ def test_a_robot_of_another_configuration_is_refused(misconfigured_runs, case):
     assert f'robot 1 join refused: {why}' in log
 
 
+# A run that outlasts a robot's start-up and refusal on any machine, without using 2 cores for it:
+# paced at 200 steps/s (the world's lockstep_rate), 3,000 steps last 15 s or more. Unpaced, 6,000
+# steps took 6 s on a quiet machine and 28-32 s in CI.
+OUTLAST = dict(max_steps=3000, lockstep_rate=200.0)
+
+
 def test_a_second_robot_with_a_live_robots_id_is_refused_and_the_run_goes_on(spawn, tmp_path):
-    spec = spec_of(max_steps=6000)    # 20-40 s here: the second robot starts and is refused meanwhile
+    spec = spec_of(**OUTLAST)    # the second robot starts and is refused meanwhile
     procs = start_swarm(spawn, spec, tmp_path)
     deadline = time.monotonic() + 60
     while True:   # running: the progress file of the world says so
@@ -110,20 +116,20 @@ def test_a_second_robot_with_a_live_robots_id_is_refused_and_the_run_goes_on(spa
     assert 'the world refused this robot: join refused: a second live robot 1' in again.output()
     codes = wait_exit(procs, 120)
     s = summary_of(tmp_path)
-    assert s['ended'] == 'done' and s['steps_run'] == 6000, s     # before: ended failed
+    assert s['ended'] == 'done' and s['steps_run'] == OUTLAST['max_steps'], s     # before: ended failed
     assert codes == {n: 0 for n in procs}, codes
     assert s['rejected']['join'] >= 1 and 'failure' not in s
 
 
 def test_two_robots_started_with_one_id_run_as_one(spawn, tmp_path):
-    # steps enough that the twin is up while the world runs: 300 steps took 0.6 s in CI, and once
-    # the world has exited the twin rightly waits for the next world instead of being refused
-    spec = spec_of(max_steps=6000)
+    # the twin must be up while the world runs: 300 steps took 0.6 s in CI, and once the world has
+    # exited the twin rightly waits for the next world instead of being refused
+    spec = spec_of(**OUTLAST)
     procs = start_swarm(spawn, spec, tmp_path)
     twin = spawn(command(process_spec(spec, 'robot_1')), name='robot_1_twin')
     codes = wait_exit({**procs, 'twin': twin}, 120)
     s = summary_of(tmp_path)
-    assert s['ended'] == 'done' and s['steps_run'] == 6000, s     # before: ended failed
+    assert s['ended'] == 'done' and s['steps_run'] == OUTLAST['max_steps'], s     # before: ended failed
     # whichever joined first is robot 1; the other is refused (exit 2) and the run goes on
     assert sorted([codes['robot_1'], codes['twin']]) == [0, 2], codes
     assert [c for n, c in codes.items() if n not in ('robot_1', 'twin')] == [0] * 3, codes
