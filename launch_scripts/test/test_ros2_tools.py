@@ -92,6 +92,7 @@ _spawn_lock = threading.Lock()
 # publisher falls back to volatile QoS, misses the latched sample and waits for the next one (40 s
 # here, every third run). A user reads a latched topic with its QoS, as the daemon's graph gives it.
 LATCHED = ('--qos-durability', 'transient_local', '--qos-reliability', 'reliable')
+STATUS_ECHO = ['topic', 'echo', '--once', '--no-daemon', *LATCHED, '/world/status']
 
 
 def at_once(*calls):
@@ -208,7 +209,7 @@ def test_launch_with_params_file_and_arguments_that_win(domain, procs, tmp_path)
     world, robot, nodes, status = at_once(
         lambda: dump(domain, '/world'), lambda: dump(domain, '/robot_2/robot'),
         lambda: until(domain, ['node', 'list', '--no-daemon'], want=lambda out: want <= set(out.split())).string,
-        lambda: until(domain, ['topic', 'echo', '--once', '--no-daemon', *LATCHED, '/world/status'], r'robots_expected: 3'))
+        lambda: until(domain, STATUS_ECHO, r'robots_expected: 3'))
     assert (world['robots'], world['seed'], world['output_dir']) == (3, 2, str(out))   # the arguments
     assert (world['lockstep_timeout'], world['mode'], world['realtime_rate']) == (7.5, 'realtime', 5.0)  # the file's
     assert (robot['controller'], robot['swarm_size'], robot['mask_period']) == ('aepso', 3, 77)
@@ -336,7 +337,7 @@ def test_param_tools_and_status_while_waiting(domain, procs):
         lambda: param(domain, '/world', 'robot_types'), lambda: param(domain, '/world', 'robot_start'),
         lambda: dump(domain, '/world'),
         lambda: until(domain, ['param', 'describe', '--no-daemon', '/world', 'robot_start'], r'Description').string,
-        lambda: until(domain, ['topic', 'echo', '--once', '--no-daemon', *LATCHED, '/world/status'], r'robots_expected: 3'))
+        lambda: until(domain, STATUS_ECHO, r'robots_expected: 3'))
     assert types == '[0, 1, 0]'
     assert start_poses == '[]'
     assert got['robot_types'] == [0, 1, 0] and got['robot_start'] == [] and got['robots'] == 3
@@ -345,7 +346,7 @@ def test_param_tools_and_status_while_waiting(domain, procs):
     start(procs, ['ros2', 'run', 'caepso_ros', 'robot', '--ros-args', '-r', '__ns:=/robot_1', '-p', 'robot_id:=1',
                   '-p', 'swarm_size:=3', '-p', 'controller:=random'], domain, name='robot_1')
     wait_for_output(world, 'robot 1 joined', timeout=60)
-    status = until(domain, ['topic', 'echo', '--once', '--no-daemon', *LATCHED, '/world/status'], r'robots_joined: 1')
+    status = until(domain, STATUS_ECHO, r'robots_joined: 1')
     assert 'state: 0' in status.string
 
 
@@ -401,7 +402,7 @@ def test_world_waits_for_a_recorder_started_late(domain, procs, tmp_path):
               domain, name=f'robot_{i}')
     wait_for_output(world, 'waiting for the recorder /caepso_recorder', timeout=90)
     time.sleep(2.0)
-    status = until(domain, ['topic', 'echo', '--once', '--no-daemon', *LATCHED, '/world/status'], r'robots_joined: 2')
+    status = until(domain, STATUS_ECHO, r'robots_joined: 2')
     assert 'state: 0' in status.string and 'step: 0' in status.string   # all joined, still waiting
     bag = tmp_path / 'bag'
     recorder = start(procs, ['caepso', 'record', '-o', str(bag)], domain, name='record')
