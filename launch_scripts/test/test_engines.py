@@ -183,8 +183,8 @@ def test_engines_give_the_same_run(request, tmp_path, knowledge_file, controller
     else:
         summary_ros, ros_dir = ros_run(spec, tmp_path / 'ros'), tmp_path / 'ros'
     summary, events = assert_same_run(tmp_path / 'inprocess', ros_dir, spec)
-    if case in PACED:   # a pace timer tick may close a step opened just before it: 0.9
-        assert summary_ros['wall_s'] >= 0.9 * summary_ros['steps_run'] / PACED[case], summary_ros
+    if case in PACED:   # every step lasted 1 / rate at least
+        assert summary_ros['wall_s'] >= summary_ros['steps_run'] / PACED[case], summary_ros
     assert summary_in['rescued'] == summary_ros['rescued'] == summary['rescued']
     assert summary_in['eliminated'] == summary_ros['eliminated']
     assert summary_ros['knowledge'] is with_knowledge and summary_in['knowledge'] is with_knowledge

@@ -94,9 +94,9 @@ def test_a_robot_of_another_configuration_is_refused(misconfigured_runs, case):
 
 
 # A run that outlasts a robot's start-up and refusal on any machine, without using 2 cores for it:
-# paced at 200 steps/s (the world's lockstep_rate), 3,000 steps last 15 s or more. Unpaced, 6,000
-# steps took 6 s on a quiet machine and 28-32 s in CI.
-OUTLAST = dict(max_steps=3000, lockstep_rate=200.0)
+# paced at 200 steps/s at most (the world's lockstep_rate; about 150 here), 2,000 steps last 10 s
+# or more. Unpaced, 6,000 steps took 6 s on a quiet machine and 28-32 s in CI.
+OUTLAST = dict(max_steps=2000, lockstep_rate=200.0)
 
 
 def test_a_second_robot_with_a_live_robots_id_is_refused_and_the_run_goes_on(spawn, tmp_path):

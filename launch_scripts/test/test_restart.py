@@ -251,8 +251,8 @@ def test_a_deaf_robot_is_given_up_after_rejoin_limit_rejoins(spawn, tmp_path):
     step after a rejoin waits the rejoin grace instead of one deadline)."""
     # the run must outlast every loss and rejoin: while the deaf robot is lost the others step on
     # until its next join (re-sent every 0.5 s). Paced (lockstep_rate), a lost spell costs at most
-    # 200 steps a second on any machine: the third loss came at step 104 here, and 1,500 steps leave
-    # the two spells 7 s. Unpaced, 20,000 steps were needed for a quiet machine's 1,000 steps/s, and
+    # 200 steps a second on any machine: the third loss came at step 104-147 here, and 1,500 steps
+    # leave the two spells 7 s. Unpaced, 20,000 steps were needed for a quiet machine's 1,000 steps/s, and
     # took 54 s in CI at 450 steps/s.
     timeout, lost_after, limit, steps, rate = 0.5, 3, 2, 1500, 200.0
     spec = spec_of(max_steps=steps, lockstep_timeout=timeout, lost_after=lost_after, rejoin_limit=limit,

@@ -156,7 +156,11 @@ class WorldNode(Node):
         if self.params.mode == 'realtime':
             self._realtime_timer = self.create_timer(1.0 / self.params.realtime_rate, self._advance, clock=self.wall)
         elif self.params.lockstep_rate > 0:
-            self._pace_timer = self.create_timer(1.0 / self.params.lockstep_rate, self._close_if_ready,
+            # ticks at 4 x the rate: a step answered early closes within a quarter step of its time.
+            # A tick only looks; whether the time has come is _step_opened's. Closing on every tick
+            # of a timer at the rate closed a step opened just before a tick at once, and a loaded
+            # run went at up to twice the rate (CI: 3,000 steps at 200 a second in under 9 s)
+            self._pace_timer = self.create_timer(0.25 / self.params.lockstep_rate, self._close_if_due,
                                                  clock=self.wall)
         self._publish_step()
 
@@ -165,15 +169,21 @@ class WorldNode(Node):
         run = self.run
         if self.params.mode != 'lockstep' or not run.running:
             return      # realtime steps on its timer; before step 0 there is no step to close
-        if self._pace_timer is not None and time.monotonic() - self._step_opened < 1.0 / self.params.lockstep_rate:
-            return      # answered before its time (lockstep_rate): the pace timer closes it
-        self._close_if_ready()
+        if self._pace_timer is not None:
+            self._close_if_due()    # answered before its time (lockstep_rate): the pace timer closes it
+        elif run.swarm.ready():
+            self._close_ready()
 
-    def _close_if_ready(self):
+    def _close_if_due(self):
+        """Paced: close the step if it is ready and has lasted 1 / lockstep_rate."""
         run = self.run
-        if run.running and run.swarm.ready():
-            run.late_now = sorted(run.swarm.barrier.gone)
-            self._advance()
+        if (run.running and time.monotonic() - self._step_opened >= 1.0 / self.params.lockstep_rate
+                and run.swarm.ready()):
+            self._close_ready()
+
+    def _close_ready(self):
+        self.run.late_now = sorted(self.run.swarm.barrier.gone)
+        self._advance()
 
     def _advance(self):
         """Close the step under way (the run decides), publish what it did, start the next."""
