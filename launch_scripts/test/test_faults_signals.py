@@ -241,7 +241,9 @@ def test_bad_knowledge_files_arguments_and_run_dirs_give_one_line(tmp_path):
 def test_interrupted_training_leaves_the_existing_knowledge_file_intact(spawn, tmp_path):
     good, _ = _knowledge_files(tmp_path)
     before = good.read_bytes()
-    proc = spawn([CAEPSO, 'train', '--runs', 4, '--steps', 20000, '--jobs', 1, '--out', good, '--work', tmp_path / 'W'],
+    # interrupted after its first run: 4 runs of 5,000 steps are far from done then (a run of 20,000
+    # steps, 3-8 s of CPU, took 40 s in CI beside the 50-robot test)
+    proc = spawn([CAEPSO, 'train', '--runs', 4, '--steps', 5000, '--jobs', 1, '--out', good, '--work', tmp_path / 'W'],
                  cwd=tmp_path, name='train')
     deadline = time.monotonic() + 120
     while not list((tmp_path / 'W').glob('runs/*/aepso/seed_*/summary.json')):
