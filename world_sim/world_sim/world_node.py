@@ -159,7 +159,8 @@ class WorldNode(Node):
             # ticks at 4 x the rate: a step answered early closes within a quarter step of its time.
             # A tick only looks; whether the time has come is _step_opened's. Closing on every tick
             # of a timer at the rate closed a step opened just before a tick at once, and a loaded
-            # run went at up to twice the rate (CI: 3,000 steps at 200 a second in under 9 s)
+            # run could go at up to twice the rate (a clean clone's test of 3,000 steps at 200 a
+            # second took 11 s in all, start-up included)
             self._pace_timer = self.create_timer(0.25 / self.params.lockstep_rate, self._close_if_due,
                                                  clock=self.wall)
         self._publish_step()
