@@ -51,7 +51,7 @@ IDS = ['random', 'linear', 'pso', 'aepso', 'caepso', 'caepso+pk', 'caepso-hetero
 PARALLEL = ('pso', 'aepso')
 # A case run paced (the world's lockstep_rate, steps per second): the same run, and it took at
 # least its steps at that rate (200: slower than any machine's unpaced 1,200-step run, so the
-# pace, not the machine, sets its length; about 6 s).
+# pace, not the machine, sets its length; 6-8 s).
 PACED = {'linear': 200.0}
 
 SUMMARY_KEYS = ('survivors', 'rescued', 'eliminated', 'alive', 'steps_run', 'mapped_fraction',

@@ -225,7 +225,7 @@ class WorldNode(Node):
             self._publish_observation(i, len(deliveries.get(i, ())))
         self.silent.step_started()
         self._step_opened = time.monotonic()
-        self._step_deadline = time.monotonic() + run.step_timeout(self.params.lockstep_timeout)
+        self._step_deadline = self._step_opened + run.step_timeout(self.params.lockstep_timeout)
 
     def _publish_observation(self, i, inbox_count, done=False):
         # the CDR bytes rclpy would serialize (conversions.observation_to_cdr): publishing a
