@@ -107,7 +107,8 @@ def test_killed_robot_is_lost_then_rejoins_where_it_stopped(spawn, tmp_path, wat
     # another robot may miss the 0.5 s deadline of a step on a loaded machine (the restart's start-up
     # takes a core for a second or two): late then, but never lost, which only the victim is
     assert [(e['step'], e['robot_id']) for e in kinds(events, 'robot_lost')] == [(lost.step, victim)]
-    assert late_steps == list(range(late.step, lost.step + 1)), late_steps
+    before = [s for s in late_steps if s < joined.step]
+    assert before == list(range(late.step, lost.step + 1)), late_steps
     assert [(e['step'], e['robot_id']) for e in kinds(events, 'robot_joined')] == [(joined.step, victim)]
     # held still from the first late step to the rejoin, then moving again from that very pose
     held = pos[late.step:joined.step + 2, victim]
@@ -116,8 +117,11 @@ def test_killed_robot_is_lost_then_rejoins_where_it_stopped(spawn, tmp_path, wat
     after = pos[joined.step + 1:, victim]
     assert np.abs(np.diff(after, axis=0)).sum(axis=1).astype(bool).sum() > 0.5 * len(after), \
         'the rejoined robot hardly moved'
-    # and it answers every later step (no late step after the rejoin); the others are unaffected
-    assert max(late_steps) < joined.step
+    # and it answers the later steps, never lost again (above). The restarted robot may miss a step's
+    # 0.5 s deadline now and then on a loaded machine, as the others may: once in a clean clone
+    # beside a CPU hog (step 1140 of 3000). Late on more than 1 % of them, it is not answering.
+    after = [s for s in late_steps if s > joined.step]
+    assert len(after) <= 0.01 * (steps - joined.step), after
     assert f'run ended: robot {victim} exits' in procs[f'robot_{victim}_again'].output()
     others = [i for i in range(spec.world.robots) if i != victim]
     assert all(np.abs(np.diff(pos[:, i], axis=0)).sum() > 0 for i in others)

@@ -545,6 +545,7 @@ def test_the_largest_grid_is_checked_in_bounded_time(tmp_path):
 
 def test_a_map_too_big_for_the_machine_is_one_line_of_the_world_node(tmp_path):
     """Case 11: before, size:=100000 area_size:=1 passed validation, then allocated 9.3 GiB."""
+    helpers.require_ros2_tools()
     r = bounded(['ros2', 'run', 'world_sim', 'world', '--ros-args', '-p', 'size:=100000', '-p', 'area_size:=1'],
                 tmp_path)
     rc, out, err, peak, seconds = r

@@ -345,6 +345,7 @@ def test_nothing_a_ros_robot_is_handed_rebuilds_the_world(tmp_path, context):
     from caepso_msgs import msg as msgs
     from caepso_ros.session import RobotSession
     from swarm_harness import start_swarm, wait_exit
+    helpers.require_ros2_tools()     # `ros2 param dump` reads robot 0's parameters
     procs = start_swarm(helpers.spawn, SEED_SPEC, tmp_path, only=('robot_0', 'robot_1'))
     node = rclpy_node(context)
     got = {0: [], 1: []}

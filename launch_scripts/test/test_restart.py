@@ -46,6 +46,7 @@ def spec_of(mode='lockstep', robots=3, max_steps=400, **extra):
 
 def ros2_run(spec, name, *more):
     """`ros2 run` of one process of spec, as a user types it (plus -p NAME:=VALUE in more)."""
+    helpers.require_ros2_tools()
     ps = process_spec(spec, name)
     cmd = ['ros2', 'run', ps.package, ps.executable] + ps.ros_args()
     for p in more:
@@ -302,6 +303,7 @@ def run_robot_alone(spawn, *args):
 def test_one_rule_for_the_id(spawn):
     """The namespace alone gives the id, robot_id alone gives the namespace, a contradiction is
     one line and exit 2."""
+    helpers.require_ros2_tools()
     by_ns = run_robot_alone(spawn, '-r', '__ns:=/robot_3', '-p', 'swarm_size:=5')
     assert re.search(r'\[robot_3\.robot\]: robot 3 \(caepso\) joining', by_ns.output()), by_ns.output()
     by_id = run_robot_alone(spawn, '-p', 'robot_id:=3', '-p', 'swarm_size:=5')
