@@ -14,6 +14,7 @@ from geometry_msgs.msg import Point, Vector3
 from nav_msgs.msg import OccupancyGrid
 
 from . import protocol
+from .packed_cells import PackedCells
 
 FRAME = 'map'
 
@@ -395,9 +396,12 @@ def knowledge_to_cdr(k, step_ns):
     struct.pack_into('<I', buf, count_at, n)
     if n:
         cells = k.cells
-        idx = np.fromiter((c.index for c in cells), dtype='<u2', count=n)
-        val = np.fromiter((c.value for c in cells), dtype='<f8', count=n)
-        flg = np.fromiter((c.flag for c in cells), dtype='u1', count=n)
+        if type(cells) is PackedCells:      # read from bytes (knowledge_from_cdr): written as they came
+            idx, val, flg = cells.index, cells.value, cells.flag
+        else:
+            idx = np.fromiter((c.index for c in cells), dtype='<u2', count=n)
+            val = np.fromiter((c.value for c in cells), dtype='<f8', count=n)
+            flg = np.fromiter((c.flag for c in cells), dtype='u1', count=n)
         struct.pack_into('<H', buf, first, int(idx[0]))
         np.ndarray((n,), '<f8', buf, v0, (_CELL,))[:] = val
         np.ndarray((n,), 'u1', buf, v0 + 8, (_CELL,))[:] = flg
@@ -430,13 +434,15 @@ def knowledge_from_cdr(data):
             return None
         cells = ()
         if n:
+            # the cells stay arrays (PackedCells): the radio checks and forwards them, and a robot
+            # makes MaskCell objects of them only when its controller reads them
             buf = memoryview(data)
-            val = np.ndarray((n,), '<f8', buf, v0, (_CELL,)).tolist()
-            flg = np.ndarray((n,), 'u1', buf, v0 + 8, (_CELL,)).tolist()
-            idx = [struct.unpack_from('<H', data, first)[0]]
+            idx = np.empty(n, dtype=np.uint16)
+            idx[0] = struct.unpack_from('<H', data, first)[0]
             if n > 1:
-                idx += np.ndarray((n - 1,), '<u2', buf, v0 + _CELL - 6, (_CELL,)).tolist()
-            cells = tuple(map(protocol.MaskCell, idx, val, flg))     # positional: index, value, flag
+                idx[1:] = np.ndarray((n - 1,), '<u2', buf, v0 + _CELL - 6, (_CELL,))
+            cells = PackedCells(idx, np.ndarray((n,), '<f8', buf, v0, (_CELL,)),
+                                np.ndarray((n,), 'u1', buf, v0 + 8, (_CELL,)))
         return protocol.KnowledgeShare(step=step, sender_id=sender_id, seq=seq, expertness=expertness,
                                        best_x=bx, best_y=by, best_fitness=fitness, cells=cells,
                                        delivery_step=delivery_step)

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from .packed_cells import PackedCells
 from .protocol import (HELP_ACK, HELP_REQUEST, OBSERVATION_FLAGS, SPECULATION_FLAGS, Help,
                        KnowledgeShare)
 
@@ -38,6 +39,8 @@ def _cells_ok(cells, max_cells):
     the loop's. Only plain ints for indices and plain numbers for values take this path."""
     if not cells:
         return True
+    if type(cells) is PackedCells:
+        return _packed_cells_ok(cells, max_cells)
     try:
         idx = [c.index for c in cells]
         if set(map(type, idx)) != {int} or len(set(idx)) != len(idx) or min(idx) < 0 or max(idx) >= max_cells:
@@ -51,6 +54,24 @@ def _cells_ok(cells, max_cells):
         return bool(np.isfinite(v).all() and (v >= 0.0).all())
     except (TypeError, ValueError, OverflowError, AttributeError):
         return False
+
+
+_KNOWN_FLAG = np.zeros(256, dtype=bool)      # by uint8 code: whether it is a flag of _FLAGS
+_KNOWN_FLAG[sorted(_FLAGS)] = True
+
+
+def _packed_cells_ok(cells, max_cells):
+    """_cells_ok of cells read from bytes (PackedCells), on their arrays: the dtypes make every
+    index and flag a plain int and every value a float, so the same rules remain (indices distinct
+    and in range, known flags, finite values >= 0) without a cell object."""
+    idx = cells.index
+    # bincount and a table look-up: np.unique and np.isin cost some 20 µs each on 400 cells
+    if int(idx.max()) >= max_cells or int(np.bincount(idx).max()) > 1:
+        return False
+    if not _KNOWN_FLAG[cells.flag].all():
+        return False
+    v = cells.value
+    return bool(np.isfinite(v).all() and (v >= 0.0).all())
 
 
 def check_knowledge(msg, robots, size, grid_size):

@@ -290,6 +290,31 @@ def test_hostile_shares_never_raise_a_mask_value(cells, expertness):
     assert math.hypot(cmd.vx, cmd.vy) <= P.vmax
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 624), st.floats(0.0, 10.0), st.sampled_from(
+    OBSERVATION_FLAGS + SPECULATION_FLAGS)), max_size=80, unique_by=lambda c: c[0]),
+    st.floats(-5.0, 1000.0), st.integers(0, 4))
+def test_a_share_read_from_bytes_merges_as_its_cells(cells, expertness, seen):
+    """The ros engine hands a robot the cells of a share as arrays (PackedCells, read from the
+    bytes); the mask it merges into ends as it ends with the same cells as MaskCell objects (the
+    in-process engine's), values and flags, from a more and a less expert sender."""
+    from caepso_common.packed_cells import PackedCells
+    masks = []
+    for packed in (False, True):
+        ctrl = make_controller('caepso', 0, P, 1)
+        ctrl.step(obs(0, 250.5, 250.5, credit=window(3.0, default=3.0),
+                      initial_map=[float(i % 5) for i in range(625)]), [])
+        for j in range(seen):      # some own observations and speculations the share meets
+            ctrl._mask.observe(j * 97)
+            ctrl._mask.lower(j * 31 + 3, 0.5)
+        objects = tuple(cell(i, v, f) for i, v, f in cells)
+        got = PackedCells(*zip(*cells)) if packed and cells else objects
+        ctrl.step(obs(1, 250.5, 250.5, credit=window(3.0, default=3.0)),
+                  [KnowledgeShare(0, 1, 0, float(expertness), 250.0, 250.0, 0.0, got, 1)])
+        masks.append((mask_values(ctrl), mask_flags(ctrl), ctrl.rejected))
+    assert masks[0] == masks[1]
+
+
 @settings(max_examples=40, deadline=None)
 @given(st.lists(st.tuples(st.sampled_from(['spec', 'obs', 'leave', 'merge']),
                           st.integers(0, 624), st.floats(0.0, 5.0),

@@ -9,6 +9,7 @@
   (the nodes then take rclpy's path), never another share.
 No ROS graph is needed: rclpy's serialization runs without a context.
 """
+import math
 import random
 import struct
 from dataclasses import replace
@@ -212,6 +213,44 @@ def test_bytes_that_are_not_such_a_share_give_none_or_what_rclpy_reads():
             continue
         theirs = conversions.knowledge_from_msg(deserialize_message(data, msgs.KnowledgeShare))
         assert bits(ours) == bits(theirs)
+
+
+@pytest.mark.parametrize('n', [1, 2, 70, 400, 625])
+def test_a_share_read_from_bytes_is_forwarded_and_judged_as_its_cells(n):
+    """The radio forwards a share read from bytes (its cells kept as arrays, PackedCells) without
+    making cell objects: the bytes it writes are those knowledge_to_cdr makes of the same share
+    with MaskCell objects, delivery step included; and the share is judged as the share with
+    MaskCell objects, the same verdict and the same reason (random shares: unknown flags, negative
+    and huge values, repeated indices, unknown senders)."""
+    from caepso_common.packed_cells import PackedCells
+    from caepso_common.validation import check_peer
+    rng = random.Random(100 + n)
+    verdicts = set()
+    for _ in range(40):
+        k = random_share(rng, n)
+        if rng.random() < 0.7:       # valid cells (distinct indices, known flags), or one defect
+            cells = [protocol.MaskCell(i, rng.random() * 9, rng.choice((1, 2, 3, 4)))
+                     for i in rng.sample(range(625), n)]
+            j, defect = rng.randrange(n), rng.choice(['none', 'twice', 'flag', 'nan', 'negative', 'inf'])
+            if defect == 'twice' and n > 1:
+                cells[j] = replace(cells[j], index=cells[j - 1].index)
+            elif defect == 'flag':
+                cells[j] = replace(cells[j], flag=rng.choice((0, 5, 255)))
+            elif defect in ('nan', 'negative', 'inf'):
+                cells[j] = replace(cells[j], value={'nan': math.nan, 'negative': -0.5, 'inf': math.inf}[defect])
+            k = replace(k, sender_id=rng.randrange(5), cells=tuple(cells))
+        read = conversions.knowledge_from_cdr(conversions.knowledge_to_cdr(k, STEP_NS))
+        assert type(read.cells) is PackedCells and bits(read) == bits(k)
+        if not any(math.isnan(c.value) for c in k.cells):      # NaN equals nothing, itself included
+            assert read == k and hash(read) == hash(k)
+        routed = replace(read, delivery_step=k.step + 1)
+        assert conversions.knowledge_to_cdr(routed, STEP_NS) == conversions.knowledge_to_cdr(
+            replace(k, delivery_step=k.step + 1), STEP_NS)
+        for robots, grid in ((5, 25), (50, 25), (5, 20)):
+            why = check_peer(read, robots, 500, grid)
+            assert why == check_peer(k, robots, 500, grid)
+            verdicts.add(why is None)
+    assert verdicts == {True, False}
 
 
 def random_command(rng):

@@ -35,7 +35,8 @@ Additions to AEPSO (aepso.py), in the order of a step:
 import math
 import operator
 
-from caepso_common.protocol import NEIGHBOR_OBSERVATION, SELF_OBSERVATION
+from caepso_common.packed_cells import PackedCells
+from caepso_common.protocol import NEIGHBOR_OBSERVATION, SELF_OBSERVATION, MaskCell
 
 from .aepso import AEPSOController
 from .knowledge import direction_score
@@ -239,16 +240,7 @@ class CAEPSOController(AEPSOController):
         flags, values = m.flags, m.values
         # only the cells that can change something go through Mask.merge (which validates them)
         try:
-            todo = []
-            for c in cells:
-                own = flags[c.index]
-                if own == SELF_OBSERVATION or own == NEIGHBOR_OBSERVATION:
-                    continue
-                f = c.flag
-                if f == SELF_OBSERVATION or f == NEIGHBOR_OBSERVATION:
-                    todo.append(c)
-                elif expert and c.value < values[c.index]:
-                    todo.append(c)
+            todo = (_packed_todo if type(cells) is PackedCells else _todo)(cells, flags, values, expert)
         except Exception:  # noqa: BLE001 - a malformed cell: let Mask.merge judge every cell
             todo = list(cells)
         if not todo:
@@ -266,3 +258,34 @@ class CAEPSOController(AEPSOController):
         expert = bool(heard) and all(e > pe[1] for pe in heard)
         b = self.best
         self.outbox.share(e, b.x, b.y, b.fitness, self._mask.cells_to_share(expert))
+
+
+def _todo(cells, flags, values, expert):
+    """The cells of a share that can change something in a mask of these flags and values: a
+    received observation where the own cell is none, a lower speculation from a more expert
+    sender."""
+    todo = []
+    for c in cells:
+        own = flags[c.index]
+        if own == SELF_OBSERVATION or own == NEIGHBOR_OBSERVATION:
+            continue
+        f = c.flag
+        if f == SELF_OBSERVATION or f == NEIGHBOR_OBSERVATION:
+            todo.append(c)
+        elif expert and c.value < values[c.index]:
+            todo.append(c)
+    return todo
+
+
+def _packed_todo(cells, flags, values, expert):
+    """_todo for cells read from bytes (PackedCells, the ros engine): the same rule over the
+    arrays' columns, with a MaskCell made only for a chosen cell (a share of 400 cells used to
+    cost a robot 400 objects)."""
+    todo = []
+    for i, v, f in zip(cells.index.tolist(), cells.value.tolist(), cells.flag.tolist()):
+        own = flags[i]
+        if own == SELF_OBSERVATION or own == NEIGHBOR_OBSERVATION:
+            continue
+        if f == SELF_OBSERVATION or f == NEIGHBOR_OBSERVATION or (expert and v < values[i]):
+            todo.append(MaskCell(i, v, f))
+    return todo
