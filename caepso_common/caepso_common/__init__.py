@@ -1,6 +1,7 @@
 """What the world, the robots and the tools share: the step protocol and its messages.
 
 protocol     the dataclasses of one step (Observation, Command, KnowledgeShare, Help, ...)
+packed_cells a share's mask cells read from its bytes, kept as arrays (PackedCells)
 conversions  every caepso_msgs message to and from those dataclasses (and the CDR byte paths);
              the codes a .msg defines, read from the generated classes (msg_constants)
 validation   the checks of anything another process sent (one line of reason, never raise)

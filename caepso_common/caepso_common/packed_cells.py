@@ -2,7 +2,7 @@
 
 Why: a late-mission share carries about 400 cells. Read into 400 MaskCell objects, checked one by
 one and written back into bytes, one share cost the world's radio 0.8 ms and each receiving robot
-0.4 ms, on the lockstep chain of every step that has shares (bench/README.md, session 15). Kept as
+0.4 ms, on the lockstep chain of every step that has shares (bench/README.md, "Speed"). Kept as
 arrays, the radio checks a share and writes it on without a cell object, and a robot builds the
 objects only when its controller reads the cells.
 
