@@ -223,6 +223,29 @@ def wait_for_output(proc: subprocess.Popen, pattern: str, timeout: float = 20.0,
         time.sleep(0.05)
 
 
+def wait_subscribed(domain: int, topics: Sequence[str], procs: Sequence[subprocess.Popen],
+                    timeout: float = 60.0) -> None:
+    """Wait until every one of topics has a subscriber in ROS domain `domain`, as the graph shows it
+    to a probe node there. For tools started before a run (`ros2 topic echo`): their CLI takes
+    seconds to start under load, and a short run can be over before they listen. Fails if one of
+    procs exits first, or on timeout."""
+    import rclpy
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(domain))
+    try:
+        node = rclpy.create_node('subscriber_probe', context=context)
+        deadline = time.monotonic() + timeout
+        while any(node.count_subscribers(t) == 0 for t in topics):
+            for p in procs:
+                assert p.poll() is None, f'{p.name} exited ({p.returncode}):\n{output(p)[-2000:]}'
+            missing = [t for t in topics if node.count_subscribers(t) == 0]
+            assert time.monotonic() < deadline, f'no subscriber on {missing} within {timeout} s'
+            time.sleep(0.1)
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
 def _group_members(pgid: int) -> list:
     """Pids of the live (not zombie) processes of a process group, from /proc."""
     pids = []

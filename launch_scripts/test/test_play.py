@@ -61,9 +61,10 @@ def test_the_played_mission_gives_the_live_summary_and_ros2_sees_it(recorded, tm
     echo_obs = spawn([ros2_cmd, 'topic', 'echo', '--once', *latched, '/robot_0/observation',
                       'caepso_msgs/msg/Observation'], env=env, name='echo-observation')
     wait_for_output(mon, 'monitoring', timeout=60)
-    # the echoes' own start (ros2cli imports) can take seconds on a loaded machine; --delay lets
-    # discovery finish before the first message, as a user would start the listeners first
-    time.sleep(3)
+    # the echoes' own start (ros2cli imports) can take seconds on a loaded machine: the player
+    # starts once they listen, as a user starts the listeners first; --delay lets the player's
+    # discovery finish before its first message
+    helpers.wait_subscribed(domain, ['/world/description', '/robot_0/observation'], [echo_desc, echo_obs])
     player = spawn(caepso('play', str(recorded['bag']), '--delay', '2'), env=env, name='caepso-play')
     assert wait_exit(player, 180) == 0, player.output()
     assert wait_exit(mon, 60) is not None, mon.output()

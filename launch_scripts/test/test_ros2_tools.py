@@ -69,25 +69,6 @@ def start(procs, cmd, domain, name=None, **env):
     return p
 
 
-def wait_subscribed(domain, topic, proc, timeout=60.0):
-    """Wait until topic has a subscriber in domain (proc, a tool started before: its CLI takes
-    seconds to start under load, and a short run can be over before it listens). Fails if proc
-    exits or on timeout."""
-    import rclpy
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
-    try:
-        node = rclpy.create_node('subscriber_probe', context=context)
-        deadline = time.monotonic() + timeout
-        while node.count_subscribers(topic) == 0:
-            assert proc.poll() is None, f'{proc.name} exited ({proc.returncode}):\n{helpers.output(proc)[-2000:]}'
-            assert time.monotonic() < deadline, f'no subscriber on {topic} within {timeout} s'
-            time.sleep(0.1)
-        node.destroy_node()
-    finally:
-        rclpy.shutdown(context=context)
-
-
 def ros2(domain, *args, timeout=30.0, env=None):
     """Run `ros2 ARGS` to its end (at most timeout s: then its group is stopped); (exit code, output).
     Without the daemon a tool spins a moment for discovery: 3 s (default 0.5 s, too short for a
@@ -383,7 +364,7 @@ def test_caepso_run_ros_honours_ros_domain_id_and_records_the_whole_run(domain, 
                          '--qos-reliability', 'reliable', '/world/description', 'caepso_msgs/msg/WorldDescription'],
                  domain, name='echo')
     # the run of 400 random steps can end within seconds: the other terminal listens first
-    wait_subscribed(domain, '/world/description', echo)
+    helpers.wait_subscribed(domain, ['/world/description'], [echo])
     run = start(procs, ['caepso', 'run', '--engine', 'ros', '--robots', '2', '--steps', '400', '--controller',
                         'random', '--seed', '5', '--out', str(out), '--record', str(bag)], domain, name='caepso-run')
     wait_for_output(run, f'ROS_DOMAIN_ID {domain} (ROS_DOMAIN_ID)', timeout=30)
