@@ -235,10 +235,12 @@ def wait_subscribed(domain: int, topics: Sequence[str], procs: Sequence[subproce
     try:
         node = rclpy.create_node('subscriber_probe', context=context)
         deadline = time.monotonic() + timeout
-        while any(node.count_subscribers(t) == 0 for t in topics):
+        while True:
+            missing = [t for t in topics if node.count_subscribers(t) == 0]
+            if not missing:
+                break
             for p in procs:
                 assert p.poll() is None, f'{p.name} exited ({p.returncode}):\n{output(p)[-2000:]}'
-            missing = [t for t in topics if node.count_subscribers(t) == 0]
             assert time.monotonic() < deadline, f'no subscriber on {missing} within {timeout} s'
             time.sleep(0.1)
         node.destroy_node()

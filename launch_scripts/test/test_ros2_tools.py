@@ -360,9 +360,8 @@ def test_caepso_run_ros_honours_ros_domain_id_and_records_the_whole_run(domain, 
     bag, out = tmp_path / 'bag', tmp_path / 'out'
     # another terminal of the same domain, listening before the run starts (latched, so it gets
     # the description whenever it matches)
-    echo = start(procs, ['ros2', 'topic', 'echo', '--once', '--no-daemon', '--qos-durability', 'transient_local',
-                         '--qos-reliability', 'reliable', '/world/description', 'caepso_msgs/msg/WorldDescription'],
-                 domain, name='echo')
+    echo = start(procs, ['ros2', 'topic', 'echo', '--once', '--no-daemon', *LATCHED, '/world/description',
+                         'caepso_msgs/msg/WorldDescription'], domain, name='echo')
     # the run of 400 random steps can end within seconds: the other terminal listens first
     helpers.wait_subscribed(domain, ['/world/description'], [echo])
     run = start(procs, ['caepso', 'run', '--engine', 'ros', '--robots', '2', '--steps', '400', '--controller',

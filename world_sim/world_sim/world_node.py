@@ -171,7 +171,7 @@ class WorldNode(Node):
         if self.params.mode != 'lockstep' or not run.running:
             return      # realtime steps on its timer; before step 0 there is no step to close
         if self._pace_timer is not None:
-            self._close_if_due()    # answered before its time (lockstep_rate): the pace timer closes it
+            self._close_if_due()    # paced (lockstep_rate): now if its time has come, else on a pace tick
         elif run.swarm.ready():
             self._close_ready()
 
